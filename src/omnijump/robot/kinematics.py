@@ -1,0 +1,303 @@
+"""Symbolic kinematics and centroidal momentum of the robot, as CasADi functions.
+
+The kinematic tree, link offsets, joint axes, masses and inertias are read from MuJoCo's
+compiled model of the MJCF (never retyped), and the forward pass follows MuJoCo's own
+``mj_kinematics`` so the two agree to rounding error. The functions are built once on SX
+graphs and can be called with numbers, SX or MX inside an optimisation.
+
+Two layouts of the floating base are offered:
+
+- ``"quaternion"`` (MuJoCo's): ``q`` = [position (3), quaternion w x y z (4), joints (12)],
+  ``v`` = [linear velocity, world frame (3), angular velocity, trunk frame (3), joint rates].
+  The quaternion is normalised inside, as MuJoCo does.
+- ``"euler"`` (for trajectory optimisation): ``q`` = [position (3), roll pitch yaw (3),
+  joints (12)] with R = Rz(yaw) Ry(pitch) Rx(roll); ``v`` = [linear velocity, world frame (3),
+  roll pitch yaw rates (3), joint rates]. This ``v`` is the time derivative of ``q``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any
+
+import casadi as ca
+import mujoco
+import numpy as np
+
+from omnijump.errors import InvalidInputError, RobotModelError
+from omnijump.robot.model import (
+    FOOT_SITE_NAMES,
+    LEG_NAMES,
+    N_JOINTS,
+    NQ_BASE,
+    NV_BASE,
+    TRUNK_GEOM_NAME,
+    FloatArray,
+    Robot,
+)
+
+Expr = Any
+"""A CasADi expression: SX, MX or DM (CasADi ships no type information)."""
+
+
+class BaseLayout(StrEnum):
+    QUATERNION = "quaternion"
+    EULER = "euler"
+
+
+@dataclass(frozen=True)
+class _Link:
+    """One body of the tree, in the numbers MuJoCo compiled."""
+
+    body_id: int
+    parent: int  # index into the link list; -1 for the trunk (whose pose is the base)
+    pos_parent: FloatArray  # body origin in the parent frame
+    rot_parent: FloatArray  # 3x3 body orientation in the parent frame
+    joint_index: int | None  # 0..11 into the joint vector, None when welded to its parent
+    joint_axis: FloatArray  # unit axis in the body frame (hinges only)
+    joint_anchor: FloatArray  # anchor in the body frame (hinges only)
+    joint_ref: float  # qpos0 of the hinge (MuJoCo rotates by q - qpos0)
+    mass_kg: float
+    com_local: FloatArray
+    inertia_local: FloatArray  # 3x3 about the link CoM, body frame
+
+
+def _quat_to_rot_np(quat: FloatArray) -> FloatArray:
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=float))
+    return mat.reshape(3, 3)
+
+
+def _axis_rotation(axis: FloatArray, angle: Expr) -> Expr:
+    """Rodrigues' formula for a fixed numeric axis."""
+    K = ca.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
+    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+
+
+def rotation_from_quaternion(quat_wxyz: Expr) -> Expr:
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first as MuJoCo does."""
+    n = quat_wxyz / ca.norm_2(quat_wxyz)
+    w, x, y, z = n[0], n[1], n[2], n[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def rotation_from_rpy(rpy: Expr) -> Expr:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for rpy = (roll, pitch, yaw)."""
+    ex, ey, ez = np.eye(3)
+    return _axis_rotation(ez, rpy[2]) @ _axis_rotation(ey, rpy[1]) @ _axis_rotation(ex, rpy[0])
+
+
+def angular_velocity_from_rpy_rates(rpy: Expr, rpy_rates: Expr) -> Expr:
+    """World-frame angular velocity of R = Rz Ry Rx given (roll, pitch, yaw) rates."""
+    ex, ey, ez = np.eye(3)
+    Rz = _axis_rotation(ez, rpy[2])
+    Ry = _axis_rotation(ey, rpy[1])
+    return ez * rpy_rates[2] + (Rz @ ey) * rpy_rates[1] + (Rz @ Ry @ ex) * rpy_rates[0]
+
+
+class SymbolicKinematics:
+    """CasADi functions of the whole robot, built from its MuJoCo model.
+
+    Attributes (all ``casadi.Function``):
+
+    - ``com_pos(q) -> (3,)`` whole-robot centre of mass, world frame.
+    - ``com_vel(q, v) -> (3,)`` its velocity.
+    - ``foot_pos(q) -> (3, 4)`` foot-centre positions (sites ``FR_foot`` .. ``HL_foot``).
+    - ``foot_vel(q, v) -> (3, 4)``.
+    - ``foot_jacobian(q) -> (12, nv)`` rows 3k..3k+2 map ``v`` to foot k's world velocity.
+    - ``leg_jacobian(q) -> (12, 3)`` rows 3k..3k+2: d foot_k / d (its 3 joint angles), world
+      frame; joint torques for a force f on foot k are ``J_k.T @ f``.
+    - ``collision_points(q) -> (3, K)`` trunk-box corners then knees, see
+      :attr:`collision_point_names`.
+    - ``centroidal_momentum(q, v) -> (3,)`` angular momentum of every link about the
+      whole-robot CoM, world frame (MuJoCo's ``subtree_angmom`` of the trunk).
+    - ``linear_momentum(q, v) -> (3,)``.
+    """
+
+    def __init__(self, robot: Robot, base: BaseLayout | str = BaseLayout.QUATERNION) -> None:
+        try:
+            self.base = BaseLayout(base)
+        except ValueError:
+            raise InvalidInputError("base", base, "'quaternion' or 'euler'") from None
+        self.robot = robot
+        self.total_mass_kg = robot.total_mass_kg
+        self.nq = NQ_BASE + N_JOINTS if self.base is BaseLayout.QUATERNION else 6 + N_JOINTS
+        self.nv = NV_BASE + N_JOINTS
+        self._links = self._read_tree(robot)
+        self._build()
+
+    # ------------------------------------------------------------------ model reading
+    @staticmethod
+    def _read_tree(robot: Robot) -> list[_Link]:
+        m = robot.model
+        trunk = robot.trunk_id
+        index_of: dict[int, int] = {}
+        links: list[_Link] = []
+        # MuJoCo numbers bodies so that a parent always precedes its children.
+        for b in range(trunk, m.nbody):
+            parent_body = int(m.body_parentid[b])
+            if b != trunk and parent_body not in index_of:
+                continue  # not part of the robot's tree
+            joint_index: int | None = None
+            axis = np.zeros(3)
+            anchor = np.zeros(3)
+            ref = 0.0
+            if b != trunk:
+                if m.body_jntnum[b] > 1:
+                    raise RobotModelError(f"body {m.body(b).name!r}: at most one joint supported")
+                if m.body_jntnum[b] == 1:
+                    j = int(m.body_jntadr[b])
+                    if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+                        raise RobotModelError(
+                            f"body {m.body(b).name!r}: only hinge joints supported"
+                        )
+                    joint_index = int(m.jnt_qposadr[j]) - NQ_BASE
+                    axis = np.array(m.jnt_axis[j], dtype=float)
+                    anchor = np.array(m.jnt_pos[j], dtype=float)
+                    ref = float(m.qpos0[m.jnt_qposadr[j]])
+            R_inertial = _quat_to_rot_np(m.body_iquat[b])
+            links.append(
+                _Link(
+                    body_id=b,
+                    parent=-1 if b == trunk else index_of[parent_body],
+                    pos_parent=np.array(m.body_pos[b], dtype=float),
+                    rot_parent=_quat_to_rot_np(m.body_quat[b]),
+                    joint_index=joint_index,
+                    joint_axis=axis,
+                    joint_anchor=anchor,
+                    joint_ref=ref,
+                    mass_kg=float(m.body_mass[b]),
+                    com_local=np.array(m.body_ipos[b], dtype=float),
+                    inertia_local=R_inertial @ np.diag(m.body_inertia[b]) @ R_inertial.T,
+                )
+            )
+            index_of[b] = len(links) - 1
+        return links
+
+    def _collision_points_local(self) -> tuple[list[tuple[int, FloatArray]], list[str]]:
+        """(link index, point in link frame) for trunk-box corners and knee joints."""
+        m = self.robot.model
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, TRUNK_GEOM_NAME)
+        half = np.array(m.geom_size[gid], dtype=float)
+        centre = np.array(m.geom_pos[gid], dtype=float)
+        R_geom = _quat_to_rot_np(m.geom_quat[gid])
+        trunk_index = 0
+        points: list[tuple[int, FloatArray]] = []
+        names: list[str] = []
+        for sx, sy, sz in itertools.product((1, -1), repeat=3):
+            corner = centre + R_geom @ (half * np.array([sx, sy, sz]))
+            points.append((trunk_index, corner))
+            names.append("trunk_corner_" + "".join("+" if s > 0 else "-" for s in (sx, sy, sz)))
+        body_index = {link.body_id: i for i, link in enumerate(self._links)}
+        for leg in LEG_NAMES:
+            points.append((body_index[self.robot.body_id(f"{leg}_shank")], np.zeros(3)))
+            names.append(f"{leg}_knee")
+        return points, names
+
+    # ------------------------------------------------------------------ graph
+    def _base_state(self, q: Expr, v: Expr) -> tuple[Expr, Expr, Expr]:
+        p = q[0:3]
+        if self.base is BaseLayout.QUATERNION:
+            R = rotation_from_quaternion(q[3:7])
+            omega_world = R @ v[3:6]
+        else:
+            R = rotation_from_rpy(q[3:6])
+            omega_world = angular_velocity_from_rpy_rates(q[3:6], v[3:6])
+        return p, R, omega_world
+
+    def _build(self) -> None:
+        q = ca.SX.sym("q", self.nq)
+        v = ca.SX.sym("v", self.nv)
+        qj = q[self.nq - N_JOINTS :]
+        vj = v[NV_BASE:]
+        p_base, R_base, omega_base = self._base_state(q, v)
+
+        pos: list[Expr] = []
+        rot: list[Expr] = []
+        lin: list[Expr] = []
+        ang: list[Expr] = []
+        for link in self._links:
+            if link.parent < 0:
+                p, R, vo, w = p_base, R_base, v[0:3], omega_base
+            else:
+                pp, Rp, vp, wp = (
+                    pos[link.parent],
+                    rot[link.parent],
+                    lin[link.parent],
+                    ang[link.parent],
+                )
+                R = Rp @ ca.DM(link.rot_parent)
+                p = pp + Rp @ ca.DM(link.pos_parent)
+                vo, w = vp + ca.cross(wp, p - pp), wp
+                if link.joint_index is not None:
+                    anchor_world = p + R @ ca.DM(link.joint_anchor)
+                    angle = qj[link.joint_index] - link.joint_ref
+                    R = R @ _axis_rotation(link.joint_axis, angle)
+                    p = anchor_world - R @ ca.DM(link.joint_anchor)
+                    w = wp + (R @ ca.DM(link.joint_axis)) * vj[link.joint_index]
+                    # The anchor moves with the parent; the child turns about it.
+                    vo = vp + ca.cross(wp, anchor_world - pp) + ca.cross(w, p - anchor_world)
+            pos.append(p)
+            rot.append(R)
+            lin.append(vo)
+            ang.append(w)
+
+        mass = ca.DM([link.mass_kg for link in self._links])
+        com_links = [pos[i] + rot[i] @ ca.DM(lk.com_local) for i, lk in enumerate(self._links)]
+        vel_links = [
+            lin[i] + ca.cross(ang[i], com_links[i] - pos[i]) for i in range(len(self._links))
+        ]
+        total = float(ca.sum1(mass))
+        com = sum((mass[i] * com_links[i] for i in range(len(self._links))), ca.SX.zeros(3)) / total
+        linear_momentum = sum(
+            (mass[i] * vel_links[i] for i in range(len(self._links))), ca.SX.zeros(3)
+        )
+        com_vel = linear_momentum / total
+        angular = ca.SX.zeros(3)
+        for i, link in enumerate(self._links):
+            inertia_world = rot[i] @ ca.DM(link.inertia_local) @ rot[i].T
+            angular += mass[i] * ca.cross(com_links[i] - com, vel_links[i]) + inertia_world @ ang[i]
+
+        m = self.robot.model
+        shank_index = {lk.body_id: i for i, lk in enumerate(self._links)}
+        feet_p: list[Expr] = []
+        feet_v: list[Expr] = []
+        for name in FOOT_SITE_NAMES:
+            sid = self.robot.site_id(name)
+            i = shank_index[int(m.site_bodyid[sid])]
+            site_local = ca.DM(np.array(m.site_pos[sid], dtype=float))
+            fp = pos[i] + rot[i] @ site_local
+            feet_p.append(fp)
+            feet_v.append(lin[i] + ca.cross(ang[i], fp - pos[i]))
+        foot_pos = ca.horzcat(*feet_p)
+        foot_vel = ca.horzcat(*feet_v)
+        foot_vel_stacked = ca.vertcat(*feet_v)
+        foot_jac = ca.jacobian(foot_vel_stacked, v)
+        leg_jac = ca.vertcat(
+            *[ca.jacobian(feet_p[k], qj[3 * k : 3 * k + 3]) for k in range(len(LEG_NAMES))]
+        )
+
+        points, self.collision_point_names = self._collision_points_local()
+        coll = ca.horzcat(*[pos[i] + rot[i] @ ca.DM(pt) for i, pt in points])
+
+        self.com_pos = ca.Function("com_pos", [q], [com], ["q"], ["com_pos_world"])
+        self.com_vel = ca.Function("com_vel", [q, v], [com_vel], ["q", "v"], ["com_vel_world"])
+        self.foot_pos = ca.Function("foot_pos", [q], [foot_pos], ["q"], ["foot_pos_world"])
+        self.foot_vel = ca.Function("foot_vel", [q, v], [foot_vel], ["q", "v"], ["foot_vel_world"])
+        self.foot_jacobian = ca.Function("foot_jacobian", [q], [foot_jac], ["q"], ["J_foot"])
+        self.leg_jacobian = ca.Function("leg_jacobian", [q], [leg_jac], ["q"], ["J_leg"])
+        self.collision_points = ca.Function(
+            "collision_points", [q], [coll], ["q"], ["collision_pos_world"]
+        )
+        self.centroidal_momentum = ca.Function(
+            "centroidal_momentum", [q, v], [angular], ["q", "v"], ["h_world"]
+        )
+        self.linear_momentum = ca.Function(
+            "linear_momentum", [q, v], [linear_momentum], ["q", "v"], ["p_world"]
+        )

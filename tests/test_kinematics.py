@@ -1,0 +1,127 @@
+"""Symbolic kinematics and centroidal momentum against MuJoCo and finite differences."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from omnijump.errors import InvalidInputError
+from omnijump.robot import LEG_NAMES, Robot, SymbolicKinematics
+from omnijump.robot.checks import compare_with_mujoco, random_state
+
+TOL = 1e-8
+N_STATES = 24
+
+
+@pytest.mark.parametrize("layout", ["quaternion", "euler"])
+def test_matches_mujoco_at_random_states(layout: str, request: pytest.FixtureRequest) -> None:
+    kin: SymbolicKinematics = request.getfixturevalue(
+        "kin_euler" if layout == "euler" else "kin_quat"
+    )
+    check = compare_with_mujoco(kin, n_samples=N_STATES, seed=7)
+    assert check.n_samples == N_STATES
+    assert check.com_err_m < TOL
+    assert check.foot_err_m < TOL
+    assert check.collision_err_m < TOL
+    assert check.angmom_err < TOL
+    assert check.linmom_err < TOL
+    assert check.foot_jacobian_err < TOL
+
+
+def test_momentum_is_not_trivially_zero(kin_quat: SymbolicKinematics) -> None:
+    """Guard against a comparison that passes because both sides vanish."""
+    s = random_state(kin_quat, np.random.default_rng(3))
+    h = np.array(kin_quat.centroidal_momentum(s.q, s.v)).ravel()
+    assert np.linalg.norm(h) > 1e-2
+
+
+def _central_difference(f, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    cols = []
+    for i in range(x.size):
+        dx = np.zeros_like(x)
+        dx[i] = eps
+        cols.append((f(x + dx) - f(x - dx)) / (2 * eps))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_leg_jacobians_match_finite_differences(kin_quat: SymbolicKinematics, seed: int) -> None:
+    s = random_state(kin_quat, np.random.default_rng(seed))
+    J = np.array(kin_quat.leg_jacobian(s.q))
+    assert J.shape == (12, 3)
+    for k in range(len(LEG_NAMES)):
+        cols = slice(7 + 3 * k, 10 + 3 * k)
+
+        def foot(x: np.ndarray, k: int = k, cols: slice = cols) -> np.ndarray:
+            q = s.q.copy()
+            q[cols] = x
+            return np.array(kin_quat.foot_pos(q))[:, k]
+
+        fd = _central_difference(foot, s.q[cols])
+        np.testing.assert_allclose(J[3 * k : 3 * k + 3], fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_euler_foot_jacobian_is_d_foot_d_q(kin_euler: SymbolicKinematics, seed: int) -> None:
+    """In the Euler layout v = dq/dt, so the foot Jacobian is the derivative wrt q."""
+    s = random_state(kin_euler, np.random.default_rng(seed))
+    J = np.array(kin_euler.foot_jacobian(s.q))
+
+    def feet(q: np.ndarray) -> np.ndarray:
+        return np.array(kin_euler.foot_pos(q)).T.ravel()
+
+    np.testing.assert_allclose(J, _central_difference(feet, s.q), atol=1e-7)
+
+
+def test_leg_jacobian_gives_static_torques(kin_quat: SymbolicKinematics, robot: Robot) -> None:
+    """Standing still, J^T f for the weight share of a foot gives hip and knee torques of the
+    signs the stand pose needs and well inside the motor limits."""
+    q = robot.stand_qpos
+    J = np.array(kin_quat.leg_jacobian(q))
+    f_ground = np.array([0.0, 0.0, robot.total_mass_kg * 9.81 / 4])
+    tau = -J[3:6].T @ f_ground  # FL leg: motors push the foot down with -f
+    assert np.all(np.abs(tau) < robot.torque_limit_nm[:3])
+    assert abs(tau[2]) > 1.0  # the knee carries the load
+
+
+def test_collision_points(kin_quat: SymbolicKinematics, robot: Robot) -> None:
+    names = kin_quat.collision_point_names
+    assert len(names) == 12 and names[-4:] == [f"{leg}_knee" for leg in LEG_NAMES]
+    pts = np.array(kin_quat.collision_points(robot.stand_qpos))
+    assert pts.shape == (3, 12)
+    # Standing, the trunk box spans 0.38 x 0.098 x 0.10 m around the base position.
+    corners = pts[:, :8]
+    np.testing.assert_allclose(np.ptp(corners, axis=1), [0.38, 0.098, 0.10], atol=1e-12)
+
+
+def test_usable_inside_an_optimisation(kin_euler: SymbolicKinematics, robot: Robot) -> None:
+    """IPOPT on MX: put the FL foot 5 cm further forward by moving only the FL joints."""
+    q0 = robot.stand_qpos
+    q_euler = np.concatenate([q0[:3], np.zeros(3), q0[7:]])
+    target = np.array(kin_euler.foot_pos(q_euler))[:, 1] + np.array([0.05, 0.0, 0.0])
+    x = ca.MX.sym("x", 3)
+    q = ca.vertcat(ca.DM(q_euler[:9]), x, ca.DM(q_euler[12:]))
+    err = kin_euler.foot_pos(q)[:, 1] - target
+    solver = ca.nlpsol(
+        "ik",
+        "ipopt",
+        {"x": x, "f": ca.sumsqr(err)},
+        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}},
+    )
+    sol = solver(x0=q_euler[9:12])
+    assert solver.stats()["success"]
+    q_sol = q_euler.copy()
+    q_sol[9:12] = np.array(sol["x"]).ravel()
+    np.testing.assert_allclose(np.array(kin_euler.foot_pos(q_sol))[:, 1], target, atol=1e-6)
+
+
+def test_unknown_layout_is_rejected(robot: Robot) -> None:
+    with pytest.raises(InvalidInputError, match="base"):
+        SymbolicKinematics(robot, "matrix")
+
+
+@pytest.mark.slow
+def test_matches_mujoco_at_many_states(
+    kin_quat: SymbolicKinematics, kin_euler: SymbolicKinematics
+) -> None:
+    for kin in (kin_quat, kin_euler):
+        assert compare_with_mujoco(kin, n_samples=500, seed=11).max_error < TOL
