@@ -1,0 +1,5 @@
+"""``python -m omnijump`` runs the command line."""
+
+from omnijump.cli.main import main
+
+main()

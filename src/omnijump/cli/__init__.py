@@ -1,0 +1,1 @@
+"""The ``omnijump`` command line."""

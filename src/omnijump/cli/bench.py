@@ -1,0 +1,26 @@
+"""``omnijump bench ...``: speed and accuracy benchmarks, recorded in docs/BENCHMARKS.md."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def register(commands: Any) -> None:
+    group = commands.add_parser("bench", help="run a benchmark and print its figures")
+    sub = group.add_subparsers(title="benchmarks", metavar="BENCHMARK", required=True)
+    kin = sub.add_parser("kinematics", help="build and evaluation time of the symbolic model")
+    kin.add_argument("--repeats", type=int, default=2000, help="timed calls per function")
+    kin.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    kin.set_defaults(handler=run_kinematics)
+
+
+def run_kinematics(args: argparse.Namespace) -> int:
+    from omnijump.bench.kinematics import bench_kinematics, format_kinematics
+
+    results = bench_kinematics(repeats=args.repeats)
+    print(format_kinematics(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0

@@ -1,0 +1,45 @@
+"""The ``omnijump`` command: entry point, sub-commands and error handling.
+
+User mistakes (a bad argument, a missing file) end with one ``omnijump: error: ...`` line on
+stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from omnijump import __version__
+from omnijump.cli import bench, demo, robot
+from omnijump.errors import OmnijumpError
+
+EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="omnijump",
+        description="Quadruped motion planning with omnidirectional jumps (Mini Cheetah, MuJoCo).",
+    )
+    parser.add_argument("--version", action="version", version=f"omnijump {__version__}")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
+    demo.register(commands)
+    robot.register(commands)
+    bench.register(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run the CLI; exits 0 on success, 1 when a self-check fails, 2 on a user error."""
+    args = build_parser().parse_args(argv)
+    try:
+        code = int(args.handler(args))
+    except OmnijumpError as exc:
+        print(f"omnijump: error: {exc}", file=sys.stderr)
+        sys.exit(EXIT_USER_ERROR)
+    except KeyboardInterrupt:
+        print("omnijump: interrupted", file=sys.stderr)
+        sys.exit(EXIT_INTERRUPTED)
+    sys.exit(code)

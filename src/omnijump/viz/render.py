@@ -1,0 +1,108 @@
+"""Headless rendering of the robot with MuJoCo's offscreen renderer (adapter).
+
+Set ``MUJOCO_GL=egl`` (the CLI does so when unset) to render without a display or GPU;
+MuJoCo reads the variable when it is first imported.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+from PIL import Image
+
+from omnijump.errors import InvalidInputError, RenderError
+from omnijump.robot.model import Robot
+
+_MAX_SIDE_PX = 4096
+
+
+def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
+    """The robot on a checkered floor, lit, with an offscreen buffer of the asked size."""
+    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    spec.visual.global_.offwidth = max(width, 640)
+    spec.visual.global_.offheight = max(height, 480)
+    spec.visual.quality.shadowsize = 4096
+    sky = spec.add_texture()
+    sky.name = "sky"
+    sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
+    sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+    sky.width = sky.height = 256
+    sky.rgb1 = [0.55, 0.70, 0.90]
+    sky.rgb2 = [0.95, 0.97, 1.00]
+    tex = spec.add_texture()
+    tex.name = "grid"
+    tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+    tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+    tex.width = tex.height = 512
+    tex.rgb1 = [0.82, 0.84, 0.86]
+    tex.rgb2 = [0.70, 0.72, 0.75]
+    mat = spec.add_material()
+    mat.name = "grid"
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    mat.texrepeat = [8, 8]
+    mat.texuniform = True
+    floor = spec.worldbody.add_geom()
+    floor.name = "floor"
+    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [5, 5, 0.1]
+    floor.material = "grid"
+    light = spec.worldbody.add_light()
+    light.pos = [0.5, -0.5, 2.5]
+    light.dir = [-0.2, 0.2, -1.0]
+    light.castshadow = True
+    return spec.compile()
+
+
+def render_qpos(
+    robot: Robot,
+    qpos: NDArray[np.float64],
+    out_path: str | Path,
+    *,
+    width: int = 800,
+    height: int = 600,
+    azimuth_deg: float = 135.0,
+    elevation_deg: float = -18.0,
+    distance_m: float = 1.3,
+) -> Path:
+    """Render the robot at ``qpos`` to a PNG file and return its path."""
+    for name, value in (("width", width), ("height", height)):
+        if not 16 <= value <= _MAX_SIDE_PX:
+            raise InvalidInputError(
+                name, value, f"an integer number of pixels in 16..{_MAX_SIDE_PX}"
+            )
+    qpos = np.asarray(qpos, dtype=float)
+    if qpos.shape != (robot.model.nq,) or not np.all(np.isfinite(qpos)):
+        raise InvalidInputError("qpos", qpos.shape, f"{robot.model.nq} finite numbers")
+    out = Path(out_path)
+    if out.suffix.lower() != ".png":
+        raise InvalidInputError("out", str(out), "a file name ending in .png")
+    model = _viewing_model(robot, width, height)
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = data.subtree_com[robot.trunk_id]
+    camera.azimuth = azimuth_deg
+    camera.elevation = elevation_deg
+    camera.distance = distance_m
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # GL back-ends fail with assorted exception types
+        raise RenderError(f"could not create an OpenGL context ({exc}); set MUJOCO_GL=egl") from exc
+    try:
+        renderer.update_scene(data, camera=camera)
+        pixels = renderer.render()
+    finally:
+        renderer.close()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(pixels).save(out)
+    return out.resolve()
+
+
+def render_pose(robot: Robot, pose: str, out_path: str | Path, **kwargs: float) -> Path:
+    """Render a named keyframe of the MJCF (``stand``, ``fold``)."""
+    return render_qpos(robot, robot.keyframe_qpos(pose), out_path, **kwargs)  # type: ignore[arg-type]

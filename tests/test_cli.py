@@ -1,0 +1,123 @@
+"""The command line as a user runs it: exit codes, JSON last lines, files, clear errors."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from omnijump.robot.model import default_mjcf_path
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    return subprocess.run(
+        [sys.executable, "-m", "omnijump", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+        env=env,
+        check=False,
+    )
+
+
+def assert_user_error(result: subprocess.CompletedProcess[str], *words: str) -> None:
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in result.stderr
+
+
+def test_robot_info_json_reports_published_numbers() -> None:
+    result = run_cli("robot", "info", "--json")
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout.strip().splitlines()[-1])
+    assert info["total_mass_kg"] == pytest.approx(8.9, rel=0.01)
+    assert info["thigh_length_m"] == pytest.approx(0.209)
+    assert info["shank_length_m"] == pytest.approx(0.195)
+    assert info["abad_offset_m"] == pytest.approx(0.062)
+    assert info["torque_limit_nm"] == [17.0, 17.0, 26.0]
+    assert Path(info["mjcf_path"]).is_absolute()
+    assert Path(info["mjcf_path"]) == default_mjcf_path()
+
+
+def test_robot_info_text() -> None:
+    result = run_cli("robot", "info")
+    assert result.returncode == 0, result.stderr
+    assert "total mass          8.912 kg" in result.stdout
+    assert "17.0 / 17.0 / 26.0 N m" in result.stdout
+
+
+def test_robot_render_writes_a_picture_of_the_robot(tmp_path: Path) -> None:
+    out = tmp_path / "stand.png"
+    result = run_cli(
+        "robot", "render", "--pose", "stand", "--out", str(out), "--width", "320", "--height", "240"
+    )
+    assert result.returncode == 0, result.stderr
+    image = np.asarray(Image.open(out).convert("RGB"), dtype=float)
+    assert image.shape == (240, 320, 3)
+    # The dark robot sits in the middle of a light floor and sky: the centre is darker.
+    centre = image[80:160, 110:210].mean()
+    assert centre < image.mean() - 10
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("robot", "render", "--pose", "sit"), ("pose", "stand", "fold")),
+        (("robot", "render", "--out", "x.jpg"), ("out", ".png")),
+        (("robot", "render", "--width", "5"), ("width",)),
+        (("robot", "render", "--width", "wide"), ("--width", "invalid int")),
+        (("robot", "info", "--mjcf", "/nonexistent/robot.xml"), ("not found",)),
+        (("robot", "info", "--bogus"), ("unrecognized arguments",)),
+        (("fly",), ("invalid choice",)),
+        ((), ("COMMAND",)),
+    ],
+)
+def test_user_errors_are_clear(
+    args: tuple[str, ...], words: tuple[str, ...], tmp_path: Path
+) -> None:
+    assert_user_error(run_cli(*args, cwd=tmp_path), *words)
+
+
+def test_malformed_mjcf_is_a_user_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><bad")
+    assert_user_error(run_cli("robot", "info", "--mjcf", str(bad)), "could not load")
+
+
+def test_demo_writes_its_report(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    result = run_cli("demo", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert (out / "stand.png").is_file()
+    report = json.loads((out / "report.json").read_text())
+    assert report["symbolic_check"]["max_error"] < 1e-8
+    assert "report:" in result.stdout.splitlines()[-1]
+    assert (out / "report.md").is_file()
+
+
+def test_demo_refuses_a_file_as_folder(tmp_path: Path) -> None:
+    target = tmp_path / "taken"
+    target.write_text("")
+    assert_user_error(run_cli("demo", "--out", str(target)), "--out", "folder")
+
+
+def test_bench_kinematics_reports_every_function() -> None:
+    result = run_cli("bench", "kinematics", "--repeats", "10", "--json")
+    assert result.returncode == 0, result.stderr
+    results = json.loads(result.stdout.strip().splitlines()[-1])
+    for layout in ("quaternion", "euler"):
+        r = results["layouts"][layout]
+        assert set(r["eval_us"]) == set(r["instructions"])
+        assert all(v > 0 for v in r["eval_us"].values())
+    assert results["machine"]["cores"] >= 1
+
+
+def test_bench_rejects_too_few_repeats() -> None:
+    assert_user_error(run_cli("bench", "kinematics", "--repeats", "2"), "--repeats")
