@@ -1,6 +1,7 @@
 """Symbolic kinematics and centroidal momentum against MuJoCo and finite differences."""
 
 import casadi as ca
+import mujoco
 import numpy as np
 import pytest
 
@@ -85,12 +86,31 @@ def test_leg_jacobian_gives_static_torques(kin_quat: SymbolicKinematics, robot: 
 
 def test_collision_points(kin_quat: SymbolicKinematics, robot: Robot) -> None:
     names = kin_quat.collision_point_names
-    assert len(names) == 12 and names[-4:] == [f"{leg}_knee" for leg in LEG_NAMES]
+    assert len(names) == 18 and names[-4:] == [f"{leg}_knee" for leg in LEG_NAMES]
     pts = np.array(kin_quat.collision_points(robot.stand_qpos))
-    assert pts.shape == (3, 12)
+    assert pts.shape == (3, 18)
     # Standing, the trunk box spans 0.38 x 0.098 x 0.10 m around the base position.
     corners = pts[:, :8]
     np.testing.assert_allclose(np.ptp(corners, axis=1), [0.38, 0.098, 0.10], atol=1e-12)
+    bottom = pts[:, 8:14]
+    np.testing.assert_allclose(bottom[2], robot.stand_qpos[2] - 0.05, atol=1e-12)
+
+
+def test_trunk_corners_match_mujoco_geom(kin_quat: SymbolicKinematics, robot: Robot) -> None:
+    """Corners from the trunk geom's own pose in MuJoCo, independently of the body frame."""
+    s = random_state(kin_quat, np.random.default_rng(5))
+    data = mujoco.MjData(robot.model)
+    data.qpos[:] = s.qpos
+    mujoco.mj_kinematics(robot.model, data)
+    gid = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_GEOM, "trunk_box")
+    half = robot.model.geom_size[gid]
+    xmat = data.geom_xmat[gid].reshape(3, 3)
+    pts = np.array(kin_quat.collision_points(s.q))
+    for k, name in enumerate(kin_quat.collision_point_names[:8]):
+        signs = np.array([1.0 if c == "+" else -1.0 for c in name.removeprefix("trunk_corner_")])
+        np.testing.assert_allclose(
+            pts[:, k], data.geom_xpos[gid] + xmat @ (half * signs), atol=1e-12
+        )
 
 
 def test_usable_inside_an_optimisation(kin_euler: SymbolicKinematics, robot: Robot) -> None:

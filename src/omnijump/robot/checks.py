@@ -19,7 +19,7 @@ from omnijump.robot.kinematics import (
     angular_velocity_from_rpy_rates,
     rotation_from_rpy,
 )
-from omnijump.robot.model import FOOT_SITE_NAMES, LEG_NAMES, TRUNK_GEOM_NAME, FloatArray
+from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
 
 
 @dataclass(frozen=True)
@@ -87,24 +87,12 @@ def random_state(kin: SymbolicKinematics, rng: np.random.Generator) -> RandomSta
     return RandomState(q=q, v=v, qpos=qpos, qvel=qvel)
 
 
-def _corner_signs(name: str) -> FloatArray:
-    signs = name.removeprefix("trunk_corner_")
-    return np.array([1.0 if c == "+" else -1.0 for c in signs])
-
-
 def mujoco_collision_points(kin: SymbolicKinematics, data: mujoco.MjData) -> FloatArray:
     """(3, K) the collision points of ``kin`` as MuJoCo places them (after mj_forward)."""
-    m = kin.robot.model
-    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, TRUNK_GEOM_NAME)
-    half = m.geom_size[gid]
-    xmat = data.geom_xmat[gid].reshape(3, 3)
-    shank = {f"{leg}_knee": kin.robot.body_id(f"{leg}_shank") for leg in LEG_NAMES}
-    cols = []
-    for name in kin.collision_point_names:
-        if name.startswith("trunk_corner_"):
-            cols.append(data.geom_xpos[gid] + xmat @ (half * _corner_signs(name)))
-        else:
-            cols.append(data.xpos[shank[name]])
+    cols = [
+        data.xpos[b] + data.xmat[b].reshape(3, 3) @ local
+        for b, local in zip(kin.collision_point_bodies, kin.collision_point_local_m, strict=True)
+    ]
     return np.array(cols).T
 
 

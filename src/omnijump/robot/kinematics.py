@@ -113,8 +113,9 @@ class SymbolicKinematics:
     - ``foot_jacobian(q) -> (12, nv)`` rows 3k..3k+2 map ``v`` to foot k's world velocity.
     - ``leg_jacobian(q) -> (12, 3)`` rows 3k..3k+2: d foot_k / d (its 3 joint angles), world
       frame; joint torques for a force f on foot k are ``J_k.T @ f``.
-    - ``collision_points(q) -> (3, K)`` trunk-box corners then knees, see
-      :attr:`collision_point_names`.
+    - ``collision_points(q) -> (3, K)`` trunk-box corners, trunk bottom-edge points, knees;
+      see :attr:`collision_point_names` (and ``collision_point_bodies`` /
+      ``collision_point_local_m`` for where each sits on the robot).
     - ``centroidal_momentum(q, v) -> (3,)`` angular momentum of every link about the
       whole-robot CoM, world frame (MuJoCo's ``subtree_angmom`` of the trunk).
     - ``linear_momentum(q, v) -> (3,)``.
@@ -181,7 +182,11 @@ class SymbolicKinematics:
         return links
 
     def _collision_points_local(self) -> tuple[list[tuple[int, FloatArray]], list[str]]:
-        """(link index, point in link frame) for trunk-box corners and knee joints."""
+        """(link index, point in link frame): trunk-box corners, bottom edges, knee joints.
+
+        The bottom-edge points (at -1/2, 0 and +1/2 of the half length) keep a terrain edge
+        from passing between two corners of a pitched trunk.
+        """
         m = self.robot.model
         gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, TRUNK_GEOM_NAME)
         half = np.array(m.geom_size[gid], dtype=float)
@@ -190,14 +195,22 @@ class SymbolicKinematics:
         trunk_index = 0
         points: list[tuple[int, FloatArray]] = []
         names: list[str] = []
+
+        def sign(s: float) -> str:
+            return "+" if s > 0 else "-"
+
         for sx, sy, sz in itertools.product((1, -1), repeat=3):
-            corner = centre + R_geom @ (half * np.array([sx, sy, sz]))
-            points.append((trunk_index, corner))
-            names.append("trunk_corner_" + "".join("+" if s > 0 else "-" for s in (sx, sy, sz)))
+            points.append((trunk_index, centre + R_geom @ (half * np.array([sx, sy, sz]))))
+            names.append(f"trunk_corner_{sign(sx)}{sign(sy)}{sign(sz)}")
+        for fx, sy in itertools.product((0.5, 0.0, -0.5), (1, -1)):
+            points.append((trunk_index, centre + R_geom @ (half * np.array([fx, sy, -1.0]))))
+            names.append(f"trunk_bottom_{fx:+.1f}{sign(sy)}")
         body_index = {link.body_id: i for i, link in enumerate(self._links)}
         for leg in LEG_NAMES:
             points.append((body_index[self.robot.body_id(f"{leg}_shank")], np.zeros(3)))
             names.append(f"{leg}_knee")
+        self.collision_point_bodies = [self._links[i].body_id for i, _ in points]
+        self.collision_point_local_m = [pt for _, pt in points]
         return points, names
 
     # ------------------------------------------------------------------ graph
