@@ -18,7 +18,7 @@ Two layouts of the floating base are offered:
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import Any
 
@@ -62,6 +62,24 @@ class _Link:
     mass_kg: float
     com_local: FloatArray
     inertia_local: FloatArray  # 3x3 about the link CoM, body frame
+
+
+def _fuse(link: _Link, mass: float, com: FloatArray, inertia: FloatArray) -> _Link:
+    """``link`` with a rigidly attached body (mass, CoM and inertia about it, link frame)."""
+    total = link.mass_kg + mass
+    com_total = (link.mass_kg * link.com_local + mass * com) / total
+
+    def shifted(m: float, c: FloatArray, inertia_c: FloatArray) -> FloatArray:
+        d = c - com_total
+        return inertia_c + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+
+    return replace(
+        link,
+        mass_kg=total,
+        com_local=com_total,
+        inertia_local=shifted(link.mass_kg, link.com_local, link.inertia_local)
+        + shifted(mass, com, inertia),
+    )
 
 
 def _quat_to_rot_np(quat: FloatArray) -> FloatArray:
@@ -130,56 +148,79 @@ class SymbolicKinematics:
         self.total_mass_kg = robot.total_mass_kg
         self.nq = NQ_BASE + N_JOINTS if self.base is BaseLayout.QUATERNION else 6 + N_JOINTS
         self.nv = NV_BASE + N_JOINTS
-        self._links = self._read_tree(robot)
+        self._links, self._frame_of = self._read_tree(robot)
         self._build()
 
     # ------------------------------------------------------------------ model reading
     @staticmethod
-    def _read_tree(robot: Robot) -> list[_Link]:
+    def _read_tree(
+        robot: Robot,
+    ) -> tuple[list[_Link], dict[int, tuple[int, FloatArray, FloatArray]]]:
+        """The links of the robot, with jointless bodies (the rotors) fused into their parents.
+
+        Fusing is exact for rigidly attached bodies and halves the size of the graphs. Returns
+        the links and, for every body id, (link index, R, p): the body frame in its link's.
+        """
         m = robot.model
         trunk = robot.trunk_id
-        index_of: dict[int, int] = {}
+        frame_of: dict[int, tuple[int, FloatArray, FloatArray]] = {}
         links: list[_Link] = []
         # MuJoCo numbers bodies so that a parent always precedes its children.
         for b in range(trunk, m.nbody):
             parent_body = int(m.body_parentid[b])
-            if b != trunk and parent_body not in index_of:
+            if b != trunk and parent_body not in frame_of:
                 continue  # not part of the robot's tree
-            joint_index: int | None = None
-            axis = np.zeros(3)
-            anchor = np.zeros(3)
-            ref = 0.0
-            if b != trunk:
-                if m.body_jntnum[b] > 1:
-                    raise RobotModelError(f"body {m.body(b).name!r}: at most one joint supported")
-                if m.body_jntnum[b] == 1:
-                    j = int(m.body_jntadr[b])
-                    if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
-                        raise RobotModelError(
-                            f"body {m.body(b).name!r}: only hinge joints supported"
-                        )
-                    joint_index = int(m.jnt_qposadr[j]) - NQ_BASE
-                    axis = np.array(m.jnt_axis[j], dtype=float)
-                    anchor = np.array(m.jnt_pos[j], dtype=float)
-                    ref = float(m.qpos0[m.jnt_qposadr[j]])
             R_inertial = _quat_to_rot_np(m.body_iquat[b])
+            mass = float(m.body_mass[b])
+            com = np.array(m.body_ipos[b], dtype=float)
+            inertia = R_inertial @ np.diag(m.body_inertia[b]) @ R_inertial.T
+            if b == trunk:
+                links.append(
+                    _Link(
+                        b,
+                        -1,
+                        np.zeros(3),
+                        np.eye(3),
+                        None,
+                        np.zeros(3),
+                        np.zeros(3),
+                        0.0,
+                        mass,
+                        com,
+                        inertia,
+                    )
+                )
+                frame_of[b] = (0, np.eye(3), np.zeros(3))
+                continue
+            if m.body_jntnum[b] > 1:
+                raise RobotModelError(f"body {m.body(b).name!r}: at most one joint supported")
+            parent_link, R_pl, p_pl = frame_of[parent_body]
+            R = R_pl @ _quat_to_rot_np(m.body_quat[b])
+            p = p_pl + R_pl @ np.array(m.body_pos[b], dtype=float)
+            if m.body_jntnum[b] == 0:
+                links[parent_link] = _fuse(links[parent_link], mass, p + R @ com, R @ inertia @ R.T)
+                frame_of[b] = (parent_link, R, p)
+                continue
+            j = int(m.body_jntadr[b])
+            if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+                raise RobotModelError(f"body {m.body(b).name!r}: only hinge joints supported")
             links.append(
                 _Link(
                     body_id=b,
-                    parent=-1 if b == trunk else index_of[parent_body],
-                    pos_parent=np.array(m.body_pos[b], dtype=float),
-                    rot_parent=_quat_to_rot_np(m.body_quat[b]),
-                    joint_index=joint_index,
-                    joint_axis=axis,
-                    joint_anchor=anchor,
-                    joint_ref=ref,
-                    mass_kg=float(m.body_mass[b]),
-                    com_local=np.array(m.body_ipos[b], dtype=float),
-                    inertia_local=R_inertial @ np.diag(m.body_inertia[b]) @ R_inertial.T,
+                    parent=parent_link,
+                    pos_parent=p,
+                    rot_parent=R,
+                    joint_index=int(m.jnt_qposadr[j]) - NQ_BASE,
+                    joint_axis=np.array(m.jnt_axis[j], dtype=float),
+                    joint_anchor=np.array(m.jnt_pos[j], dtype=float),
+                    joint_ref=float(m.qpos0[m.jnt_qposadr[j]]),
+                    mass_kg=mass,
+                    com_local=com,
+                    inertia_local=inertia,
                 )
             )
-            index_of[b] = len(links) - 1
-        return links
+            frame_of[b] = (len(links) - 1, np.eye(3), np.zeros(3))
+        return links, frame_of
 
     def _collision_points_local(self) -> tuple[list[tuple[int, FloatArray]], list[str]]:
         """(link index, point in link frame): trunk-box corners, bottom edges, knee joints.
@@ -205,9 +246,9 @@ class SymbolicKinematics:
         for fx, sy in itertools.product((0.5, 0.0, -0.5), (1, -1)):
             points.append((trunk_index, centre + R_geom @ (half * np.array([fx, sy, -1.0]))))
             names.append(f"trunk_bottom_{fx:+.1f}{sign(sy)}")
-        body_index = {link.body_id: i for i, link in enumerate(self._links)}
         for leg in LEG_NAMES:
-            points.append((body_index[self.robot.body_id(f"{leg}_shank")], np.zeros(3)))
+            i, _, p_bl = self._frame_of[self.robot.body_id(f"{leg}_shank")]
+            points.append((i, p_bl))
             names.append(f"{leg}_knee")
         self.collision_point_bodies = [self._links[i].body_id for i, _ in points]
         self.collision_point_local_m = [pt for _, pt in points]
@@ -230,14 +271,19 @@ class SymbolicKinematics:
         qj = q[self.nq - N_JOINTS :]
         vj = v[NV_BASE:]
         p_base, R_base, omega_base = self._base_state(q, v)
+        omega_trunk = R_base.T @ omega_base
 
+        # The tree is walked in the trunk frame (trunk at the origin, at rest but turning at
+        # omega_trunk) and only the results are moved to the world: p = p_base + R p_trunk,
+        # v = v_base + R v_trunk, h = R h_trunk. Each expression then depends on the base
+        # pose through one rotation only, which keeps the optimiser's Hessians small.
         pos: list[Expr] = []
         rot: list[Expr] = []
         lin: list[Expr] = []
         ang: list[Expr] = []
         for link in self._links:
             if link.parent < 0:
-                p, R, vo, w = p_base, R_base, v[0:3], omega_base
+                p, R, vo, w = ca.SX.zeros(3), ca.SX.eye(3), ca.SX.zeros(3), omega_trunk
             else:
                 pp, Rp, vp, wp = (
                     pos[link.parent],
@@ -249,17 +295,23 @@ class SymbolicKinematics:
                 p = pp + Rp @ ca.DM(link.pos_parent)
                 vo, w = vp + ca.cross(wp, p - pp), wp
                 if link.joint_index is not None:
-                    anchor_world = p + R @ ca.DM(link.joint_anchor)
+                    anchor = p + R @ ca.DM(link.joint_anchor)
                     angle = qj[link.joint_index] - link.joint_ref
                     R = R @ _axis_rotation(link.joint_axis, angle)
-                    p = anchor_world - R @ ca.DM(link.joint_anchor)
+                    p = anchor - R @ ca.DM(link.joint_anchor)
                     w = wp + (R @ ca.DM(link.joint_axis)) * vj[link.joint_index]
                     # The anchor moves with the parent; the child turns about it.
-                    vo = vp + ca.cross(wp, anchor_world - pp) + ca.cross(w, p - anchor_world)
+                    vo = vp + ca.cross(wp, anchor - pp) + ca.cross(w, p - anchor)
             pos.append(p)
             rot.append(R)
             lin.append(vo)
             ang.append(w)
+
+        def to_world(point_trunk: Expr) -> Expr:
+            return p_base + R_base @ point_trunk
+
+        def vel_to_world(vel_trunk: Expr) -> Expr:
+            return v[0:3] + R_base @ vel_trunk
 
         mass = ca.DM([link.mass_kg for link in self._links])
         com_links = [pos[i] + rot[i] @ ca.DM(lk.com_local) for i, lk in enumerate(self._links)]
@@ -267,27 +319,33 @@ class SymbolicKinematics:
             lin[i] + ca.cross(ang[i], com_links[i] - pos[i]) for i in range(len(self._links))
         ]
         total = float(ca.sum1(mass))
-        com = sum((mass[i] * com_links[i] for i in range(len(self._links))), ca.SX.zeros(3)) / total
-        linear_momentum = sum(
-            (mass[i] * vel_links[i] for i in range(len(self._links))), ca.SX.zeros(3)
+        com_t = (
+            sum((mass[i] * com_links[i] for i in range(len(self._links))), ca.SX.zeros(3)) / total
         )
-        com_vel = linear_momentum / total
-        angular = ca.SX.zeros(3)
+        com_vel_t = (
+            sum((mass[i] * vel_links[i] for i in range(len(self._links))), ca.SX.zeros(3)) / total
+        )
+        # About the CoM: sum_i m_i (c_i - c) x v_i = sum_i m_i c_i x v_i - M c x v_c. The right
+        # side keeps each link's term a function of its own leg only (sparser derivatives).
+        angular_t = -total * ca.cross(com_t, com_vel_t)
         for i, link in enumerate(self._links):
-            inertia_world = rot[i] @ ca.DM(link.inertia_local) @ rot[i].T
-            angular += mass[i] * ca.cross(com_links[i] - com, vel_links[i]) + inertia_world @ ang[i]
+            inertia = rot[i] @ ca.DM(link.inertia_local) @ rot[i].T
+            angular_t += mass[i] * ca.cross(com_links[i], vel_links[i]) + inertia @ ang[i]
+        com = to_world(com_t)
+        com_vel = vel_to_world(com_vel_t)
+        linear_momentum = total * com_vel
+        angular = R_base @ angular_t
 
         m = self.robot.model
-        shank_index = {lk.body_id: i for i, lk in enumerate(self._links)}
         feet_p: list[Expr] = []
         feet_v: list[Expr] = []
         for name in FOOT_SITE_NAMES:
             sid = self.robot.site_id(name)
-            i = shank_index[int(m.site_bodyid[sid])]
-            site_local = ca.DM(np.array(m.site_pos[sid], dtype=float))
+            i, R_bl, p_bl = self._frame_of[int(m.site_bodyid[sid])]
+            site_local = ca.DM(p_bl + R_bl @ np.array(m.site_pos[sid], dtype=float))
             fp = pos[i] + rot[i] @ site_local
-            feet_p.append(fp)
-            feet_v.append(lin[i] + ca.cross(ang[i], fp - pos[i]))
+            feet_p.append(to_world(fp))
+            feet_v.append(vel_to_world(lin[i] + ca.cross(ang[i], fp - pos[i])))
         foot_pos = ca.horzcat(*feet_p)
         foot_vel = ca.horzcat(*feet_v)
         foot_vel_stacked = ca.vertcat(*feet_v)
@@ -297,7 +355,7 @@ class SymbolicKinematics:
         )
 
         points, self.collision_point_names = self._collision_points_local()
-        coll = ca.horzcat(*[pos[i] + rot[i] @ ca.DM(pt) for i, pt in points])
+        coll = ca.horzcat(*[to_world(pos[i] + rot[i] @ ca.DM(pt)) for i, pt in points])
 
         self.com_pos = ca.Function("com_pos", [q], [com], ["q"], ["com_pos_world"])
         self.com_vel = ca.Function("com_vel", [q, v], [com_vel], ["q", "v"], ["com_vel_world"])
