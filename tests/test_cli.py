@@ -121,3 +121,79 @@ def test_bench_kinematics_reports_every_function() -> None:
 
 def test_bench_rejects_too_few_repeats() -> None:
     assert_user_error(run_cli("bench", "kinematics", "--repeats", "2"), "--repeats")
+
+
+def test_jump_command_solves_saves_and_plots(tmp_path: Path) -> None:
+    out, plot = tmp_path / "rot.npz", tmp_path / "rot.png"
+    result = run_cli(
+        "jump",
+        "--h-obs",
+        "0.22",
+        "--d-i",
+        "0.30",
+        "--psi-i",
+        "0",
+        "--d-f",
+        "0.20",
+        "--psi-f",
+        "-1.48",
+        "--out",
+        str(out),
+        "--plot",
+        str(plot),
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["status"] == "optimal"
+    assert summary["solve_time_s"] > 0 and summary["iterations"] > 0
+    assert 0.1 < summary["flight_time_s"] < 0.8
+    assert summary["check"]["agreement"] < 1e-6
+    assert out.is_file() and plot.is_file()
+    assert Image.open(plot).size[0] > 500
+
+
+def test_jump_command_reports_an_impossible_jump() -> None:
+    result = run_cli(
+        "jump",
+        "--h-obs",
+        "0.6",
+        "--d-i",
+        "0.3",
+        "--psi-i",
+        "0",
+        "--d-f",
+        "0.25",
+        "--psi-f",
+        "0",
+        "--json",
+    )
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    assert json.loads(result.stdout.strip().splitlines()[-1])["status"] != "optimal"
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("--d-i", "-0.3"), ("--d-i", "positive")),
+        (("--out", "x.json"), ("--out", ".npz")),
+        (("--plot", "x.pdf"), ("--plot", ".png")),
+        (("--h-obs", "nan"), ("h_obs_m", "finite")),
+    ],
+)
+def test_jump_command_input_errors(args: tuple[str, ...], words: tuple[str, ...]) -> None:
+    base = {"--h-obs": "0.2", "--d-i": "0.3", "--psi-i": "0", "--d-f": "0.25", "--psi-f": "0"}
+    extra = dict(zip(args[::2], args[1::2], strict=True))
+    argv = [x for k, v in {**base, **extra}.items() for x in (k, v)]
+    assert_user_error(run_cli("jump", *argv), *words)
+
+
+def test_bench_to_reports_the_reference_jumps() -> None:
+    result = run_cli("bench", "to", "--samples", "0", "--json")
+    assert result.returncode == 0, result.stderr
+    r = json.loads(result.stdout.strip().splitlines()[-1])
+    assert set(r["reference"]) == {"forward", "lateral", "rotational", "low", "twist"}
+    for key in ("solve_time_median_s", "solve_time_p95_s", "optimal_fraction", "samples"):
+        assert key in r
+    assert r["samples"] == 0

@@ -14,6 +14,13 @@ def register(commands: Any) -> None:
     kin.add_argument("--repeats", type=int, default=2000, help="timed calls per function")
     kin.add_argument("--json", action="store_true", help="end with one JSON object of results")
     kin.set_defaults(handler=run_kinematics)
+    to = sub.add_parser("to", help="solve time and success rate of the jump optimisation")
+    to.add_argument(
+        "--samples", type=int, default=50, help="core-region jumps besides the 5 references"
+    )
+    to.add_argument("--seed", type=int, default=0, help="seed of the core-region samples")
+    to.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    to.set_defaults(handler=run_to)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -21,6 +28,16 @@ def run_kinematics(args: argparse.Namespace) -> int:
 
     results = bench_kinematics(repeats=args.repeats)
     print(format_kinematics(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_to(args: argparse.Namespace) -> int:
+    from omnijump.bench.to import bench_to, format_to
+
+    results = bench_to(samples=args.samples, seed=args.seed)
+    print(format_to(results))
     if args.json:
         print(json.dumps(results))
     return 0

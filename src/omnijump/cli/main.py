@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from omnijump import __version__
-from omnijump.cli import bench, demo, robot
+from omnijump.cli import bench, demo, jump, robot
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     demo.register(commands)
     robot.register(commands)
+    jump.register(commands)
     bench.register(commands)
     return parser
 

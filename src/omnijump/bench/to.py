@@ -1,0 +1,91 @@
+"""``omnijump bench to``: solve time and success of the jump optimisation.
+
+N jumps drawn uniformly from the core region plus the five reference jumps, each solved from
+a cold start (the heuristic initial guess) on a problem built once.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from omnijump.bench.common import machine_info
+from omnijump.errors import InvalidInputError
+from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpProblem, sample_uniform
+
+
+def bench_to(samples: int = 50, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    if samples < 0:
+        raise InvalidInputError("--samples", samples, "a non-negative integer")
+    problem = JumpProblem()
+    jumps = list(REFERENCE_JUMPS.items()) + [
+        (f"core_{i}", p)
+        for i, p in enumerate(sample_uniform(np.random.default_rng(seed), samples, CORE_REGION))
+    ]
+    rows = []
+    t_start = time.perf_counter()
+    for done, (name, params) in enumerate(jumps, start=1):
+        traj = problem.solve(params)
+        rows.append(
+            {
+                "name": name,
+                "status": traj.status,
+                "solve_time_s": traj.info.solve_time_s,
+                "iterations": traj.info.iterations,
+                "params": params.as_dict(),
+            }
+        )
+        if progress:
+            rate = done / (time.perf_counter() - t_start)
+            eta = (len(jumps) - done) / rate
+            print(
+                f"\r  {done}/{len(jumps)} jumps, {rate:.1f}/s, ETA {eta:.0f} s", end="", flush=True
+            )
+    if progress:
+        print()
+    times = np.array([r["solve_time_s"] for r in rows])
+    iters = np.array([r["iterations"] for r in rows])
+    optimal = np.array([r["status"] == "optimal" for r in rows])
+    ref = rows[: len(REFERENCE_JUMPS)]
+    core = optimal[len(REFERENCE_JUMPS) :]
+    return {
+        "machine": machine_info(),
+        "samples": samples,
+        "seed": seed,
+        "build_time_s": problem.build_time_s,
+        "solve_time_median_s": float(np.median(times)),
+        "solve_time_p95_s": float(np.percentile(times, 95)),
+        "iterations_median": float(np.median(iters)),
+        "iterations_p95": float(np.percentile(iters, 95)),
+        "optimal_fraction": float(optimal.mean()),
+        "core_optimal_fraction": float(core.mean()) if core.size else float("nan"),
+        "reference": {
+            r["name"]: {k: r[k] for k in ("status", "solve_time_s", "iterations")} for r in ref
+        },
+        "failures": [r for r in rows if r["status"] != "optimal"],
+    }
+
+
+def format_to(r: dict[str, Any]) -> str:
+    lines = [
+        f"jump optimisation: {len(r['reference'])} reference jumps + {r['samples']} core-region "
+        f"samples (seed {r['seed']}), cold starts, problem built once in {r['build_time_s']:.1f} s",
+        f"  solve time     median {r['solve_time_median_s']:.3f} s, "
+        f"p95 {r['solve_time_p95_s']:.3f} s",
+        f"  iterations     median {r['iterations_median']:.0f}, p95 {r['iterations_p95']:.0f}",
+        f"  optimal        {100 * r['optimal_fraction']:.1f} % of all, "
+        f"{100 * r['core_optimal_fraction']:.1f} % of the core region",
+    ]
+    for name, ref in r["reference"].items():
+        lines.append(
+            f"  {name:<11} {ref['status']}, {ref['solve_time_s']:.3f} s, {ref['iterations']} it"
+        )
+    for f in r["failures"][:10]:
+        lines.append(f"  failed: {f['name']} {f['status']} {f['params']}")
+    m = r["machine"]
+    lines.append(
+        f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}"
+    )
+    return "\n".join(lines)

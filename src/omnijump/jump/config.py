@@ -1,0 +1,95 @@
+"""Settings of the jump optimisation: discretisation, limits, margins and cost weights."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from omnijump.errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class JumpConfig:
+    """Every number the jump optimisation uses beyond the robot model and the jump.
+
+    Time: ``n_takeoff`` knots over the fixed ``takeoff_time_s`` (all feet on the ground,
+    knot ``n_takeoff - 1`` is lift-off), then ``n_flight`` intervals of equal length over the
+    flight time T_FL, a decision variable in ``flight_time_bounds_s``; the last knot is
+    touchdown. (The paper's dt = T_FL / (N_FL - 1) over N_FL intervals makes the flight last
+    N_FL / (N_FL - 1) T_FL; here the flight intervals add up to T_FL exactly.)
+    """
+
+    n_takeoff: int = 10
+    n_flight: int = 10
+    takeoff_time_s: float = 0.25
+    flight_time_min_s: float = 0.12
+    flight_time_max_s: float = 0.80
+
+    # Ground contact: friction pyramid inscribed in the cone |f_t| <= mu f_n.
+    mu: float = 0.6
+    max_normal_force_bw: float = 2.0  # per foot, in body weights
+
+    # The jump stance (initial state when the caller gives none): feet under the hips.
+    stance_trunk_height_m: float = 0.24
+    stance_foot_dx_m: float = 0.0  # foot x relative to its hip, trunk frame
+
+    # Landing set: CoM over (d_f, 0) with yaw psi_f, upright, feet on the upper surface.
+    landing_tilt_max_rad: float = 0.10
+    # CoM height above the upper surface at touchdown: legs extended enough to absorb.
+    landing_com_height_min_m: float = 0.22
+    landing_com_height_max_m: float = 0.36
+    edge_margin_m: float = 0.04  # feet this far beyond the edge at touchdown
+    landing_joints_rad: tuple[float, float, float] = (0.0, -0.8, 1.6)
+    flight_tilt_max_rad: float = 0.7
+
+    # Clearance above the sigmoid terrain in flight (foot: beyond its sphere radius).
+    foot_clearance_m: float = 0.01
+    knee_clearance_m: float = 0.025
+    trunk_clearance_m: float = 0.01
+    terrain_gamma_per_m: float = 80.0
+
+    # Joint rates are kept below this fraction of the motors' no-load speed.
+    joint_speed_fraction: float = 0.9
+
+    # Cost weights (dimensionless after scaling: m, rad, body weights).
+    w_com: float = 10.0
+    w_yaw: float = 5.0
+    w_tilt: float = 5.0
+    w_joint: float = 0.2
+    w_joint_vel: float = 1e-3
+    w_base_vel: float = 1e-3
+    w_force: float = 0.5
+    w_flight_time: float = 0.0
+
+    # IPOPT
+    tol: float = 1e-6
+    max_iter: int = 300
+    linear_solver: str = "mumps"
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise InvalidInputError(f"config.{f.name}", value, "a finite number")
+        if self.n_takeoff < 3 or self.n_flight < 3:
+            raise InvalidInputError(
+                "config.n_takeoff/n_flight", (self.n_takeoff, self.n_flight), "at least 3 each"
+            )
+        if not 0 < self.flight_time_min_s < self.flight_time_max_s:
+            raise InvalidInputError(
+                "config.flight_time_min_s/max_s",
+                (self.flight_time_min_s, self.flight_time_max_s),
+                "0 < min < max",
+            )
+        if not 0.1 <= self.mu <= 1.5:
+            raise InvalidInputError("config.mu", self.mu, "a friction coefficient in [0.1, 1.5]")
+        if self.takeoff_time_s <= 0:
+            raise InvalidInputError("config.takeoff_time_s", self.takeoff_time_s, "> 0")
+
+    @property
+    def n_knots(self) -> int:
+        return self.n_takeoff + self.n_flight
+
+    @property
+    def dt_takeoff_s(self) -> float:
+        return self.takeoff_time_s / (self.n_takeoff - 1)

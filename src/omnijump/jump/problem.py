@@ -1,0 +1,502 @@
+"""The kino-dynamic jump trajectory optimisation (the paper's eq. 4), built once, solved often.
+
+Decision variables per knot k: the kinematic state (q_k, v_k) in the Euler layout (base
+position, roll pitch yaw, 12 joints, and their rates) and the centroidal state: CoM r_k, its
+velocity rd_k, the centroidal angular momentum h_k and the four contact positions c_k; ground
+reaction forces f_k (in body weights) on the take-off intervals; the flight time T_FL.
+
+Constraints: Euler integration of q and of the centroidal dynamics with each phase's own dt
+(explicit, except the CoM position, which moves with the updated velocity: semi-implicit);
+agreement r = com(q), h = h(q, v) (every link, MuJoCo's subtree angular momentum) and
+c = feet(q) at every knot; feet fixed during take-off;
+friction pyramid inscribed in the cone; joint torques tau = -J^T f within the clamp and the
+torque-speed curve during take-off; joint position and rate limits; feet, knees and trunk
+points above the sigmoid terrain in flight; the landing set at touchdown.
+
+The problem is built once per robot and configuration; jump parameters, terrain, references
+and the initial state enter as CasADi parameters and per-solve bounds, never a rebuilt graph.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from omnijump.errors import InvalidInputError
+from omnijump.jump.config import JumpConfig
+from omnijump.jump.params import JumpParams
+from omnijump.jump.reference import JumpReference, build_reference
+from omnijump.jump.stance import stance_state
+from omnijump.jump.terrain import SigmoidTerrain, sigmoid_height
+from omnijump.jump.trajectory import JumpTrajectory, SolveInfo
+from omnijump.robot import Robot, SymbolicKinematics, load_robot
+from omnijump.robot.model import N_JOINTS, FloatArray
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+NQ = 6 + N_JOINTS  # Euler layout
+NV = 6 + N_JOINTS
+
+_IPOPT_STATUS = {
+    "Solve_Succeeded": "optimal",
+    "Solved_To_Acceptable_Level": "acceptable",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Maximum_Iterations_Exceeded": "max_iterations",
+    "Maximum_CpuTime_Exceeded": "max_time",
+    "Restoration_Failed": "restoration_failed",
+    "Search_Direction_Becomes_Too_Small": "search_direction_too_small",
+    "Diverging_Iterates": "diverging",
+    "Invalid_Number_Detected": "invalid_number",
+}
+
+
+class _Block:
+    """Consecutive entries of a stacked vector: a symbol and where it sits."""
+
+    def __init__(self, sym: Any, start: int) -> None:
+        self.sym = sym
+        self.start = start
+        self.stop = start + int(sym.numel())
+
+    @property
+    def idx(self) -> slice:
+        return slice(self.start, self.stop)
+
+
+class _Stack:
+    """Builds the decision vector (or the constraint vector) with its bounds."""
+
+    def __init__(self) -> None:
+        self.parts: list[Any] = []
+        self.lb: list[FloatArray] = []
+        self.ub: list[FloatArray] = []
+        self.size = 0
+
+    def var(self, name: str, n: int, lb: Any = -np.inf, ub: Any = np.inf) -> _Block:
+        return self.add(ca.SX.sym(name, n), lb, ub)
+
+    def add(self, expr: Any, lb: Any, ub: Any) -> _Block:
+        n = int(expr.numel())
+        block = _Block(expr, self.size)
+        self.parts.append(ca.vec(expr))
+        self.lb.append(np.broadcast_to(np.asarray(lb, dtype=float), (n,)).copy())
+        self.ub.append(np.broadcast_to(np.asarray(ub, dtype=float), (n,)).copy())
+        self.size += n
+        return block
+
+    def vector(self) -> Any:
+        return ca.vertcat(*self.parts)
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        return np.concatenate(self.lb), np.concatenate(self.ub)
+
+
+@dataclass(frozen=True)
+class _Knot:
+    q: _Block
+    v: _Block
+    r: _Block
+    rd: _Block
+    h: _Block
+    c: _Block
+
+
+class JumpProblem:
+    """The jump optimisation for one robot and configuration. Build once, then ``solve``."""
+
+    def __init__(self, robot: Robot | None = None, config: JumpConfig | None = None) -> None:
+        t0 = time.perf_counter()
+        self.robot = robot if robot is not None else load_robot()
+        self.config = config if config is not None else JumpConfig()
+        self.kin = SymbolicKinematics(self.robot, "euler")
+        self.mass_kg = self.robot.total_mass_kg
+        self.weight_n = self.mass_kg * 9.81
+        self.foot_radius_m = self.robot.foot_radius_m
+        self.landing_com_height_m = self._landing_com_height()
+        self._build()
+        self.build_time_s = time.perf_counter() - t0
+
+    def _landing_com_height(self) -> float:
+        """CoM height above the ground of the landing posture with the feet on the ground."""
+        q = np.concatenate([np.zeros(6), np.tile(self.config.landing_joints_rad, 4)])
+        feet_z = np.array(self.kin.foot_pos(q))[2]
+        com_z = float(np.array(self.kin.com_pos(q)).ravel()[2])
+        return com_z - (float(feet_z.min()) - self.foot_radius_m)
+
+    @property
+    def knots(self) -> list[_Knot]:
+        return self._knots
+
+    @property
+    def force_blocks(self) -> list[_Block]:
+        return self._forces
+
+    @property
+    def flight_time_block(self) -> _Block:
+        return self._t_fl
+
+    @property
+    def n_decision(self) -> int:
+        return self._nx
+
+    @property
+    def n_constraints(self) -> int:
+        return self._ng
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        cfg, kin, robot = self.config, self.kin, self.robot
+        N, n_to = cfg.n_knots, cfg.n_takeoff
+        dt_to = cfg.dt_takeoff_s
+
+        x = _Stack()
+        g = _Stack()
+
+        # Parameters: jump, terrain, friction, references.
+        p_jump = ca.SX.sym("jump", 5)  # h_obs, d_i, psi_i, d_f, psi_f
+        p_terrain = ca.SX.sym("terrain", 4)  # a, b, d, gamma
+        p_mu = ca.SX.sym("mu")
+        p_com_ref = ca.SX.sym("com_ref", 3, N)
+        p_yaw_ref = ca.SX.sym("yaw_ref", N)
+        p_joint_ref = ca.SX.sym("joint_ref", N_JOINTS, N)
+        params = [p_jump, p_terrain, p_mu, p_com_ref, p_yaw_ref, p_joint_ref]
+        self._param_sizes = [int(p.numel()) for p in params]
+
+        joint_lo, joint_hi = robot.joint_range_rad.T
+        speed_max = np.tile(robot.motor.no_load_speed_rad_s, 4) * cfg.joint_speed_fraction
+        tilt = cfg.flight_tilt_max_rad
+        q_lo = np.concatenate([[-np.inf] * 3, [-tilt, -tilt, -np.inf], joint_lo])
+        q_hi = np.concatenate([[np.inf] * 3, [tilt, tilt, np.inf], joint_hi])
+        v_lo = np.concatenate([[-10.0] * 3, [-20.0] * 3, -speed_max])
+        v_hi = -v_lo
+
+        knots: list[_Knot] = []
+        forces: list[_Block] = []
+        t_fl = None
+        for k in range(N):
+            knots.append(
+                _Knot(
+                    q=x.var(f"q{k}", NQ, q_lo, q_hi),
+                    v=x.var(f"v{k}", NV, v_lo, v_hi),
+                    r=x.var(f"r{k}", 3),
+                    rd=x.var(f"rd{k}", 3),
+                    h=x.var(f"h{k}", 3),
+                    c=x.var(f"c{k}", 12),
+                )
+            )
+            if k < n_to - 1:
+                lim = cfg.max_normal_force_bw
+                forces.append(x.var(f"f{k}", 12, np.tile([-lim, -lim, 0.0], 4), lim))
+            if k == n_to - 1:
+                t_fl = x.var("T_FL", 1, cfg.flight_time_min_s, cfg.flight_time_max_s)
+        assert t_fl is not None
+        self._knots, self._forces, self._t_fl = knots, forces, t_fl
+        dt_fl = t_fl.sym / cfg.n_flight
+
+        # Symbolic kinematics evaluated at every knot (inlined SX graphs).
+        com_fn, h_fn = kin.com_pos, kin.centroidal_momentum
+        feet_fn, coll_fn, legj_fn = kin.foot_pos, kin.collision_points, kin.leg_jacobian
+        coll_names = kin.collision_point_names
+        clearance = np.array(
+            [
+                cfg.knee_clearance_m if n.endswith("_knee") else cfg.trunk_clearance_m
+                for n in coll_names
+            ]
+        )
+
+        gear = np.tile(robot.motor.gear_ratio, 4)
+        clamp = robot.torque_limit_nm
+        kt, res, volt = (
+            robot.motor.kt_nm_per_a,
+            robot.motor.resistance_ohm,
+            robot.motor.battery_voltage_v,
+        )
+        mu_pyr = p_mu / math.sqrt(2.0)
+
+        cost = 0
+        for k, kn in enumerate(knots):
+            q, v = kn.q.sym, kn.v.sym
+            # Agreement between the centroidal and the kinematic state.
+            g.add(kn.r.sym - com_fn(q), 0, 0)
+            g.add(kn.h.sym - h_fn(q, v), 0, 0)
+            g.add(kn.c.sym - ca.vec(feet_fn(q)), 0, 0)
+
+            # Integration to the next knot with this phase's dt.
+            if k < N - 1:
+                nxt = knots[k + 1]
+                in_takeoff = k < n_to - 1
+                dt = dt_to if in_takeoff else dt_fl
+                g.add(nxt.q.sym - q - v * dt, 0, 0)
+                # Semi-implicit Euler for the CoM (position moves with the new velocity): with
+                # the explicit form the last take-off interval adds lift-off velocity that the
+                # CoM never travels, and the optimiser "jumps" over a metre on that free energy.
+                g.add(nxt.r.sym - kn.r.sym - nxt.rd.sym * dt, 0, 0)
+                if in_takeoff:
+                    f = ca.reshape(forces[k].sym, 3, 4) * self.weight_n
+                    total = ca.sum2(f)
+                    c = ca.reshape(kn.c.sym, 3, 4)
+                    torque = sum(
+                        (ca.cross(c[:, j] - kn.r.sym, f[:, j]) for j in range(4)), ca.SX.zeros(3)
+                    )
+                    g.add(nxt.rd.sym - kn.rd.sym - (total / self.mass_kg + GRAVITY) * dt, 0, 0)
+                    g.add(nxt.h.sym - kn.h.sym - torque * dt, 0, 0)
+                    self._takeoff_limits(
+                        g, forces[k].sym, q, v, legj_fn, mu_pyr, gear, clamp, kt, res, volt
+                    )
+                else:
+                    g.add(nxt.rd.sym - kn.rd.sym - GRAVITY * dt, 0, 0)
+                    g.add(nxt.h.sym - kn.h.sym, 0, 0)
+
+            # Clear of the terrain in flight (the touchdown knot included, feet excepted).
+            if k >= n_to:
+                pts = coll_fn(q)
+                zg = sigmoid_height(p_terrain, pts[0, :], pts[1, :])
+                g.add(ca.vec(pts[2, :] - zg) - clearance, 0, np.inf)
+                if k < N - 1:
+                    c = ca.reshape(kn.c.sym, 3, 4)
+                    zg = sigmoid_height(p_terrain, c[0, :], c[1, :])
+                    g.add(ca.vec(c[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf)
+
+            # Cost: CoM and yaw references, upright trunk, joint posture, small rates.
+            cost += cfg.w_com * ca.sumsqr(kn.r.sym - p_com_ref[:, k])
+            cost += cfg.w_yaw * (q[5] - p_yaw_ref[k]) ** 2
+            cost += cfg.w_tilt * (q[3] ** 2 + q[4] ** 2)
+            cost += cfg.w_joint * ca.sumsqr(q[6:] - p_joint_ref[:, k])
+            cost += cfg.w_joint_vel * ca.sumsqr(v[6:]) + cfg.w_base_vel * ca.sumsqr(v[:6])
+        for fk in forces:
+            share = ca.repmat(ca.DM([0.0, 0.0, 0.25]), 4, 1)
+            cost += cfg.w_force * ca.sumsqr(fk.sym - share)
+        cost += cfg.w_flight_time * t_fl.sym
+
+        # Landing set at touchdown: feet on the upper surface, beyond the edge.
+        last = knots[-1]
+        c = ca.reshape(last.c.sym, 3, 4)
+        edge_dist = c[0, :] - p_terrain[1] - p_terrain[2] * c[1, :]
+        g.add(ca.vec(edge_dist), cfg.edge_margin_m, np.inf)
+
+        self._x_lb, self._x_ub = x.bounds()
+        self._g_lb, self._g_ub = g.bounds()
+        self._nx, self._ng = x.size, g.size
+        nlp = {
+            "x": x.vector(),
+            "p": ca.vertcat(*[ca.vec(p) for p in params]),
+            "f": cost,
+            "g": g.vector(),
+        }
+        self._nlp = nlp
+        self._solver = ca.nlpsol("jump", "ipopt", nlp, self._ipopt_options(warm=False))
+        self._solver_warm: Any = None  # built on the first warm-started solve
+
+    def _takeoff_limits(
+        self,
+        g: _Stack,
+        f_bw: Any,
+        q: Any,
+        v: Any,
+        legj_fn: Any,
+        mu_pyr: Any,
+        gear: FloatArray,
+        clamp: FloatArray,
+        kt: float,
+        res: float,
+        volt: float,
+    ) -> None:
+        f = ca.reshape(f_bw, 3, 4)
+        # Friction pyramid inscribed in the cone: |f_x|, |f_y| <= mu / sqrt(2) f_z.
+        for axis in (0, 1):
+            g.add(ca.vec(f[axis, :] - mu_pyr * f[2, :]), -np.inf, 0)
+            g.add(ca.vec(-f[axis, :] - mu_pyr * f[2, :]), -np.inf, 0)
+        # Joint torques of the stance legs, quasi-static: tau = -J^T f.
+        J = legj_fn(q)
+        tau = ca.vertcat(
+            *[-(J[3 * j : 3 * j + 3, :].T @ f[:, j]) * self.weight_n for j in range(4)]
+        )
+        g.add(tau, -clamp, clamp)
+        # Torque-speed curve: the voltage the motor needs stays within the battery's.
+        qd = v[6:]
+        voltage = tau * (res / (1.5 * kt * gear)) + 2.0 * kt * gear * qd
+        g.add(voltage, -volt, volt)
+
+    def _ipopt_options(self, warm: bool) -> dict[str, Any]:
+        cfg = self.config
+        ipopt: dict[str, Any] = {
+            "print_level": 0,
+            "sb": "yes",
+            "tol": cfg.tol,
+            "acceptable_tol": 1e-4,
+            "max_iter": cfg.max_iter,
+            "linear_solver": cfg.linear_solver,
+            # Measured on the reference jumps: the monotone barrier update needs fewer linear
+            # solves per iteration than the adaptive one, for the same optima.
+            "mu_strategy": "monotone",
+            "mu_init": 1e-3,
+        }
+        if warm:
+            ipopt |= {
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+                "warm_start_slack_bound_push": 1e-6,
+                "mu_init": 1e-5,
+            }
+        return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+
+    # ------------------------------------------------------------------ solve
+    def initial_state(self, params: JumpParams) -> tuple[FloatArray, FloatArray]:
+        """The default initial state: the jump stance at (-d_i, 0) with yaw psi_i, at rest."""
+        return stance_state(self.kin, self.config, (-params.d_i_m, 0.0), params.psi_i_rad)
+
+    def solve(
+        self,
+        params: JumpParams,
+        *,
+        initial_state: tuple[FloatArray, FloatArray] | None = None,
+        terrain: SigmoidTerrain | None = None,
+        warm_start: JumpTrajectory | None = None,
+    ) -> JumpTrajectory:
+        """Optimise one jump. Never raises for an infeasible jump: see ``result.status``."""
+        cfg = self.config
+        terrain = terrain or SigmoidTerrain.canonical(params.h_obs_m, cfg.terrain_gamma_per_m)
+        q0, v0 = initial_state if initial_state is not None else self.initial_state(params)
+        q0 = np.asarray(q0, dtype=float)
+        v0 = np.asarray(v0, dtype=float)
+        if q0.shape != (NQ,) or v0.shape != (NV,):
+            raise InvalidInputError("initial_state", (q0.shape, v0.shape), f"({NQ},), ({NV},)")
+        ref = build_reference(self, params, q0, v0, terrain)
+        p = self._parameter_vector(params, terrain, ref)
+        lbx, ubx = self._bounds(params, terrain, q0, v0)
+
+        pre = self._precheck(params, terrain, q0)
+        if pre is not None:
+            return JumpTrajectory.failed(params, terrain, cfg.mu, pre[0], pre[1], self.build_time_s)
+
+        if (
+            warm_start is not None
+            and warm_start.solution_x is not None
+            and warm_start.solution_x.size == self._nx
+        ):
+            if self._solver_warm is None:
+                self._solver_warm = ca.nlpsol(
+                    "jump_warm", "ipopt", self._nlp, self._ipopt_options(warm=True)
+                )
+            solver = self._solver_warm
+            args = {
+                "x0": warm_start.solution_x,
+                "lam_x0": warm_start.solution_lam_x,
+                "lam_g0": warm_start.solution_lam_g,
+            }
+        else:
+            solver = self._solver
+            args = {"x0": np.clip(ref.initial_guess, lbx, ubx)}
+        t0 = time.perf_counter()
+        sol = solver(p=p, lbx=lbx, ubx=ubx, lbg=self._g_lb, ubg=self._g_ub, **args)
+        solve_time = time.perf_counter() - t0
+        stats = solver.stats()
+        raw = str(stats.get("return_status", "unknown"))
+        status = _IPOPT_STATUS.get(raw, "solver_error")
+        info = SolveInfo(
+            solver="ipopt",
+            status=status,
+            reason="" if status == "optimal" else f"IPOPT: {raw}",
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=solve_time,
+            build_time_s=self.build_time_s,
+            cost=float(sol["f"]),
+            warm_started=solver is self._solver_warm,
+        )
+        return self._unpack(params, terrain, np.array(sol["x"]).ravel(), sol, info)
+
+    def _precheck(
+        self, params: JumpParams, terrain: SigmoidTerrain, q0: FloatArray
+    ) -> tuple[str, str] | None:
+        if params.h_obs_m < -0.05:
+            return "invalid_params", "h_obs_m below the ground: jumps down are not modelled"
+        feet = np.array(self.kin.foot_pos(q0))
+        dist = feet[0] - terrain.b_m - terrain.d * feet[1]
+        if np.any(dist > -self.foot_radius_m):
+            return "invalid_initial_state", "a foot of the initial stance is at or past the edge"
+        pts = np.array(self.kin.collision_points(q0))
+        if np.any(pts[2] < terrain.height_m(pts[0], pts[1])):
+            return "invalid_initial_state", "the initial stance intersects the step"
+        return None
+
+    def _parameter_vector(
+        self, params: JumpParams, terrain: SigmoidTerrain, ref: JumpReference
+    ) -> FloatArray:
+        return np.concatenate(
+            [
+                params.to_array(),
+                terrain.to_array(),
+                [self.config.mu],
+                ref.com_m.ravel(),  # (N, 3) row-major = CasADi's column-major (3, N)
+                ref.yaw_rad,
+                ref.joints_rad.ravel(),
+            ]
+        )
+
+    def _bounds(
+        self, params: JumpParams, terrain: SigmoidTerrain, q0: FloatArray, v0: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        cfg = self.config
+        lbx, ubx = self._x_lb.copy(), self._x_ub.copy()
+        first, last = self._knots[0], self._knots[-1]
+        lbx[first.q.idx] = ubx[first.q.idx] = q0
+        lbx[first.v.idx] = ubx[first.v.idx] = v0
+        feet0 = np.array(self.kin.foot_pos(q0)).T.ravel()
+        for kn in self._knots[: cfg.n_takeoff]:
+            lbx[kn.c.idx] = ubx[kn.c.idx] = feet0  # feet stay where they stand
+        # Landing set: CoM over (d_f, 0), yaw psi_f, upright, feet on the upper surface.
+        r = last.r.start
+        lbx[r] = ubx[r] = params.d_f_m
+        lbx[r + 1] = ubx[r + 1] = 0.0
+        lbx[r + 2] = terrain.a_m + cfg.landing_com_height_min_m
+        ubx[r + 2] = terrain.a_m + cfg.landing_com_height_max_m
+        q = last.q.start
+        lbx[q + 5] = ubx[q + 5] = params.psi_f_rad
+        lbx[q + 3 : q + 5] = -cfg.landing_tilt_max_rad
+        ubx[q + 3 : q + 5] = cfg.landing_tilt_max_rad
+        for j in range(4):
+            z = last.c.start + 3 * j + 2
+            lbx[z] = ubx[z] = terrain.a_m + self.foot_radius_m
+        return lbx, ubx
+
+    def _unpack(
+        self, params: JumpParams, terrain: SigmoidTerrain, xs: FloatArray, sol: Any, info: SolveInfo
+    ) -> JumpTrajectory:
+        cfg = self.config
+        N, n_to = cfg.n_knots, cfg.n_takeoff
+        t_fl = float(xs[self._t_fl.start])
+        dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
+        t = np.concatenate([[0.0], np.cumsum(dt)])
+
+        def grab(name: str) -> FloatArray:
+            return np.array([xs[getattr(kn, name).idx] for kn in self._knots])
+
+        grf = np.zeros((N, 4, 3))
+        for k, fk in enumerate(self._forces):
+            grf[k] = xs[fk.idx].reshape(4, 3) * self.weight_n
+        return JumpTrajectory.from_solution(
+            robot=self.robot,
+            kin=self.kin,
+            params=params,
+            terrain=terrain,
+            mu=cfg.mu,
+            t_s=t,
+            n_takeoff=n_to,
+            q=grab("q"),
+            v=grab("v"),
+            com_pos_m=grab("r"),
+            com_vel_mps=grab("rd"),
+            ang_mom=grab("h"),
+            foot_pos_m=grab("c").reshape(N, 4, 3),
+            grf_n=grf,
+            flight_time_s=t_fl,
+            info=info,
+            solution_x=xs,
+            solution_lam_x=np.array(sol["lam_x"]).ravel(),
+            solution_lam_g=np.array(sol["lam_g"]).ravel(),
+        )

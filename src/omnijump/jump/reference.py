@@ -1,0 +1,139 @@
+"""Heuristic references and the initial guess of the jump optimisation.
+
+As in the paper: a ballistic CoM trajectory and a yaw interpolated linearly from the initial
+to the final orientation. The take-off CoM reference is a cubic from rest to the lift-off
+state; joints go from the initial posture to the landing posture over the flight.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from omnijump.jump.params import JumpParams
+from omnijump.jump.terrain import SigmoidTerrain
+from omnijump.robot.model import FloatArray
+
+if TYPE_CHECKING:
+    from omnijump.jump.problem import JumpProblem
+
+G = 9.81
+LIFTOFF_RISE_M = 0.10  # CoM rise from the stance to lift-off (legs extending)
+EDGE_CLEARANCE_M = 0.27  # CoM height above the step at the apex, enough to tuck the legs over
+
+
+@dataclass(frozen=True)
+class JumpReference:
+    com_m: FloatArray  # (N, 3)
+    yaw_rad: FloatArray  # (N,)
+    joints_rad: FloatArray  # (N, 12)
+    flight_time_s: float
+    initial_guess: FloatArray  # the stacked decision vector
+
+
+def _hermite(
+    p0: FloatArray, v0: FloatArray, p1: FloatArray, v1: FloatArray, T: float, s: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Cubic Hermite position and velocity at fractions ``s`` of duration ``T``."""
+    s = s[:, None]
+    h00, h10, h01, h11 = (
+        2 * s**3 - 3 * s**2 + 1,
+        s**3 - 2 * s**2 + s,
+        -2 * s**3 + 3 * s**2,
+        s**3 - s**2,
+    )
+    pos = h00 * p0 + h10 * T * v0 + h01 * p1 + h11 * T * v1
+    d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+    vel = (d00 * p0 + d10 * T * v0 + d01 * p1 + d11 * T * v1) / T
+    return pos, vel
+
+
+def build_reference(
+    problem: JumpProblem,
+    params: JumpParams,
+    q0: FloatArray,
+    v0: FloatArray,
+    terrain: SigmoidTerrain,
+) -> JumpReference:
+    cfg, kin = problem.config, problem.kin
+    n_to = cfg.n_takeoff
+    com0 = np.array(kin.com_pos(q0)).ravel()
+    landing_joints = np.tile(cfg.landing_joints_rad, 4)
+    z_land = terrain.a_m + problem.landing_com_height_m
+
+    # Ballistic flight from lift-off to touchdown over an apex that clears the step.
+    lift = np.array([com0[0] + 0.03, 0.0, com0[2] + LIFTOFF_RISE_M])
+    touch = np.array([params.d_f_m, 0.0, z_land])
+    apex = max(lift[2] + 0.03, touch[2] + 0.03, terrain.a_m + EDGE_CLEARANCE_M)
+    vz = math.sqrt(2 * G * (apex - lift[2]))
+    t_fl = vz / G + math.sqrt(2 * (apex - touch[2]) / G)
+    t_fl = float(np.clip(t_fl, cfg.flight_time_min_s + 1e-3, cfg.flight_time_max_s - 1e-3))
+    v_lift = (touch - lift - 0.5 * np.array([0, 0, -G]) * t_fl**2) / t_fl
+
+    s_to = np.linspace(0.0, 1.0, n_to)
+    com_to, vel_to = _hermite(com0, np.zeros(3), lift, v_lift, cfg.takeoff_time_s, s_to)
+    t_flight = np.linspace(0.0, t_fl, cfg.n_flight + 1)[1:]
+    com_fl = lift + v_lift * t_flight[:, None] + 0.5 * np.array([0, 0, -G]) * t_flight[:, None] ** 2
+    vel_fl = v_lift + np.array([0, 0, -G]) * t_flight[:, None]
+    com = np.vstack([com_to, com_fl])
+    com_vel = np.vstack([vel_to, vel_fl])
+
+    yaw0 = q0[5]
+    yaw = np.concatenate(
+        [np.full(n_to, yaw0), np.linspace(yaw0, params.psi_f_rad, cfg.n_flight + 1)[1:]]
+    )
+    blend = np.concatenate([np.zeros(n_to), np.linspace(0.0, 1.0, cfg.n_flight + 1)[1:]])
+    joints = (1 - blend)[:, None] * q0[6:] + blend[:, None] * landing_joints
+
+    guess = _initial_guess(problem, q0, v0, com, com_vel, yaw, joints, t_fl, com0)
+    return JumpReference(
+        com_m=com, yaw_rad=yaw, joints_rad=joints, flight_time_s=t_fl, initial_guess=guess
+    )
+
+
+def _initial_guess(
+    problem: JumpProblem,
+    q0: FloatArray,
+    v0: FloatArray,
+    com: FloatArray,
+    com_vel: FloatArray,
+    yaw: FloatArray,
+    joints: FloatArray,
+    t_fl: float,
+    com0: FloatArray,
+) -> FloatArray:
+    cfg, kin = problem.config, problem.kin
+    N, n_to = cfg.n_knots, cfg.n_takeoff
+    dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
+    q = np.zeros((N, q0.size))
+    for k in range(N):
+        qk = np.concatenate([q0[:3], [0.0, 0.0, yaw[k]], joints[k]])
+        if k == 0:
+            qk = q0.copy()
+        # Place the base so that the CoM of this posture sits on the reference.
+        offset = np.array(kin.com_pos(qk)).ravel() - qk[:3]
+        qk[:3] = com[k] - offset
+        q[k] = qk
+    q[0] = q0
+    v = np.zeros_like(q)
+    v[:-1] = np.diff(q, axis=0) / dt[:, None]
+    v[-1] = v[-2]
+    v[0] = v0
+    x = np.zeros(problem.n_decision)
+    weight_share = np.tile([0.0, 0.0, 0.25], 4)
+    for k, kn in enumerate(problem.knots):
+        x[kn.q.idx] = q[k]
+        x[kn.v.idx] = v[k]
+        x[kn.r.idx] = com[k]
+        x[kn.rd.idx] = com_vel[k]
+        x[kn.h.idx] = np.array(kin.centroidal_momentum(q[k], v[k])).ravel()
+        x[kn.c.idx] = np.array(kin.foot_pos(q[k])).T.ravel()
+    for k, fk in enumerate(problem.force_blocks):
+        acc = (com_vel[k + 1] - com_vel[k]) / dt[k]
+        total_bw = (acc + np.array([0.0, 0.0, 9.81])) / 9.81
+        x[fk.idx] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
+    x[problem.flight_time_block.idx] = t_fl
+    return x

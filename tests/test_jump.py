@@ -1,0 +1,189 @@
+"""The jump optimisation: reference jumps, self-checks, files, failures and mirror symmetry."""
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from omnijump.errors import InvalidInputError
+from omnijump.jump import (
+    PARAM_RANGES,
+    REFERENCE_JUMPS,
+    JumpParams,
+    JumpProblem,
+    JumpTrajectory,
+    SigmoidTerrain,
+    TrajectoryFileError,
+)
+from omnijump.jump.mirror import (
+    mirror_euler_state,
+    mirror_points,
+    mirror_pseudovectors,
+    mirror_vectors,
+)
+from omnijump.robot import FOOT_SITE_NAMES, Robot
+
+TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def problem(robot: Robot) -> JumpProblem:
+    return JumpProblem(robot)
+
+
+@pytest.fixture(scope="module")
+def solved(problem: JumpProblem) -> dict[str, JumpTrajectory]:
+    return {name: problem.solve(p) for name, p in REFERENCE_JUMPS.items()}
+
+
+@pytest.mark.parametrize("name", list(REFERENCE_JUMPS))
+def test_reference_jump_is_optimal_and_checks_itself(
+    name: str, solved: dict[str, JumpTrajectory], problem: JumpProblem
+) -> None:
+    traj = solved[name]
+    assert traj.status == "optimal", traj.info.reason
+    cfg = problem.config
+    check = traj.check(problem.robot, cfg)
+    assert check.dynamics < TOL
+    assert check.agreement < TOL
+    assert check.friction < TOL
+    assert check.torque < TOL
+    assert check.landing < TOL
+    assert check.clearance < TOL
+    assert cfg.flight_time_min_s <= traj.flight_time_s <= cfg.flight_time_max_s
+    assert np.all(traj.grf_n[traj.phase == 1] == 0.0)
+    # The jump really leaves the ground and lands on the step.
+    assert traj.com_pos_m[:, 2].max() > traj.params.h_obs_m + 0.2
+    np.testing.assert_allclose(traj.foot_pos_m[-1, :, 2], traj.params.h_obs_m + 0.019, atol=TOL)
+    # Joint limits and torque-speed limits.
+    lo, hi = problem.robot.joint_range_rad.T
+    assert np.all(traj.q[:, 6:] >= lo - TOL) and np.all(traj.q[:, 6:] <= hi + TOL)
+    tau = traj.joint_torque_nm
+    assert np.allclose(
+        problem.robot.motor.saturate(tau.ravel(), traj.v[:, 6:].ravel()), tau.ravel(), atol=1e-4
+    )
+
+
+def test_rotational_jump_turns_in_the_air(solved: dict[str, JumpTrajectory]) -> None:
+    traj = solved["rotational"]
+    flight = traj.phase == 1
+    yaw_change = traj.q[flight, 5][-1] - traj.q[flight, 5][0]
+    assert yaw_change < -np.deg2rad(60)  # the paper's rotational jump turns 60 to 100 deg
+    # Angular momentum is conserved in flight.
+    h = traj.ang_mom[flight]
+    np.testing.assert_allclose(h, np.broadcast_to(h[0], h.shape), atol=TOL)
+    assert abs(h[0, 2]) > 0.1
+
+
+def test_saved_file_reproduces_mujoco_kinematics(
+    solved: dict[str, JumpTrajectory], robot: Robot, tmp_path: Path
+) -> None:
+    path = solved["lateral"].save(tmp_path / "lateral.npz")
+    with np.load(path, allow_pickle=False) as z:
+        for key in (
+            "params",
+            "t_s",
+            "phase",
+            "com_pos_m",
+            "com_vel_mps",
+            "ang_mom",
+            "foot_pos_m",
+            "grf_n",
+            "qpos",
+            "qvel",
+            "flight_time_s",
+            "meta",
+        ):
+            assert key in z.files
+        assert z["qpos"].shape == (z["t_s"].size, 19) and z["foot_pos_m"].shape[1:] == (4, 3)
+    traj = JumpTrajectory.load(path)
+    assert traj.status == "optimal" and traj.params == REFERENCE_JUMPS["lateral"]
+    data = mujoco.MjData(robot.model)
+    sites = [robot.site_id(s) for s in FOOT_SITE_NAMES]
+    for k in range(traj.n_knots):
+        data.qpos[:] = traj.qpos[k]
+        data.qvel[:] = traj.qvel[k]
+        mujoco.mj_forward(robot.model, data)
+        mujoco.mj_subtreeVel(robot.model, data)
+        np.testing.assert_allclose(data.subtree_com[robot.trunk_id], traj.com_pos_m[k], atol=TOL)
+        np.testing.assert_allclose(data.site_xpos[sites], traj.foot_pos_m[k], atol=TOL)
+        np.testing.assert_allclose(data.subtree_angmom[robot.trunk_id], traj.ang_mom[k], atol=TOL)
+
+
+def test_impossible_jump_fails_with_a_reason(problem: JumpProblem) -> None:
+    traj = problem.solve(JumpParams(0.60, 0.30, 0.0, 0.25, 0.0))
+    assert traj.status != "optimal"
+    assert traj.info.reason
+
+
+def test_stance_past_the_edge_is_reported(problem: JumpProblem) -> None:
+    traj = problem.solve(JumpParams(0.20, 0.10, 0.0, 0.25, 0.0))  # front feet on the step
+    assert traj.status == "invalid_initial_state" and "edge" in traj.info.reason
+
+
+def test_mirror_jump_gives_the_mirrored_trajectory(
+    problem: JumpProblem, solved: dict[str, JumpTrajectory]
+) -> None:
+    traj = solved["twist"]
+    mirror = problem.solve(traj.params.mirrored())
+    assert mirror.status == "optimal"
+    assert mirror.info.cost == pytest.approx(traj.info.cost, rel=1e-5)
+    np.testing.assert_allclose(mirror.q, mirror_euler_state(traj.q), atol=1e-4)
+    np.testing.assert_allclose(mirror.com_pos_m, mirror_vectors(traj.com_pos_m), atol=1e-4)
+    np.testing.assert_allclose(mirror.ang_mom, mirror_pseudovectors(traj.ang_mom), atol=1e-4)
+    np.testing.assert_allclose(mirror.grf_n, mirror_points(traj.grf_n), atol=1e-2)
+    np.testing.assert_allclose(mirror.foot_pos_m, mirror_points(traj.foot_pos_m), atol=1e-4)
+
+
+def test_warm_start_from_a_neighbour_converges_faster(
+    problem: JumpProblem, solved: dict[str, JumpTrajectory]
+) -> None:
+    base = solved["forward"]
+    near = JumpParams(0.21, 0.30, 0.05, 0.25, 0.05)
+    cold = problem.solve(near)
+    warm = problem.solve(near, warm_start=base)
+    assert cold.optimal and warm.optimal and warm.info.warm_started
+    assert warm.info.iterations < cold.info.iterations
+    assert warm.info.cost == pytest.approx(cold.info.cost, rel=1e-4)
+
+
+def test_reference_jumps_lie_inside_the_documented_space() -> None:
+    for params in REFERENCE_JUMPS.values():
+        for name, value in params.as_dict().items():
+            lo, hi = PARAM_RANGES[name]
+            assert lo < value < hi or (name == "psi_i_rad" and value == 0.0)
+
+
+def test_params_validation() -> None:
+    with pytest.raises(InvalidInputError, match="d_i_m"):
+        JumpParams(0.2, float("nan"), 0.0, 0.2, 0.0)
+    with pytest.raises(InvalidInputError, match="h_obs_m"):
+        JumpParams(0.5, 0.3, 0.0, 0.2, 0.0).check_in_range()
+    p = JumpParams(0.2, 0.3, 0.4, 0.2, -0.5)
+    assert JumpParams.from_array(p.to_array()) == p
+    assert p.mirrored().mirrored() == p
+
+
+def test_sigmoid_terrain() -> None:
+    t = SigmoidTerrain.canonical(0.2)
+    assert t.height_m(-0.2, 0.0) == pytest.approx(0.0, abs=1e-6)
+    assert t.height_m(0.2, 0.0) == pytest.approx(0.2, abs=1e-6)
+    assert t.height_m(0.0, 0.0) == pytest.approx(0.1)
+    skew = SigmoidTerrain(0.2, b_m=0.1, d=0.5)
+    assert skew.height_m(0.1 + 0.5 * 0.4, 0.4) == pytest.approx(0.1)
+    with pytest.raises(InvalidInputError, match="gamma"):
+        SigmoidTerrain(0.2, gamma_per_m=-1.0)
+
+
+def test_trajectory_file_errors(tmp_path: Path) -> None:
+    with pytest.raises(TrajectoryFileError, match="not found"):
+        JumpTrajectory.load(tmp_path / "none.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(TrajectoryFileError, match="readable"):
+        JumpTrajectory.load(junk)
+    other = tmp_path / "other.npz"
+    np.savez(other, meta=np.array('{"format": "something"}'))
+    with pytest.raises(TrajectoryFileError, match="not an omnijump"):
+        JumpTrajectory.load(other)
