@@ -98,6 +98,8 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert (out / "stand.png").is_file()
     report = json.loads((out / "report.json").read_text())
     assert report["symbolic_check"]["max_error"] < 1e-8
+    assert report["rotational_jump"]["status"] == "optimal"
+    assert (out / "rotational_jump.png").is_file() and (out / "rotational_jump.npz").is_file()
     assert "report:" in result.stdout.splitlines()[-1]
     assert (out / "report.md").is_file()
 

@@ -59,28 +59,62 @@ def run_demo(args: argparse.Namespace) -> int:
     image = render_pose(robot, "stand", out / "stand.png")
     timings_s["render_stand"] = time.perf_counter() - t0
 
+    # The paper's rotational jump (Fig. 4): onto 22 cm, turning about 85 deg in the air.
+    from omnijump.jump import REFERENCE_JUMPS, JumpProblem
+    from omnijump.viz.jump_plot import plot_jump
+
+    t0 = time.perf_counter()
+    problem = JumpProblem(robot)
+    timings_s["build_jump_optimisation"] = time.perf_counter() - t0
+    jump = problem.solve(REFERENCE_JUMPS["rotational"])
+    timings_s["solve_rotational_jump"] = jump.info.solve_time_s
+    jump_ok = jump.optimal
+    jump_lines = [f"rotational jump {jump.params.as_dict()}: {jump.status}"]
+    images = {"stand": image.name}
+    if jump.n_knots:
+        jump_check = jump.check(robot, problem.config)
+        jump_ok = jump_ok and jump_check.ok()
+        jump.save(out / "rotational_jump.npz")
+        images["rotational_jump"] = plot_jump(jump, out / "rotational_jump.png").name
+        jump_lines.append(
+            f"  solved in {jump.info.solve_time_s:.3f} s ({jump.info.iterations} iterations), "
+            f"flight {jump.flight_time_s:.3f} s, worst self-check residual {jump_check.worst():.1e}"
+        )
+    print("\n".join(jump_lines))
+
     report = {
         "robot": summary.to_dict(),
         "symbolic_check": check.to_dict(),
+        "rotational_jump": jump.summary(),
         "timings_s": timings_s,
-        "images": {"stand": image.name},
+        "images": images,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
-    (out / "report.md").write_text(
-        "# omnijump demo\n\n"
-        "Stage reached: robot model and symbolic kinematics (terrain, planning and jumps "
-        "are not built yet).\n\n"
-        f"![stand pose]({image.name})\n\n```\n{format_summary(summary)}\n```\n\n"
+    md = [
+        "# omnijump demo\n",
+        "Stage reached: robot model, symbolic kinematics and jump optimisation (simulation, "
+        "terrain and planning are not built yet).\n",
+        f"![stand pose]({image.name})\n",
+        f"```\n{format_summary(summary)}\n```\n",
+        "\n".join(f"    {line}" for line in jump_lines) + "\n",
+    ]
+    if "rotational_jump" in images:
+        md.append(f"![rotational jump]({images['rotational_jump']})\n")
+    md.append(
         f"Symbolic kinematics vs MuJoCo, {check.n_samples} random states: CoM "
         f"{check.com_err_m:.1e} m, feet {check.foot_err_m:.1e} m, angular momentum "
-        f"{check.angmom_err:.1e} kg m^2/s.\n\n"
-        + "".join(f"- {k}: {v:.3f} s\n" for k, v in timings_s.items())
+        f"{check.angmom_err:.1e} kg m^2/s.\n"
     )
+    md.append("".join(f"- {k}: {v:.3f} s\n" for k, v in timings_s.items()))
+    (out / "report.md").write_text("\n".join(md))
     print(f"stand pose rendered: {image}")
     print(f"report: {(out / 'report.md').resolve()}")
     if not check.max_error < MAX_KINEMATICS_ERROR:  # also catches NaN
         print(
             f"symbolic model disagrees with MuJoCo beyond {MAX_KINEMATICS_ERROR}", file=sys.stderr
         )
+        return 1
+    if not jump_ok:
+        print("the rotational jump did not solve to a checked optimum", file=sys.stderr)
         return 1
     return 0

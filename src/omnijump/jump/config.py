@@ -19,8 +19,10 @@ class JumpConfig:
     N_FL / (N_FL - 1) T_FL; here the flight intervals add up to T_FL exactly.)
     """
 
-    n_takeoff: int = 10
-    n_flight: int = 10
+    # 8 + 8 knots: on the reference jumps and 25 core samples, as reliable as 10 + 10 (all
+    # optimal) and about 30 % faster (median 0.37 s against 0.52 s in one run).
+    n_takeoff: int = 8
+    n_flight: int = 8
     takeoff_time_s: float = 0.25
     flight_time_min_s: float = 0.12
     flight_time_max_s: float = 0.80
