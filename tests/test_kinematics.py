@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from omnijump.errors import InvalidInputError
-from omnijump.robot import LEG_NAMES, Robot, SymbolicKinematics
+from omnijump.robot import LEG_NAMES, Robot, SymbolicKinematics, euler_to_mujoco, mujoco_to_euler
 from omnijump.robot.checks import compare_with_mujoco, random_state
 
 TOL = 1e-8
@@ -145,3 +145,14 @@ def test_matches_mujoco_at_many_states(
 ) -> None:
     for kin in (kin_quat, kin_euler):
         assert compare_with_mujoco(kin, n_samples=500, seed=11).max_error < TOL
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_layout_conversions_round_trip(kin_euler: SymbolicKinematics, seed: int) -> None:
+    s = random_state(kin_euler, np.random.default_rng(seed))
+    q, v = mujoco_to_euler(s.qpos, s.qvel)
+    np.testing.assert_allclose(q, s.q, atol=1e-12)
+    np.testing.assert_allclose(v, s.v, atol=1e-10)
+    qpos, qvel = euler_to_mujoco(q, v)
+    np.testing.assert_allclose(qpos, s.qpos, atol=1e-12)
+    np.testing.assert_allclose(qvel, s.qvel, atol=1e-10)

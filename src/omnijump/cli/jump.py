@@ -28,6 +28,7 @@ def register(commands: Any) -> None:
 
 def run_jump(args: argparse.Namespace) -> int:
     from omnijump.jump import PARAM_RANGES, JumpConfig, JumpParams, JumpProblem
+    from omnijump.robot import LEG_NAMES
 
     params = JumpParams(args.h_obs, args.d_i, args.psi_i, args.d_f, args.psi_f)
     for flag, name in zip(
@@ -60,6 +61,9 @@ def run_jump(args: argparse.Namespace) -> int:
         peak = s["peak_torque_nm"]
         print(f"  flight time     {s['flight_time_s']:.3f} s")
         print(f"  peak torque     abad {peak[0]:.1f}, hip {peak[1]:.1f}, knee {peak[2]:.1f} N m")
+        per_joint = s["peak_torque_per_joint_nm"]
+        for leg, k in zip(LEG_NAMES, range(0, 12, 3), strict=True):
+            print(f"    {leg}            " + " / ".join(f"{x:5.1f}" for x in per_joint[k : k + 3]))
         print(f"  self-check      worst residual {check.worst():.1e}")
         if args.out is not None:
             print(f"  saved           {traj.save(args.out).resolve()}")

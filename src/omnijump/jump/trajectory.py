@@ -13,9 +13,9 @@ import numpy as np
 from omnijump.errors import InvalidInputError, OmnijumpError
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
-from omnijump.jump.stance import euler_to_mujoco
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.robot import FOOT_SITE_NAMES, Robot, SymbolicKinematics
+from omnijump.robot.kinematics import euler_to_mujoco
 from omnijump.robot.model import FloatArray
 
 FORMAT_VERSION = 1
@@ -177,6 +177,13 @@ class JumpTrajectory:
         return int(self.t_s.size)
 
     @property
+    def peak_torque_per_joint_nm(self) -> FloatArray:
+        """Largest |tau| of each of the 12 joints (FR abad, hip, knee, FL ...) over the knots."""
+        if self.n_knots == 0:
+            return np.full(12, np.nan)
+        return np.asarray(np.abs(self.joint_torque_nm).max(axis=0), dtype=float)
+
+    @property
     def peak_torque_nm(self) -> FloatArray:
         """Largest |tau| per joint kind (abad, hip, knee) over all legs and knots."""
         if self.n_knots == 0:
@@ -196,6 +203,7 @@ class JumpTrajectory:
             "cost": self.info.cost,
             "flight_time_s": self.flight_time_s,
             "peak_torque_nm": [float(x) for x in self.peak_torque_nm],
+            "peak_torque_per_joint_nm": [float(x) for x in self.peak_torque_per_joint_nm],
             "params": self.params.as_dict(),
         }
 

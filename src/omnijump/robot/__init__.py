@@ -5,6 +5,8 @@ from omnijump.robot.kinematics import (
     BaseLayout,
     SymbolicKinematics,
     angular_velocity_from_rpy_rates,
+    euler_to_mujoco,
+    mujoco_to_euler,
     rotation_from_quaternion,
     rotation_from_rpy,
 )
@@ -33,7 +35,9 @@ __all__ = [
     "SymbolicKinematics",
     "angular_velocity_from_rpy_rates",
     "default_mjcf_path",
+    "euler_to_mujoco",
     "load_robot",
+    "mujoco_to_euler",
     "rotation_from_quaternion",
     "rotation_from_rpy",
 ]

@@ -9,16 +9,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-import casadi as ca
 import mujoco
 import numpy as np
 
-from omnijump.robot.kinematics import (
-    BaseLayout,
-    SymbolicKinematics,
-    angular_velocity_from_rpy_rates,
-    rotation_from_rpy,
-)
+from omnijump.robot.kinematics import BaseLayout, SymbolicKinematics, euler_to_mujoco
 from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
 
 
@@ -76,14 +70,9 @@ def random_state(kin: SymbolicKinematics, rng: np.random.Generator) -> RandomSta
         return RandomState(q=q, v=v, qpos=q, qvel=v)
     rpy = rng.uniform([-np.pi, -1.4, -np.pi], [np.pi, 1.4, np.pi])
     rpy_rates = rng.normal(scale=3.0, size=3)
-    R = np.array(rotation_from_rpy(ca.DM(rpy)))
-    omega_world = np.array(angular_velocity_from_rpy_rates(ca.DM(rpy), ca.DM(rpy_rates))).ravel()
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, R.ravel())
     q = np.concatenate([pos, rpy, joints])
     v = np.concatenate([lin_vel, rpy_rates, joint_vel])
-    qpos = np.concatenate([pos, quat, joints])
-    qvel = np.concatenate([lin_vel, R.T @ omega_world, joint_vel])
+    qpos, qvel = euler_to_mujoco(q, v)
     return RandomState(q=q, v=v, qpos=qpos, qvel=qvel)
 
 

@@ -372,3 +372,33 @@ class SymbolicKinematics:
         self.linear_momentum = ca.Function(
             "linear_momentum", [q, v], [linear_momentum], ["q", "v"], ["p_world"]
         )
+
+
+def euler_to_mujoco(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Euler-layout (q, v) -> MuJoCo (qpos, qvel) for the same state."""
+    rpy = q[3:6]
+    R = np.array(rotation_from_rpy(ca.DM(rpy)))
+    omega_world = np.array(angular_velocity_from_rpy_rates(ca.DM(rpy), ca.DM(v[3:6]))).ravel()
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.ravel())
+    qpos = np.concatenate([q[:3], quat, q[6:]])
+    qvel = np.concatenate([v[:3], R.T @ omega_world, v[6:]])
+    return qpos, qvel
+
+
+def mujoco_to_euler(qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """MuJoCo (qpos, qvel) -> Euler-layout (q, v): roll, pitch, yaw with R = Rz Ry Rx."""
+    R_flat = np.zeros(9)
+    mujoco.mju_quat2Mat(R_flat, qpos[3:7] / np.linalg.norm(qpos[3:7]))
+    R = R_flat.reshape(3, 3)
+    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(R[2, 1], R[2, 2]))
+    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    rpy = np.array([roll, pitch, yaw])
+    omega_world = R @ qvel[3:6]
+    # omega_world = E(rpy) rpy_rates; E's columns are the images of the unit rates.
+    E = np.column_stack(
+        [np.array(angular_velocity_from_rpy_rates(ca.DM(rpy), ca.DM(e))).ravel() for e in np.eye(3)]
+    )
+    rates = np.linalg.solve(E, omega_world)
+    return np.concatenate([qpos[:3], rpy, qpos[7:]]), np.concatenate([qvel[:3], rates, qvel[6:]])

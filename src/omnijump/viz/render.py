@@ -19,26 +19,48 @@ from omnijump.robot.model import Robot
 _MAX_SIDE_PX = 4096
 
 
+def _add_texture(
+    spec: mujoco.MjSpec,
+    name: str,
+    kind: int,
+    builtin: int,
+    rgb1: list[float],
+    rgb2: list[float],
+    size_px: int,
+) -> None:
+    tex = spec.add_texture()
+    tex.name = name
+    tex.type = kind
+    tex.builtin = builtin
+    tex.width = tex.height = size_px
+    tex.rgb1 = rgb1
+    tex.rgb2 = rgb2
+
+
 def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
     """The robot on a checkered floor, lit, with an offscreen buffer of the asked size."""
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 4096
-    sky = spec.add_texture()
-    sky.name = "sky"
-    sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
-    sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
-    sky.width = sky.height = 256
-    sky.rgb1 = [0.55, 0.70, 0.90]
-    sky.rgb2 = [0.95, 0.97, 1.00]
-    tex = spec.add_texture()
-    tex.name = "grid"
-    tex.type = mujoco.mjtTexture.mjTEXTURE_2D
-    tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
-    tex.width = tex.height = 512
-    tex.rgb1 = [0.82, 0.84, 0.86]
-    tex.rgb2 = [0.70, 0.72, 0.75]
+    _add_texture(
+        spec,
+        "sky",
+        mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        [0.55, 0.70, 0.90],
+        [0.95, 0.97, 1.00],
+        256,
+    )
+    _add_texture(
+        spec,
+        "grid",
+        mujoco.mjtTexture.mjTEXTURE_2D,
+        mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        [0.82, 0.84, 0.86],
+        [0.70, 0.72, 0.75],
+        512,
+    )
     mat = spec.add_material()
     mat.name = "grid"
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
