@@ -121,6 +121,10 @@ def test_bench_kinematics_reports_every_function() -> None:
     assert results["machine"]["cores"] >= 1
 
 
+def test_bench_to_rejects_a_bad_configuration() -> None:
+    assert_user_error(run_cli("bench", "to", "--samples", "0", "--n-takeoff", "2"), "n_takeoff")
+
+
 def test_bench_rejects_too_few_repeats() -> None:
     assert_user_error(run_cli("bench", "kinematics", "--repeats", "2"), "--repeats")
 

@@ -13,13 +13,16 @@ import numpy as np
 
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
-from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpProblem, sample_uniform
+from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpConfig, JumpProblem, sample_uniform
 
 
-def bench_to(samples: int = 50, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+def bench_to(
+    samples: int = 50, seed: int = 0, progress: bool = True, config: JumpConfig | None = None
+) -> dict[str, Any]:
     if samples < 0:
         raise InvalidInputError("--samples", samples, "a non-negative integer")
-    problem = JumpProblem()
+    config = config if config is not None else JumpConfig()
+    problem = JumpProblem(config=config)
     jumps = list(REFERENCE_JUMPS.items()) + [
         (f"core_{i}", p)
         for i, p in enumerate(sample_uniform(np.random.default_rng(seed), samples, CORE_REGION))
@@ -61,6 +64,12 @@ def bench_to(samples: int = 50, seed: int = 0, progress: bool = True) -> dict[st
         "machine": machine_info(),
         "samples": samples,
         "seed": seed,
+        "config": {
+            "n_takeoff": config.n_takeoff,
+            "n_flight": config.n_flight,
+            "mu_strategy": config.mu_strategy,
+            "hessian_approximation": config.hessian_approximation,
+        },
         "build_time_s": problem.build_time_s,
         "solved": len(solved),
         "solve_time_median_s": float(np.median(times)),
@@ -82,6 +91,7 @@ def format_to(r: dict[str, Any]) -> str:
     lines = [
         f"jump optimisation: {len(r['reference'])} reference jumps + {r['samples']} core-region "
         f"samples (seed {r['seed']}), cold starts, problem built once in {r['build_time_s']:.1f} s",
+        "  config         " + ", ".join(f"{k} {v}" for k, v in r["config"].items()),
         f"  solve time     (over {r['solved']} solves) median {r['solve_time_median_s']:.3f} s, "
         f"p95 {r['solve_time_p95_s']:.3f} s",
         f"  iterations     median {r['iterations_median']:.0f}, p95 {r['iterations_p95']:.0f}",

@@ -19,6 +19,20 @@ def register(commands: Any) -> None:
         "--samples", type=int, default=50, help="core-region jumps besides the 5 references"
     )
     to.add_argument("--seed", type=int, default=0, help="seed of the core-region samples")
+    to.add_argument("--n-takeoff", type=int, default=None, help="take-off knots (default 8)")
+    to.add_argument("--n-flight", type=int, default=None, help="flight intervals (default 8)")
+    to.add_argument(
+        "--mu-strategy",
+        choices=("monotone", "adaptive"),
+        default=None,
+        help="IPOPT barrier update (default monotone)",
+    )
+    to.add_argument(
+        "--hessian",
+        choices=("exact", "limited-memory"),
+        default=None,
+        help="IPOPT Hessian (default exact)",
+    )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
 
@@ -34,9 +48,19 @@ def run_kinematics(args: argparse.Namespace) -> int:
 
 
 def run_to(args: argparse.Namespace) -> int:
-    from omnijump.bench.to import bench_to, format_to
+    from dataclasses import replace
 
-    results = bench_to(samples=args.samples, seed=args.seed)
+    from omnijump.bench.to import bench_to, format_to
+    from omnijump.jump import JumpConfig
+
+    changes = {
+        "n_takeoff": args.n_takeoff,
+        "n_flight": args.n_flight,
+        "mu_strategy": args.mu_strategy,
+        "hessian_approximation": args.hessian,
+    }
+    config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
+    results = bench_to(samples=args.samples, seed=args.seed, config=config)
     print(format_to(results))
     if args.json:
         print(json.dumps(results))

@@ -19,8 +19,8 @@ class JumpConfig:
     N_FL / (N_FL - 1) T_FL; here the flight intervals add up to T_FL exactly.)
     """
 
-    # 8 + 8 knots: on the reference jumps and 25 core samples, as reliable as 10 + 10 (all
-    # optimal) and about 30 % faster (median 0.37 s against 0.52 s in one run).
+    # 8 + 8 knots: as reliable as 10 + 10 and faster (`omnijump bench to --samples 25` with
+    # and without `--n-takeoff 10 --n-flight 10`: median 0.43 s against 0.54 s, all optimal).
     n_takeoff: int = 8
     n_flight: int = 8
     takeoff_time_s: float = 0.25
@@ -63,10 +63,14 @@ class JumpConfig:
     w_force: float = 0.5
     w_flight_time: float = 0.0
 
-    # IPOPT
+    # IPOPT. Measured with `omnijump bench to` (docs/BENCHMARKS.md): the monotone barrier
+    # update needs fewer linear solves per iteration than the adaptive one for the same
+    # optima, and the exact Hessian far fewer iterations than a limited-memory one.
     tol: float = 1e-6
     max_iter: int = 300
     linear_solver: str = "mumps"
+    mu_strategy: str = "monotone"
+    hessian_approximation: str = "exact"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -85,6 +89,14 @@ class JumpConfig:
             )
         if not 0.1 <= self.mu <= 1.5:
             raise InvalidInputError("config.mu", self.mu, "a friction coefficient in [0.1, 1.5]")
+        if self.mu_strategy not in ("monotone", "adaptive"):
+            raise InvalidInputError("config.mu_strategy", self.mu_strategy, "monotone or adaptive")
+        if self.hessian_approximation not in ("exact", "limited-memory"):
+            raise InvalidInputError(
+                "config.hessian_approximation",
+                self.hessian_approximation,
+                "exact or limited-memory",
+            )
         if self.takeoff_time_s <= 0:
             raise InvalidInputError("config.takeoff_time_s", self.takeoff_time_s, "> 0")
 

@@ -330,11 +330,11 @@ class JumpProblem:
             "acceptable_tol": 1e-4,
             "max_iter": cfg.max_iter,
             "linear_solver": cfg.linear_solver,
-            # Measured on the reference jumps: the monotone barrier update needs fewer linear
-            # solves per iteration than the adaptive one, for the same optima.
-            "mu_strategy": "monotone",
-            "mu_init": 1e-3,
+            "mu_strategy": cfg.mu_strategy,
+            "hessian_approximation": cfg.hessian_approximation,
         }
+        if cfg.mu_strategy == "monotone":
+            ipopt["mu_init"] = 1e-3
         if warm:
             ipopt |= {
                 "warm_start_init_point": "yes",
