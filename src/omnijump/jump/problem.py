@@ -164,7 +164,6 @@ class JumpProblem:
         p_yaw_ref = ca.SX.sym("yaw_ref", N)
         p_joint_ref = ca.SX.sym("joint_ref", N_JOINTS, N)
         params = [p_jump, p_terrain, p_mu, p_com_ref, p_yaw_ref, p_joint_ref]
-        self._param_sizes = [int(p.numel()) for p in params]
 
         joint_lo, joint_hi = robot.joint_range_rad.T
         speed_max = np.tile(robot.motor.no_load_speed_rad_s, 4) * cfg.joint_speed_fraction
