@@ -163,7 +163,7 @@ def test_jump_command_reports_an_impossible_jump() -> None:
     result = run_cli(
         "jump",
         "--h-obs",
-        "0.6",
+        "1.0",
         "--d-i",
         "0.3",
         "--psi-i",

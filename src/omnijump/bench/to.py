@@ -69,6 +69,7 @@ def bench_to(
             "n_flight": config.n_flight,
             "mu_strategy": config.mu_strategy,
             "hessian_approximation": config.hessian_approximation,
+            "torque_limit_fraction": config.torque_limit_fraction,
         },
         "build_time_s": problem.build_time_s,
         "solved": len(solved),

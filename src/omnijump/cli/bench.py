@@ -33,6 +33,12 @@ def register(commands: Any) -> None:
         default=None,
         help="IPOPT Hessian (default exact)",
     )
+    to.add_argument(
+        "--torque-fraction",
+        type=float,
+        default=None,
+        help="share of the torque clamp and battery voltage the plan may use",
+    )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
 
@@ -58,6 +64,7 @@ def run_to(args: argparse.Namespace) -> int:
         "n_flight": args.n_flight,
         "mu_strategy": args.mu_strategy,
         "hessian_approximation": args.hessian,
+        "torque_limit_fraction": args.torque_fraction,
     }
     config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
     results = bench_to(samples=args.samples, seed=args.seed, config=config)

@@ -52,6 +52,11 @@ class JumpConfig:
 
     # Joint rates are kept below this fraction of the motors' no-load speed.
     joint_speed_fraction: float = 0.9
+    # The take-off torques tau = -J^T f are quasi-static (massless legs). A share below 1
+    # keeps part of the torque clamp and battery voltage for the legs' own acceleration and
+    # the tracking controller's feedback; 1.0 is the clamp itself. To be calibrated against
+    # the simulated robot (0.75 makes jumps from 0.5 m infeasible, at 1.8x the solve time).
+    torque_limit_fraction: float = 1.0
 
     # Cost weights (dimensionless after scaling: m, rad, body weights).
     w_com: float = 10.0
@@ -96,6 +101,10 @@ class JumpConfig:
                 "config.hessian_approximation",
                 self.hessian_approximation,
                 "exact or limited-memory",
+            )
+        if not 0.1 <= self.torque_limit_fraction <= 1.0:
+            raise InvalidInputError(
+                "config.torque_limit_fraction", self.torque_limit_fraction, "a share in [0.1, 1]"
             )
         if self.takeoff_time_s <= 0:
             raise InvalidInputError("config.takeoff_time_s", self.takeoff_time_s, "> 0")

@@ -5,8 +5,9 @@ position, roll pitch yaw, 12 joints, and their rates) and the centroidal state: 
 velocity rd_k, the centroidal angular momentum h_k and the four contact positions c_k; ground
 reaction forces f_k (in body weights) on the take-off intervals; the flight time T_FL.
 
-Constraints: Euler integration of q and of the centroidal dynamics with each phase's own dt
-(explicit, except the CoM position, which moves with the updated velocity: semi-implicit);
+Constraints: semi-implicit Euler integration with each phase's own dt (velocities and
+momentum step with the forces at the start of the interval, positions q and r with the
+updated velocities);
 agreement r = com(q), h = h(q, v) (every link, MuJoCo's subtree angular momentum) and
 c = feet(q) at every knot; feet fixed during take-off;
 friction pyramid inscribed in the cone; joint torques tau = -J^T f within the clamp and the
@@ -208,11 +209,11 @@ class JumpProblem:
         )
 
         gear = np.tile(robot.motor.gear_ratio, 4)
-        clamp = robot.torque_limit_nm
+        clamp = robot.torque_limit_nm * cfg.torque_limit_fraction
         kt, res, volt = (
             robot.motor.kt_nm_per_a,
             robot.motor.resistance_ohm,
-            robot.motor.battery_voltage_v,
+            robot.motor.battery_voltage_v * cfg.torque_limit_fraction,
         )
         mu_pyr = p_mu / math.sqrt(2.0)
 
@@ -229,10 +230,12 @@ class JumpProblem:
                 nxt = knots[k + 1]
                 in_takeoff = k < n_to - 1
                 dt = dt_to if in_takeoff else dt_fl
-                g.add(nxt.q.sym - q - v * dt, 0, 0)
-                # Semi-implicit Euler for the CoM (position moves with the new velocity): with
-                # the explicit form the last take-off interval adds lift-off velocity that the
-                # CoM never travels, and the optimiser "jumps" over a metre on that free energy.
+                # Semi-implicit Euler: positions move with the new velocities. With the explicit
+                # form the last take-off interval adds lift-off velocity that the CoM never
+                # travels (the optimiser "jumped" over a metre on that free energy), and the
+                # joint rates lag the CoM velocity by one knot (J(q_k) v_k = rd_{k+1}), so a
+                # controller tracking the joints lifts off 20 % too slow.
+                g.add(nxt.q.sym - q - nxt.v.sym * dt, 0, 0)
                 g.add(nxt.r.sym - kn.r.sym - nxt.rd.sym * dt, 0, 0)
                 if in_takeoff:
                     f = ca.reshape(forces[k].sym, 3, 4) * self.weight_n
@@ -244,7 +247,17 @@ class JumpProblem:
                     g.add(nxt.rd.sym - kn.rd.sym - (total / self.mass_kg + GRAVITY) * dt, 0, 0)
                     g.add(nxt.h.sym - kn.h.sym - torque * dt, 0, 0)
                     self._takeoff_limits(
-                        g, forces[k].sym, q, v, legj_fn, mu_pyr, gear, clamp, kt, res, volt
+                        g,
+                        forces[k].sym,
+                        q,
+                        (v, nxt.v.sym),
+                        legj_fn,
+                        mu_pyr,
+                        gear,
+                        clamp,
+                        kt,
+                        res,
+                        volt,
                     )
                 else:
                     g.add(nxt.rd.sym - kn.rd.sym - GRAVITY * dt, 0, 0)
@@ -295,7 +308,7 @@ class JumpProblem:
         g: _Stack,
         f_bw: Any,
         q: Any,
-        v: Any,
+        v_ends: tuple[Any, Any],
         legj_fn: Any,
         mu_pyr: Any,
         gear: FloatArray,
@@ -315,10 +328,12 @@ class JumpProblem:
             *[-(J[3 * j : 3 * j + 3, :].T @ f[:, j]) * self.weight_n for j in range(4)]
         )
         g.add(tau, -clamp, clamp)
-        # Torque-speed curve: the voltage the motor needs stays within the battery's.
-        qd = v[6:]
-        voltage = tau * (res / (1.5 * kt * gear)) + 2.0 * kt * gear * qd
-        g.add(voltage, -volt, volt)
+        # Torque-speed curve: the voltage the motor needs stays within the battery's, at both
+        # ends of the interval (the legs move at v_{k+1} during it: checking v_k alone let the
+        # last push run faster than the motors allow).
+        for v in v_ends:
+            voltage = tau * (res / (1.5 * kt * gear)) + 2.0 * kt * gear * v[6:]
+            g.add(voltage, -volt, volt)
 
     def _ipopt_options(self, warm: bool) -> dict[str, Any]:
         cfg = self.config

@@ -119,8 +119,7 @@ def _initial_guess(
         q[k] = qk
     q[0] = q0
     v = np.zeros_like(q)
-    v[:-1] = np.diff(q, axis=0) / dt[:, None]
-    v[-1] = v[-2]
+    v[1:] = np.diff(q, axis=0) / dt[:, None]  # backward differences, as the integration
     v[0] = v0
     x = np.zeros(problem.n_decision)
     weight_share = np.tile([0.0, 0.0, 0.25], 4)

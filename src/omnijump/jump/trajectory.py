@@ -42,7 +42,7 @@ class SolveInfo:
 class TrajectoryCheck:
     """Largest violations found by recomputing the trajectory's physics from its arrays."""
 
-    dynamics: float  # Euler steps of q, CoM (semi-implicit), CoM velocity, angular momentum
+    dynamics: float  # semi-implicit Euler steps of q, CoM, CoM velocity, angular momentum
     agreement: float  # MuJoCo's CoM, feet and angular momentum at the saved qpos/qvel
     # (The CoM velocity is tied to q by the Euler step of r, not by an agreement constraint:
     # it matches MuJoCo's to first order in dt only, so it is not part of this check.)
@@ -228,7 +228,7 @@ class JumpTrajectory:
             )
             dyn = max(
                 dyn,
-                np.abs(self.q[k + 1] - self.q[k] - self.v[k] * dt[k]).max(),
+                np.abs(self.q[k + 1] - self.q[k] - self.v[k + 1] * dt[k]).max(),
                 np.abs(
                     self.com_pos_m[k + 1] - self.com_pos_m[k] - self.com_vel_mps[k + 1] * dt[k]
                 ).max(),
