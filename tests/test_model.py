@@ -9,6 +9,7 @@ import pytest
 from omnijump.errors import InvalidInputError, RobotModelError
 from omnijump.robot import FOOT_SITE_NAMES, JOINT_NAMES, LEG_NAMES, Robot, load_robot
 from omnijump.robot.model import default_mjcf_path
+from omnijump.sim import build_scene
 
 PUBLISHED_MASS_KG = 8.9
 
@@ -92,12 +93,7 @@ def test_stand_pose_feet_below_hips(robot: Robot) -> None:
 
 def test_stand_is_statically_stable_under_pd(robot: Robot) -> None:
     """With a floor and joint PD at the stand pose the robot stays up for 1 s."""
-    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
-    floor = spec.worldbody.add_geom()
-    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [2, 2, 0.1]
-    floor.friction = [0.6, 0.005, 0.0001]
-    m = spec.compile()
+    m = build_scene(robot)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     q_ref = d.qpos[7:].copy()

@@ -15,6 +15,7 @@ from PIL import Image
 
 from omnijump.errors import InvalidInputError, RenderError
 from omnijump.robot.model import Robot
+from omnijump.sim.scene import scene_spec
 
 _MAX_SIDE_PX = 4096
 
@@ -39,7 +40,7 @@ def _add_texture(
 
 def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
     """The robot on a checkered floor, lit, with an offscreen buffer of the asked size."""
-    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    spec = scene_spec(robot)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 4096
@@ -66,11 +67,9 @@ def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     mat.texrepeat = [8, 8]
     mat.texuniform = True
-    floor = spec.worldbody.add_geom()
-    floor.name = "floor"
-    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [5, 5, 0.1]
+    floor = spec.geom("floor")
     floor.material = "grid"
+    floor.rgba = [1.0, 1.0, 1.0, 1.0]
     light = spec.worldbody.add_light()
     light.pos = [0.5, -0.5, 2.5]
     light.dir = [-0.2, 0.2, -1.0]

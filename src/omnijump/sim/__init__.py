@@ -1,0 +1,5 @@
+"""The simulated robot: MuJoCo worlds of the Mini Cheetah on terrain made of boxes."""
+
+from omnijump.sim.scene import Box, ContactParams, build_scene, jump_scene_boxes, scene_spec
+
+__all__ = ["Box", "ContactParams", "build_scene", "jump_scene_boxes", "scene_spec"]
