@@ -203,3 +203,25 @@ def test_bench_to_reports_the_reference_jumps() -> None:
     for key in ("solve_time_median_s", "solve_time_p95_s", "optimal_fraction", "samples"):
         assert key in r
     assert r["samples"] == 0
+
+
+def test_jump_command_simulates() -> None:
+    result = run_cli(
+        "jump",
+        "--h-obs",
+        "0.10",
+        "--d-i",
+        "0.25",
+        "--psi-i",
+        "0",
+        "--d-f",
+        "0.20",
+        "--psi-f",
+        "0",
+        "--simulate",
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["sim_success"] is True and summary["failure_reason"] is None
+    assert len(summary["peak_torque_nm"]) == 3 and len(summary["sim_peak_torque_nm"]) == 12

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,9 @@ def register(commands: Any) -> None:
     parser.add_argument("--mu", type=float, default=None, help="friction coefficient (0.5..0.7)")
     parser.add_argument("--out", type=Path, default=None, help="save the trajectory (.npz)")
     parser.add_argument("--plot", type=Path, default=None, help="plot the trajectory (.png)")
+    parser.add_argument(
+        "--simulate", action="store_true", help="also execute the jump in MuJoCo and judge it"
+    )
     parser.add_argument("--json", action="store_true", help="end with one JSON object")
     parser.set_defaults(handler=run_jump)
 
@@ -71,6 +75,21 @@ def run_jump(args: argparse.Namespace) -> int:
             from omnijump.viz.jump_plot import plot_jump
 
             print(f"  plot            {plot_jump(traj, args.plot)}")
+        if args.simulate:
+            from omnijump.sim.jump_sim import simulate_jump
+
+            t0 = time.perf_counter()
+            sim = simulate_jump(problem.robot, traj)
+            s |= sim.summary() | {"sim_wall_time_s": time.perf_counter() - t0}
+            outcome = "success" if sim.success else f"failure: {sim.failure_reason}"
+            print(f"  simulation      {outcome} ({s['sim_wall_time_s']:.2f} s)")
+            err = sim.landing_pose_error
+            print(
+                f"  landing error   d_f {err['d_f_m']:+.3f} m, y {err['y_m']:+.3f} m, "
+                f"psi_f {err['psi_f_rad']:+.3f} rad"
+            )
     if args.json:
         print(json.dumps(s))
+    if args.simulate and not s.get("sim_success", False):
+        return 1
     return 0 if traj.optimal else 1

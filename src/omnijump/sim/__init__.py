@@ -1,5 +1,15 @@
 """The simulated robot: MuJoCo worlds of the Mini Cheetah on terrain made of boxes."""
 
+from omnijump.sim.jump_sim import JumpSimConfig, SimResult, simulate_jump
 from omnijump.sim.scene import Box, ContactParams, build_scene, jump_scene_boxes, scene_spec
 
-__all__ = ["Box", "ContactParams", "build_scene", "jump_scene_boxes", "scene_spec"]
+__all__ = [
+    "Box",
+    "ContactParams",
+    "JumpSimConfig",
+    "SimResult",
+    "build_scene",
+    "jump_scene_boxes",
+    "scene_spec",
+    "simulate_jump",
+]
