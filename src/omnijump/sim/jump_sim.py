@@ -30,7 +30,7 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError
 from omnijump.jump.trajectory import JumpTrajectory
-from omnijump.robot import Robot, euler_to_mujoco
+from omnijump.robot import Robot
 from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
 from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
 
@@ -87,8 +87,45 @@ def _rpy(R: FloatArray) -> FloatArray:
     )
 
 
-def _interp(t: float, t_knots: FloatArray, values: FloatArray) -> FloatArray:
-    return np.array([np.interp(t, t_knots, values[:, j]) for j in range(values.shape[1])])
+def _interp(t: FloatArray, t_knots: FloatArray, values: FloatArray) -> FloatArray:
+    """Piecewise-linear interpolation of each column of ``values`` at the times ``t``."""
+    return np.column_stack([np.interp(t, t_knots, values[:, j]) for j in range(values.shape[1])])
+
+
+def _schedule(
+    model: mujoco.MjModel,
+    traj: JumpTrajectory,
+    t: FloatArray,
+    cfg: JumpSimConfig,
+    t_liftoff: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Joint references and feed-forward torques at every control step of the plan.
+
+    They depend on time only, so they are computed once before the loop: the planned contact
+    torques -J^T f on the take-off intervals and, when enabled, the whole-body inverse
+    dynamics (mj_rne) of the planned motion, its state interpolated in MuJoCo's layout.
+    """
+    t_knots = traj.t_s
+    q_ref = _interp(t, t_knots, traj.q[:, 6:])
+    v_ref = _interp(t, t_knots, traj.v[:, 6:])
+    interval = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
+    tau_ff = np.where((t < t_liftoff)[:, None], traj.joint_torque_nm[interval], 0.0)
+    if cfg.inverse_dynamics_feedforward:
+        accel = np.diff(traj.qvel, axis=0) / np.diff(t_knots)[:, None]
+        qpos = _interp(t, t_knots, traj.qpos)
+        qpos[:, 3:7] /= np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True)
+        qvel = _interp(t, t_knots, traj.qvel)
+        ref = mujoco.MjData(model)
+        rne = np.zeros(model.nv)
+        for i in range(t.size):
+            ref.qpos[:] = qpos[i]
+            ref.qvel[:] = qvel[i]
+            ref.qacc[:] = accel[interval[i]]
+            mujoco.mj_fwdPosition(model, ref)
+            mujoco.mj_fwdVelocity(model, ref)
+            mujoco.mj_rne(model, ref, 1, rne)
+            tau_ff[i] += rne[6:]
+    return q_ref, v_ref, tau_ff
 
 
 def simulate_jump(
@@ -106,7 +143,6 @@ def simulate_jump(
     h = traj.params.h_obs_m
     model = build_scene(robot, jump_scene_boxes(h), contact=contact)
     data = mujoco.MjData(model)
-    ref = mujoco.MjData(model)
     data.qpos[:] = traj.qpos[0]
     data.qvel[:] = traj.qvel[0]
     mujoco.mj_forward(model, data)
@@ -114,14 +150,14 @@ def simulate_jump(
     t_knots = traj.t_s
     t_liftoff = float(t_knots[np.flatnonzero(traj.phase == 0)[-1]])
     t_end = float(t_knots[-1])
-    accel = np.diff(traj.qvel, axis=0) / np.diff(t_knots)[:, None]
-    terrain = set(int(g) for g in terrain_geom_ids(model))
-    feet = {model.geom(n).id for n in FOOT_SITE_NAMES}
+    terrain = terrain_geom_ids(model)
+    feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
     trunk_geom = model.geom("trunk_box").id
     landing_q = np.tile(cfg.landing_joints_rad, 4)
     dt = model.opt.timestep
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
-    rne = np.zeros(model.nv)
+    n_plan = int(np.ceil(t_end / dt))
+    q_ref, v_ref, tau_ff = _schedule(model, traj, dt * np.arange(n_plan), cfg, t_liftoff)
 
     touchdown: float | None = None
     trunk_hit = False
@@ -132,25 +168,18 @@ def simulate_jump(
         t = data.time
         qj, vj = data.qpos[7:], data.qvel[6:]
         if touchdown is None and t > t_liftoff + 0.5 * (t_end - t_liftoff):
-            for c in data.contact[: data.ncon]:
-                pair = {int(c.geom1), int(c.geom2)}
-                if pair & feet and pair & terrain:
-                    touchdown = t
-                    break
-        if touchdown is None and t < t_end:
-            q_ref = _interp(t, t_knots, traj.q)
-            v_ref = _interp(t, t_knots, traj.v)
-            tau = cfg.kp_nm_per_rad * (q_ref[6:] - qj) + cfg.kd_nms_per_rad * (v_ref[6:] - vj)
-            k = min(int(np.searchsorted(t_knots, t, side="right")) - 1, len(t_knots) - 2)
-            if cfg.inverse_dynamics_feedforward:
-                ref.qpos[:], ref.qvel[:] = euler_to_mujoco(q_ref, v_ref)
-                ref.qacc[:] = accel[k]
-                mujoco.mj_fwdPosition(model, ref)
-                mujoco.mj_fwdVelocity(model, ref)
-                mujoco.mj_rne(model, ref, 1, rne)
-                tau = tau + rne[6:]
-            if t < t_liftoff:
-                tau = tau + traj.joint_torque_nm[k]
+            pairs = data.contact.geom[: data.ncon]
+            foot_on_terrain = (np.isin(pairs[:, 0], feet) & np.isin(pairs[:, 1], terrain)) | (
+                np.isin(pairs[:, 1], feet) & np.isin(pairs[:, 0], terrain)
+            )
+            if foot_on_terrain.any():
+                touchdown = t
+        if touchdown is None and step < n_plan:
+            tau = (
+                cfg.kp_nm_per_rad * (q_ref[step] - qj)
+                + cfg.kd_nms_per_rad * (v_ref[step] - vj)
+                + tau_ff[step]
+            )
         else:
             if touchdown is None:
                 touchdown = t  # the plan ended before any contact: land now
@@ -162,9 +191,8 @@ def simulate_jump(
         if np.isnan(liftoff_vel[0]) and data.time >= t_liftoff:
             mujoco.mj_subtreeVel(model, data)
             liftoff_vel = data.subtree_linvel[robot.trunk_id].copy()
-        for c in data.contact[: data.ncon]:
-            if trunk_geom in (c.geom1, c.geom2):
-                trunk_hit = True
+        if not trunk_hit and np.any(data.contact.geom[: data.ncon] == trunk_geom):
+            trunk_hit = True
         if step % trace_every == 0:
             trace_t.append(data.time)
             trace_q.append(data.qpos.copy())
