@@ -117,16 +117,11 @@ class JumpProblem:
         self.mass_kg = self.robot.total_mass_kg
         self.weight_n = self.mass_kg * 9.81
         self.foot_radius_m = self.robot.foot_radius_m
-        self.landing_com_height_m = self._landing_com_height()
+        self.landing_com_height_m = self.robot.rest_com_height_m(
+            np.tile(self.config.landing_joints_rad, 4)
+        )
         self._build()
         self.build_time_s = time.perf_counter() - t0
-
-    def _landing_com_height(self) -> float:
-        """CoM height above the ground of the landing posture with the feet on the ground."""
-        q = np.concatenate([np.zeros(6), np.tile(self.config.landing_joints_rad, 4)])
-        feet_z = np.array(self.kin.foot_pos(q))[2]
-        com_z = float(np.array(self.kin.com_pos(q)).ravel()[2])
-        return com_z - (float(feet_z.min()) - self.foot_radius_m)
 
     @property
     def knots(self) -> list[_Knot]:
@@ -157,14 +152,14 @@ class JumpProblem:
         x = _Stack()
         g = _Stack()
 
-        # Parameters: jump, terrain, friction, references.
-        p_jump = ca.SX.sym("jump", 5)  # h_obs, d_i, psi_i, d_f, psi_f
+        # Parameters: terrain, friction, references (the jump itself enters through the
+        # references and the per-solve bounds of the initial state and the landing set).
         p_terrain = ca.SX.sym("terrain", 4)  # a, b, d, gamma
         p_mu = ca.SX.sym("mu")
         p_com_ref = ca.SX.sym("com_ref", 3, N)
         p_yaw_ref = ca.SX.sym("yaw_ref", N)
         p_joint_ref = ca.SX.sym("joint_ref", N_JOINTS, N)
-        params = [p_jump, p_terrain, p_mu, p_com_ref, p_yaw_ref, p_joint_ref]
+        params = [p_terrain, p_mu, p_com_ref, p_yaw_ref, p_joint_ref]
 
         joint_lo, joint_hi = robot.joint_range_rad.T
         speed_max = np.tile(robot.motor.no_load_speed_rad_s, 4) * cfg.joint_speed_fraction
@@ -381,7 +376,7 @@ class JumpProblem:
         if q0.shape != (NQ,) or v0.shape != (NV,):
             raise InvalidInputError("initial_state", (q0.shape, v0.shape), f"({NQ},), ({NV},)")
         ref = build_reference(self, params, q0, v0, terrain)
-        p = self._parameter_vector(params, terrain, ref)
+        p = self._parameter_vector(terrain, ref)
         lbx, ubx = self._bounds(params, terrain, q0, v0)
 
         pre = self._precheck(params, terrain, q0)
@@ -438,12 +433,9 @@ class JumpProblem:
             return "invalid_initial_state", "the initial stance intersects the step"
         return None
 
-    def _parameter_vector(
-        self, params: JumpParams, terrain: SigmoidTerrain, ref: JumpReference
-    ) -> FloatArray:
+    def _parameter_vector(self, terrain: SigmoidTerrain, ref: JumpReference) -> FloatArray:
         return np.concatenate(
             [
-                params.to_array(),
                 terrain.to_array(),
                 [self.config.mu],
                 ref.com_m.ravel(),  # (N, 3) row-major = CasADi's column-major (3, N)

@@ -88,7 +88,7 @@ def build_reference(
     blend = np.concatenate([np.zeros(n_to), np.linspace(0.0, 1.0, cfg.n_flight + 1)[1:]])
     joints = (1 - blend)[:, None] * q0[6:] + blend[:, None] * landing_joints
 
-    guess = _initial_guess(problem, q0, v0, com, com_vel, yaw, joints, t_fl, com0)
+    guess = _initial_guess(problem, q0, v0, com, com_vel, yaw, joints, t_fl)
     return JumpReference(
         com_m=com, yaw_rad=yaw, joints_rad=joints, flight_time_s=t_fl, initial_guess=guess
     )
@@ -103,21 +103,18 @@ def _initial_guess(
     yaw: FloatArray,
     joints: FloatArray,
     t_fl: float,
-    com0: FloatArray,
 ) -> FloatArray:
     cfg, kin = problem.config, problem.kin
     N, n_to = cfg.n_knots, cfg.n_takeoff
     dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
     q = np.zeros((N, q0.size))
-    for k in range(N):
+    q[0] = q0
+    for k in range(1, N):
         qk = np.concatenate([q0[:3], [0.0, 0.0, yaw[k]], joints[k]])
-        if k == 0:
-            qk = q0.copy()
         # Place the base so that the CoM of this posture sits on the reference.
         offset = np.array(kin.com_pos(qk)).ravel() - qk[:3]
         qk[:3] = com[k] - offset
         q[k] = qk
-    q[0] = q0
     v = np.zeros_like(q)
     v[1:] = np.diff(q, axis=0) / dt[:, None]  # backward differences, as the integration
     v[0] = v0

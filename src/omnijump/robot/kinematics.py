@@ -386,15 +386,20 @@ def euler_to_mujoco(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArra
     return qpos, qvel
 
 
+def rpy_from_matrix(R: FloatArray) -> FloatArray:
+    """(roll, pitch, yaw) of a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(R[2, 1], R[2, 2]))
+    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    return np.array([roll, pitch, yaw])
+
+
 def mujoco_to_euler(qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
     """MuJoCo (qpos, qvel) -> Euler-layout (q, v): roll, pitch, yaw with R = Rz Ry Rx."""
     R_flat = np.zeros(9)
     mujoco.mju_quat2Mat(R_flat, qpos[3:7] / np.linalg.norm(qpos[3:7]))
     R = R_flat.reshape(3, 3)
-    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(R[2, 1], R[2, 2]))
-    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-    rpy = np.array([roll, pitch, yaw])
+    rpy = rpy_from_matrix(R)
     omega_world = R @ qvel[3:6]
     # omega_world = E(rpy) rpy_rates; E's columns are the images of the unit rates.
     E = np.column_stack(

@@ -239,6 +239,15 @@ class Robot:
         mujoco.mj_kinematics(self.model, data)
         return np.array([data.site_xpos[self.site_id(n)] for n in names])
 
+    def rest_com_height_m(self, joints_rad: FloatArray) -> float:
+        """CoM height above the ground of a joint posture (12,) standing level on its feet."""
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.stand_qpos
+        data.qpos[NQ_BASE:] = joints_rad
+        mujoco.mj_fwdPosition(self.model, data)  # positions and subtree CoMs
+        feet_z = float(min(data.site_xpos[sid][2] for sid in self.foot_site_ids))
+        return float(data.subtree_com[self.trunk_id][2]) - (feet_z - self.foot_radius_m)
+
     def summary(self) -> RobotSummary:
         stand = self.stand_qpos
         feet = self.site_positions_world(stand)

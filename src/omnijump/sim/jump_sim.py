@@ -31,6 +31,7 @@ import numpy as np
 from omnijump.errors import InvalidInputError
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
+from omnijump.robot.kinematics import rpy_from_matrix
 from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
 from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
 
@@ -75,16 +76,6 @@ class SimResult:
             "sim_peak_torque_nm": [float(x) for x in self.peak_torque_nm],
             "sim_liftoff_com_vel_mps": [float(x) for x in self.liftoff_com_vel_mps],
         }
-
-
-def _rpy(R: FloatArray) -> FloatArray:
-    return np.array(
-        [
-            math.atan2(R[2, 1], R[2, 2]),
-            math.asin(max(-1.0, min(1.0, -R[2, 0]))),
-            math.atan2(R[1, 0], R[0, 0]),
-        ]
-    )
 
 
 def _interp(t: FloatArray, t_knots: FloatArray, values: FloatArray) -> FloatArray:
@@ -201,8 +192,8 @@ def simulate_jump(
             break
 
     com = data.subtree_com[robot.trunk_id].copy()
-    rpy = _rpy(data.xmat[robot.trunk_id].reshape(3, 3))
-    nominal_height = _landing_com_height(robot, landing_q)
+    rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
+    nominal_height = robot.rest_com_height_m(landing_q)
     p = traj.params
     yaw_err = math.atan2(math.sin(rpy[2] - p.psi_f_rad), math.cos(rpy[2] - p.psi_f_rad))
     error = {"d_f_m": float(com[0] - p.d_f_m), "y_m": float(com[1]), "psi_f_rad": yaw_err}
@@ -229,13 +220,3 @@ def simulate_jump(
         qpos=np.array(trace_q),
         com_m=np.array(trace_com),
     )
-
-
-def _landing_com_height(robot: Robot, landing_q: FloatArray) -> float:
-    """CoM height above the ground of the landing posture with its feet on the ground."""
-    data = mujoco.MjData(robot.model)
-    data.qpos[:] = robot.stand_qpos
-    data.qpos[7:] = landing_q
-    mujoco.mj_fwdPosition(robot.model, data)  # positions and subtree CoMs
-    feet_z = float(min(data.site_xpos[robot.site_id(n)][2] for n in FOOT_SITE_NAMES))
-    return float(data.subtree_com[robot.trunk_id][2]) - (feet_z - robot.foot_radius_m)
