@@ -86,9 +86,14 @@ def test_leg_jacobian_gives_static_torques(kin_quat: SymbolicKinematics, robot: 
 
 def test_collision_points(kin_quat: SymbolicKinematics, robot: Robot) -> None:
     names = kin_quat.collision_point_names
-    assert len(names) == 18 and names[-4:] == [f"{leg}_knee" for leg in LEG_NAMES]
+    assert len(names) == 26 and names[14:18] == [f"{leg}_knee" for leg in LEG_NAMES]
+    assert names[18:] == [f"{leg}_{part}" for leg in LEG_NAMES for part in ("hip", "thigh_mid")]
     pts = np.array(kin_quat.collision_points(robot.stand_qpos))
-    assert pts.shape == (3, 18)
+    assert pts.shape == (3, 26)
+    # A thigh's middle lies half-way between its hip and its knee.
+    for k in range(len(LEG_NAMES)):
+        hip, mid, knee = pts[:, 18 + 2 * k], pts[:, 19 + 2 * k], pts[:, 14 + k]
+        np.testing.assert_allclose(mid, 0.5 * (hip + knee), atol=1e-12)
     # Standing, the trunk box spans 0.38 x 0.098 x 0.10 m around the base position.
     corners = pts[:, :8]
     np.testing.assert_allclose(np.ptp(corners, axis=1), [0.38, 0.098, 0.10], atol=1e-12)
@@ -156,3 +161,27 @@ def test_layout_conversions_round_trip(kin_euler: SymbolicKinematics, seed: int)
     qpos, qvel = euler_to_mujoco(q, v)
     np.testing.assert_allclose(qpos, s.qpos, atol=1e-12)
     np.testing.assert_allclose(qvel, s.qvel, atol=1e-10)
+
+
+def test_numpy_state_conversion_matches_the_symbolic_maps() -> None:
+    """euler_to_mujoco_rows (numpy, used per control step) = the CasADi rotation maps."""
+    import casadi as ca
+    import mujoco
+
+    from omnijump.robot.kinematics import (
+        angular_velocity_from_rpy_rates,
+        euler_to_mujoco_rows,
+        rotation_from_rpy,
+    )
+
+    rng = np.random.default_rng(0)
+    q, v = rng.uniform(-1.5, 1.5, (40, 18)), rng.normal(size=(40, 18))
+    qpos, qvel = euler_to_mujoco_rows(q, v)
+    for i in range(40):
+        R = np.array(rotation_from_rpy(ca.DM(q[i, 3:6])))
+        omega = np.array(angular_velocity_from_rpy_rates(ca.DM(q[i, 3:6]), ca.DM(v[i, 3:6])))
+        R_quat = np.zeros(9)
+        mujoco.mju_quat2Mat(R_quat, qpos[i, 3:7])
+        np.testing.assert_allclose(R_quat.reshape(3, 3), R, atol=1e-12)
+        np.testing.assert_allclose(qvel[i, 3:6], R.T @ omega.ravel(), atol=1e-12)
+        np.testing.assert_array_equal(qpos[i, 7:], q[i, 6:])

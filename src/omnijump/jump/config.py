@@ -29,6 +29,10 @@ class JumpConfig:
 
     # Ground contact: friction pyramid inscribed in the cone |f_t| <= mu f_n.
     mu: float = 0.6
+    # Share of mu the plan may use. The rest is the tracking controller's: in simulation a
+    # plan at the full mu slipped a foot (5 cm, and the jump was lost) as soon as feedback
+    # added a tangential force to a lightly loaded foot.
+    friction_use: float = 0.75
     max_normal_force_bw: float = 2.0  # per foot, in body weights
 
     # The jump stance (initial state when the caller gives none): feet under the hips.
@@ -48,6 +52,11 @@ class JumpConfig:
     foot_clearance_m: float = 0.01
     knee_clearance_m: float = 0.025
     trunk_clearance_m: float = 0.01
+    # The clearance constraints use the sigmoid moved this far towards the take-off side: the
+    # sigmoid rounds the step's corner (at gamma 80/m it is 8 % low 3 cm past the edge) and
+    # is checked at the knots only, so without it planned feet cut 3-4 cm into the real box.
+    clearance_edge_shift_m: float = 0.06
+    clearance_midpoints: bool = True  # also check clearance half-way through flight intervals
     terrain_gamma_per_m: float = 80.0
 
     # Joint rates are kept below this fraction of the motors' no-load speed.

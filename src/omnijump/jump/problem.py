@@ -198,7 +198,7 @@ class JumpProblem:
         coll_names = kin.collision_point_names
         clearance = np.array(
             [
-                cfg.knee_clearance_m if n.endswith("_knee") else cfg.trunk_clearance_m
+                cfg.trunk_clearance_m if n.startswith("trunk") else cfg.knee_clearance_m
                 for n in coll_names
             ]
         )
@@ -211,6 +211,9 @@ class JumpProblem:
             robot.motor.battery_voltage_v * cfg.torque_limit_fraction,
         )
         mu_pyr = p_mu / math.sqrt(2.0)
+        # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m.
+        shift = cfg.clearance_edge_shift_m * ca.sqrt(1 + p_terrain[2] ** 2)
+        p_clear = ca.vertcat(p_terrain[0], p_terrain[1] - shift, p_terrain[2], p_terrain[3])
 
         cost = 0
         for k, kn in enumerate(knots):
@@ -233,14 +236,19 @@ class JumpProblem:
                 g.add(nxt.q.sym - q - nxt.v.sym * dt, 0, 0)
                 g.add(nxt.r.sym - kn.r.sym - nxt.rd.sym * dt, 0, 0)
                 if in_takeoff:
+                    # Velocities after a step are those of the interval's middle (leapfrog), so
+                    # the first step from the true initial velocity is a half kick. With a full
+                    # one (and rd_0 free) the plan started with the CoM falling 0.4 m/s that
+                    # the standing robot does not have, and a simulated robot lost contact.
+                    kick = 0.5 * dt if k == 0 else dt
                     f = ca.reshape(forces[k].sym, 3, 4) * self.weight_n
                     total = ca.sum2(f)
                     c = ca.reshape(kn.c.sym, 3, 4)
                     torque = sum(
                         (ca.cross(c[:, j] - kn.r.sym, f[:, j]) for j in range(4)), ca.SX.zeros(3)
                     )
-                    g.add(nxt.rd.sym - kn.rd.sym - (total / self.mass_kg + GRAVITY) * dt, 0, 0)
-                    g.add(nxt.h.sym - kn.h.sym - torque * dt, 0, 0)
+                    g.add(nxt.rd.sym - kn.rd.sym - (total / self.mass_kg + GRAVITY) * kick, 0, 0)
+                    g.add(nxt.h.sym - kn.h.sym - torque * kick, 0, 0)
                     self._takeoff_limits(
                         g,
                         forces[k].sym,
@@ -258,15 +266,29 @@ class JumpProblem:
                     g.add(nxt.rd.sym - kn.rd.sym - GRAVITY * dt, 0, 0)
                     g.add(nxt.h.sym - kn.h.sym, 0, 0)
 
-            # Clear of the terrain in flight (the touchdown knot included, feet excepted).
-            if k >= n_to:
+            # Clear of the terrain (the touchdown knot included; the feet only in flight). In
+            # take-off this keeps the crouching body off the step's face.
+            if k >= 1:
                 pts = coll_fn(q)
-                zg = sigmoid_height(p_terrain, pts[0, :], pts[1, :])
+                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
                 g.add(ca.vec(pts[2, :] - zg) - clearance, 0, np.inf)
-                if k < N - 1:
+                if n_to <= k < N - 1:
                     c = ca.reshape(kn.c.sym, 3, 4)
-                    zg = sigmoid_height(p_terrain, c[0, :], c[1, :])
+                    zg = sigmoid_height(p_clear, c[0, :], c[1, :])
                     g.add(ca.vec(c[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf)
+
+            # And half-way through each flight interval: a foot moves ~5 cm per interval and
+            # otherwise sweeps through the step's corner between two clear knots.
+            if cfg.clearance_midpoints and n_to - 1 <= k < N - 1:
+                q_mid = 0.5 * (q + knots[k + 1].q.sym)
+                pts = ca.horzcat(coll_fn(q_mid), feet_fn(q_mid))
+                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
+                lift = np.concatenate([clearance, [self.foot_radius_m + cfg.foot_clearance_m] * 4])
+                g.add(ca.vec(pts[2, :] - zg) - lift, 0, np.inf)
+            elif cfg.clearance_midpoints and k < n_to - 1:
+                pts = coll_fn(0.5 * (q + knots[k + 1].q.sym))
+                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
+                g.add(ca.vec(pts[2, :] - zg) - clearance, 0, np.inf)
 
             # Cost: CoM and yaw references, upright trunk, joint posture, small rates.
             cost += cfg.w_com * ca.sumsqr(kn.r.sym - p_com_ref[:, k])
@@ -437,7 +459,7 @@ class JumpProblem:
         return np.concatenate(
             [
                 terrain.to_array(),
-                [self.config.mu],
+                [self.config.mu * self.config.friction_use],
                 ref.com_m.ravel(),  # (N, 3) row-major = CasADi's column-major (3, N)
                 ref.yaw_rad,
                 ref.joints_rad.ravel(),
@@ -452,6 +474,7 @@ class JumpProblem:
         first, last = self._knots[0], self._knots[-1]
         lbx[first.q.idx] = ubx[first.q.idx] = q0
         lbx[first.v.idx] = ubx[first.v.idx] = v0
+        lbx[first.rd.idx] = ubx[first.rd.idx] = np.array(self.kin.com_vel(q0, v0)).ravel()
         feet0 = np.array(self.kin.foot_pos(q0)).T.ravel()
         for kn in self._knots[: cfg.n_takeoff]:
             lbx[kn.c.idx] = ubx[kn.c.idx] = feet0  # feet stay where they stand

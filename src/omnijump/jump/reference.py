@@ -128,7 +128,7 @@ def _initial_guess(
         x[kn.h.idx] = np.array(kin.centroidal_momentum(q[k], v[k])).ravel()
         x[kn.c.idx] = np.array(kin.foot_pos(q[k])).T.ravel()
     for k, fk in enumerate(problem.force_blocks):
-        acc = (com_vel[k + 1] - com_vel[k]) / dt[k]
+        acc = (com_vel[k + 1] - com_vel[k]) / (0.5 * dt[k] if k == 0 else dt[k])  # half kick
         total_bw = (acc + np.array([0.0, 0.0, 9.81])) / 9.81
         x[fk.idx] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
     x[problem.flight_time_block.idx] = t_fl

@@ -226,14 +226,15 @@ class JumpTrajectory:
             torque = sum(
                 np.cross(self.foot_pos_m[k, j] - self.com_pos_m[k], f[j]) for j in range(4)
             )
+            kick = 0.5 * dt[k] if k == 0 else dt[k]  # the first step is a half kick (leapfrog)
             dyn = max(
                 dyn,
                 np.abs(self.q[k + 1] - self.q[k] - self.v[k + 1] * dt[k]).max(),
                 np.abs(
                     self.com_pos_m[k + 1] - self.com_pos_m[k] - self.com_vel_mps[k + 1] * dt[k]
                 ).max(),
-                np.abs(self.com_vel_mps[k + 1] - self.com_vel_mps[k] - acc * dt[k]).max(),
-                np.abs(self.ang_mom[k + 1] - self.ang_mom[k] - torque * dt[k]).max(),
+                np.abs(self.com_vel_mps[k + 1] - self.com_vel_mps[k] - acc * kick).max(),
+                np.abs(self.ang_mom[k + 1] - self.ang_mom[k] - torque * kick).max(),
             )
         model = robot.model
         data = mujoco.MjData(model)

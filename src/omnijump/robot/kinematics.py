@@ -223,7 +223,7 @@ class SymbolicKinematics:
         return links, frame_of
 
     def _collision_points_local(self) -> tuple[list[tuple[int, FloatArray]], list[str]]:
-        """(link index, point in link frame): trunk-box corners, bottom edges, knee joints.
+        """(link index, point in link frame): trunk-box corners, bottom edges, knees, hips, thighs.
 
         The bottom-edge points (at -1/2, 0 and +1/2 of the half length) keep a terrain edge
         from passing between two corners of a pitched trunk.
@@ -250,6 +250,15 @@ class SymbolicKinematics:
             i, _, p_bl = self._frame_of[self.robot.body_id(f"{leg}_shank")]
             points.append((i, p_bl))
             names.append(f"{leg}_knee")
+        # The hips and the thighs' middles: a crouching robot near a step's face touches it
+        # with a thigh first (seen in simulation when only the knees were checked).
+        for leg in LEG_NAMES:
+            i, R_bl, p_bl = self._frame_of[self.robot.body_id(f"{leg}_thigh")]
+            knee_local = np.array(m.body_pos[self.robot.body_id(f"{leg}_shank")], dtype=float)
+            points.append((i, p_bl))
+            names.append(f"{leg}_hip")
+            points.append((i, p_bl + R_bl @ (0.5 * knee_local)))
+            names.append(f"{leg}_thigh_mid")
         self.collision_point_bodies = [self._links[i].body_id for i, _ in points]
         self.collision_point_local_m = [pt for _, pt in points]
         return points, names
@@ -376,13 +385,48 @@ class SymbolicKinematics:
 
 def euler_to_mujoco(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Euler-layout (q, v) -> MuJoCo (qpos, qvel) for the same state."""
-    rpy = q[3:6]
-    R = np.array(rotation_from_rpy(ca.DM(rpy)))
-    omega_world = np.array(angular_velocity_from_rpy_rates(ca.DM(rpy), ca.DM(v[3:6]))).ravel()
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, R.ravel())
-    qpos = np.concatenate([q[:3], quat, q[6:]])
-    qvel = np.concatenate([v[:3], R.T @ omega_world, v[6:]])
+    qpos, qvel = euler_to_mujoco_rows(np.asarray(q)[None, :], np.asarray(v)[None, :])
+    return qpos[0], qvel[0]
+
+
+def euler_to_mujoco_rows(q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Rows of Euler-layout states (n, 18) -> MuJoCo (qpos (n, 19), qvel (n, 18)), in numpy.
+
+    The same maps as ``rotation_from_rpy`` and ``angular_velocity_from_rpy_rates`` (a test
+    holds them together); numpy because the simulator converts every control step of a plan
+    and the CasADi versions cost 1.6 ms a state.
+    """
+    roll, pitch, yaw = q[:, 3], q[:, 4], q[:, 5]
+    cr, sr, cp, sp, cy, sy = (
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(yaw),
+        np.sin(yaw),
+    )
+    # Quaternion of Rz(yaw) Ry(pitch) Rx(roll), w first.
+    hr, hp, hy = 0.5 * roll, 0.5 * pitch, 0.5 * yaw
+    c1, s1, c2, s2, c3, s3 = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
+    quat = np.column_stack(
+        [
+            c3 * c2 * c1 + s3 * s2 * s1,
+            c3 * c2 * s1 - s3 * s2 * c1,
+            c3 * s2 * c1 + s3 * c2 * s1,
+            s3 * c2 * c1 - c3 * s2 * s1,
+        ]
+    )
+    rr, pr, yr = v[:, 3], v[:, 4], v[:, 5]
+    # omega_world = ez yr + Rz ey pr + Rz Ry ex rr
+    omega = np.column_stack([-sy * pr + cy * cp * rr, cy * pr + sy * cp * rr, yr - sp * rr])
+    # R = Rz Ry Rx, rows of R^T omega (the body-frame rates MuJoCo's free joint uses).
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -sp, cp * sr, cp * cr
+    omega_body = np.einsum("nji,nj->ni", R, omega)
+    qpos = np.column_stack([q[:, :3], quat, q[:, 6:]])
+    qvel = np.column_stack([v[:, :3], omega_body, v[:, 6:]])
     return qpos, qvel
 
 
