@@ -37,7 +37,9 @@
 -->
 <mujoco model="mini_cheetah">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <!-- Elliptic friction cones with impratio 10: MuJoCo's default (pyramidal, impratio 1) lets
+       a loaded foot creep; a take-off then lost several cm of push (docs/SIMULATION.md). -->
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic" impratio="10"/>
 
   <custom>
     <numeric name="gear_ratio" data="6 6 9.33"/>
