@@ -100,6 +100,10 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert report["symbolic_check"]["max_error"] < 1e-8
     assert report["rotational_jump"]["status"] == "optimal"
     assert (out / "rotational_jump.png").is_file() and (out / "rotational_jump.npz").is_file()
+    assert report["rotational_jump"]["sim_success"] is True
+    with Image.open(out / "rotational_jump.gif") as gif:
+        assert gif.n_frames > 20
+    assert (out / "rotational_jump_tracking.png").is_file()
     assert "report:" in result.stdout.splitlines()[-1]
     assert (out / "report.md").is_file()
 
@@ -203,6 +207,49 @@ def test_bench_to_reports_the_reference_jumps() -> None:
     for key in ("solve_time_median_s", "solve_time_p95_s", "optimal_fraction", "samples"):
         assert key in r
     assert r["samples"] == 0
+
+
+def test_jump_command_simulates_with_noise_video_and_plot(tmp_path: Path) -> None:
+    video, plot = tmp_path / "jump.gif", tmp_path / "track.png"
+    result = run_cli(
+        *("jump", "--h-obs", "0.10", "--d-i", "0.25", "--psi-i", "0", "--d-f", "0.20"),
+        *("--psi-f", "0", "--simulate", "--noise-pos-m", "0.03", "--noise-yaw-rad", "0.087"),
+        *("--seed", "1", "--video", str(video), "--sim-plot", str(plot), "--json"),
+    )
+    assert result.returncode in (0, 1), result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert isinstance(summary["sim_success"], bool)
+    assert (summary["failure_reason"] is None) == summary["sim_success"]
+    assert result.returncode == (0 if summary["sim_success"] else 1)
+    assert summary["sim_noise"]["pos_along_m"] != 0.0
+    assert len(summary["sim_peak_torque_nm"]) == 12
+    assert video.stat().st_size > 1000 and plot.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("--simulate", "--noise-pos-m", "-1"), ("--noise-pos-m", ">= 0")),
+        (("--simulate", "--noise-motor", "0.5"), ("--noise-motor", "0.3")),
+        (("--simulate", "--seed", "-2", "--noise-yaw-rad", "0.1"), ("--seed",)),
+        (("--simulate", "--video", "x.avi"), ("--video", ".gif or .mp4")),
+        (("--video", "x.gif"), ("--video", "--simulate")),
+        (("--simulate", "--sim-plot", "x.svg"), ("--sim-plot", ".png")),
+    ],
+)
+def test_jump_simulation_flag_errors(args: tuple[str, ...], words: tuple[str, ...]) -> None:
+    base = ("--h-obs", "0.2", "--d-i", "0.3", "--psi-i", "0", "--d-f", "0.25", "--psi-f", "0")
+    assert_user_error(run_cli("jump", *base, *args), *words)
+
+
+def test_bench_sim_reports_the_reference_jumps() -> None:
+    result = run_cli("bench", "sim", "--samples", "0", "--json")
+    assert result.returncode == 0, result.stderr
+    r = json.loads(result.stdout.strip().splitlines()[-1])
+    assert set(r["reference"]) == {"forward", "lateral", "rotational", "low", "twist"}
+    assert r["reference"]["forward"]["success"] is True
+    assert r["sim_time_median_s"] > 0 and r["solve_time_median_s"] > 0
+    assert "jump simulation" in result.stdout
 
 
 def test_jump_command_simulates() -> None:

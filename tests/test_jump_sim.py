@@ -1,12 +1,21 @@
 """Optimised jumps executed in MuJoCo: what succeeds, what fails and why."""
 
+import dataclasses
+import math
+from pathlib import Path
+
+import imageio.v2 as imageio
 import numpy as np
 import pytest
+from PIL import Image
 
 from omnijump.errors import InvalidInputError
-from omnijump.jump import REFERENCE_JUMPS, JumpParams, JumpProblem, JumpTrajectory
+from omnijump.jump import REFERENCE_JUMPS, JumpProblem, JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.sim.jump_sim import simulate_jump
+from omnijump.sim.jump_sim import ProcessNoise, SimResult, simulate_jump
+from omnijump.sim.scene import jump_scene_boxes
+from omnijump.viz.sim_plot import plot_tracking
+from omnijump.viz.sim_video import render_video
 
 
 @pytest.fixture(scope="module")
@@ -14,40 +23,185 @@ def problem(robot: Robot) -> JumpProblem:
     return JumpProblem(robot)
 
 
-@pytest.mark.parametrize("name", ["forward", "low"])
-def test_reference_jump_lands_on_the_step(name: str, problem: JumpProblem, robot: Robot) -> None:
-    traj = problem.solve(REFERENCE_JUMPS[name])
-    result = simulate_jump(robot, traj)
+@pytest.fixture(scope="module")
+def forward(problem: JumpProblem) -> JumpTrajectory:
+    traj = problem.solve(REFERENCE_JUMPS["forward"])
+    assert traj.optimal
+    return traj
+
+
+@pytest.fixture(scope="module")
+def forward_sim(robot: Robot, forward: JumpTrajectory) -> SimResult:
+    return simulate_jump(robot, forward)
+
+
+def _assert_landed(
+    result: SimResult, traj: JumpTrajectory, robot: Robot, yaw_tol_rad: float = 0.1
+) -> None:
     assert result.success, result.failure_reason
     assert result.failure_reason is None and not result.trunk_touched_terrain
     assert result.touchdown_time_s is not None
     assert result.final_com_m[2] > traj.params.h_obs_m + 0.2
-    assert abs(result.landing_pose_error["psi_f_rad"]) < 0.1
+    assert abs(result.landing_pose_error["psi_f_rad"]) < yaw_tol_rad
     # The motors' limits hold in simulation too.
     assert np.all(result.peak_torque_nm <= robot.torque_limit_nm + 1e-9)
-    # The controller reproduces the planned lift-off velocity within 25 %.
-    planned = traj.com_vel_mps[np.flatnonzero(traj.phase == 0)[-1]]
-    assert np.linalg.norm(result.liftoff_com_vel_mps - planned) < 0.25 * np.linalg.norm(planned)
+    # The controller reproduces the planned lift-off velocity within 20 % (it leaves about
+    # 0.25 m/s faster upwards: the unloaded legs still push in the last half interval).
+    planned = result.planned_liftoff_com_vel_mps
+    assert np.linalg.norm(result.liftoff_com_vel_mps - planned) < 0.2 * np.linalg.norm(planned)
     assert result.t_s.size == result.qpos.shape[0] > 10
 
 
-def test_jump_the_robot_cannot_do_fails_with_a_reason(problem: JumpProblem, robot: Robot) -> None:
-    """The quasi-static torque model accepts 0.6 m; the simulated robot cannot do it."""
-    traj = problem.solve(JumpParams(0.60, 0.30, 0.0, 0.25, 0.0))
+def test_forward_reference_jump_lands_on_the_step(
+    forward: JumpTrajectory, forward_sim: SimResult, robot: Robot
+) -> None:
+    _assert_landed(forward_sim, forward, robot)
+
+
+@pytest.mark.parametrize(
+    ("name", "yaw_tol_rad"),
+    # A turning jump lands still turning and its feet slide until friction stops it: the
+    # rotational one ends about 0.7 rad past psi_f (docs/SIMULATION.md, known limits).
+    [("lateral", 0.15), ("rotational", 0.8), ("low", 0.1), ("twist", 0.6)],
+)
+def test_reference_jump_lands_on_the_step(
+    name: str, yaw_tol_rad: float, problem: JumpProblem, robot: Robot
+) -> None:
+    traj = problem.solve(REFERENCE_JUMPS[name])
     assert traj.optimal
-    result = simulate_jump(robot, traj)
+    _assert_landed(simulate_jump(robot, traj), traj, robot, yaw_tol_rad)
+
+
+def test_planned_trajectory_clears_the_real_step(
+    forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
+) -> None:
+    """The corner of the box, not the optimiser's sigmoid, is what the feet must clear."""
+    assert not forward_sim.trunk_touched_terrain
+    import mujoco
+
+    from omnijump.sim.jump_sim import _schedule
+    from omnijump.sim.scene import build_scene, terrain_geom_ids
+
+    model = build_scene(robot, jump_scene_boxes(forward.params.h_obs_m))
+    t_lo = forward.t_s[np.flatnonzero(forward.phase == 0)[-1]]
+    t = np.arange(t_lo, forward.t_s[-1] - 0.03, 0.002)
+    qpos, _, _, _ = _schedule(model, forward, t)
+    data = mujoco.MjData(model)
+    terrain = set(terrain_geom_ids(model).tolist())
+    deepest = 0.0
+    for row in qpos:
+        data.qpos[:] = row
+        mujoco.mj_forward(model, data)
+        for c in range(data.ncon):
+            if {*data.contact.geom[c]} & terrain:
+                deepest = min(deepest, data.contact.dist[c])
+    assert deepest > -0.003  # less than 3 mm into the box anywhere in flight
+
+
+def test_plan_made_infeasible_fails(forward: JumpTrajectory, robot: Robot) -> None:
+    """The same motion 40 % faster needs about twice the forces: the motors cannot."""
+    scale = 0.6
+    fast = dataclasses.replace(
+        forward,
+        t_s=forward.t_s * scale,
+        v=forward.v / scale,
+        qvel=forward.qvel / scale,
+        com_vel_mps=forward.com_vel_mps / scale,
+        grf_n=forward.grf_n / scale**2,
+    )
+    result = simulate_jump(robot, fast)
     assert not result.success
     assert result.failure_reason
+    assert np.any(result.peak_torque_nm >= robot.torque_limit_nm - 1e-6)  # saturated
 
 
-def test_summary_is_json_ready(problem: JumpProblem, robot: Robot) -> None:
-    result = simulate_jump(robot, problem.solve(REFERENCE_JUMPS["low"]))
-    summary = result.summary()
+def test_same_seed_same_outcome_other_seed_other_outcome(
+    forward: JumpTrajectory, robot: Robot
+) -> None:
+    noise = ProcessNoise.typical(seed=3)
+    a = simulate_jump(robot, forward, noise=noise)
+    b = simulate_jump(robot, forward, noise=noise)
+    c = simulate_jump(robot, forward, noise=ProcessNoise.typical(seed=4))
+    np.testing.assert_array_equal(a.final_com_m, b.final_com_m)
+    np.testing.assert_array_equal(a.qpos, b.qpos)
+    assert a.noise == b.noise != c.noise
+    assert not np.allclose(a.final_com_m, c.final_com_m)
+
+
+def test_zero_noise_is_the_nominal_simulation(
+    forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
+) -> None:
+    quiet = simulate_jump(robot, forward, noise=ProcessNoise(seed=9))
+    np.testing.assert_array_equal(quiet.final_com_m, forward_sim.final_com_m)
+
+
+def test_start_offset_moves_the_landing(
+    forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
+) -> None:
+    """The robot runs the plan from where it believes it stands: an offset carries through."""
+    noise = ProcessNoise(pos_across_m=0.02, seed=1)
+    draw = noise.draw()
+    assert draw.pos_across_m != 0.0
+    moved = simulate_jump(robot, forward, noise=noise)
+    assert moved.qpos[0, 1] == pytest.approx(forward.qpos[0, 1] + draw.pos_across_m, abs=2e-3)
+    shift = moved.final_com_m[1] - forward_sim.final_com_m[1]
+    assert shift == pytest.approx(draw.pos_across_m, abs=0.03)
+
+
+def test_noise_draws_are_clipped_and_scaled() -> None:
+    draws = [ProcessNoise.typical(seed=s).draw() for s in range(200)]
+    along = np.array([d.pos_along_m for d in draws])
+    assert np.all(np.abs(along) <= 3 * 0.03 + 1e-12)
+    assert 0.02 < along.std() < 0.04
+    assert all(len(d.motor_scale) == 12 and len(d.vel_mps) == 3 for d in draws)
+    yaw = np.array([d.yaw_rad for d in draws])
+    assert 0.5 * math.radians(5) < yaw.std() < 1.5 * math.radians(5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"pos_along_m": -0.1}, "noise.pos_along_m"),
+        ({"yaw_rad": float("nan")}, "noise.yaw_rad"),
+        ({"friction_frac": 0.5}, "noise"),
+        ({"seed": -1}, "noise.seed"),
+    ],
+)
+def test_bad_noise_is_refused(kwargs: dict[str, float], field: str) -> None:
+    with pytest.raises(InvalidInputError, match=field):
+        ProcessNoise(**kwargs)  # type: ignore[arg-type]
+
+
+def test_summary_is_json_ready(forward_sim: SimResult) -> None:
+    summary = forward_sim.summary()
     assert summary["sim_success"] is True and summary["failure_reason"] is None
     assert len(summary["sim_peak_torque_nm"]) == 12
+    assert summary["sim_wall_time_s"] > 0
+    assert summary["sim_noise"]["friction_scale"] == 1.0
 
 
 def test_unsolved_trajectory_is_refused(robot: Robot) -> None:
     failed = JumpTrajectory.failed(REFERENCE_JUMPS["low"], None, 0.6, "infeasible", "x", 0.0)  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="solved trajectory"):
         simulate_jump(robot, failed)
+
+
+def test_tracking_plot_and_animations(
+    forward: JumpTrajectory, forward_sim: SimResult, robot: Robot, tmp_path: Path
+) -> None:
+    png = plot_tracking(forward, forward_sim, tmp_path / "track.png")
+    assert Image.open(png).size[0] > 800
+    boxes = jump_scene_boxes(forward.params.h_obs_m)
+    args = (robot, forward_sim.t_s, forward_sim.qpos)
+    gif = render_video(*args, tmp_path / "jump.gif", boxes=boxes, fps=10, width=96, height=64)
+    with Image.open(gif) as im:
+        assert im.n_frames == pytest.approx(10 * forward_sim.t_s[-1], abs=2)
+        first = np.asarray(im.convert("RGB"))
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB"))
+    assert not np.array_equal(first, last)  # the robot moved
+    mp4 = render_video(*args, tmp_path / "jump.mp4", boxes=boxes, fps=10, width=96, height=64)
+    frames = imageio.mimread(mp4)
+    assert len(frames) == pytest.approx(10 * forward_sim.t_s[-1], abs=2)
+    with pytest.raises(InvalidInputError, match="--video"):
+        render_video(*args, tmp_path / "jump.avi")

@@ -41,6 +41,18 @@ def register(commands: Any) -> None:
     )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
+    sim = sub.add_parser("sim", help="how many optimal jumps the simulated robot lands")
+    sim.add_argument(
+        "--samples", type=int, default=50, help="core-region jumps besides the 5 references"
+    )
+    sim.add_argument("--seed", type=int, default=0, help="seed of the core-region samples")
+    sim.add_argument(
+        "--noise",
+        action="store_true",
+        help="also run each jump once from a perturbed start (the typical process noise)",
+    )
+    sim.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    sim.set_defaults(handler=run_sim)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -69,6 +81,18 @@ def run_to(args: argparse.Namespace) -> int:
     config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
     results = bench_to(samples=args.samples, seed=args.seed, config=config)
     print(format_to(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    from omnijump.bench.sim import bench_sim, format_sim
+    from omnijump.sim.jump_sim import ProcessNoise
+
+    noise = ProcessNoise.typical(seed=0) if args.noise else None
+    results = bench_sim(samples=args.samples, seed=args.seed, noise=noise)
+    print(format_sim(results))
     if args.json:
         print(json.dumps(results))
     return 0

@@ -1,7 +1,9 @@
 """``omnijump demo``: the main job, end to end as far as the pipeline reaches today.
 
-Today: load the robot, check the symbolic model against MuJoCo, render the stand pose and
-write a short report. Later stages (terrain, planning, jumps, execution) join here.
+Today: load the robot, check the symbolic model against MuJoCo, render the stand pose,
+optimise the paper's rotational jump, execute it in MuJoCo (judged, plotted against the plan,
+animated) and write a short report. Later stages (terrain, planning, execution of whole
+plans) join here.
 """
 
 from __future__ import annotations
@@ -80,26 +82,59 @@ def run_demo(args: argparse.Namespace) -> int:
             f"  solved in {jump.info.solve_time_s:.3f} s ({jump.info.iterations} iterations), "
             f"flight {jump.flight_time_s:.3f} s, worst self-check residual {jump_check.worst():.1e}"
         )
+        # Executed in MuJoCo, judged, animated and plotted against the plan.
+        from omnijump.sim.jump_sim import simulate_jump
+        from omnijump.sim.scene import jump_scene_boxes
+        from omnijump.viz.sim_plot import plot_tracking
+        from omnijump.viz.sim_video import render_video
+
+        sim = simulate_jump(robot, jump)
+        timings_s["simulate_rotational_jump"] = sim.wall_time_s
+        jump_ok = jump_ok and sim.success
+        err = sim.landing_pose_error
+        jump_lines.append(
+            "  simulated: "
+            + ("lands" if sim.success else f"fails ({sim.failure_reason})")
+            + f", landing error d_f {err['d_f_m']:+.3f} m, psi_f {err['psi_f_rad']:+.3f} rad"
+        )
+        images["rotational_jump_tracking"] = plot_tracking(
+            jump, sim, out / "rotational_jump_tracking.png"
+        ).name
+        t0 = time.perf_counter()
+        boxes = jump_scene_boxes(jump.params.h_obs_m)
+        video = render_video(
+            robot,
+            sim.t_s,
+            sim.qpos,
+            out / "rotational_jump.gif",
+            boxes=boxes,
+            fps=20,
+            width=480,
+            height=360,
+        )
+        images["rotational_jump_animation"] = video.name
+        timings_s["render_animation"] = time.perf_counter() - t0
     print("\n".join(jump_lines))
 
     report = {
         "robot": summary.to_dict(),
         "symbolic_check": check.to_dict(),
-        "rotational_jump": jump.summary(),
+        "rotational_jump": jump.summary() | (sim.summary() if jump.n_knots else {}),
         "timings_s": timings_s,
         "images": images,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
     md = [
         "# omnijump demo\n",
-        "Stage reached: robot model, symbolic kinematics and jump optimisation (simulation, "
-        "terrain and planning are not built yet).\n",
+        "Stage reached: robot model, symbolic kinematics, jump optimisation and its execution "
+        "in MuJoCo (the classifier, terrain and planning are not in the demo yet).\n",
         f"![stand pose]({image.name})\n",
         f"```\n{format_summary(summary)}\n```\n",
         "\n".join(f"    {line}" for line in jump_lines) + "\n",
     ]
-    if "rotational_jump" in images:
-        md.append(f"![rotational jump]({images['rotational_jump']})\n")
+    for key in ("rotational_jump", "rotational_jump_tracking", "rotational_jump_animation"):
+        if key in images:
+            md.append(f"![{key.replace('_', ' ')}]({images[key]})\n")
     md.append(
         f"Symbolic kinematics vs MuJoCo, {check.n_samples} random states: CoM "
         f"{check.com_err_m:.1e} m, feet {check.foot_err_m:.1e} m, angular momentum "
@@ -115,6 +150,9 @@ def run_demo(args: argparse.Namespace) -> int:
         )
         return 1
     if not jump_ok:
-        print("the rotational jump did not solve to a checked optimum", file=sys.stderr)
+        print(
+            "the rotational jump did not solve to a checked optimum or failed in simulation",
+            file=sys.stderr,
+        )
         return 1
     return 0

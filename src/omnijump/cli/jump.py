@@ -26,6 +26,29 @@ def register(commands: Any) -> None:
     parser.add_argument(
         "--simulate", action="store_true", help="also execute the jump in MuJoCo and judge it"
     )
+    noise = parser.add_argument_group(
+        "process noise (with --simulate; standard deviations, Gaussian clipped at 3 sigma)"
+    )
+    noise.add_argument(
+        "--noise-pos-m", type=float, default=0.0, help="take-off position, along and across (m)"
+    )
+    noise.add_argument("--noise-yaw-rad", type=float, default=0.0, help="take-off yaw (rad)")
+    noise.add_argument(
+        "--noise-vel-mps", type=float, default=0.0, help="initial base velocity (m/s)"
+    )
+    noise.add_argument(
+        "--noise-friction", type=float, default=0.0, help="relative ground friction (<= 0.3)"
+    )
+    noise.add_argument(
+        "--noise-motor", type=float, default=0.0, help="relative motor strength (<= 0.3)"
+    )
+    noise.add_argument("--seed", type=int, default=0, help="seed of the noise draw")
+    parser.add_argument(
+        "--video", type=Path, default=None, help="animation of the simulation (.gif or .mp4)"
+    )
+    parser.add_argument(
+        "--sim-plot", type=Path, default=None, help="tracked against planned plot (.png)"
+    )
     parser.add_argument("--json", action="store_true", help="end with one JSON object")
     parser.set_defaults(handler=run_jump)
 
@@ -49,6 +72,17 @@ def run_jump(args: argparse.Namespace) -> int:
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise InvalidInputError("--plot", str(args.plot), "a file name ending in .png")
     config = JumpConfig() if args.mu is None else JumpConfig(mu=args.mu)
+    sim_only = ("--video", args.video), ("--sim-plot", args.sim_plot)
+    for flag, value in sim_only:
+        if value is not None and not args.simulate:
+            raise InvalidInputError(flag, str(value), "--simulate as well")
+    if args.video is not None:
+        from omnijump.viz.sim_video import check_video_path
+
+        check_video_path(args.video)
+    if args.sim_plot is not None and args.sim_plot.suffix.lower() != ".png":
+        raise InvalidInputError("--sim-plot", str(args.sim_plot), "a file name ending in .png")
+    noise = _noise(args)
 
     problem = JumpProblem(config=config)
     traj = problem.solve(params)
@@ -77,19 +111,69 @@ def run_jump(args: argparse.Namespace) -> int:
             print(f"  plot            {plot_jump(traj, args.plot)}")
         if args.simulate:
             from omnijump.sim.jump_sim import simulate_jump
+            from omnijump.sim.scene import jump_scene_boxes
 
-            t0 = time.perf_counter()
-            sim = simulate_jump(problem.robot, traj)
-            s |= sim.summary() | {"sim_wall_time_s": time.perf_counter() - t0}
+            sim = simulate_jump(problem.robot, traj, noise=noise)
+            s |= sim.summary()
             outcome = "success" if sim.success else f"failure: {sim.failure_reason}"
-            print(f"  simulation      {outcome} ({s['sim_wall_time_s']:.2f} s)")
+            print(f"  simulation      {outcome} ({sim.wall_time_s:.2f} s)")
             err = sim.landing_pose_error
             print(
                 f"  landing error   d_f {err['d_f_m']:+.3f} m, y {err['y_m']:+.3f} m, "
                 f"psi_f {err['psi_f_rad']:+.3f} rad"
             )
+            if noise is not None:
+                d = sim.noise
+                print(
+                    f"  noise (seed {noise.seed})  along {d.pos_along_m:+.3f} m, across "
+                    f"{d.pos_across_m:+.3f} m, yaw {d.yaw_rad:+.3f} rad, friction x"
+                    f"{d.friction_scale:.2f}"
+                )
+            if args.sim_plot is not None:
+                from omnijump.viz.sim_plot import plot_tracking
+
+                print(f"  tracking plot   {plot_tracking(traj, sim, args.sim_plot)}")
+            if args.video is not None:
+                from omnijump.viz.sim_video import render_video
+
+                t0 = time.perf_counter()
+                boxes = jump_scene_boxes(params.h_obs_m)
+                path = render_video(problem.robot, sim.t_s, sim.qpos, args.video, boxes=boxes)
+                print(f"  video           {path} ({time.perf_counter() - t0:.1f} s to render)")
     if args.json:
         print(json.dumps(s))
     if args.simulate and not s.get("sim_success", False):
         return 1
     return 0 if traj.optimal else 1
+
+
+def _noise(args: argparse.Namespace) -> Any:
+    """The ProcessNoise of the flags, or None when every scale is zero."""
+    from omnijump.sim.jump_sim import ProcessNoise
+
+    scales = {
+        "--noise-pos-m": args.noise_pos_m,
+        "--noise-yaw-rad": args.noise_yaw_rad,
+        "--noise-vel-mps": args.noise_vel_mps,
+        "--noise-friction": args.noise_friction,
+        "--noise-motor": args.noise_motor,
+    }
+    for flag, value in scales.items():
+        if not (value >= 0 and value < float("inf")):
+            raise InvalidInputError(flag, value, "a finite standard deviation >= 0")
+    for flag in ("--noise-friction", "--noise-motor"):
+        if scales[flag] > 0.3:
+            raise InvalidInputError(flag, scales[flag], "a relative scale <= 0.3")
+    if args.seed < 0:
+        raise InvalidInputError("--seed", args.seed, "a non-negative integer")
+    if not any(scales.values()):
+        return None
+    return ProcessNoise(
+        pos_along_m=args.noise_pos_m,
+        pos_across_m=args.noise_pos_m,
+        yaw_rad=args.noise_yaw_rad,
+        vel_mps=args.noise_vel_mps,
+        friction_frac=args.noise_friction,
+        motor_strength_frac=args.noise_motor,
+        seed=args.seed,
+    )

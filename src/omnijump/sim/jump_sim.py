@@ -1,28 +1,39 @@
 """A jump executed in MuJoCo: tracking controller, touchdown detection and success judgement.
 
-Controller at the MJCF's 1 kHz step, on its torque actuators:
+Controller at the MJCF's 1 kHz step, on its torque actuators; every command passes the motor
+model (clamp and torque-speed curve):
 
-- take-off: feed-forward torques from the whole-body inverse dynamics of the planned motion
-  (``mj_rne`` at the planned state and acceleration) plus the planned contact torques
-  tau = -J^T f, and joint PD on the planned joint trajectory;
+- take-off: feed-forward torques from the floating-base inverse dynamics of the planned
+  motion and the planned contact forces (tau = ID - J^T f), plus feedback of the base's pose
+  and velocity through the contact forces (a base wrench spread over the feet, mapped by
+  -J^T);
 - flight: inverse-dynamics feed-forward and joint PD on the planned joints (the legs retract
   and reach as planned);
-- landing, from the first contact of a foot with the terrain after half the planned flight
-  (or from the end of the plan, whichever comes first): joint PD towards the landing posture,
-  which absorbs the impact and then holds the robot standing.
+- landing, from the first contact of a foot with the upper surface after half the planned
+  flight (or from the end of the plan, whichever comes first): joint PD towards the landing
+  posture, which absorbs the impact and then holds the robot standing. (A force-based
+  balance controller, a QP over the contact forces, was tried and did worse: braking a
+  1.5 m/s landing with the feet where the plan puts them pitched the robot over its front
+  feet; see docs/SIMULATION.md.)
 
-Every command passes the motor model (clamp and torque-speed curve).
+The reference is read from the plan as the leapfrog scheme that produced it: positions at the
+knots, velocities of the intervals' middles, forces centred on the knots (see ``_schedule``).
 
 Success, as in the paper's Section IV-B made precise: ``settle_s`` after touchdown the CoM is
 over the upper surface (past the edge by at least ``edge_margin_m``) at the landing height
 (``landing_height_tol_m`` around the landing posture's CoM height), the trunk is upright
 (roll and pitch below ``tilt_max_rad``), and the trunk never touched the terrain.
+
+Process noise (``ProcessNoise``) perturbs what the robot does not know: where it really stands
+(the plan runs from the pose the robot believes it has), its initial velocity, the ground's
+friction and each motor's strength. A seed fixes the draw, so a simulation is deterministic.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import time
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import mujoco
@@ -31,23 +42,112 @@ import numpy as np
 from omnijump.errors import InvalidInputError
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.robot.kinematics import rpy_from_matrix
+from omnijump.robot.kinematics import euler_to_mujoco_rows, rpy_from_matrix
 from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
 from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
 
 
 @dataclass(frozen=True)
 class JumpSimConfig:
-    kp_nm_per_rad: float = 60.0
-    kd_nms_per_rad: float = 2.0
+    # Take-off: base pose and velocity feedback, per unit of the base's inertia (so 1/s^2 and
+    # 1/s); the orientation three times stiffer, since its error at lift-off is carried
+    # through the whole flight.
+    takeoff_base_kp: float = 900.0
+    takeoff_base_kd: float = 60.0
+    takeoff_base_kp_rot: float = 2700.0
+    takeoff_base_kd_rot: float = 180.0
+    # Flight: joint PD on the planned legs.
+    flight_kp_nm_per_rad: float = 60.0
+    flight_kd_nms_per_rad: float = 2.0
+    # Landing: joint PD from the plan's touchdown posture, blended over landing_blend_s to
+    # the landing posture. The abad joints of that posture turn outwards: sliding sideways,
+    # the feet's friction tips a robot whose half-width is below mu times its CoM height
+    # (0.6 x 0.3 m against ~0.1 m standing); with 0.2 rad it rides out 1 m/s sideways.
     landing_kp_nm_per_rad: float = 80.0
     landing_kd_nms_per_rad: float = 3.0
     landing_joints_rad: tuple[float, float, float] = (0.0, -0.8, 1.6)
+    landing_abad_splay_rad: float = 0.2
+    landing_blend_s: float = 0.3
+    # A foot on the upper surface counts as touchdown only after this share of the planned
+    # flight: earlier it is a foot grazing the step's top, not a landing.
+    touchdown_after_flight_fraction: float = 0.5
+    # Judgement.
     settle_s: float = 1.0
     edge_margin_m: float = 0.05
     landing_height_tol_m: float = 0.08
     tilt_max_rad: float = 0.35
-    inverse_dynamics_feedforward: bool = True
+
+
+@dataclass(frozen=True)
+class ProcessNoise:
+    """Standard deviations of the perturbations of one simulated jump, and the seed.
+
+    ``pos_along_m`` / ``pos_across_m``: where the robot really stands, along and across the
+    jump line, against where it believes it stands (the plan is executed from the believed
+    pose); ``yaw_rad`` likewise for its heading. ``vel_mps``: each component of the initial
+    base velocity. ``friction_frac``: relative change of the ground's friction coefficient.
+    ``motor_strength_frac``: relative change of each motor's delivered torque. Draws are
+    Gaussian, clipped at 3 sigma, from ``numpy.random.default_rng(seed)``.
+    """
+
+    pos_along_m: float = 0.0
+    pos_across_m: float = 0.0
+    yaw_rad: float = 0.0
+    vel_mps: float = 0.0
+    friction_frac: float = 0.0
+    motor_strength_frac: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "pos_along_m",
+            "pos_across_m",
+            "yaw_rad",
+            "vel_mps",
+            "friction_frac",
+            "motor_strength_frac",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"noise.{name}", value, "a finite standard deviation >= 0")
+        if self.friction_frac > 0.3 or self.motor_strength_frac > 0.3:
+            raise InvalidInputError(
+                "noise", (self.friction_frac, self.motor_strength_frac), "relative scales <= 0.3"
+            )
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidInputError("noise.seed", self.seed, "a non-negative integer")
+
+    @classmethod
+    def typical(cls, seed: int = 0) -> ProcessNoise:
+        """The scale the robustness studies use: 3 cm, 5 deg, 0.1 m/s, 10 % friction, 5 % motors."""
+        return cls(0.03, 0.03, math.radians(5.0), 0.1, 0.1, 0.05, seed)
+
+    def draw(self) -> NoiseDraw:
+        rng = np.random.default_rng(self.seed)
+
+        def gauss(sigma: float, n: int = 1) -> FloatArray:
+            return sigma * np.clip(rng.standard_normal(n), -3.0, 3.0)
+
+        return NoiseDraw(
+            pos_along_m=float(gauss(self.pos_along_m)[0]),
+            pos_across_m=float(gauss(self.pos_across_m)[0]),
+            yaw_rad=float(gauss(self.yaw_rad)[0]),
+            vel_mps=tuple(float(x) for x in gauss(self.vel_mps, 3)),
+            friction_scale=float(1.0 + gauss(self.friction_frac)[0]),
+            motor_scale=tuple(float(1.0 + x) for x in gauss(self.motor_strength_frac, 12)),
+        )
+
+
+@dataclass(frozen=True)
+class NoiseDraw:
+    """One draw of ``ProcessNoise``: the perturbations actually applied."""
+
+    pos_along_m: float = 0.0
+    pos_across_m: float = 0.0
+    yaw_rad: float = 0.0
+    vel_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
+    friction_scale: float = 1.0
+    motor_scale: tuple[float, ...] = (1.0,) * 12
 
 
 @dataclass
@@ -63,6 +163,9 @@ class SimResult:
     final_rpy_rad: FloatArray
     trunk_touched_terrain: bool
     liftoff_com_vel_mps: FloatArray
+    planned_liftoff_com_vel_mps: FloatArray
+    noise: NoiseDraw = field(default_factory=NoiseDraw)
+    wall_time_s: float = 0.0
     t_s: FloatArray = field(default_factory=lambda: np.zeros(0))
     qpos: FloatArray = field(default_factory=lambda: np.zeros((0, 19)))
     com_m: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -75,115 +178,297 @@ class SimResult:
             "sim_landing_pose_error": self.landing_pose_error,
             "sim_peak_torque_nm": [float(x) for x in self.peak_torque_nm],
             "sim_liftoff_com_vel_mps": [float(x) for x in self.liftoff_com_vel_mps],
+            "sim_planned_liftoff_com_vel_mps": [float(x) for x in self.planned_liftoff_com_vel_mps],
+            "sim_noise": asdict(self.noise),
+            "sim_wall_time_s": self.wall_time_s,
         }
 
 
-def _interp(t: FloatArray, t_knots: FloatArray, values: FloatArray) -> FloatArray:
-    """Piecewise-linear interpolation of each column of ``values`` at the times ``t``."""
-    return np.column_stack([np.interp(t, t_knots, values[:, j]) for j in range(values.shape[1])])
+def _leapfrog_breakpoints(t_knots: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Times and values of the plan's velocities as the leapfrog scheme means them.
+
+    The optimiser's velocity after a step (``v[k+1]``) is the mean over the interval, the
+    velocity at its middle; the first knot's is the true initial velocity (the first step is
+    a half kick). Between these points the velocity is linear: constant accelerations, the
+    kicks of the planned forces, each centred on its knot.
+    """
+    mids = 0.5 * (t_knots[:-1] + t_knots[1:])
+    times = np.concatenate([[t_knots[0]], mids, [t_knots[-1]]])
+    values = np.vstack([v[:1], v[1:], v[-1:]])
+    return times, values
+
+
+def push_end_time_s(traj: JumpTrajectory) -> float:
+    """When the planned push ends: half an interval before the lift-off knot.
+
+    The last force's kick spans its knot +- half an interval; after it the body is ballistic
+    (its velocity falls at g from the last interval's mean to the first flight interval's)
+    while the unloaded feet still touch the ground until the lift-off knot.
+    """
+    i_lo = int(np.flatnonzero(traj.phase == 0)[-1])
+    return float(0.5 * (traj.t_s[i_lo - 1] + traj.t_s[i_lo]))
 
 
 def _schedule(
-    model: mujoco.MjModel,
-    traj: JumpTrajectory,
-    t: FloatArray,
-    cfg: JumpSimConfig,
-    t_liftoff: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Joint references and feed-forward torques at every control step of the plan.
+    model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """State references (MuJoCo layout), joint feed-forward torques and the feet's planned
+    normal forces (4,) at every control step.
 
-    They depend on time only, so they are computed once before the loop: the planned contact
-    torques -J^T f on the take-off intervals and, when enabled, the whole-body inverse
-    dynamics (mj_rne) of the planned motion, its state interpolated in MuJoCo's layout.
+    They depend on time only, so they are computed once before the loop. The reference reads
+    the plan as the leapfrog scheme that produced it: velocities linear between the interval
+    middles (``_leapfrog_breakpoints``), positions their integral from the initial pose
+    (corrected to pass through the knots), forces constant over each knot's kick and zero after
+    the push (``push_end_time_s``). So positions, velocities, accelerations and forces agree
+    with each other, and the CoM leaves the ground with the ballistic velocity that reaches
+    the planned touchdown. The feed-forward is the floating-base inverse dynamics of that
+    motion (mj_rne) minus the contact torques J^T f, with f the planned forces corrected by
+    the least change that makes them produce exactly the base's planned acceleration.
     """
     t_knots = traj.t_s
-    q_ref = _interp(t, t_knots, traj.q[:, 6:])
-    v_ref = _interp(t, t_knots, traj.v[:, 6:])
-    interval = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
-    tau_ff = np.where((t < t_liftoff)[:, None], traj.joint_torque_nm[interval], 0.0)
-    if cfg.inverse_dynamics_feedforward:
-        accel = np.diff(traj.qvel, axis=0) / np.diff(t_knots)[:, None]
-        qpos = _interp(t, t_knots, traj.qpos)
-        qpos[:, 3:7] /= np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True)
-        qvel = _interp(t, t_knots, traj.qvel)
-        ref = mujoco.MjData(model)
-        rne = np.zeros(model.nv)
-        for i in range(t.size):
-            ref.qpos[:] = qpos[i]
-            ref.qvel[:] = qvel[i]
-            ref.qacc[:] = accel[interval[i]]
-            mujoco.mj_fwdPosition(model, ref)
-            mujoco.mj_fwdVelocity(model, ref)
-            mujoco.mj_rne(model, ref, 1, rne)
-            tau_ff[i] += rne[6:]
-    return q_ref, v_ref, tau_ff
+    n_lo = int(np.flatnonzero(traj.phase == 0)[-1])
+    t_push = push_end_time_s(traj)
+    times, values = _leapfrog_breakpoints(t_knots, traj.v)
+    # Integrate on a fine grid (exact for piecewise-linear velocity), then take out the drift
+    # at the knots (where accelerations change within an interval the integral misses the
+    # next knot by up to (a_k+1 - a_k) dt^2 / 8, which adds up to centimetres at the feet
+    # in flight) by a constant velocity correction per interval.
+    t_fine = np.union1d(times, np.linspace(t_knots[0], t_knots[-1], 4 * t.size + 1))
+    v_fine = _interp_columns(t_fine, times, values, hold=True)
+    steps = 0.5 * (v_fine[1:] + v_fine[:-1]) * np.diff(t_fine)[:, None]
+    q_fine = traj.q[0] + np.vstack([np.zeros((1, v_fine.shape[1])), np.cumsum(steps, axis=0)])
+    drift = traj.q - _interp_columns(t_knots, t_fine, q_fine, hold=True)
+    t_plan = np.minimum(t, t_knots[-1])
+    q = _interp_columns(t_plan, t_fine, q_fine, hold=True) + _interp_columns(
+        t_plan, t_knots, drift, hold=True
+    )
+    interval = np.clip(np.searchsorted(t_knots, t_plan, side="right") - 1, 0, t_knots.size - 2)
+    qd_leapfrog = _interp_columns(t_plan, times, values, hold=True)
+    qd = qd_leapfrog + (np.diff(drift, axis=0) / np.diff(t_knots)[:, None])[interval]
+    qpos, qvel = euler_to_mujoco_rows(q, qd)
+    qvel_leapfrog = euler_to_mujoco_rows(q, qd_leapfrog)[1]
+    # Accelerations of the smooth leapfrog velocities: the drift correction steps at the knots
+    # and its derivative would put torque spikes of 3x the clamp into the feed-forward.
+    qacc = np.gradient(qvel_leapfrog, t, axis=0) if t.size > 1 else np.zeros_like(qvel)
+
+    # Force k over its kick [mid_{k-1}, mid_k] (the first from t_0), none after the push.
+    kick = np.clip(np.searchsorted(times[1:], t, side="right"), 0, n_lo)
+    f_plan = np.zeros((t.size, 12))
+    pushing = t < t_push
+    f_plan[pushing] = traj.grf_n[kick[pushing]].reshape(-1, 12)
+
+    ref = mujoco.MjData(model)
+    rne = np.zeros(model.nv)
+    jac = np.zeros((12, model.nv))
+    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+    tau_ff = np.zeros((t.size, 12))
+    for i in range(t.size):
+        ref.qpos[:] = qpos[i]
+        ref.qvel[:] = qvel[i]
+        ref.qacc[:] = qacc[i]
+        mujoco.mj_fwdPosition(model, ref)
+        mujoco.mj_fwdVelocity(model, ref)
+        mujoco.mj_rne(model, ref, 1, rne)
+        tau = rne.copy()
+        if pushing[i]:
+            _foot_jacobians(model, ref, sites, jac)
+            load = f_plan[i].reshape(4, 3)[:, 2]
+            f = f_plan[i] + _spread_wrench(jac, rne[:6] - jac[:, :6].T @ f_plan[i], load)
+            tau -= jac.T @ f
+        tau_ff[i] = tau[6:]
+    return qpos, qvel, tau_ff, f_plan.reshape(-1, 4, 3)[:, :, 2]
+
+
+def landing_posture(cfg: JumpSimConfig) -> FloatArray:
+    """The landing controller's joint targets (12,), right legs' abad out to -y, left to +y."""
+    q = np.tile(cfg.landing_joints_rad, 4)
+    q[0::3] += cfg.landing_abad_splay_rad * np.array([-1.0, 1.0, -1.0, 1.0])  # FR FL HR HL
+    return q
+
+
+def _interp_columns(
+    t: FloatArray, t_knots: FloatArray, values: FloatArray, hold: bool = False
+) -> FloatArray:
+    """Piecewise-linear interpolation of each column; after the last knot zero or held."""
+    right = None if hold else 0.0
+    return np.column_stack(
+        [np.interp(t, t_knots, values[:, j], right=right) for j in range(values.shape[1])]
+    )
+
+
+def _perturbed(
+    qpos: FloatArray, qvel: FloatArray, pivot_xy: FloatArray, draw: NoiseDraw
+) -> tuple[FloatArray, FloatArray]:
+    """Rows of (qpos, qvel) moved by the draw's rigid offset: yaw about the pivot, then shift.
+
+    The shift is along (x) and across (y) the jump line of the canonical frame.
+    """
+    c, s = math.cos(draw.yaw_rad), math.sin(draw.yaw_rad)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    turn = np.array([math.cos(0.5 * draw.yaw_rad), 0.0, 0.0, math.sin(0.5 * draw.yaw_rad)])
+    qpos, qvel = np.array(qpos, copy=True), np.array(qvel, copy=True)
+    pivot = np.array([pivot_xy[0], pivot_xy[1], 0.0])
+    qpos[:, :3] = (qpos[:, :3] - pivot) @ rot.T + pivot
+    qpos[:, :2] += [draw.pos_along_m, draw.pos_across_m]
+    for row in qpos:
+        mujoco.mju_mulQuat(row[3:7], turn, row[3:7].copy())
+    qvel[:, :3] = qvel[:, :3] @ rot.T  # world-frame linear velocity; angular is body-frame
+    return qpos, qvel
+
+
+def _foot_contacts(
+    data: mujoco.MjData, foot_geoms: np.ndarray, terrain: np.ndarray, min_height_m: float = -np.inf
+) -> np.ndarray:
+    """Which feet touch the terrain now, (4,) bools in FOOT_SITE_NAMES order.
+
+    Only contacts on a walkable face count (normal within ~45 deg of vertical) at or above
+    ``min_height_m``: a foot brushing the step's face or still on the lower ground is no
+    touchdown on the upper surface.
+    """
+    touching = np.zeros(4, dtype=bool)
+    for i in range(data.ncon):
+        a, b = data.contact.geom[i]
+        if a in terrain and b in foot_geoms:
+            foot = b
+        elif b in terrain and a in foot_geoms:
+            foot = a
+        else:
+            continue
+        if abs(data.contact.frame[i][2]) > 0.7 and data.contact.pos[i][2] >= min_height_m:
+            touching |= foot_geoms == foot
+    return touching
+
+
+def _spread_wrench(jac: FloatArray, wrench: FloatArray, load_n: FloatArray) -> FloatArray:
+    """The change of the four feet's forces (12,) that adds ``wrench`` to the base.
+
+    Least norm weighted by each foot's load (``load_n``, the planned normal forces): a
+    lightly loaded foot gets little of the correction, so it neither slips nor lifts off
+    (with the plain least-norm share the unloading front foot of a yawed take-off slid 5 cm).
+    """
+    weight = np.repeat(np.maximum(load_n, 0.0) + 5.0, 3)
+    A = jac[:, :6].T * weight  # columns scaled: f = W g, A W g = wrench
+    g = np.linalg.lstsq(A, wrench, rcond=None)[0]
+    return np.asarray(weight * g, dtype=np.float64)
 
 
 def simulate_jump(
     robot: Robot,
     traj: JumpTrajectory,
     *,
+    noise: ProcessNoise | None = None,
     contact: ContactParams | None = None,
     config: JumpSimConfig | None = None,
     trace_every: int = 10,
 ) -> SimResult:
     """Run ``traj`` (canonical jump frame) on the simulated robot and judge the outcome."""
+    started = time.perf_counter()
     cfg = config if config is not None else JumpSimConfig()
     if traj.n_knots == 0:
         raise InvalidInputError("trajectory", traj.status, "a solved trajectory with knots")
+    if not (isinstance(trace_every, int) and trace_every >= 1):
+        raise InvalidInputError("trace_every", trace_every, "a positive integer")
+    draw = noise.draw() if noise is not None else NoiseDraw()
+    nominal = contact if contact is not None else ContactParams()
+    friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
+    ground = ContactParams(friction, nominal.timeconst_s, nominal.dampratio)
     h = traj.params.h_obs_m
-    model = build_scene(robot, jump_scene_boxes(h), contact=contact)
+    model = build_scene(robot, jump_scene_boxes(h), contact=ground)
     data = mujoco.MjData(model)
-    data.qpos[:] = traj.qpos[0]
-    data.qvel[:] = traj.qvel[0]
-    mujoco.mj_forward(model, data)
 
     t_knots = traj.t_s
-    t_liftoff = float(t_knots[np.flatnonzero(traj.phase == 0)[-1]])
+    i_liftoff = int(np.flatnonzero(traj.phase == 0)[-1])
+    t_liftoff = float(t_knots[i_liftoff])
     t_end = float(t_knots[-1])
-    terrain = terrain_geom_ids(model)
-    feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
-    trunk_geom = model.geom("trunk_box").id
-    landing_q = np.tile(cfg.landing_joints_rad, 4)
     dt = model.opt.timestep
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
     n_plan = int(np.ceil(t_end / dt))
-    q_ref, v_ref, tau_ff = _schedule(model, traj, dt * np.arange(n_plan), cfg, t_liftoff)
+    t_push = push_end_time_s(traj)
+    qpos_ref, qvel_ref, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
+    # The robot stands where it really is and runs the plan from where it believes it is: its
+    # references are moved with it.
+    pivot = traj.qpos[0, :2]
+    qpos_ref, qvel_ref = _perturbed(qpos_ref, qvel_ref, pivot, draw)
+    start_qpos, start_qvel = _perturbed(traj.qpos[:1], traj.qvel[:1], pivot, draw)
+    data.qpos[:] = start_qpos[0]
+    data.qvel[:] = start_qvel[0]
+    data.qvel[:3] += draw.vel_mps
+    mujoco.mj_forward(model, data)
+    motor_scale = np.asarray(draw.motor_scale)
+
+    terrain = terrain_geom_ids(model)
+    feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
+    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+    trunk_geom = model.geom("trunk_box").id
+    nominal_landing_q = landing_posture(cfg)
+    touchdown_q = np.array(traj.q[-1, 6:])
+    kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
+    kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
+    jac = np.zeros((12, model.nv))
+    mass_matrix = np.zeros((model.nv, model.nv))
+    err = np.zeros(model.nv)
 
     touchdown: float | None = None
     trunk_hit = False
+    trunk_hit_at = ""
     peak = np.zeros(12)
     liftoff_vel = np.full(3, np.nan)
     trace_t, trace_q, trace_com = [], [], []
     for step in range(n_steps):
+        mujoco.mj_step1(model, data)  # kinematics and dynamics terms of the current state
         t = data.time
         qj, vj = data.qpos[7:], data.qvel[6:]
-        if touchdown is None and t > t_liftoff + 0.5 * (t_end - t_liftoff):
-            pairs = data.contact.geom[: data.ncon]
-            foot_on_terrain = (np.isin(pairs[:, 0], feet) & np.isin(pairs[:, 1], terrain)) | (
-                np.isin(pairs[:, 1], feet) & np.isin(pairs[:, 0], terrain)
+        if touchdown is None and (
+            step >= n_plan
+            or (
+                t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_end - t_liftoff)
+                and _foot_contacts(data, feet, terrain, h - 0.01).any()
             )
-            if foot_on_terrain.any():
-                touchdown = t
-        if touchdown is None and step < n_plan:
+        ):
+            touchdown = t  # first foot on the ground (or the plan ended: land now)
+        if touchdown is None and t < t_push:
+            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
+            # Base pose and velocity feedback through the contact forces: the least change of
+            # the four forces that adds the wanted base wrench, mapped by -J^T. Better
+            # conditioned than joint PD near the stretched legs at lift-off, where a small
+            # joint error means a large force.
+            mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, q_ref)
+            mujoco.mj_fullM(model, data, mass_matrix)
+            accel = kp_base * err[:6] + kd_base * (v_ref[:6] - data.qvel[:6])
+            _foot_jacobians(model, data, sites, jac)
+            df = _spread_wrench(jac, mass_matrix[:6, :6] @ accel, load_ref[step])
+            tau = tau_ff[step] - jac[:, 6:].T @ df
+        elif touchdown is None:
+            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
             tau = (
-                cfg.kp_nm_per_rad * (q_ref[step] - qj)
-                + cfg.kd_nms_per_rad * (v_ref[step] - vj)
+                cfg.flight_kp_nm_per_rad * (q_ref[7:] - qj)
+                + cfg.flight_kd_nms_per_rad * (v_ref[6:] - vj)
                 + tau_ff[step]
             )
         else:
-            if touchdown is None:
-                touchdown = t  # the plan ended before any contact: land now
+            # From the plan's touchdown posture (where the optimiser put the feet for this
+            # landing) to the standing one: a step change of targets at impact made the legs
+            # kick the robot over.
+            blend = min(1.0, (t - touchdown) / cfg.landing_blend_s)
+            landing_q = touchdown_q + blend * (nominal_landing_q - touchdown_q)
             tau = cfg.landing_kp_nm_per_rad * (landing_q - qj) - cfg.landing_kd_nms_per_rad * vj
-        tau = robot.motor.saturate(tau, vj)
+        tau = robot.motor.saturate(tau, vj) * motor_scale
         peak = np.maximum(peak, np.abs(tau))
         data.ctrl[:] = tau
-        mujoco.mj_step(model, data)
+        mujoco.mj_step2(model, data)
         if np.isnan(liftoff_vel[0]) and data.time >= t_liftoff:
             mujoco.mj_subtreeVel(model, data)
             liftoff_vel = data.subtree_linvel[robot.trunk_id].copy()
-        if not trunk_hit and np.any(data.contact.geom[: data.ncon] == trunk_geom):
+        trunk_contacts = np.any(data.contact.geom[: data.ncon] == trunk_geom, axis=1)
+        if not trunk_hit and trunk_contacts.any():
             trunk_hit = True
+            x, _, z = data.contact.pos[int(np.flatnonzero(trunk_contacts)[0])]
+            when = (
+                "before touchdown"
+                if touchdown is None
+                else f"{data.time - touchdown:.2f} s after touchdown"
+            )
+            trunk_hit_at = f" ({when}, at x {x:+.2f} m, z {z:.2f} m)"
         if step % trace_every == 0:
             trace_t.append(data.time)
             trace_q.append(data.qpos.copy())
@@ -191,21 +476,24 @@ def simulate_jump(
         if touchdown is not None and data.time >= touchdown + cfg.settle_s:
             break
 
+    mujoco.mj_forward(model, data)
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
-    nominal_height = robot.rest_com_height_m(landing_q)
+    nominal_height = robot.rest_com_height_m(nominal_landing_q)
     p = traj.params
     yaw_err = math.atan2(math.sin(rpy[2] - p.psi_f_rad), math.cos(rpy[2] - p.psi_f_rad))
     error = {"d_f_m": float(com[0] - p.d_f_m), "y_m": float(com[1]), "psi_f_rad": yaw_err}
     reason: str | None = None
     if trunk_hit:
-        reason = "trunk touched the terrain"
+        reason = "trunk touched the terrain" + trunk_hit_at
     elif max(abs(rpy[0]), abs(rpy[1])) > cfg.tilt_max_rad:
         reason = f"not upright (roll {rpy[0]:+.2f}, pitch {rpy[1]:+.2f} rad)"
     elif com[0] < cfg.edge_margin_m:
         reason = f"CoM not over the upper surface (x {com[0]:+.3f} m)"
     elif abs(com[2] - h - nominal_height) > cfg.landing_height_tol_m:
         reason = f"CoM at {com[2] - h:.3f} m above the surface, expected {nominal_height:.3f} m"
+    times, values = _leapfrog_breakpoints(t_knots, traj.com_vel_mps)
+    planned_liftoff = _interp_columns(np.array([t_liftoff]), times, values, hold=True)[0]
     return SimResult(
         success=reason is None,
         failure_reason=reason,
@@ -216,7 +504,18 @@ def simulate_jump(
         final_rpy_rad=rpy,
         trunk_touched_terrain=trunk_hit,
         liftoff_com_vel_mps=liftoff_vel,
+        planned_liftoff_com_vel_mps=planned_liftoff,
+        noise=draw,
+        wall_time_s=time.perf_counter() - started,
         t_s=np.array(trace_t),
         qpos=np.array(trace_q),
         com_m=np.array(trace_com),
     )
+
+
+def _foot_jacobians(
+    model: mujoco.MjModel, data: mujoco.MjData, sites: list[int], out: FloatArray
+) -> None:
+    """The four feet's translational Jacobians stacked into ``out`` (12, nv)."""
+    for j, site in enumerate(sites):
+        mujoco.mj_jacSite(model, data, out[3 * j : 3 * j + 3], None, site)

@@ -6,6 +6,7 @@ MuJoCo reads the variable when it is first imported.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
@@ -15,7 +16,7 @@ from PIL import Image
 
 from omnijump.errors import InvalidInputError, RenderError
 from omnijump.robot.model import Robot
-from omnijump.sim.scene import scene_spec
+from omnijump.sim.scene import Box, scene_spec
 
 _MAX_SIDE_PX = 4096
 
@@ -38,9 +39,11 @@ def _add_texture(
     tex.rgb2 = rgb2
 
 
-def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
-    """The robot on a checkered floor, lit, with an offscreen buffer of the asked size."""
-    spec = scene_spec(robot)
+def viewing_model(
+    robot: Robot, width: int, height: int, boxes: Sequence[Box] = ()
+) -> mujoco.MjModel:
+    """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size."""
+    spec = scene_spec(robot, boxes)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 4096
@@ -77,6 +80,22 @@ def _viewing_model(robot: Robot, width: int, height: int) -> mujoco.MjModel:
     return spec.compile()
 
 
+def check_image_size(width: int, height: int) -> None:
+    for name, value in (("width", width), ("height", height)):
+        if not 16 <= value <= _MAX_SIDE_PX:
+            raise InvalidInputError(
+                name, value, f"an integer number of pixels in 16..{_MAX_SIDE_PX}"
+            )
+
+
+def open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """MuJoCo's offscreen renderer, or a RenderError that says what to set."""
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # GL back-ends fail with assorted exception types
+        raise RenderError(f"could not create an OpenGL context ({exc}); set MUJOCO_GL=egl") from exc
+
+
 def render_qpos(
     robot: Robot,
     qpos: NDArray[np.float64],
@@ -89,18 +108,14 @@ def render_qpos(
     distance_m: float = 1.3,
 ) -> Path:
     """Render the robot at ``qpos`` to a PNG file and return its path."""
-    for name, value in (("width", width), ("height", height)):
-        if not 16 <= value <= _MAX_SIDE_PX:
-            raise InvalidInputError(
-                name, value, f"an integer number of pixels in 16..{_MAX_SIDE_PX}"
-            )
+    check_image_size(width, height)
     qpos = np.asarray(qpos, dtype=float)
     if qpos.shape != (robot.model.nq,) or not np.all(np.isfinite(qpos)):
         raise InvalidInputError("qpos", qpos.shape, f"{robot.model.nq} finite numbers")
     out = Path(out_path)
     if out.suffix.lower() != ".png":
         raise InvalidInputError("out", str(out), "a file name ending in .png")
-    model = _viewing_model(robot, width, height)
+    model = viewing_model(robot, width, height)
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
@@ -110,10 +125,7 @@ def render_qpos(
     camera.azimuth = azimuth_deg
     camera.elevation = elevation_deg
     camera.distance = distance_m
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # GL back-ends fail with assorted exception types
-        raise RenderError(f"could not create an OpenGL context ({exc}); set MUJOCO_GL=egl") from exc
+    renderer = open_renderer(model, width, height)
     try:
         renderer.update_scene(data, camera=camera)
         pixels = renderer.render()
