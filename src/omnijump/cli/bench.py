@@ -48,8 +48,11 @@ def register(commands: Any) -> None:
     sim.add_argument("--seed", type=int, default=0, help="seed of the core-region samples")
     sim.add_argument(
         "--noise",
-        action="store_true",
-        help="also run each jump once from a perturbed start (the typical process noise)",
+        default=None,
+        metavar="SPEC",
+        help="also run each jump once with process noise: 'typical' or FIELD=SIGMA,... "
+        "(fields of ProcessNoise: pos_along_m, pos_across_m, yaw_rad, vel_mps, friction_frac, "
+        "motor_strength_frac)",
     )
     sim.add_argument("--json", action="store_true", help="end with one JSON object of results")
     sim.set_defaults(handler=run_sim)
@@ -88,11 +91,35 @@ def run_to(args: argparse.Namespace) -> int:
 
 def run_sim(args: argparse.Namespace) -> int:
     from omnijump.bench.sim import bench_sim, format_sim
-    from omnijump.sim.jump_sim import ProcessNoise
 
-    noise = ProcessNoise.typical(seed=0) if args.noise else None
+    noise = None if args.noise is None else parse_noise(args.noise)
     results = bench_sim(samples=args.samples, seed=args.seed, noise=noise)
     print(format_sim(results))
     if args.json:
         print(json.dumps(results))
     return 0
+
+
+def parse_noise(spec: str) -> Any:
+    """'typical' or 'field=sigma,...' -> ProcessNoise (seed 0; jump i uses seed i)."""
+    from dataclasses import fields
+
+    from omnijump.errors import InvalidInputError
+    from omnijump.sim.jump_sim import ProcessNoise
+
+    if spec.strip() == "typical":
+        return ProcessNoise.typical(seed=0)
+    names = {f.name for f in fields(ProcessNoise)} - {"seed"}
+    values: dict[str, float] = {}
+    for item in spec.split(","):
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in names:
+            raise InvalidInputError(
+                "--noise", item, f"'typical' or FIELD=SIGMA with FIELD one of {sorted(names)}"
+            )
+        try:
+            values[name] = float(text)
+        except ValueError:
+            raise InvalidInputError("--noise", item, "a number after '='") from None
+    return ProcessNoise(**values)

@@ -85,7 +85,8 @@ class ProcessNoise:
     ``pos_along_m`` / ``pos_across_m``: where the robot really stands, along and across the
     jump line, against where it believes it stands (the plan is executed from the believed
     pose); ``yaw_rad`` likewise for its heading. ``vel_mps``: each component of the initial
-    base velocity. ``friction_frac``: relative change of the ground's friction coefficient.
+    base velocity (the body swaying over planted feet). ``friction_frac``: relative change
+    of the ground's friction coefficient.
     ``motor_strength_frac``: relative change of each motor's delivered torque. Draws are
     Gaussian, clipped at 3 sigma, from ``numpy.random.default_rng(seed)``.
     """
@@ -392,8 +393,16 @@ def simulate_jump(
     start_qpos, start_qvel = _perturbed(traj.qpos[:1], traj.qvel[:1], pivot, draw)
     data.qpos[:] = start_qpos[0]
     data.qvel[:] = start_qvel[0]
-    data.qvel[:3] += draw.vel_mps
     mujoco.mj_forward(model, data)
+    if any(draw.vel_mps):
+        # The body sways with the feet planted: the joints move so that the feet stay put.
+        kick = np.zeros(model.nv)
+        kick[:3] = draw.vel_mps
+        jac = np.zeros((12, model.nv))
+        _foot_jacobians(model, data, [model.site(n).id for n in FOOT_SITE_NAMES], jac)
+        kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
+        data.qvel[:] += kick
+        mujoco.mj_forward(model, data)
     motor_scale = np.asarray(draw.motor_scale)
 
     terrain = terrain_geom_ids(model)
