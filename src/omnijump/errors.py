@@ -33,3 +33,20 @@ class RobotModelError(OmnijumpError):
 
 class RenderError(OmnijumpError):
     """Headless rendering failed (usually no OpenGL backend; try MUJOCO_GL=egl)."""
+
+
+class InputFileError(InvalidInputError):
+    """A file given by the caller is missing, unreadable or holds an invalid value.
+
+    ``source`` is the file; ``field`` names the entry inside it (``boxes[1].size_m``,
+    ``heights_m``, ``PLY header``) so that the message points at the line to fix.
+    """
+
+    def __init__(self, source: str, field: str, value: Any, expected: str) -> None:
+        super().__init__(field, value, expected)
+        self.source = source
+        self.args = (f"{source}: {self.args[0]}",)
+
+
+class SceneFileError(InputFileError):
+    """A scene file (YAML) is missing, malformed or describes an impossible scene."""

@@ -1,0 +1,244 @@
+"""Simulated depth sensing: the robot stands at the scene's start and looks around.
+
+As in the paper (the terrain is mapped before each run by pitching and yawing the robot), the
+Mini Cheetah stands at the start pose (its ``stand`` keyframe, in the MuJoCo world that
+:func:`omnijump.sim.build_scene` builds from the scene) and is turned through a sweep of
+headings (turning in place: 8 headings 45 deg apart) and trunk pitches, set kinematically.
+A heading at which the standing robot's footprint would overlap a taller box is skipped: in
+a narrow corridor the robot has no room to turn and sees only ahead and behind. A pinhole
+depth camera on the front of the trunk casts one ray per pixel against the terrain geoms
+(``mujoco.mj_multiRay``; the robot's own geoms are left out by geom group). No rendering, no
+GPU.
+
+Camera model (defaults, after the Intel RealSense D435 of the Mini Cheetah Vision): 87 x 58
+deg field of view, 212 x 120 rays (the D435's 848 x 480 binned by 4), ranges 0.2 to 4.0 m,
+mounted 0.21 m ahead of the trunk centre and 0.03 m up, pitched 0.35 rad down. Range noise
+is Gaussian with sigma = 2 mm + 5 mm/m^2 * r^2 (1.1 % at 2 m; the D435 specifies under 2 %),
+and a fraction 0.2 % of returns are "flying pixels": ranges drawn uniformly between the
+minimum range and the true one. Deterministic for a seed.
+
+Besides the camera's points, the scan adds the robot's own footprint: the terrain under the
+standing robot is known from its feet (leg kinematics), as legged elevation mappers use
+foot contacts; without it the camera's blind zone at the robot's feet has no data.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from omnijump.errors import InvalidInputError
+from omnijump.robot.model import NQ_BASE, Robot, load_robot
+from omnijump.sim.scene import scene_spec, terrain_geom_ids
+from omnijump.terrain.pointcloud import PointCloud
+from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M, Pose2, Scene
+
+RAY_GROUP = 5  # the terrain's geom group while scanning: rays see terrain only
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DepthCamera:
+    """Pinhole depth camera: field of view, rays, range limits, noise, mount on the trunk."""
+
+    width_px: int = 212
+    height_px: int = 120
+    hfov_rad: float = math.radians(87.0)
+    vfov_rad: float = math.radians(58.0)
+    min_range_m: float = 0.2
+    max_range_m: float = 4.0
+    noise_base_m: float = 0.002
+    noise_quadratic_per_m: float = 0.005
+    outlier_fraction: float = 0.002
+    mount_pos_trunk_m: tuple[float, float, float] = (0.21, 0.0, 0.03)
+    mount_pitch_rad: float = 0.35
+
+    def __post_init__(self) -> None:
+        for name in ("width_px", "height_px"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 2 <= v <= 4096:
+                raise InvalidInputError(f"camera.{name}", v, "an integer from 2 to 4096")
+        for name, lo, hi in (
+            ("hfov_rad", 0.01, 3.0),
+            ("vfov_rad", 0.01, 3.0),
+            ("min_range_m", 0.0, 100.0),
+            ("max_range_m", 0.01, 100.0),
+            ("noise_base_m", 0.0, 1.0),
+            ("noise_quadratic_per_m", 0.0, 1.0),
+            ("outlier_fraction", 0.0, 0.5),
+            ("mount_pitch_rad", -1.5, 1.5),
+        ):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
+                raise InvalidInputError(f"camera.{name}", v, f"a number in [{lo}, {hi}]")
+        if self.min_range_m >= self.max_range_m:
+            raise InvalidInputError("camera.min_range_m", self.min_range_m, "below max_range_m")
+
+    def ray_directions_camera(self) -> FloatArray:
+        """Unit rays (W*H, 3) in the camera frame: x forward (optical axis), y left, z up."""
+        fx = 0.5 * self.width_px / math.tan(0.5 * self.hfov_rad)
+        fy = 0.5 * self.height_px / math.tan(0.5 * self.vfov_rad)
+        u = (np.arange(self.width_px) + 0.5 - 0.5 * self.width_px) / fx
+        v = (np.arange(self.height_px) + 0.5 - 0.5 * self.height_px) / fy
+        uu, vv = np.meshgrid(u, v)
+        d = np.stack([np.ones(uu.size), -uu.ravel(), -vv.ravel()], axis=1)
+        return np.asarray(d / np.linalg.norm(d, axis=1, keepdims=True))
+
+    def noise_std_m(self, range_m: FloatArray) -> FloatArray:
+        return np.asarray(self.noise_base_m + self.noise_quadratic_per_m * range_m**2)
+
+
+@dataclass(frozen=True)
+class ScanPoses:
+    """The trunk's sweep: yaw offsets from the start heading, times pitch angles (nose down +)."""
+
+    yaw_offsets_rad: tuple[float, ...] = tuple(k * math.pi / 4 for k in range(8))
+    pitch_rad: tuple[float, ...] = (-0.15, 0.15, 0.40)
+
+    def __post_init__(self) -> None:
+        if not self.yaw_offsets_rad or not self.pitch_rad:
+            raise InvalidInputError(
+                "poses", (self.yaw_offsets_rad, self.pitch_rad), "at least one yaw and pitch"
+            )
+        for p in self.pitch_rad:
+            if not (math.isfinite(p) and abs(p) <= 0.8):
+                raise InvalidInputError("poses.pitch_rad", p, "pitch angles within +-0.8 rad")
+        if not all(math.isfinite(y) for y in self.yaw_offsets_rad):
+            raise InvalidInputError("poses.yaw_offsets_rad", self.yaw_offsets_rad, "finite angles")
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A simulated scan: the cloud (world frame) and the numbers that explain it."""
+
+    cloud: PointCloud
+    rays: int
+    returns: int
+    flying_pixels: int
+    footprint_points: int
+    camera_positions_world_m: FloatArray
+
+    def summary(self) -> dict[str, float | int]:
+        return {
+            "points": len(self.cloud),
+            "rays": self.rays,
+            "returns": self.returns,
+            "flying_pixels": self.flying_pixels,
+            "footprint_points": self.footprint_points,
+            "poses": len(self.camera_positions_world_m),
+        }
+
+
+def _quat_yaw_pitch(yaw: float, pitch: float) -> FloatArray:
+    qy = np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
+    qp = np.array([math.cos(0.5 * pitch), 0.0, math.sin(0.5 * pitch), 0.0])
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, qy, qp)  # yaw about world z, then pitch about the trunk's y
+    return out
+
+
+def _has_room(scene: Scene, yaw_rad: float, under_m: float) -> bool:
+    """Whether the robot, turned in place to ``yaw_rad``, stands clear of every taller box."""
+    foot = Pose2(scene.start.x_m, scene.start.y_m, yaw_rad).footprint_world_m()
+    return not any(
+        scene.ground_height_m + b.top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp)
+        for b, fp in zip(scene.boxes, scene.box_footprints_world_m(), strict=True)
+    )
+
+
+def scan_scene(
+    scene: Scene,
+    robot: Robot | None = None,
+    camera: DepthCamera | None = None,
+    poses: ScanPoses | None = None,
+    seed: int = 0,
+) -> Scan:
+    """Scan ``scene`` from its start pose; the cloud's viewpoint is the trunk centre."""
+    robot = robot if robot is not None else load_robot()
+    camera = camera if camera is not None else DepthCamera()
+    poses = poses if poses is not None else ScanPoses()
+    rng = np.random.default_rng(seed)
+    model = scene_spec(robot, scene.boxes, ground_height_m=scene.ground_height_m).compile()
+    model.geom_group[terrain_geom_ids(model)] = RAY_GROUP
+    groups = np.zeros(6, dtype=np.uint8)
+    groups[RAY_GROUP] = 1
+    data = mujoco.MjData(model)
+    trunk = robot.trunk_id
+
+    stand = robot.stand_qpos
+    base_z_m = scene.surface_height_m(scene.start.x_m, scene.start.y_m) + float(stand[2])
+    dirs_cam = camera.ray_directions_camera()
+    c, s = math.cos(camera.mount_pitch_rad), math.sin(camera.mount_pitch_rad)
+    R_mount = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # pitch down about y
+    mount = np.asarray(camera.mount_pos_trunk_m)
+    n = len(dirs_cam)
+    geom_id = np.zeros(n, dtype=np.int32)
+    dist = np.zeros(n)
+    chunks: list[FloatArray] = []
+    cams: list[FloatArray] = []
+    returns = flying = 0
+    under_m = scene.surface_height_m(scene.start.x_m, scene.start.y_m)
+    headings = [
+        scene.start.yaw_rad + dyaw
+        for dyaw in poses.yaw_offsets_rad
+        if _has_room(scene, scene.start.yaw_rad + dyaw, under_m)
+    ]
+    for pitch in poses.pitch_rad:
+        for yaw in headings:
+            data.qpos[:] = stand
+            data.qpos[:3] = (scene.start.x_m, scene.start.y_m, base_z_m)
+            data.qpos[3:NQ_BASE] = _quat_yaw_pitch(yaw, pitch)
+            mujoco.mj_kinematics(model, data)
+            R = data.xmat[trunk].reshape(3, 3)
+            cam = data.xpos[trunk] + R @ mount
+            dirs = dirs_cam @ (R @ R_mount).T
+            mujoco.mj_multiRay(
+                model, data, cam, dirs.ravel(), groups, 1, -1, geom_id, dist, None, n,
+                camera.max_range_m,
+            )  # fmt: skip
+            hit = (geom_id >= 0) & (dist >= camera.min_range_m) & (dist <= camera.max_range_m)
+            r = dist[hit]
+            measured = r + rng.normal(0.0, 1.0, r.size) * camera.noise_std_m(r)
+            fly = rng.random(r.size) < camera.outlier_fraction
+            measured[fly] = rng.uniform(camera.min_range_m, r[fly])
+            ok = (measured >= camera.min_range_m) & (measured <= camera.max_range_m)
+            chunks.append(cam + dirs[hit][ok] * measured[ok, None])
+            cams.append(cam.copy())
+            returns += int(np.count_nonzero(ok))
+            flying += int(np.count_nonzero(fly & ok))
+
+    # The footprint under the standing robot, at its feet's soles (robot's own kinematics).
+    data.qpos[:] = stand
+    data.qpos[:3] = (scene.start.x_m, scene.start.y_m, base_z_m)
+    data.qpos[3:NQ_BASE] = _quat_yaw_pitch(scene.start.yaw_rad, 0.0)
+    mujoco.mj_kinematics(model, data)
+    sole_z_m = (
+        float(np.mean([data.site_xpos[i][2] for i in robot.foot_site_ids])) - robot.foot_radius_m
+    )
+    hx, hy = ROBOT_FOOTPRINT_HALF_M
+    u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
+    cy, sy = math.cos(scene.start.yaw_rad), math.sin(scene.start.yaw_rad)
+    foot = np.stack(
+        [
+            scene.start.x_m + cy * u.ravel() - sy * v.ravel(),
+            scene.start.y_m + sy * u.ravel() + cy * v.ravel(),
+            np.full(u.size, sole_z_m),
+        ],
+        axis=1,
+    )
+    chunks.append(foot)
+    viewpoint = (scene.start.x_m, scene.start.y_m, base_z_m)
+    cloud = PointCloud(np.concatenate(chunks), viewpoint)
+    return Scan(
+        cloud=cloud,
+        rays=n * len(cams),
+        returns=returns,
+        flying_pixels=flying,
+        footprint_points=len(foot),
+        camera_positions_world_m=np.array(cams),
+    )

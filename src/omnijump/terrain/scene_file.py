@@ -1,0 +1,405 @@
+"""Scene files: the versioned YAML format users write by hand, loaded into a checked `Scene`.
+
+```yaml
+omnijump_scene: 1
+name: lateral-jump
+bounds_m: {x: [-1.0, 4.0], y: [-1.5, 1.5]}   # optional; default: everything plus 1 m
+ground_height_m: 0.0                          # optional; default 0
+boxes:                                        # solid boxes standing on the ground
+  - center_m: [1.5, 0.54, 0.10]               # box z is measured from the ground
+    size_m: [4.0, 0.80, 0.20]                 # full extents along the box's own axes
+    yaw_rad: 0.0                              # optional
+start: {x_m: 0.0, y_m: -0.03, yaw_rad: 0.0}   # the robot's CoM in the plane, heading
+goal: {x_m: 2.0, y_m: 0.60}                   # optional, as is its yaw_rad
+```
+
+Every mistake is a :class:`~omnijump.errors.SceneFileError` naming the file, the field and
+the problem; no input makes the loader fail otherwise (the tests fuzz it).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+from shapely.geometry import Polygon
+from shapely.geometry import box as shapely_box
+from shapely.prepared import prep
+
+from omnijump.errors import InvalidInputError, SceneFileError
+from omnijump.sim.scene import Box
+
+SCENE_FORMAT_VERSION = 1
+SCENE_SUFFIXES = (".yaml", ".yml")
+DEFAULT_MARGIN_M = 1.0
+MAX_COORD_M = 1000.0  # a kilometre: far beyond any lab, small enough to rasterise sanely
+MAX_FILE_BYTES = 1_000_000
+
+# The Mini Cheetah standing (stand keyframe): feet at x -0.200..+0.180 m and y +-0.115 m
+# about the trunk, foot radius 0.019 m, trunk box +-0.19 m by +-0.049 m. A symmetric rectangle
+# around the CoM covering all of it; tests/test_terrain_scene.py pins it to the MJCF.
+ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
+STEP_TOLERANCE_M = 0.01  # a box this much above the surface under a pose is "in the way"
+
+
+@dataclass(frozen=True)
+class Pose2:
+    """A planar pose in the world frame: CoM position and heading (yaw about z)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+    def footprint_world_m(self) -> Polygon:
+        """The robot's standing footprint at this pose (see ``ROBOT_FOOTPRINT_HALF_M``)."""
+        hx, hy = ROBOT_FOOTPRINT_HALF_M
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        corners = [(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]
+        return Polygon([(self.x_m + c * u - s * v, self.y_m + s * u + c * v) for u, v in corners])
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The rectangle of the world the scene covers: x and y intervals (m)."""
+
+    x_m: tuple[float, float]
+    y_m: tuple[float, float]
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x_m[0] <= x <= self.x_m[1] and self.y_m[0] <= y <= self.y_m[1]
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        return (self.x_m[1] - self.x_m[0], self.y_m[1] - self.y_m[0])
+
+
+def box_footprint_world_m(b: Box) -> Polygon:
+    """The box's footprint in the plane (its top seen from above), world frame."""
+    hx, hy = 0.5 * b.size_m[0], 0.5 * b.size_m[1]
+    c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
+    cx, cy = b.center_m[0], b.center_m[1]
+    corners = [(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]
+    return Polygon([(cx + c * u - s * v, cy + s * u + c * v) for u, v in corners])
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Boxes on a ground plane, a start pose and an optional goal: the terrain of one task.
+
+    Box centres have z measured from the ground (as :func:`omnijump.sim.build_scene` places
+    them); heights reported by the scene (``surface_height_m``) are world z.
+    """
+
+    name: str
+    boxes: tuple[Box, ...]
+    start: Pose2
+    bounds: Bounds
+    goal: Pose2 | None = None
+    ground_height_m: float = 0.0
+    _footprints: tuple[Polygon, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "boxes", tuple(self.boxes))
+        object.__setattr__(self, "_footprints", tuple(box_footprint_world_m(b) for b in self.boxes))
+        for i, b in enumerate(self.boxes):
+            bottom_m = b.center_m[2] - 0.5 * b.size_m[2]
+            if bottom_m > 1e-6:
+                raise InvalidInputError(
+                    f"boxes[{i}].center_m",
+                    b.center_m,
+                    f"a box standing on the ground (its bottom is {bottom_m:.3f} m above it; "
+                    "a height map cannot hold overhangs)",
+                )
+            if b.top_m <= 0:
+                raise InvalidInputError(
+                    f"boxes[{i}].center_m", b.center_m, "a box whose top is above the ground"
+                )
+        for name, pose in (("start", self.start), ("goal", self.goal)):
+            if pose is not None:
+                self._check_pose(name, pose)
+
+    def _check_pose(self, name: str, pose: Pose2) -> None:
+        if not self.bounds.contains(pose.x_m, pose.y_m):
+            raise InvalidInputError(
+                name,
+                (pose.x_m, pose.y_m),
+                f"a position inside bounds_m x {list(self.bounds.x_m)}, y {list(self.bounds.y_m)}",
+            )
+        under_m = self.surface_height_m(pose.x_m, pose.y_m)
+        foot = prep(pose.footprint_world_m())
+        for i, (b, fp) in enumerate(zip(self.boxes, self._footprints, strict=True)):
+            top_m = self.ground_height_m + b.top_m
+            if top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp):
+                raise InvalidInputError(
+                    name,
+                    (pose.x_m, pose.y_m, pose.yaw_rad),
+                    f"a pose where the standing robot is clear of every box (it would be "
+                    f"inside boxes[{i}], whose top at {top_m:.2f} m is above the surface "
+                    f"under the pose at {under_m:.2f} m)",
+                )
+
+    # ------------------------------------------------------------------ geometry
+    def box_footprints_world_m(self) -> tuple[Polygon, ...]:
+        return self._footprints
+
+    def surface_heights_m(self, x_m: ArrayLike, y_m: ArrayLike) -> NDArray[np.float64]:
+        """World z of the terrain (highest box top or the ground) at points (x, y)."""
+        x = np.asarray(x_m, dtype=float)
+        y = np.asarray(y_m, dtype=float)
+        z = np.zeros(np.broadcast(x, y).shape)
+        for b in self.boxes:
+            c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
+            dx, dy = x - b.center_m[0], y - b.center_m[1]
+            u, v = c * dx + s * dy, -s * dx + c * dy  # the point in the box's own frame
+            # 1 nm of slack: a point on a face shared by two boxes is inside both, whatever
+            # the rounding of either's centre (the higher one wins, as it does in MuJoCo).
+            inside = (np.abs(u) <= 0.5 * b.size_m[0] + 1e-9) & (
+                np.abs(v) <= 0.5 * b.size_m[1] + 1e-9
+            )
+            z = np.where(inside, np.maximum(z, b.top_m), z)
+        return z + self.ground_height_m
+
+    def surface_height_m(self, x_m: float, y_m: float) -> float:
+        return float(self.surface_heights_m(x_m, y_m))
+
+    @property
+    def goal_height_m(self) -> float | None:
+        """World z of the surface under the goal (the goal stands on it)."""
+        return None if self.goal is None else self.surface_height_m(self.goal.x_m, self.goal.y_m)
+
+    def bounds_polygon_world_m(self) -> Polygon:
+        return shapely_box(
+            self.bounds.x_m[0], self.bounds.y_m[0], self.bounds.x_m[1], self.bounds.y_m[1]
+        )
+
+
+# ---------------------------------------------------------------------- YAML reading
+class _SceneLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 numbers, no timestamps and no duplicate keys."""
+
+
+# YAML 1.1 (PyYAML) reads 1e-3 as a string; users mean the number, as YAML 1.2 does.
+_SceneLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag != "tag:yaml.org,2002:timestamp"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_SceneLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _construct_mapping_without_duplicates(
+    loader: _SceneLoader, node: yaml.MappingNode, deep: bool = False
+) -> dict[Any, Any]:
+    seen: set[str] = set()
+    for key_node, _ in node.value:
+        if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+            if key_node.value in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key_node.value!r}", key_node.start_mark
+                )
+            seen.add(key_node.value)
+    return loader.construct_mapping(node, deep)
+
+
+_SceneLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping_without_duplicates
+)
+
+
+class _Short:
+    """A value's repr cut to a readable length for an error message."""
+
+    def __init__(self, value: Any) -> None:
+        text = repr(value)
+        self.text = text if len(text) <= 80 else text[:77] + "..."
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+class _Reader:
+    """Walks the parsed YAML, converting values and naming the field of every mistake."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, field: str, value: Any, expected: str) -> SceneFileError:
+        return SceneFileError(self.source, field, _Short(value), expected)
+
+    def mapping(
+        self, value: Any, field: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+    ) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(field, value, f"a mapping with keys {', '.join(required + optional)}")
+        allowed = required + optional
+        for key in value:
+            if key not in allowed:
+                raise self.fail(
+                    f"{field}.{key}" if field else str(key),
+                    key,
+                    f"no unknown key (allowed here: {', '.join(allowed)})",
+                )
+        for key in required:
+            if key not in value:
+                raise self.fail(f"{field}.{key}" if field else key, None, "a value (required)")
+        return value
+
+    def number(self, value: Any, field: str, limit: float = MAX_COORD_M) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(field, value, "a number")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number) or abs(number) > limit:
+            raise self.fail(field, value, f"a finite number within +-{limit:g}")
+        return number
+
+    def vector(self, value: Any, field: str, n: int) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != n:
+            raise self.fail(field, value, f"a list of {n} numbers")
+        return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+    def interval(self, value: Any, field: str) -> tuple[float, float]:
+        lo, hi = self.vector(value, field, 2)
+        if not lo < hi:
+            raise self.fail(field, value, "[low, high] with low < high")
+        return lo, hi
+
+    def pose(self, value: Any, field: str) -> Pose2:
+        d = self.mapping(value, field, ("x_m", "y_m"), ("yaw_rad",))
+        yaw = self.number(d.get("yaw_rad", 0.0), f"{field}.yaw_rad", limit=100.0)
+        return Pose2(
+            self.number(d["x_m"], f"{field}.x_m"), self.number(d["y_m"], f"{field}.y_m"), yaw
+        )
+
+    def box(self, value: Any, field: str) -> Box:
+        d = self.mapping(value, field, ("center_m", "size_m"), ("yaw_rad",))
+        center = self.vector(d["center_m"], f"{field}.center_m", 3)
+        size = self.vector(d["size_m"], f"{field}.size_m", 3)
+        if min(size) <= 0:
+            raise self.fail(f"{field}.size_m", d["size_m"], "three positive extents")
+        yaw = self.number(d.get("yaw_rad", 0.0), f"{field}.yaw_rad", limit=100.0)
+        return Box((center[0], center[1], center[2]), (size[0], size[1], size[2]), yaw)
+
+
+def _default_bounds(boxes: tuple[Box, ...], poses: list[Pose2]) -> Bounds:
+    xs = [p.x_m for p in poses]
+    ys = [p.y_m for p in poses]
+    for b in boxes:
+        x0, y0, x1, y1 = box_footprint_world_m(b).bounds
+        xs += [x0, x1]
+        ys += [y0, y1]
+    m = DEFAULT_MARGIN_M
+    return Bounds((min(xs) - m, max(xs) + m), (min(ys) - m, max(ys) + m))
+
+
+def scene_from_dict(data: Any, source: str = "<scene>", default_name: str = "scene") -> Scene:
+    """Build a `Scene` from parsed YAML (dicts, lists, numbers), checking every field."""
+    r = _Reader(source)
+    if data is None:
+        raise r.fail("scene", data, "a scene (the file is empty)")
+    if not isinstance(data, dict):
+        raise r.fail("scene", data, "a mapping starting with 'omnijump_scene: 1'")
+    # The version first: a newer file may carry keys this version does not know.
+    version = data.get("omnijump_scene")
+    if type(version) is not int or version != SCENE_FORMAT_VERSION:
+        raise r.fail(
+            "omnijump_scene",
+            version,
+            f"the scene format version {SCENE_FORMAT_VERSION} (the only supported version)",
+        )
+    d = r.mapping(
+        data,
+        "",
+        ("omnijump_scene", "boxes", "start"),
+        ("name", "bounds_m", "ground_height_m", "goal"),
+    )
+    name = d.get("name", default_name)
+    if not isinstance(name, str) or not name.strip() or len(name) > 200:
+        raise r.fail("name", name, "a non-empty text of at most 200 characters")
+    ground_m = r.number(d.get("ground_height_m", 0.0), "ground_height_m")
+    if not isinstance(d["boxes"], list):
+        raise r.fail("boxes", d["boxes"], "a list of boxes (may be empty: [])")
+    boxes = tuple(r.box(b, f"boxes[{i}]") for i, b in enumerate(d["boxes"]))
+    start = r.pose(d["start"], "start")
+    goal = None if d.get("goal") is None else r.pose(d["goal"], "goal")
+    if "bounds_m" in d:
+        bd = r.mapping(d["bounds_m"], "bounds_m", ("x", "y"))
+        bounds = Bounds(r.interval(bd["x"], "bounds_m.x"), r.interval(bd["y"], "bounds_m.y"))
+    else:
+        bounds = _default_bounds(boxes, [p for p in (start, goal) if p is not None])
+    try:
+        return Scene(name.strip(), boxes, start, bounds, goal, ground_m)
+    except InvalidInputError as exc:  # the scene's own checks: start in a box, overhangs
+        raise SceneFileError(source, exc.field, _Short(exc.value), exc.expected) from None
+
+
+def parse_scene(text: str, source: str = "<scene>", default_name: str = "scene") -> Scene:
+    """Parse the text of a scene file; any problem is a `SceneFileError`."""
+    try:
+        data = yaml.load(text, Loader=_SceneLoader)
+    except yaml.MarkedYAMLError as exc:
+        where = f"line {exc.problem_mark.line + 1}" if exc.problem_mark else "YAML"
+        raise SceneFileError(source, where, _Short(exc.problem), "valid YAML") from None
+    # The parser of untrusted text: whatever else it raises (a bad !!timestamp, a nesting
+    # deeper than Python's stack, a huge !!int) is the file's fault, not omnijump's.
+    except (yaml.YAMLError, ValueError, TypeError, OverflowError, RecursionError) as exc:
+        raise SceneFileError(source, "YAML", _Short(str(exc)), "valid YAML") from None
+    return scene_from_dict(data, source, default_name)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and check a scene file (``.yaml`` or ``.yml``)."""
+    p = Path(path)
+    src = str(p)
+    if p.suffix.lower() not in SCENE_SUFFIXES:
+        raise SceneFileError(src, "file name", p.name, "a scene file ending in .yaml or .yml")
+    if not p.is_file():
+        raise SceneFileError(src, "file", src, "an existing scene file (not found)")
+    raw = _read_bytes(p, src)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SceneFileError(src, "file", "undecodable bytes", "UTF-8 text") from None
+    return parse_scene(text, src, default_name=p.stem)
+
+
+def _read_bytes(p: Path, src: str) -> bytes:
+    try:
+        if p.stat().st_size > MAX_FILE_BYTES:
+            raise SceneFileError(src, "file", f"{p.stat().st_size} bytes", "at most 1 MB")
+        return p.read_bytes()
+    except OSError as exc:
+        raise SceneFileError(src, "file", exc.strerror, "a readable file") from None
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene as the YAML mapping `scene_from_dict` reads (for writing files)."""
+
+    def pose(p: Pose2) -> dict[str, float]:
+        return {"x_m": p.x_m, "y_m": p.y_m, "yaw_rad": p.yaw_rad}
+
+    out: dict[str, Any] = {
+        "omnijump_scene": SCENE_FORMAT_VERSION,
+        "name": scene.name,
+        "bounds_m": {"x": list(scene.bounds.x_m), "y": list(scene.bounds.y_m)},
+        "ground_height_m": scene.ground_height_m,
+        "boxes": [
+            {"center_m": list(b.center_m), "size_m": list(b.size_m), "yaw_rad": b.yaw_rad}
+            for b in scene.boxes
+        ],
+        "start": pose(scene.start),
+    }
+    if scene.goal is not None:
+        out["goal"] = pose(scene.goal)
+    return out
