@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 
@@ -41,6 +42,13 @@ def register(commands: Any) -> None:
     )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
+    ter = sub.add_parser("terrain", help="time and accuracy of terrain segmentation (6 m x 6 m)")
+    ter.add_argument("--repeats", type=int, default=20, help="timed segmentations")
+    ter.add_argument("--resolution", type=float, default=0.02, help="cell size (m)")
+    ter.add_argument("--scene", type=Path, default=None, help="a scene file instead of the field")
+    ter.add_argument("--scan", action="store_true", help="also scan, grid and segment the scene")
+    ter.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    ter.set_defaults(handler=run_terrain)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -69,6 +77,18 @@ def run_to(args: argparse.Namespace) -> int:
     config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
     results = bench_to(samples=args.samples, seed=args.seed, config=config)
     print(format_to(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_terrain(args: argparse.Namespace) -> int:
+    from omnijump.bench.terrain import bench_terrain, format_terrain
+
+    results = bench_terrain(
+        repeats=args.repeats, resolution_m=args.resolution, scene_path=args.scene, scan=args.scan
+    )
+    print(format_terrain(results))
     if args.json:
         print(json.dumps(results))
     return 0

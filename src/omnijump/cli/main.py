@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from omnijump import __version__
-from omnijump.cli import bench, demo, jump, robot
+from omnijump.cli import bench, demo, jump, robot, terrain
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     robot.register(commands)
     jump.register(commands)
     bench.register(commands)
+    terrain.register(commands)
     return parser
 
 

@@ -31,14 +31,20 @@ def largest_polygon(geom: object) -> Polygon:
 
 
 def fill_small_holes(mask: NDArray[np.bool_], max_hole_cells: int) -> NDArray[np.bool_]:
-    """Close holes of at most ``max_hole_cells`` cells (single noisy cells inside a surface)."""
-    holes = ndimage.binary_fill_holes(mask) & ~mask
-    if not holes.any():
+    """Close holes of at most ``max_hole_cells`` cells (single noisy cells inside a surface).
+
+    A hole is a 4-connected piece of the complement that does not reach the mask's border;
+    labelling the complement once is much faster than ``binary_fill_holes`` (iterated
+    dilation) on a large mask.
+    """
+    lab, n = ndimage.label(~mask)
+    if n == 0:
         return mask
-    lab, n = ndimage.label(holes)
     sizes = np.bincount(lab.ravel(), minlength=n + 1)
+    border = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
     small = sizes <= max_hole_cells
     small[0] = False
+    small[border] = False
     return np.asarray(mask | small[lab])
 
 
@@ -47,18 +53,26 @@ def mask_to_polygon(
     origin_m: tuple[float, float],
     resolution_m: float,
     simplify_m: float = 0.0,
+    max_hole_cells: int = 0,
 ) -> Polygon:
-    """The polygon (world frame, with holes) of a connected cell mask; CCW exterior."""
-    rows, cols = np.nonzero(mask)
+    """The polygon (world frame, with holes) of a connected cell mask; CCW exterior.
+
+    Holes of at most ``max_hole_cells`` cells are closed first.
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
     if rows.size == 0:
         return Polygon()
-    i0, i1 = rows.min(), rows.max() + 1
-    j0, j1 = cols.min(), cols.max() + 1
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    i0, i1 = rows[0], rows[-1] + 1
+    j0, j1 = cols[0], cols[-1] + 1
+    sub_mask = mask[i0:i1, j0:j1]
+    if max_hole_cells > 0:
+        sub_mask = fill_small_holes(sub_mask, max_hole_cells)
     # Each cell as 2 x 2 sub-cells: the contour cuts every convex corner by a quarter cell
     # instead of half a cell, and simplification then finds the corners to within that.
     up = UPSAMPLE
     crop = np.zeros(((i1 - i0 + 2) * up, (j1 - j0 + 2) * up))  # an empty rim closes every contour
-    crop[up:-up, up:-up] = np.kron(mask[i0:i1, j0:j1], np.ones((up, up)))
+    crop[up:-up, up:-up] = np.repeat(np.repeat(sub_mask, up, axis=0), up, axis=1)
     lines = contourpy.contour_generator(z=crop, line_type=contourpy.LineType.Separate).lines(0.5)
     rings = []
     for line in lines:

@@ -43,7 +43,7 @@ from sklearn.cluster import DBSCAN
 from omnijump.errors import InvalidInputError
 from omnijump.terrain.edges import WALL, surface_edges
 from omnijump.terrain.heightmap import HeightMap
-from omnijump.terrain.polygons import fill_small_holes, mask_to_polygon
+from omnijump.terrain.polygons import mask_to_polygon
 from omnijump.terrain.surfaces import Obstacle, Surface, Terrain
 
 # The jump optimiser's documented height range ends here (omnijump.jump.params.PARAM_RANGES
@@ -256,7 +256,7 @@ def segment(heightmap: HeightMap, params: SegmentParams | None = None) -> Terrai
     surfaces = []
     for sid in range(len(surfaces_old)):
         mask = final == sid
-        poly = mask_to_polygon(fill_small_holes(mask, max_hole), origin, res, simplify)
+        poly = mask_to_polygon(mask, origin, res, simplify, max_hole)
         dev = float(np.max(np.abs(h[mask] - heights_new[sid])))
         surfaces.append(Surface(sid, float(heights_new[sid]), poly, int(mask.sum()), dev))
     t["polygons"] = time.perf_counter()
