@@ -145,7 +145,8 @@ def format_terrain(r: dict[str, Any]) -> str:
         f"target 500 ms: {'met' if r['segment_median_s'] < 0.5 else 'MISSED'}",
         "  stages         " + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in r["stages_s"].items()),
         f"  rasterize      {r['rasterize_s'] * 1e3:.0f} ms (once)",
-        f"  found          {r['surfaces']} surfaces, {r['edges']} edges, {r['obstacles']} obstacles",
+        f"  found          {r['surfaces']} surfaces, {r['edges']} edges, "
+        f"{r['obstacles']} obstacles",
         f"  accuracy       {a['box_tops']} box tops: IoU >= {a['min_iou']:.3f}, height error "
         f"<= {a['max_height_error_m'] * 1e3:.1f} mm",
         f"                 {a['jumpable_true_edges']} jumpable edge sides: coverage >= "

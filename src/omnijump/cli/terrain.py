@@ -121,11 +121,11 @@ def run_segment(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    if args.out.suffix.lower() != ".png":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
     from omnijump.terrain.plot import plot_terrain
     from omnijump.terrain.segment import segment
 
-    if args.out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
     source = _source(args)
     terrain = segment(source.heightmap)
     title = source.scene.name if source.scene is not None else args.input.name
