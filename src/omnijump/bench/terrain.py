@@ -54,16 +54,23 @@ def bench_scene() -> Scene:
     )
 
 
+def _finite(value: float) -> float | None:
+    """JSON has no infinity: an error where nothing was matched is null."""
+    return value if math.isfinite(value) else None
+
+
 def _accuracy(terrain: Terrain, scene: Scene) -> dict[str, Any]:
     surfaces = [m for m in match_surfaces(terrain, scene) if m.truth.box is not None]
     edges = [m for m in match_edges(terrain, scene) if m.truth.height_diff_m <= 0.30]
     return {
         "box_tops": len(surfaces),
         "min_iou": min((m.iou for m in surfaces), default=math.nan),
-        "max_height_error_m": max((m.height_error_m for m in surfaces), default=math.nan),
+        "max_height_error_m": _finite(max((m.height_error_m for m in surfaces), default=math.inf)),
         "jumpable_true_edges": len(edges),
         "min_edge_coverage": min((m.coverage for m in edges), default=math.nan),
-        "max_edge_height_error_m": max((m.height_error_m for m in edges), default=math.nan),
+        "max_edge_height_error_m": _finite(
+            max((m.height_error_m for m in edges), default=math.inf)
+        ),
         "check_ok": terrain.check_ok(),
         "per_box": [
             {
@@ -71,7 +78,7 @@ def _accuracy(terrain: Terrain, scene: Scene) -> dict[str, Any]:
                 "height_m": m.truth.height_m,
                 "obstacle": m.truth.obstacle,
                 "iou": m.iou,
-                "height_error_m": m.height_error_m,
+                "height_error_m": _finite(m.height_error_m),
             }
             for m in surfaces
         ],
@@ -135,6 +142,10 @@ def bench_terrain(
     return result
 
 
+def _mm(value: float | None) -> str:
+    return "no match" if value is None else f"{value * 1e3:.1f} mm"
+
+
 def format_terrain(r: dict[str, Any]) -> str:
     a = r["accuracy"]
     lines = [
@@ -148,19 +159,30 @@ def format_terrain(r: dict[str, Any]) -> str:
         f"  found          {r['surfaces']} surfaces, {r['edges']} edges, "
         f"{r['obstacles']} obstacles",
         f"  accuracy       {a['box_tops']} box tops: IoU >= {a['min_iou']:.3f}, height error "
-        f"<= {a['max_height_error_m'] * 1e3:.1f} mm",
+        f"<= {_mm(a['max_height_error_m'])}",
         f"                 {a['jumpable_true_edges']} jumpable edge sides: coverage >= "
-        f"{a['min_edge_coverage']:.2f}, dh error <= {a['max_edge_height_error_m'] * 1e3:.1f} mm; "
+        f"{a['min_edge_coverage']:.2f}, dh error <= {_mm(a['max_edge_height_error_m'])}; "
         f"self-check {'ok' if a['check_ok'] else 'FAILED'}",
     ]
+    lines.append(
+        "                 per box (IoU, height error): "
+        + ", ".join(
+            f"{b['box']}{'*' if b['obstacle'] else ''} {b['iou']:.3f} {_mm(b['height_error_m'])}"
+            for b in a["per_box"]
+        )
+        + " (* an obstacle)"
+    )
     if "scan" in r:
         s = r["scan"]
         sa = s["accuracy"]
-        ious = ", ".join(f"{b['iou']:.2f}" for b in sa["per_box"])
+        ious = ", ".join(
+            f"{b['box']} {b['iou']:.2f} {_mm(b['height_error_m'])}" for b in sa["per_box"]
+        )
         lines += [
             f"  scan           {s['points']} points from {s['poses']} poses in {s['scan_s']:.2f} s,"
             f" gridded in {s['grid_s']:.2f} s ({100 * s['observed_fraction']:.0f} % observed),",
-            f"                 segmented in {s['segment_s'] * 1e3:.0f} ms; IoU per box: {ious}",
+            f"                 segmented in {s['segment_s'] * 1e3:.0f} ms",
+            f"                 per box (IoU, height error): {ious}",
         ]
     m = r["machine"]
     lines.append(

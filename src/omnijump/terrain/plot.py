@@ -36,13 +36,14 @@ def plot_terrain(
         )
         fig.colorbar(im, ax=ax, label="height (m)", shrink=0.8)
         if hm.observed is not None and not hm.observed.all():
+            # Unobserved (filled) cells shaded light.
             ax.contourf(
                 hm.cell_centers_x_m(),
                 hm.cell_centers_y_m(),
                 (~hm.observed).astype(float),
                 levels=[0.5, 1.5],
-                colors="none",
-                hatches=["...."],
+                colors="white",
+                alpha=0.35,
             )
         for o in terrain.obstacles:
             ax.add_patch(
