@@ -4,6 +4,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.terrain import (
@@ -14,6 +16,7 @@ from omnijump.terrain import (
     parse_scene,
     rasterize_scene,
     save_cloud,
+    segment,
 )
 from omnijump.terrain.pointcloud import remove_outliers
 
@@ -200,3 +203,71 @@ def test_median_per_cell_resists_noise() -> None:
     )
     hm = heightmap_from_cloud(PointCloud(pts), 0.05, ((0, 1), (0, 1))).heightmap
     assert np.abs(hm.heights_m - 0.1).max() < 0.01
+
+
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.sampled_from([".ply", ".pcd", ".npy"]), st.binary(max_size=400))
+def test_fuzz_cloud_files(tmp_path: Path, suffix: str, content: bytes) -> None:
+    path = tmp_path / f"fuzz{suffix}"
+    path.write_bytes(content)
+    try:
+        load_cloud(path)
+    except InputFileError as exc:
+        assert str(exc).startswith(str(path))
+
+
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.sampled_from(
+        [
+            b"ply\nformat ascii 1.0\n",
+            b"ply\nformat binary_little_endian 1.0\n",
+            b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n",
+        ]
+    ),
+    st.lists(
+        st.sampled_from(
+            [
+                b"element vertex 12\n",
+                b"property float x\n",
+                b"property float y\n",
+                b"property float z\n",
+                b"property list uchar int v\n",
+                b"comment x\n",
+                b"end_header\n",
+                b"POINTS 12\n",
+                b"COUNT 1 1 1\n",
+                b"DATA ascii\n",
+                b"DATA binary\n",
+                b"1 2 3\n",
+                b"nan 1 2\n",
+                bytes(48),
+                b"element face 1\n",
+            ]
+        ),
+        max_size=25,
+    ).map(b"".join),
+)
+def test_fuzz_cloud_headers(tmp_path: Path, head: bytes, body: bytes) -> None:
+    suffix = ".ply" if head.startswith(b"ply") else ".pcd"
+    path = tmp_path / f"fuzz{suffix}"
+    path.write_bytes(head + body)
+    try:
+        cloud = load_cloud(path)
+        assert np.all(np.isfinite(cloud.points_world_m))
+    except InputFileError as exc:
+        assert str(exc).startswith(str(path))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 40), st.integers(2, 40), st.integers(0, 2**32 - 1), st.floats(0.0, 0.5))
+def test_fuzz_segment_any_map(ny: int, nx: int, seed: int, roughness: float) -> None:
+    rng = np.random.default_rng(seed)
+    steps = np.cumsum(rng.choice([0.0, 0.0, 0.0, 0.1, -0.1, 0.4], size=(ny, nx)), axis=1)
+    heights = steps + rng.normal(0, roughness * 0.01, (ny, nx))
+    terrain = segment(HeightMap(heights, 0.02, (0.0, 0.0)))
+    assert terrain.check_ok(), terrain.check()
