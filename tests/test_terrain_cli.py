@@ -1,4 +1,9 @@
-"""``omnijump terrain ...`` and ``bench terrain`` as a user runs them."""
+"""``omnijump terrain ...`` and ``bench terrain`` as a user runs them.
+
+Two cases run the real command in a new process (the JSON last line, a bad file's one-line
+error); the rest call the same ``main`` in this process, since each new process spends
+seconds importing scikit-learn, shapely and matplotlib.
+"""
 
 import json
 from pathlib import Path
@@ -11,6 +16,13 @@ from tests.test_cli import assert_user_error, run_cli
 from omnijump.cli.main import main
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+def _run_here(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as info:
+        main(list(args))
+    captured = capsys.readouterr()
+    return int(info.value.code or 0), captured.out, captured.err
 
 
 def test_segment_json_follows_the_issue_schema() -> None:
@@ -36,32 +48,32 @@ def test_segment_json_follows_the_issue_schema() -> None:
     assert "surface  1" in result.stdout
 
 
-def test_show_writes_a_picture(tmp_path: Path) -> None:
+def test_show_writes_a_picture(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "terrain.png"
-    result = run_cli("terrain", "show", str(SCENES / "rotational-jump.yaml"), "--out", str(out))
-    assert result.returncode == 0, result.stderr
+    code, stdout, _ = _run_here(
+        capsys, "terrain", "show", str(SCENES / "rotational-jump.yaml"), "--out", str(out)
+    )
+    assert code == 0 and "wrote" in stdout
     image = np.asarray(Image.open(out).convert("RGB"))
     assert image.shape[1] > 800 and image.std() > 20
-
-
-def _run_here(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    captured = capsys.readouterr()
-    return int(info.value.code or 0), captured.out, captured.err
 
 
 def test_scan_then_segment_the_cloud_and_its_map(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     cloud = tmp_path / "cloud.ply"
-    result = run_cli(
-        "terrain", "scan", str(SCENES / "rotated-platform.yaml"), "--out", str(cloud), "--json"
+    code, stdout, _ = _run_here(
+        capsys,
+        "terrain",
+        "scan",
+        str(SCENES / "rotated-platform.yaml"),
+        "--out",
+        str(cloud),
+        "--json",
     )
-    assert result.returncode == 0, result.stderr
-    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert code == 0
+    summary = json.loads(stdout.strip().splitlines()[-1])
     assert summary["points"] > 100_000 and cloud.is_file()
-    # In this process from here on (each new process costs seconds of imports).
     hmap = tmp_path / "map.npz"
     code, stdout, _ = _run_here(capsys, "terrain", "map", str(cloud), "--out", str(hmap))
     assert code == 0 and "line_of_sight" in stdout
@@ -77,10 +89,10 @@ def test_scan_then_segment_the_cloud_and_its_map(
     )
 
 
-def test_bench_terrain_reports_time_and_accuracy() -> None:
-    result = run_cli("bench", "terrain", "--repeats", "3", "--json")
-    assert result.returncode == 0, result.stderr
-    r = json.loads(result.stdout.strip().splitlines()[-1])
+def test_bench_terrain_reports_time_and_accuracy(capsys: pytest.CaptureFixture[str]) -> None:
+    code, stdout, _ = _run_here(capsys, "bench", "terrain", "--repeats", "3", "--json")
+    assert code == 0
+    r = json.loads(stdout.strip().splitlines()[-1])
     assert r["cells"] == 90000 and r["segment_median_s"] > 0
     assert r["accuracy"]["min_iou"] >= 0.95 and r["accuracy"]["check_ok"]
     assert r["machine"]["cores"] >= 1

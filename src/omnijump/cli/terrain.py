@@ -136,7 +136,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_scan(args: argparse.Namespace) -> int:
-    from omnijump.terrain.pointcloud import CLOUD_SUFFIXES, save_cloud
+    from omnijump.terrain.cloud_files import CLOUD_SUFFIXES, save_cloud
     from omnijump.terrain.scan import scan_scene
     from omnijump.terrain.scene_file import load_scene
 

@@ -10,13 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from omnijump.errors import InputFileError
+from omnijump.terrain.cloud_files import CLOUD_SUFFIXES, load_cloud
 from omnijump.terrain.heightmap import DEFAULT_RESOLUTION_M, HeightMap, rasterize_scene
-from omnijump.terrain.pointcloud import (
-    CLOUD_SUFFIXES,
-    CloudGridding,
-    heightmap_from_cloud,
-    load_cloud,
-)
+from omnijump.terrain.pointcloud import CloudGridding, heightmap_from_cloud
 from omnijump.terrain.scene_file import SCENE_SUFFIXES, Scene, load_scene
 
 SOURCE_SUFFIXES = (*SCENE_SUFFIXES, ".npz", *CLOUD_SUFFIXES)
