@@ -242,6 +242,22 @@ def test_jump_simulation_flag_errors(args: tuple[str, ...], words: tuple[str, ..
     assert_user_error(run_cli("jump", *base, *args), *words)
 
 
+def test_bench_sim_rejects_a_bad_noise_spec() -> None:
+    assert_user_error(run_cli("bench", "sim", "--noise", "wobble=1"), "--noise", "FIELD=SIGMA")
+    assert_user_error(run_cli("bench", "sim", "--noise", "yaw_rad=x"), "--noise", "number")
+
+
+def test_output_into_a_closed_pipe_is_no_traceback() -> None:
+    """``omnijump robot info | head -1``: the reader leaves early; no traceback."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    shell = f"{sys.executable} -m omnijump robot info | head -1"
+    result = subprocess.run(
+        ["bash", "-c", shell], capture_output=True, text=True, env=env, timeout=120, check=False
+    )
+    assert "Traceback" not in result.stderr
+    assert result.stdout.startswith("Mini Cheetah")
+
+
 def test_bench_sim_reports_the_reference_jumps() -> None:
     result = run_cli("bench", "sim", "--samples", "0", "--json")
     assert result.returncode == 0, result.stderr

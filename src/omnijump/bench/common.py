@@ -41,3 +41,42 @@ def median_time_s(fn: Callable[[], object], repeats: int, warmup: int = 3) -> fl
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
+    """The five reference jumps, then ``samples`` core-region draws named ``core_<i>``.
+
+    The same list for ``bench to`` and ``bench sim``: sample i depends on (seed, i) only.
+    """
+    import numpy as np
+
+    from omnijump.errors import InvalidInputError
+    from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
+
+    if not isinstance(samples, int) or samples < 0:
+        raise InvalidInputError("--samples", samples, "a non-negative integer")
+    core = sample_uniform(np.random.default_rng(seed), samples, CORE_REGION)
+    return [*REFERENCE_JUMPS.items(), *((f"core_{i}", p) for i, p in enumerate(core))]
+
+
+class Progress:
+    """A status line on stdout, rewritten in place: done/total, rate and ETA."""
+
+    def __init__(self, total: int, unit: str, enabled: bool = True) -> None:
+        self.total, self.unit, self.enabled = total, unit, enabled
+        self.started = time.perf_counter()
+
+    def step(self, done: int) -> None:
+        if not self.enabled:
+            return
+        rate = done / max(time.perf_counter() - self.started, 1e-9)
+        eta = (self.total - done) / rate if rate > 0 else float("inf")
+        print(
+            f"\r  {done}/{self.total} {self.unit}, {rate:.2f}/s, ETA {eta:.0f} s",
+            end="",
+            flush=True,
+        )
+
+    def close(self) -> None:
+        if self.enabled:
+            print()

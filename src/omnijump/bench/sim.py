@@ -7,15 +7,13 @@ and, with ``noise``, from one perturbed start per jump (seed i for jump i).
 
 from __future__ import annotations
 
-import time
 from collections import Counter
 from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError
-from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpProblem, sample_uniform
+from omnijump.bench.common import Progress, benchmark_jumps, machine_info
+from omnijump.jump import REFERENCE_JUMPS, JumpProblem
 from omnijump.sim.jump_sim import ProcessNoise, simulate_jump
 
 
@@ -29,15 +27,10 @@ def _reason_kind(reason: str | None) -> str:
 def bench_sim(
     samples: int = 50, seed: int = 0, noise: ProcessNoise | None = None, progress: bool = True
 ) -> dict[str, Any]:
-    if samples < 0:
-        raise InvalidInputError("--samples", samples, "a non-negative integer")
     problem = JumpProblem()
-    jumps = list(REFERENCE_JUMPS.items()) + [
-        (f"core_{i}", p)
-        for i, p in enumerate(sample_uniform(np.random.default_rng(seed), samples, CORE_REGION))
-    ]
+    jumps = benchmark_jumps(samples, seed)
+    bar = Progress(len(jumps), "jumps", progress)
     rows: list[dict[str, Any]] = []
-    t_start = time.perf_counter()
     for done, (name, params) in enumerate(jumps, start=1):
         traj = problem.solve(params)
         row: dict[str, Any] = {
@@ -62,14 +55,8 @@ def bench_sim(
                 perturbed = simulate_jump(problem.robot, traj, noise=noisy)
                 row.update(noisy_success=perturbed.success, noisy_reason=perturbed.failure_reason)
         rows.append(row)
-        if progress:
-            rate = done / (time.perf_counter() - t_start)
-            eta = (len(jumps) - done) / rate
-            print(
-                f"\r  {done}/{len(jumps)} jumps, {rate:.2f}/s, ETA {eta:.0f} s", end="", flush=True
-            )
-    if progress:
-        print()
+        bar.step(done)
+    bar.close()
     n_ref = len(REFERENCE_JUMPS)
     simulated = [r for r in rows if "success" in r]
     core = [r for r in simulated[:] if r["name"].startswith("core_")]

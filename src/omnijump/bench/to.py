@@ -6,29 +6,22 @@ a cold start (the heuristic initial guess) on a problem built once.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError
-from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpConfig, JumpProblem, sample_uniform
+from omnijump.bench.common import Progress, benchmark_jumps, machine_info
+from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
 
 
 def bench_to(
     samples: int = 50, seed: int = 0, progress: bool = True, config: JumpConfig | None = None
 ) -> dict[str, Any]:
-    if samples < 0:
-        raise InvalidInputError("--samples", samples, "a non-negative integer")
     config = config if config is not None else JumpConfig()
     problem = JumpProblem(config=config)
-    jumps = list(REFERENCE_JUMPS.items()) + [
-        (f"core_{i}", p)
-        for i, p in enumerate(sample_uniform(np.random.default_rng(seed), samples, CORE_REGION))
-    ]
+    jumps = benchmark_jumps(samples, seed)
+    bar = Progress(len(jumps), "jumps", progress)
     rows = []
-    t_start = time.perf_counter()
     for done, (name, params) in enumerate(jumps, start=1):
         traj = problem.solve(params)
         rows.append(
@@ -40,14 +33,8 @@ def bench_to(
                 "params": params.as_dict(),
             }
         )
-        if progress:
-            rate = done / (time.perf_counter() - t_start)
-            eta = (len(jumps) - done) / rate
-            print(
-                f"\r  {done}/{len(jumps)} jumps, {rate:.1f}/s, ETA {eta:.0f} s", end="", flush=True
-            )
-    if progress:
-        print()
+        bar.step(done)
+    bar.close()
     # A stance with a foot past the edge never reaches the solver: it has no solve time,
     # and no optimiser could start there; count it apart instead of as a 0 s solve.
     solved = [r for r in rows if r["status"] != "invalid_initial_state"]

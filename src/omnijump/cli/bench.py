@@ -130,7 +130,7 @@ def parse_noise(spec: str) -> Any:
             values[name] = float(text)
         except ValueError:
             raise InvalidInputError("--noise", item, "a number after '='") from None
-    return ProcessNoise(**values)
+    return ProcessNoise(**values)  # type: ignore[arg-type]  # float fields only, no seed
 
 
 def run_terrain(args: argparse.Namespace) -> int:
