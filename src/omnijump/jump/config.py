@@ -45,6 +45,10 @@ class JumpConfig:
     landing_com_height_min_m: float = 0.22
     landing_com_height_max_m: float = 0.36
     edge_margin_m: float = 0.04  # feet this far beyond the edge at touchdown
+    # Take-off feet at least this far (beyond their radius) before the edge: a foot sphere
+    # rolls about 2 cm forwards while its shank turns in the push, and in simulation a front
+    # foot starting 2-4 cm from the step's face ran into it at lift-off and tripped the jump.
+    stance_edge_margin_m: float = 0.03
     landing_joints_rad: tuple[float, float, float] = (0.0, -0.8, 1.6)
     flight_tilt_max_rad: float = 0.7
 

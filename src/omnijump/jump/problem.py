@@ -285,6 +285,15 @@ class JumpProblem:
                 zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
                 lift = np.concatenate([clearance, [self.foot_radius_m + cfg.foot_clearance_m] * 4])
                 g.add(ca.vec(pts[2, :] - zg) - lift, 0, np.inf)
+                # The feet also at a quarter and three quarters: a front foot next to the
+                # step's face leaves it at up to 5 m/s and, checked half-way only, swept
+                # through the face low down in simulation.
+                for share in (0.25, 0.75):
+                    feet = feet_fn(q + share * (knots[k + 1].q.sym - q))
+                    zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
+                    g.add(
+                        ca.vec(feet[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf
+                    )
             elif cfg.clearance_midpoints and k < n_to - 1:
                 pts = coll_fn(0.5 * (q + knots[k + 1].q.sym))
                 zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
@@ -448,8 +457,12 @@ class JumpProblem:
             return "invalid_params", "h_obs_m below the ground: jumps down are not modelled"
         feet = np.array(self.kin.foot_pos(q0))
         dist = feet[0] - terrain.b_m - terrain.d * feet[1]
-        if np.any(dist > -self.foot_radius_m):
-            return "invalid_initial_state", "a foot of the initial stance is at or past the edge"
+        if np.any(dist > -self.foot_radius_m - self.config.stance_edge_margin_m):
+            return (
+                "invalid_initial_state",
+                f"a foot of the initial stance is within {self.config.stance_edge_margin_m} m "
+                "of the edge (or past it)",
+            )
         pts = np.array(self.kin.collision_points(q0))
         if np.any(pts[2] < terrain.height_m(pts[0], pts[1])):
             return "invalid_initial_state", "the initial stance intersects the step"

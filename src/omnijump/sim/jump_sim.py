@@ -62,11 +62,12 @@ class JumpSimConfig:
     # Landing: joint PD from the plan's touchdown posture, blended over landing_blend_s to
     # the landing posture. The abad joints of that posture turn outwards: sliding sideways,
     # the feet's friction tips a robot whose half-width is below mu times its CoM height
-    # (0.6 x 0.3 m against ~0.1 m standing); with 0.2 rad it rides out 1 m/s sideways.
+    # (0.6 x 0.3 m against ~0.1 m standing); splayed 0.2-0.3 rad it rides out 1 m/s sideways
+    # on flat ground (0.3 landed 3 more of 64 optimal core-region jumps than 0.2).
     landing_kp_nm_per_rad: float = 80.0
     landing_kd_nms_per_rad: float = 3.0
     landing_joints_rad: tuple[float, float, float] = (0.0, -0.8, 1.6)
-    landing_abad_splay_rad: float = 0.2
+    landing_abad_splay_rad: float = 0.3
     landing_blend_s: float = 0.3
     # A foot on the upper surface counts as touchdown only after this share of the planned
     # flight: earlier it is a foot grazing the step's top, not a landing.
