@@ -62,14 +62,16 @@ def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
 class Progress:
     """A status line on stdout, rewritten in place: done/total, rate and ETA."""
 
-    def __init__(self, total: int, unit: str, enabled: bool = True) -> None:
-        self.total, self.unit, self.enabled = total, unit, enabled
+    def __init__(self, total: int, unit: str, enabled: bool = True, initial: int = 0) -> None:
+        # ``initial``: units already done before this run (a resumed job); the rate and ETA
+        # count only the work done since the start.
+        self.total, self.unit, self.enabled, self.initial = total, unit, enabled, initial
         self.started = time.perf_counter()
 
     def step(self, done: int) -> None:
         if not self.enabled:
             return
-        rate = done / max(time.perf_counter() - self.started, 1e-9)
+        rate = (done - self.initial) / max(time.perf_counter() - self.started, 1e-9)
         eta = (self.total - done) / rate if rate > 0 else float("inf")
         print(
             f"\r  {done}/{self.total} {self.unit}, {rate:.2f}/s, ETA {eta:.0f} s",

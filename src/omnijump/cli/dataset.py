@@ -1,0 +1,72 @@
+"""``omnijump dataset``: generate the offline jump dataset (paper Section IV-B)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def register(commands: Any) -> None:
+    group = commands.add_parser("dataset", help="the offline dataset of labelled jumps")
+    sub = group.add_subparsers(title="actions", metavar="ACTION", required=True)
+    gen = sub.add_parser(
+        "generate",
+        help="sample jumps uniformly, optimise, simulate and label them (resumable)",
+        description="Rows go to DIR/shards/*.parquet, optimal trajectories to "
+        "DIR/solutions/<index>.npz; rerun the same command to resume (docs/DATASET.md).",
+    )
+    gen.add_argument("--samples", type=int, required=True, help="number of samples N")
+    gen.add_argument("--seed", type=int, default=0, help="sample i depends on (seed, i) only")
+    gen.add_argument("--out", type=Path, required=True, help="dataset directory DIR")
+    gen.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
+    )
+    gen.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on this dask.distributed scheduler (tcp://host:8786) instead of locally",
+    )
+    gen.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=10.0,
+        help="seconds to wait for the scheduler before giving up",
+    )
+    gen.add_argument(
+        "--region",
+        choices=("full", "core"),
+        default="full",
+        help="parameter space sampled: the whole documented PARAM_RANGES (default, the paper's "
+        "dataset) or the small CORE_REGION (quick trials and tests)",
+    )
+    gen.add_argument("--mjcf", type=Path, default=None, help="robot model (default: shipped)")
+    gen.add_argument("--no-progress", action="store_true", help="no progress line")
+    gen.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    gen.set_defaults(handler=run_generate)
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    from omnijump.dataset import format_result, generate
+    from omnijump.errors import InvalidInputError
+    from omnijump.jump import CORE_REGION, PARAM_RANGES
+
+    if not args.scheduler_timeout > 0:
+        raise InvalidInputError("--scheduler-timeout", args.scheduler_timeout, "seconds > 0")
+    result = generate(
+        args.out,
+        args.samples,
+        args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        scheduler_timeout_s=args.scheduler_timeout,
+        ranges=CORE_REGION if args.region == "core" else PARAM_RANGES,
+        mjcf_path=args.mjcf,
+        progress=not args.no_progress,
+    )
+    print(format_result(result))
+    if args.json:
+        print(json.dumps(result.summary()))
+    return 0

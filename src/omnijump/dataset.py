@@ -1,0 +1,569 @@
+"""The offline jump dataset (paper Section IV-B): uniform samples, optimised, simulated, labelled.
+
+Layout of a dataset directory (see docs/DATASET.md)::
+
+    DIR/manifest.json            what was asked for: samples, seed, ranges, versions, robot hash
+    DIR/shards/shard-*.parquet   the rows, append-only; each file complete or absent
+    DIR/solutions/<index>.npz    the optimal trajectory of every optimal sample (warm starts)
+    DIR/.lock                    held (flock) by the one ``generate`` writing the directory
+
+Every file is written under a temporary name and renamed into place, so a process killed at
+any moment (kill -9 included) leaves only complete files plus ``.tmp-*`` debris, which the next
+start removes. A sample's parameters depend only on ``(seed, index)``, so the rows do not
+depend on how many workers computed them or in what order, and a restart schedules exactly
+the indices that no shard holds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from omnijump import __version__
+from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
+
+FORMAT = "omnijump_jump_dataset"
+FORMAT_VERSION = 1
+MANIFEST_NAME = "manifest.json"
+SHARD_DIR = "shards"
+SOLUTION_DIR = "solutions"
+LOCK_NAME = ".lock"
+TMP_PREFIX = ".tmp-"
+DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little work in flight
+
+Ranges = dict[str, tuple[float, float]]
+# One computed sample: its row and, when optimal, the trajectory as .npz bytes.
+SampleResult = tuple[dict[str, Any], bytes | None]
+
+# Column order and types of every shard. Timings and the worker vary from run to run; all
+# other columns are a function of (seed, index) and the software (see DETERMINISTIC_COLUMNS).
+SCHEMA = pa.schema(
+    [
+        pa.field("index", pa.int64(), nullable=False),
+        *(pa.field(name, pa.float64(), nullable=False) for name in PARAM_NAMES),
+        pa.field("label", pa.bool_(), nullable=False),  # optimal and landed in simulation
+        pa.field("failure_kind", pa.string(), nullable=False),  # none/optimisation/simulation
+        pa.field("failure_reason", pa.string(), nullable=False),  # "" when label is true
+        pa.field("solve_status", pa.string(), nullable=False),
+        pa.field("solve_reason", pa.string(), nullable=False),
+        pa.field("iterations", pa.int64(), nullable=False),
+        pa.field("solve_time_s", pa.float64(), nullable=False),
+        pa.field("simulated", pa.bool_(), nullable=False),  # only optimal plans are simulated
+        pa.field("sim_success", pa.bool_(), nullable=False),
+        pa.field("landing_error_d_f_m", pa.float64(), nullable=False),  # NaN: not simulated
+        pa.field("landing_error_y_m", pa.float64(), nullable=False),
+        pa.field("landing_error_psi_f_rad", pa.float64(), nullable=False),
+        pa.field("liftoff_vel_error_mps", pa.float64(), nullable=False),
+        pa.field("peak_torque_abad_nm", pa.float64(), nullable=False),
+        pa.field("peak_torque_hip_nm", pa.float64(), nullable=False),
+        pa.field("peak_torque_knee_nm", pa.float64(), nullable=False),
+        pa.field("sim_wall_time_s", pa.float64(), nullable=False),
+        pa.field("has_solution", pa.bool_(), nullable=False),  # solutions/<index>.npz exists
+    ]
+)
+TIMING_COLUMNS = ("solve_time_s", "sim_wall_time_s")
+DETERMINISTIC_COLUMNS = tuple(n for n in SCHEMA.names if n not in TIMING_COLUMNS)
+
+
+class DatasetError(OmnijumpError):
+    """A dataset directory cannot be used as asked (mismatched manifest, busy, unreadable)."""
+
+
+# ---------------------------------------------------------------------------- sampling
+
+
+def sample_params(seed: int, index: int, ranges: Ranges = PARAM_RANGES) -> JumpParams:
+    """Sample ``index`` of the dataset with ``seed``: uniform over ``ranges``.
+
+    Seeded per sample, so sample i is the same whatever the number of samples, the workers
+    or the order in which they are computed, and extending a dataset keeps its first rows.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    lo = np.array([ranges[n][0] for n in PARAM_NAMES])
+    hi = np.array([ranges[n][1] for n in PARAM_NAMES])
+    return JumpParams.from_array(rng.uniform(lo, hi))
+
+
+def solution_path(out: Path, index: int) -> Path:
+    return out / SOLUTION_DIR / f"{index:06d}.npz"
+
+
+# ---------------------------------------------------------------------------- one sample
+
+
+def compute_sample(problem: Any, seed: int, index: int, ranges: Ranges) -> SampleResult:
+    """Optimise sample ``index`` cold, simulate it when optimal and label it."""
+    from omnijump.sim.jump_sim import simulate_jump
+
+    params = sample_params(seed, index, ranges)
+    traj = problem.solve(params)
+    nan = float("nan")
+    row: dict[str, Any] = {
+        "index": index,
+        **params.as_dict(),
+        "solve_status": traj.status,
+        "solve_reason": traj.info.reason,
+        "iterations": int(traj.info.iterations),
+        "solve_time_s": float(traj.info.solve_time_s),
+        "simulated": False,
+        "sim_success": False,
+        "landing_error_d_f_m": nan,
+        "landing_error_y_m": nan,
+        "landing_error_psi_f_rad": nan,
+        "liftoff_vel_error_mps": nan,
+        "peak_torque_abad_nm": nan,
+        "peak_torque_hip_nm": nan,
+        "peak_torque_knee_nm": nan,
+        "sim_wall_time_s": 0.0,
+        "has_solution": False,
+    }
+    if not traj.optimal:
+        reason = f"{traj.status}: {traj.info.reason}" if traj.info.reason else traj.status
+        row.update(label=False, failure_kind="optimisation", failure_reason=reason)
+        return row, None
+    sim = simulate_jump(problem.robot, traj)
+    err = sim.landing_pose_error
+    peak = np.asarray(sim.peak_torque_nm, dtype=float)
+    row.update(
+        simulated=True,
+        sim_success=bool(sim.success),
+        label=bool(sim.success),
+        failure_kind="none" if sim.success else "simulation",
+        failure_reason="" if sim.success else str(sim.failure_reason),
+        landing_error_d_f_m=float(err["d_f_m"]),
+        landing_error_y_m=float(err["y_m"]),
+        landing_error_psi_f_rad=float(err["psi_f_rad"]),
+        liftoff_vel_error_mps=float(
+            np.linalg.norm(sim.liftoff_com_vel_mps - sim.planned_liftoff_com_vel_mps)
+        ),
+        peak_torque_abad_nm=float(peak[0]),
+        peak_torque_hip_nm=float(peak[1]),
+        peak_torque_knee_nm=float(peak[2]),
+        sim_wall_time_s=float(sim.wall_time_s),
+        has_solution=True,
+    )
+    # The trajectory travels back as bytes, not as a file the worker writes: a Dask worker on
+    # another machine does not share DIR, and only the process holding the lock writes there.
+    with tempfile.TemporaryDirectory() as tmp:
+        saved = traj.save(Path(tmp) / "solution.npz")
+        blob = saved.read_bytes()
+    return row, blob
+
+
+# ---------------------------------------------------------------------------- workers
+
+# One JumpProblem per worker process (building one takes seconds; solving reuses it).
+_PROBLEM: Any = None
+_PROBLEM_MJCF: str | None = None
+
+
+def _problem(mjcf_path: str | None) -> Any:
+    global _PROBLEM, _PROBLEM_MJCF
+    if _PROBLEM is None or mjcf_path != _PROBLEM_MJCF:
+        from omnijump.jump import JumpProblem
+        from omnijump.robot import load_robot
+
+        _PROBLEM = JumpProblem(load_robot(mjcf_path))
+        _PROBLEM_MJCF = mjcf_path
+    return _PROBLEM
+
+
+def _init_worker(mjcf_path: str | None) -> None:
+    _problem(mjcf_path)
+
+
+def run_chunk(
+    mjcf_path: str | None, seed: int, indices: Sequence[int], ranges: Ranges
+) -> list[SampleResult]:
+    """Worker-side task (local process or Dask worker): compute a few samples."""
+    problem = _problem(mjcf_path)
+    return [compute_sample(problem, seed, int(i), ranges) for i in indices]
+
+
+# ---------------------------------------------------------------------------- files
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` then rename ``tmp`` to ``path``: readers see all of it or nothing."""
+    tmp = path.parent / f"{TMP_PREFIX}{uuid.uuid4().hex}-{path.name}"
+    try:
+        write(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    _fsync_dir(path.parent)
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(data)
+
+    _atomic_write(path, write)
+
+
+def robot_sha256(mjcf_path: Path) -> str:
+    return hashlib.sha256(mjcf_path.read_bytes()).hexdigest()
+
+
+def _mjcf(mjcf_path: str | Path | None) -> Path:
+    from omnijump.robot import default_mjcf_path
+
+    path = default_mjcf_path() if mjcf_path is None else Path(mjcf_path).expanduser().resolve()
+    if not path.is_file():
+        raise InvalidInputError("--mjcf", str(path), "an existing MJCF file")
+    return path
+
+
+def read_manifest(out: Path) -> dict[str, Any] | None:
+    path = out / MANIFEST_NAME
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{path}: not a readable dataset manifest ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise DatasetError(f"{path}: not an omnijump dataset manifest")
+    return data
+
+
+def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None:
+    """Refuse to mix rows of different experiments in one directory."""
+    for key in ("format_version", "seed", "param_ranges", "robot_mjcf_sha256", "omnijump_version"):
+        if old.get(key) != new[key]:
+            raise DatasetError(
+                f"{out} holds a dataset with {key}={old.get(key)!r}, this run asks for "
+                f"{new[key]!r}; use another --out directory or the same settings"
+            )
+    if int(old["samples"]) > int(new["samples"]):
+        raise DatasetError(
+            f"{out} holds a dataset of {old['samples']} samples; --samples {new['samples']} "
+            "would shrink it (a larger --samples extends it)"
+        )
+
+
+def read_rows(out: str | Path) -> pa.Table:
+    """All rows of a dataset directory, one per index (duplicates dropped), by index."""
+    shard_dir = Path(out) / SHARD_DIR
+    tables = [SCHEMA.empty_table()]
+    for shard in sorted(shard_dir.glob("shard-*.parquet")) if shard_dir.is_dir() else []:
+        try:
+            tables.append(pq.read_table(shard, schema=SCHEMA))
+        except (OSError, pa.ArrowException) as exc:
+            raise DatasetError(f"{shard}: unreadable shard ({exc}); move it away") from None
+    table = pa.concat_tables(tables).sort_by("index")
+    # Duplicates cannot arise from one run; after a crash between a compaction's write and
+    # its deletes they can. Keep the first row of each index.
+    _, first = np.unique(table["index"].to_numpy(), return_index=True)
+    return table.take(pa.array(first, type=pa.int64()))
+
+
+def _write_shard(out: Path, name: str, rows: Sequence[dict[str, Any]]) -> None:
+    table = pa.Table.from_pylist(list(rows), schema=SCHEMA)
+    _atomic_write(out / SHARD_DIR / name, lambda tmp: pq.write_table(table, tmp))
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """One writer per directory; the kernel drops the lock when the holder dies (kill -9)."""
+    with open(out / LOCK_NAME, "a+") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise DatasetError(f"{out} is being written by another process") from None
+        yield
+
+
+# ---------------------------------------------------------------------------- generate
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    out: Path
+    samples: int
+    done_before: int  # rows found at start (resumed)
+    computed: int  # rows computed by this run
+    wall_time_s: float
+    compute_time_s: float  # sum over samples of solve + simulation time in the workers
+    feasible: int  # label true, whole dataset
+    optimal: int
+    workers: int
+    backend: str  # "processes" or "dask"
+
+    @property
+    def samples_per_s(self) -> float:
+        return self.computed / self.wall_time_s if self.wall_time_s > 0 else float("nan")
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "out": str(self.out),
+            "samples": self.samples,
+            "done_before": self.done_before,
+            "computed": self.computed,
+            "wall_time_s": self.wall_time_s,
+            "compute_time_s": self.compute_time_s,
+            "samples_per_s": self.samples_per_s,
+            "feasible": self.feasible,
+            "feasible_fraction": self.feasible / self.samples if self.samples else float("nan"),
+            "optimal": self.optimal,
+            "workers": self.workers,
+            "backend": self.backend,
+        }
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise InvalidInputError(name, value, f"an integer >= {minimum}")
+    return value
+
+
+def prepare(
+    out: str | Path,
+    samples: int,
+    seed: int,
+    ranges: Ranges = PARAM_RANGES,
+    mjcf_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Create or check ``out`` and its manifest; return the manifest (written atomically)."""
+    _check_int("--samples", samples, 1)
+    _check_int("--seed", seed, 0)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError("--out", str(out), "a directory (this is a file)")
+    if set(ranges) != set(PARAM_NAMES) or any(
+        not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi) for lo, hi in ranges.values()
+    ):
+        raise InvalidInputError("ranges", ranges, f"finite (lo, hi) for each of {PARAM_NAMES}")
+    mjcf = _mjcf(mjcf_path)
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    manifest: dict[str, Any] = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "samples": samples,
+        "seed": seed,
+        "param_ranges": {n: [float(ranges[n][0]), float(ranges[n][1])] for n in PARAM_NAMES},
+        "sampling": "numpy default_rng(SeedSequence([seed, index])).uniform(lo, hi)",
+        "omnijump_version": __version__,
+        "robot_mjcf": str(mjcf),
+        "robot_mjcf_sha256": robot_sha256(mjcf),
+        "columns": {f.name: str(f.type) for f in SCHEMA},
+        "solutions": f"{SOLUTION_DIR}/<index:06d>.npz (JumpTrajectory.save) when has_solution",
+        "created_utc": now,
+    }
+    old = read_manifest(out) if out.is_dir() else None
+    if old is not None:
+        _check_manifest(old, manifest, out)
+        manifest["created_utc"] = old.get("created_utc", now)
+    for sub in (SHARD_DIR, SOLUTION_DIR):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    if old != manifest:
+        _write_bytes(out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode())
+    return manifest
+
+
+def _remove_debris(out: Path) -> None:
+    """Temporary files of a killed run: never renamed, so never part of the dataset."""
+    for sub in (out, out / SHARD_DIR, out / SOLUTION_DIR):
+        for tmp in sub.glob(f"{TMP_PREFIX}*"):
+            tmp.unlink(missing_ok=True)
+
+
+def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
+    return [list(indices[i : i + size]) for i in range(0, len(indices), size)]
+
+
+def generate(
+    out: str | Path,
+    samples: int,
+    seed: int = 0,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout_s: float = 10.0,
+    ranges: Ranges = PARAM_RANGES,
+    mjcf_path: str | Path | None = None,
+    chunk: int | None = None,
+    progress: bool = True,
+) -> GenerateResult:
+    """Compute every sample of ``range(samples)`` that ``out`` lacks; resumable (module doc)."""
+    from omnijump.bench.common import Progress
+
+    started = time.perf_counter()
+    if workers is not None:
+        _check_int("--workers", workers, 1)
+    if chunk is not None:
+        _check_int("chunk", chunk, 1)
+    out = Path(out)
+    manifest = prepare(out, samples, seed, ranges, mjcf_path)
+    mjcf = manifest["robot_mjcf"]
+    with _locked(out):
+        _remove_debris(out)
+        done = set(read_rows(out)["index"].to_pylist())
+        missing = [i for i in range(samples) if i not in done]
+        n_workers = workers if workers is not None else (os.cpu_count() or 1)
+        size = chunk or max(1, min(DEFAULT_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
+        tasks = _chunks(missing, size)
+        bar = Progress(samples, "samples", progress, initial=len(done))
+        run_id = uuid.uuid4().hex[:12]
+        computed = 0
+        compute_s = 0.0
+
+        def commit(results: list[SampleResult], counter: int) -> None:
+            nonlocal computed, compute_s
+            # Solutions first, then the shard that says they exist: a kill in between leaves
+            # a solution file that the rerun overwrites, never a row without its solution.
+            for row, blob in results:
+                if blob is not None:
+                    _write_bytes(solution_path(out, int(row["index"])), blob)
+            _write_shard(out, f"shard-{run_id}-{counter:06d}.parquet", [r for r, _ in results])
+            computed += len(results)
+            compute_s += sum(r["solve_time_s"] + r["sim_wall_time_s"] for r, _ in results)
+            bar.step(len(done) + computed)
+
+        bar.step(len(done))
+        if tasks:
+            if scheduler is None:
+                backend = "processes"
+                _run_local(tasks, n_workers, mjcf, seed, ranges, commit)
+            else:
+                backend = "dask"
+                n_workers = _run_dask(
+                    tasks, scheduler, scheduler_timeout_s, mjcf, seed, ranges, commit
+                )
+        else:
+            backend = "dask" if scheduler is not None else "processes"
+        bar.close()
+        table = read_rows(out)
+        _compact(out, table, run_id)
+    if len(table) != samples:  # pragma: no cover - a bug, not a user error
+        raise RuntimeError(f"{out}: {len(table)} rows after generate, expected {samples}")
+    return GenerateResult(
+        out=out,
+        samples=samples,
+        done_before=len(done),
+        computed=computed,
+        wall_time_s=time.perf_counter() - started,
+        compute_time_s=compute_s,
+        feasible=int(np.sum(table["label"].to_numpy())),
+        optimal=int(np.sum(table["has_solution"].to_numpy())),
+        workers=n_workers,
+        backend=backend,
+    )
+
+
+def _compact(out: Path, table: pa.Table, run_id: str) -> None:
+    """Many small shards become one: write the merged shard, then delete the old ones.
+
+    A kill between the two steps leaves duplicates, which ``read_rows`` drops.
+    """
+    shards = sorted((out / SHARD_DIR).glob("shard-*.parquet"))
+    if len(shards) <= 1:
+        return
+    _atomic_write(
+        out / SHARD_DIR / f"shard-{run_id}-compact.parquet", lambda tmp: pq.write_table(table, tmp)
+    )
+    for shard in shards:
+        shard.unlink()
+    _fsync_dir(out / SHARD_DIR)
+
+
+def _run_local(
+    tasks: list[list[int]],
+    workers: int,
+    mjcf: str,
+    seed: int,
+    ranges: Ranges,
+    commit: Callable[[list[SampleResult], int], None],
+) -> None:
+    import multiprocessing
+
+    # spawn, not fork: the parent has pyarrow's threads running, and children build their own
+    # CasADi problem anyway.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)),
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(mjcf,),
+    ) as pool:
+        futures: list[Future[list[SampleResult]]] = [
+            pool.submit(run_chunk, mjcf, seed, t, ranges) for t in tasks
+        ]
+        try:
+            for counter, fut in enumerate(as_completed(futures)):
+                commit(fut.result(), counter)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _run_dask(
+    tasks: list[list[int]],
+    address: str,
+    timeout_s: float,
+    mjcf: str,
+    seed: int,
+    ranges: Ranges,
+    commit: Callable[[list[SampleResult], int], None],
+) -> int:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    try:
+        client = Client(address, timeout=timeout_s)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DatasetError(
+            f"could not reach the Dask scheduler at {address!r} within {timeout_s:g} s ({exc})"
+        ) from None
+    try:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        # pure=False: the same chunk submitted twice (a rerun) must be computed, not cached.
+        futures = [client.submit(run_chunk, mjcf, seed, t, ranges, pure=False) for t in tasks]
+        try:
+            for counter, fut in enumerate(dask_completed(futures)):
+                commit(fut.result(), counter)
+        except BaseException:
+            client.cancel(futures)
+            raise
+    finally:
+        client.close()
+    return n_workers
+
+
+def format_result(result: GenerateResult) -> str:
+    s = result.summary()
+    return (
+        f"dataset: {s['samples']} samples in {s['out']} ({s['done_before']} found, "
+        f"{s['computed']} computed in {s['wall_time_s']:.1f} s, {s['samples_per_s']:.2f}/s, "
+        f"{s['workers']} {s['backend']} workers); feasible {s['feasible']} "
+        f"({100 * s['feasible_fraction']:.1f} %), optimal {s['optimal']}"
+    )

@@ -1,0 +1,208 @@
+"""The offline dataset: deterministic samples, resumable shards, manifest checks, Dask, CLI.
+
+Samples come from the core region (``--region core``): over the whole space many jumps are
+infeasible and IPOPT spends 300 iterations (about 10 s) on each, too slow for a unit test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from tests.test_cli import assert_user_error, run_cli
+
+from omnijump.dataset import (
+    DETERMINISTIC_COLUMNS,
+    SCHEMA,
+    DatasetError,
+    generate,
+    prepare,
+    read_rows,
+    sample_params,
+    solution_path,
+)
+from omnijump.errors import InvalidInputError
+from omnijump.jump import CORE_REGION, PARAM_NAMES, PARAM_RANGES, JumpTrajectory
+
+N = 3
+
+
+def _same_rows(a: pa.Table, b: pa.Table, columns: tuple[str, ...] = DETERMINISTIC_COLUMNS) -> None:
+    assert a["index"].to_pylist() == b["index"].to_pylist()
+    for name in columns:
+        x, y = a[name].to_numpy(), b[name].to_numpy()
+        if x.dtype.kind == "f":
+            np.testing.assert_array_equal(x, y, err_msg=name)  # NaN == NaN here
+        else:
+            assert x.tolist() == y.tolist(), name
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "ds"
+    result = generate(out, N, 0, workers=1, ranges=CORE_REGION, progress=False)
+    assert result.computed == N and result.done_before == 0
+    return out
+
+
+def test_sample_depends_on_seed_and_index_only() -> None:
+    a = sample_params(0, 7)
+    assert a == sample_params(0, 7)
+    assert a != sample_params(0, 8) and a != sample_params(1, 7)
+    values = np.array([sample_params(3, i).to_array() for i in range(400)])
+    lo = np.array([PARAM_RANGES[n][0] for n in PARAM_NAMES])
+    hi = np.array([PARAM_RANGES[n][1] for n in PARAM_NAMES])
+    assert np.all(values >= lo) and np.all(values <= hi)
+    # The whole documented space is covered, not the core region: spread near the bounds.
+    assert np.all(values.min(axis=0) < lo + 0.05 * (hi - lo))
+    assert np.all(values.max(axis=0) > hi - 0.05 * (hi - lo))
+
+
+def test_parquet_columns_dtypes_manifest_and_solutions(reference: Path) -> None:
+    shards = sorted((reference / "shards").glob("*.parquet"))
+    assert len(shards) == 1  # compacted at the end of a complete run
+    table = pq.read_table(shards[0])
+    assert table.schema.equals(SCHEMA, check_metadata=False)
+    assert table["index"].to_pylist() == list(range(N))
+    for row in table.to_pylist():
+        params = sample_params(0, row["index"], CORE_REGION)
+        assert [row[n] for n in PARAM_NAMES] == params.to_array().tolist()
+        assert row["label"] == (row["solve_status"] == "optimal" and row["sim_success"])
+        assert row["failure_kind"] in {"none", "optimisation", "simulation"}
+        assert (row["failure_reason"] == "") == row["label"]
+        assert row["has_solution"] == (row["solve_status"] == "optimal")
+        if row["has_solution"]:
+            traj = JumpTrajectory.load(solution_path(reference, row["index"]))
+            assert traj.optimal and traj.params == params
+            assert row["simulated"] and np.isfinite(row["peak_torque_knee_nm"])
+        else:
+            assert not solution_path(reference, row["index"]).exists()
+    manifest = json.loads((reference / "manifest.json").read_text())
+    assert manifest["samples"] == N and manifest["seed"] == 0
+    assert manifest["param_ranges"] == {n: list(CORE_REGION[n]) for n in PARAM_NAMES}
+    assert len(manifest["robot_mjcf_sha256"]) == 64
+    assert not list(reference.rglob(".tmp-*"))
+
+
+def test_rows_do_not_depend_on_the_number_of_workers(reference: Path, tmp_path: Path) -> None:
+    result = generate(tmp_path / "ds", N, 0, workers=2, chunk=1, ranges=CORE_REGION, progress=False)
+    assert result.workers == 2
+    _same_rows(read_rows(reference), read_rows(tmp_path / "ds"))
+
+
+def test_dask_local_cluster_gives_the_same_rows(reference: Path, tmp_path: Path) -> None:
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        result = generate(
+            tmp_path / "ds",
+            2,
+            0,
+            scheduler=cluster.scheduler_address,
+            ranges=CORE_REGION,
+            progress=False,
+        )
+    assert result.backend == "dask" and result.computed == 2
+    _same_rows(read_rows(reference).slice(0, 2), read_rows(tmp_path / "ds"))
+
+
+def test_resume_after_kill_9_loses_and_duplicates_nothing(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "omnijump", "dataset", "generate", "--samples", str(N)]
+    cmd += ["--out", str(out), "--workers", "1", "--region", "core", "--no-progress"]
+    # Own session: kill -9 reaches the command and its worker process, nothing else.
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "shards").glob("shard-*.parquet")):
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.1)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = read_rows(out)
+    assert 1 <= len(before) < N
+    # Debris of a write cut short: a truncated temporary shard and solution.
+    (out / "shards" / ".tmp-dead-shard-x.parquet").write_bytes(b"PAR1trunc")
+    (out / "solutions" / ".tmp-dead-000009.npz").write_bytes(b"PK")
+    result = generate(out, N, 0, workers=1, ranges=CORE_REGION, progress=False)
+    assert result.done_before == len(before) and result.computed == N - len(before)
+    after = read_rows(out)
+    assert after["index"].to_pylist() == list(range(N))
+    _same_rows(after, read_rows(reference))
+    # Rows finished before the kill are kept as they were, timings included.
+    _same_rows(after.slice(0, len(before)), before, tuple(SCHEMA.names))
+    assert not list(out.rglob(".tmp-*"))
+    # A rerun of the complete dataset computes nothing.
+    again = generate(out, N, 0, workers=1, ranges=CORE_REGION, progress=False)
+    assert again.computed == 0 and len(read_rows(out)) == N
+
+
+def test_duplicate_rows_are_dropped(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    (out / "shards").mkdir(parents=True)
+    table = read_rows(reference)
+    pq.write_table(table, out / "shards" / "shard-a-000000.parquet")
+    pq.write_table(table.slice(1, 1), out / "shards" / "shard-b-000000.parquet")
+    _same_rows(read_rows(out), table)
+
+
+def test_manifest_extends_but_refuses_other_settings(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    prepare(out, 3, 0, CORE_REGION)
+    assert prepare(out, 5, 0, CORE_REGION)["samples"] == 5  # a larger --samples extends
+    with pytest.raises(DatasetError, match="shrink"):
+        prepare(out, 2, 0, CORE_REGION)
+    with pytest.raises(DatasetError, match="seed"):
+        prepare(out, 5, 1, CORE_REGION)
+    with pytest.raises(DatasetError, match="param_ranges"):
+        prepare(out, 5, 0, PARAM_RANGES)
+    with pytest.raises(InvalidInputError, match="samples"):
+        prepare(tmp_path / "other", 0, 0)
+
+
+def test_cli_refuses_a_mismatched_manifest(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    prepare(out, 3, 0, CORE_REGION)
+    base = ("dataset", "generate", "--samples", "3", "--out", str(out))
+    assert_user_error(run_cli(*base, "--seed", "1", "--region", "core"), "seed=0", "--out")
+    assert_user_error(run_cli(*base, "--region", "full"), "param_ranges")
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (("--samples", "0"), ("--samples", ">= 1")),
+        (("--samples", "many"), ("--samples", "invalid int")),
+        (("--samples", "2", "--workers", "0"), ("--workers",)),
+        (("--samples", "2", "--seed", "-1"), ("--seed",)),
+        (
+            ("--samples", "2", "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2"),
+            ("Dask scheduler", "tcp://127.0.0.1:9"),
+        ),
+    ],
+)
+def test_cli_errors_exit_2_without_traceback(
+    tmp_path: Path, extra: tuple[str, ...], words: tuple[str, ...]
+) -> None:
+    result = run_cli("dataset", "generate", "--out", str(tmp_path / "ds"), *extra)
+    assert_user_error(result, *words)
+
+
+def test_cli_refuses_a_file_as_out(tmp_path: Path) -> None:
+    path = tmp_path / "file"
+    path.write_text("x")
+    assert_user_error(
+        run_cli("dataset", "generate", "--samples", "1", "--out", str(path)), "--out", "file"
+    )
