@@ -288,8 +288,8 @@ class JumpProblem:
                 # The feet also at a quarter and three quarters: a front foot next to the
                 # step's face leaves it at up to 5 m/s and, checked half-way only, swept
                 # through the face low down in simulation.
-                for share in (0.25, 0.75):
-                    feet = feet_fn(q + share * (knots[k + 1].q.sym - q))
+                for part in (0.25, 0.75):
+                    feet = feet_fn(q + part * (knots[k + 1].q.sym - q))
                     zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
                     g.add(
                         ca.vec(feet[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf
