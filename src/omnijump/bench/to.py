@@ -86,7 +86,7 @@ def format_to(r: dict[str, Any]) -> str:
         f"  optimal        {100 * r['optimal_fraction']:.1f} % of all, "
         f"{100 * r['core_optimal_fraction']:.1f} % of the core region; "
         f"{100 * r['core_valid_optimal_fraction']:.1f} % of the core samples whose stance is clear "
-        f"of the edge ({r['core_invalid_stance']} have a foot past it)",
+        f"of the edge ({r['core_invalid_stance']} have a foot within the stance margin or past it)",
     ]
     for name, ref in r["reference"].items():
         lines.append(
