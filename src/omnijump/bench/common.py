@@ -72,9 +72,10 @@ class Progress:
         if not self.enabled:
             return
         rate = (done - self.initial) / max(time.perf_counter() - self.started, 1e-9)
-        eta = (self.total - done) / rate if rate > 0 else float("inf")
+        # No rate before the first unit of this run is done: say so rather than "ETA inf".
+        eta = f"{(self.total - done) / rate:.0f} s" if rate > 0 else "--"
         print(
-            f"\r  {done}/{self.total} {self.unit}, {rate:.2f}/s, ETA {eta:.0f} s",
+            f"\r  {done}/{self.total} {self.unit}, {rate:.2f}/s, ETA {eta}",
             end="",
             flush=True,
         )
