@@ -83,7 +83,7 @@ def test_planned_trajectory_clears_the_real_step(
     from omnijump.sim.scene import build_scene, terrain_geom_ids
 
     model = build_scene(robot, jump_scene_boxes(forward.params.h_obs_m))
-    t_lo = forward.t_s[np.flatnonzero(forward.phase == 0)[-1]]
+    t_lo = forward.t_s[forward.liftoff_index]
     t = np.arange(t_lo, forward.t_s[-1] - 0.03, 0.002)
     qpos, _, _, _ = _schedule(model, forward, t)
     data = mujoco.MjData(model)

@@ -8,6 +8,7 @@ and, with ``noise``, from one perturbed start per jump (seed i for jump i).
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -51,7 +52,7 @@ def bench_sim(
                 ),
             )
             if noise is not None:
-                noisy = ProcessNoise(**{**noise.__dict__, "seed": noise.seed + done - 1})
+                noisy = replace(noise, seed=noise.seed + done - 1)
                 perturbed = simulate_jump(problem.robot, traj, noise=noisy)
                 row.update(noisy_success=perturbed.success, noisy_reason=perturbed.failure_reason)
         rows.append(row)

@@ -148,32 +148,32 @@ def run_jump(args: argparse.Namespace) -> int:
 
 
 def _noise(args: argparse.Namespace) -> Any:
-    """The ProcessNoise of the flags, or None when every scale is zero."""
+    """The ProcessNoise of the flags, or None when every scale is zero.
+
+    ProcessNoise validates; its field names become the flags the user typed.
+    """
     from omnijump.sim.jump_sim import ProcessNoise
 
-    scales = {
-        "--noise-pos-m": args.noise_pos_m,
-        "--noise-yaw-rad": args.noise_yaw_rad,
-        "--noise-vel-mps": args.noise_vel_mps,
-        "--noise-friction": args.noise_friction,
-        "--noise-motor": args.noise_motor,
+    flags = {
+        "noise.pos_along_m": "--noise-pos-m",
+        "noise.pos_across_m": "--noise-pos-m",
+        "noise.yaw_rad": "--noise-yaw-rad",
+        "noise.vel_mps": "--noise-vel-mps",
+        "noise.friction_frac": "--noise-friction",
+        "noise.motor_strength_frac": "--noise-motor",
+        "noise.seed": "--seed",
     }
-    for flag, value in scales.items():
-        if not (value >= 0 and value < float("inf")):
-            raise InvalidInputError(flag, value, "a finite standard deviation >= 0")
-    for flag in ("--noise-friction", "--noise-motor"):
-        if scales[flag] > 0.3:
-            raise InvalidInputError(flag, scales[flag], "a relative scale <= 0.3")
-    if args.seed < 0:
-        raise InvalidInputError("--seed", args.seed, "a non-negative integer")
-    if not any(scales.values()):
-        return None
-    return ProcessNoise(
-        pos_along_m=args.noise_pos_m,
-        pos_across_m=args.noise_pos_m,
-        yaw_rad=args.noise_yaw_rad,
-        vel_mps=args.noise_vel_mps,
-        friction_frac=args.noise_friction,
-        motor_strength_frac=args.noise_motor,
-        seed=args.seed,
-    )
+    try:
+        noise = ProcessNoise(
+            pos_along_m=args.noise_pos_m,
+            pos_across_m=args.noise_pos_m,
+            yaw_rad=args.noise_yaw_rad,
+            vel_mps=args.noise_vel_mps,
+            friction_frac=args.noise_friction,
+            motor_strength_frac=args.noise_motor,
+            seed=args.seed,
+        )
+    except InvalidInputError as exc:
+        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
+    scales = (noise.pos_along_m, noise.yaw_rad, noise.vel_mps, noise.friction_frac)
+    return noise if any((*scales, noise.motor_strength_frac)) else None

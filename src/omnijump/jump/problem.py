@@ -211,6 +211,7 @@ class JumpProblem:
             robot.motor.battery_voltage_v * cfg.torque_limit_fraction,
         )
         mu_pyr = p_mu / math.sqrt(2.0)
+        foot_lift = self.foot_radius_m + cfg.foot_clearance_m  # a foot sphere's lowest point
         # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m.
         shift = cfg.clearance_edge_shift_m * ca.sqrt(1 + p_terrain[2] ** 2)
         p_clear = ca.vertcat(p_terrain[0], p_terrain[1] - shift, p_terrain[2], p_terrain[3])
@@ -275,29 +276,28 @@ class JumpProblem:
                 if n_to <= k < N - 1:
                     c = ca.reshape(kn.c.sym, 3, 4)
                     zg = sigmoid_height(p_clear, c[0, :], c[1, :])
-                    g.add(ca.vec(c[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf)
+                    g.add(ca.vec(c[2, :] - zg), foot_lift, np.inf)
 
-            # And half-way through each flight interval: a foot moves ~5 cm per interval and
-            # otherwise sweeps through the step's corner between two clear knots.
-            if cfg.clearance_midpoints and n_to - 1 <= k < N - 1:
-                q_mid = 0.5 * (q + knots[k + 1].q.sym)
-                pts = ca.horzcat(coll_fn(q_mid), feet_fn(q_mid))
+            # And half-way through each interval (the feet in flight only): a foot moves ~5 cm
+            # per interval and otherwise sweeps through the step's corner between two clear
+            # knots.
+            if cfg.clearance_midpoints and k < N - 1:
+                q_next = knots[k + 1].q.sym
+                q_mid = 0.5 * (q + q_next)
+                in_flight = k >= n_to - 1
+                pts, lift = coll_fn(q_mid), clearance
+                if in_flight:
+                    pts = ca.horzcat(pts, feet_fn(q_mid))
+                    lift = np.concatenate([clearance, [foot_lift] * 4])
                 zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
-                lift = np.concatenate([clearance, [self.foot_radius_m + cfg.foot_clearance_m] * 4])
                 g.add(ca.vec(pts[2, :] - zg) - lift, 0, np.inf)
                 # The feet also at a quarter and three quarters: a front foot next to the
                 # step's face leaves it at up to 5 m/s and, checked half-way only, swept
                 # through the face low down in simulation.
-                for part in (0.25, 0.75):
-                    feet = feet_fn(q + part * (knots[k + 1].q.sym - q))
+                for part in (0.25, 0.75) if in_flight else ():
+                    feet = feet_fn(q + part * (q_next - q))
                     zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
-                    g.add(
-                        ca.vec(feet[2, :] - zg), self.foot_radius_m + cfg.foot_clearance_m, np.inf
-                    )
-            elif cfg.clearance_midpoints and k < n_to - 1:
-                pts = coll_fn(0.5 * (q + knots[k + 1].q.sym))
-                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
-                g.add(ca.vec(pts[2, :] - zg) - clearance, 0, np.inf)
+                    g.add(ca.vec(feet[2, :] - zg), foot_lift, np.inf)
 
             # Cost: CoM and yaw references, upright trunk, joint posture, small rates.
             cost += cfg.w_com * ca.sumsqr(kn.r.sym - p_com_ref[:, k])

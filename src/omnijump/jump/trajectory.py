@@ -15,7 +15,7 @@ from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.robot import FOOT_SITE_NAMES, Robot, SymbolicKinematics
-from omnijump.robot.kinematics import euler_to_mujoco
+from omnijump.robot.kinematics import euler_to_mujoco_rows
 from omnijump.robot.model import FloatArray
 
 FORMAT_VERSION = 1
@@ -136,10 +136,7 @@ class JumpTrajectory:
                 torque[k] = np.concatenate(
                     [-J[3 * j : 3 * j + 3].T @ grf_n[k, j] for j in range(4)]
                 )
-        qpos = np.zeros((n, robot.model.nq))
-        qvel = np.zeros((n, robot.model.nv))
-        for k in range(n):
-            qpos[k], qvel[k] = euler_to_mujoco(q[k], v[k])
+        qpos, qvel = euler_to_mujoco_rows(q, v)
         return cls(
             params=params,
             terrain=terrain,
@@ -175,6 +172,11 @@ class JumpTrajectory:
     @property
     def n_knots(self) -> int:
         return int(self.t_s.size)
+
+    @property
+    def liftoff_index(self) -> int:
+        """The lift-off knot: the last one with the feet on the ground."""
+        return int(np.flatnonzero(self.phase == 0)[-1])
 
     @property
     def peak_torque_per_joint_nm(self) -> FloatArray:

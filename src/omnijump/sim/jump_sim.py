@@ -112,10 +112,11 @@ class ProcessNoise:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"noise.{name}", value, "a finite standard deviation >= 0")
-        if self.friction_frac > 0.3 or self.motor_strength_frac > 0.3:
-            raise InvalidInputError(
-                "noise", (self.friction_frac, self.motor_strength_frac), "relative scales <= 0.3"
-            )
+        for name in ("friction_frac", "motor_strength_frac"):
+            if getattr(self, name) > 0.3:
+                raise InvalidInputError(
+                    f"noise.{name}", getattr(self, name), "a relative scale <= 0.3"
+                )
         if not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidInputError("noise.seed", self.seed, "a non-negative integer")
 
@@ -207,7 +208,7 @@ def push_end_time_s(traj: JumpTrajectory) -> float:
     (its velocity falls at g from the last interval's mean to the first flight interval's)
     while the unloaded feet still touch the ground until the lift-off knot.
     """
-    i_lo = int(np.flatnonzero(traj.phase == 0)[-1])
+    i_lo = traj.liftoff_index
     return float(0.5 * (traj.t_s[i_lo - 1] + traj.t_s[i_lo]))
 
 
@@ -228,7 +229,7 @@ def _schedule(
     the least change that makes them produce exactly the base's planned acceleration.
     """
     t_knots = traj.t_s
-    n_lo = int(np.flatnonzero(traj.phase == 0)[-1])
+    n_lo = traj.liftoff_index
     t_push = push_end_time_s(traj)
     times, values = _leapfrog_breakpoints(t_knots, traj.v)
     # Integrate on a fine grid (exact for piecewise-linear velocity), then take out the drift
@@ -379,8 +380,7 @@ def simulate_jump(
     data = mujoco.MjData(model)
 
     t_knots = traj.t_s
-    i_liftoff = int(np.flatnonzero(traj.phase == 0)[-1])
-    t_liftoff = float(t_knots[i_liftoff])
+    t_liftoff = float(t_knots[traj.liftoff_index])
     t_end = float(t_knots[-1])
     dt = model.opt.timestep
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
@@ -395,12 +395,13 @@ def simulate_jump(
     data.qpos[:] = start_qpos[0]
     data.qvel[:] = start_qvel[0]
     mujoco.mj_forward(model, data)
+    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+    jac = np.zeros((12, model.nv))
     if any(draw.vel_mps):
         # The body sways with the feet planted: the joints move so that the feet stay put.
         kick = np.zeros(model.nv)
         kick[:3] = draw.vel_mps
-        jac = np.zeros((12, model.nv))
-        _foot_jacobians(model, data, [model.site(n).id for n in FOOT_SITE_NAMES], jac)
+        _foot_jacobians(model, data, sites, jac)
         kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
         data.qvel[:] += kick
         mujoco.mj_forward(model, data)
@@ -408,13 +409,11 @@ def simulate_jump(
 
     terrain = terrain_geom_ids(model)
     feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
-    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
     trunk_geom = model.geom("trunk_box").id
     nominal_landing_q = landing_posture(cfg)
     touchdown_q = np.array(traj.q[-1, 6:])
     kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
     kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
-    jac = np.zeros((12, model.nv))
     mass_matrix = np.zeros((model.nv, model.nv))
     err = np.zeros(model.nv)
 

@@ -23,7 +23,7 @@ def plot_jump(traj: JumpTrajectory, out_path: str | Path) -> Path:
     if traj.n_knots == 0:
         raise InvalidInputError("trajectory", traj.status, "a solved trajectory to plot")
     t = traj.t_s
-    lift_off = t[np.flatnonzero(traj.phase == 0)[-1]]  # the last knot on the ground
+    lift_off = t[traj.liftoff_index]
     fig, ax = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
     p = traj.params
 

@@ -40,7 +40,7 @@ def plot_tracking(traj: JumpTrajectory, result: SimResult, out_path: str | Path)
     h = traj.params.h_obs_m
 
     def mark(ax: Axes) -> None:
-        t_lo = t_plan[np.flatnonzero(traj.phase == 0)[-1]]
+        t_lo = t_plan[traj.liftoff_index]
         ax.axvline(t_lo, color="0.6", lw=0.8, ls=":")
         if result.touchdown_time_s is not None:
             ax.axvline(result.touchdown_time_s, color="tab:red", lw=0.8, ls=":")
