@@ -48,6 +48,14 @@ SOLUTION_DIR = "solutions"
 LOCK_NAME = ".lock"
 TMP_PREFIX = ".tmp-"
 DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little work in flight
+# IPOPT iteration cap of the dataset's solves. A cold solve that reaches an optimum takes 35
+# iterations (median) and 60 (p95) on the benchmark; the samples that fail run to the cap
+# (300 by default, 10-12 s each) and, being half of the full parameter space, dominated the
+# cost of a dataset. Past 150 iterations a jump is too slow to plan online anyway, so the
+# dataset labels it a failure of the optimisation (``max_iterations``).
+DATASET_MAX_ITER = 150
+# The source whose behaviour a label depends on: the optimiser, the simulator and the robot.
+PIPELINE_PACKAGES = ("jump", "sim", "robot")
 
 Ranges = dict[str, tuple[float, float]]
 # One computed sample: its row and, when optimal, the trajectory as .npz bytes.
@@ -88,6 +96,29 @@ class DatasetError(OmnijumpError):
 
 
 # ---------------------------------------------------------------------------- sampling
+
+
+def dataset_config() -> Any:
+    """The jump optimisation settings every dataset sample is solved with."""
+    from omnijump.jump import JumpConfig
+
+    return JumpConfig(max_iter=DATASET_MAX_ITER)
+
+
+def pipeline_sha256() -> str:
+    """Hash of the optimiser, simulator and robot sources (and the MJCF beside them).
+
+    A label is a function of (seed, index) *and this code*: a resumed run must not append
+    rows computed by different code to rows computed before.
+    """
+    root = Path(__file__).parent
+    digest = hashlib.sha256()
+    for pkg in PIPELINE_PACKAGES:
+        for path in sorted((root / pkg).rglob("*")):
+            if path.is_file() and path.suffix in (".py", ".xml"):
+                digest.update(str(path.relative_to(root)).encode())
+                digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def sample_params(seed: int, index: int, ranges: Ranges = PARAM_RANGES) -> JumpParams:
@@ -181,7 +212,7 @@ def _problem(mjcf_path: str | None) -> Any:
         from omnijump.jump import JumpProblem
         from omnijump.robot import load_robot
 
-        _PROBLEM = JumpProblem(load_robot(mjcf_path))
+        _PROBLEM = JumpProblem(load_robot(mjcf_path), config=dataset_config())
         _PROBLEM_MJCF = mjcf_path
     return _PROBLEM
 
@@ -257,7 +288,15 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
 
 def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None:
     """Refuse to mix rows of different experiments in one directory."""
-    for key in ("format_version", "seed", "param_ranges", "robot_mjcf_sha256", "omnijump_version"):
+    for key in (
+        "format_version",
+        "seed",
+        "param_ranges",
+        "robot_mjcf_sha256",
+        "omnijump_version",
+        "optimiser",
+        "pipeline_sha256",
+    ):
         if old.get(key) != new[key]:
             raise DatasetError(
                 f"{out} holds a dataset with {key}={old.get(key)!r}, this run asks for "
@@ -372,6 +411,8 @@ def prepare(
         "param_ranges": {n: [float(ranges[n][0]), float(ranges[n][1])] for n in PARAM_NAMES},
         "sampling": "numpy default_rng(SeedSequence([seed, index])).uniform(lo, hi)",
         "omnijump_version": __version__,
+        "optimiser": {"solver": "ipopt", "max_iter": dataset_config().max_iter},
+        "pipeline_sha256": pipeline_sha256(),
         "robot_mjcf": str(mjcf),
         "robot_mjcf_sha256": robot_sha256(mjcf),
         "columns": {f.name: str(f.type) for f in SCHEMA},

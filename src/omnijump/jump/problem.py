@@ -397,8 +397,14 @@ class JumpProblem:
         initial_state: tuple[FloatArray, FloatArray] | None = None,
         terrain: SigmoidTerrain | None = None,
         warm_start: JumpTrajectory | None = None,
+        initial_guess_x: FloatArray | None = None,
     ) -> JumpTrajectory:
-        """Optimise one jump. Never raises for an infeasible jump: see ``result.status``."""
+        """Optimise one jump. Never raises for an infeasible jump: see ``result.status``.
+
+        ``warm_start``: a solved trajectory of this problem (primal and dual values, IPOPT's
+        warm-start mode). ``initial_guess_x``: a primal guess of the whole decision vector
+        (e.g. a learned warm start, see ``omnijump.warmstart``) in place of the heuristic one.
+        """
         cfg = self.config
         terrain = terrain or SigmoidTerrain.canonical(params.h_obs_m, cfg.terrain_gamma_per_m)
         q0, v0 = initial_state if initial_state is not None else self.initial_state(params)
@@ -429,6 +435,14 @@ class JumpProblem:
                 "lam_x0": warm_start.solution_lam_x,
                 "lam_g0": warm_start.solution_lam_g,
             }
+        elif initial_guess_x is not None:
+            guess = np.asarray(initial_guess_x, dtype=float).ravel()
+            if guess.shape != (self._nx,) or not np.all(np.isfinite(guess)):
+                raise InvalidInputError(
+                    "initial_guess_x", guess.shape, f"{self._nx} finite numbers (this problem)"
+                )
+            solver = self._solver
+            args = {"x0": np.clip(guess, lbx, ubx)}
         else:
             solver = self._solver
             args = {"x0": np.clip(ref.initial_guess, lbx, ubx)}
