@@ -50,3 +50,7 @@ class InputFileError(InvalidInputError):
 
 class SceneFileError(InputFileError):
     """A scene file (YAML) is missing, malformed or describes an impossible scene."""
+
+
+class ModelFileError(OmnijumpError):
+    """A learned-model file (classifier, warm starts) is missing, malformed or for another robot."""

@@ -40,6 +40,15 @@ def register(commands: Any) -> None:
         default=None,
         help="share of the torque clamp and battery voltage the plan may use",
     )
+    to.add_argument(
+        "--warm-start",
+        choices=("cold", "learned"),
+        default="cold",
+        help="'learned': also solve every jump from the learned warm start and compare",
+    )
+    to.add_argument(
+        "--warm-model", default=None, metavar="FILE", help="warm-start model (default: shipped)"
+    )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
     sim = sub.add_parser("sim", help="how many optimal jumps the simulated robot lands")
@@ -97,7 +106,13 @@ def run_to(args: argparse.Namespace) -> int:
         "torque_limit_fraction": args.torque_fraction,
     }
     config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
-    results = bench_to(samples=args.samples, seed=args.seed, config=config)
+    results = bench_to(
+        samples=args.samples,
+        seed=args.seed,
+        config=config,
+        warm_start=args.warm_start,
+        warm_model_path=args.warm_model,
+    )
     print(format_to(results))
     if args.json:
         print(json.dumps(results))

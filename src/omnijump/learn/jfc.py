@@ -1,0 +1,459 @@
+"""The jump feasibility classifier (JFC, paper Section IV-B): an RBF SVM over jump parameters.
+
+Training (scikit-learn): the five parameters are mapped to mirror-invariant features,
+standardised, and an RBF ``SVC`` with balanced class weights is fitted, its ``C`` and
+``gamma`` chosen by stratified cross-validation on balanced accuracy. The decision threshold
+is then moved, on cross-validated decision values, until at most ``max_false_feasible`` of
+the failed jumps are called feasible: calling a failing jump feasible loses the robot, calling
+a feasible one infeasible only costs a detour.
+
+Use (numpy only): the trained model is a set of arrays (support vectors, dual coefficients,
+intercept, gamma, scaler) evaluated by a vectorised RBF expansion that equals scikit-learn's
+``decision_function``; it is saved without pickle (``omnijump.learn.modelfile``).
+
+Mirror symmetry: the robot is symmetric about its sagittal plane, so the jump
+(h, d_i, psi_i, d_f, psi_f) is feasible exactly when (h, d_i, -psi_i, d_f, -psi_f) is. The
+features (h, d_i, d_f, psi_i^2, psi_f^2, psi_i psi_f) are unchanged by that reflection and
+tell apart any two parameter sets that are not mirror images, so the classifier respects
+the symmetry exactly and every sample teaches it about its mirror image too.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omnijump.errors import InvalidInputError
+from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
+from omnijump.learn.modelfile import ModelFile, load_model_file, robot_sha256, save_model_file
+from omnijump.robot.model import FloatArray
+
+KIND = "omnijump_jfc"
+VERSION = 1
+FEATURE_MODES = ("mirror", "raw")
+DEFAULT_C_GRID = (1.0, 10.0, 100.0, 1000.0)
+DEFAULT_GAMMA_GRID = (0.1, 0.3, 1.0, 3.0)
+DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
+_CHUNK = 2048  # rows per block of the kernel matrix (bounds memory, keeps BLAS busy)
+
+
+def features(params: FloatArray, mode: str = "mirror") -> FloatArray:
+    """Classifier features of parameter rows ``(n, 5)`` in ``PARAM_NAMES`` order."""
+    x = np.asarray(params, dtype=float)
+    if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES):
+        raise InvalidInputError("params", x.shape, f"an array of shape (n, {len(PARAM_NAMES)})")
+    if mode == "raw":
+        return x
+    if mode != "mirror":
+        raise InvalidInputError("features", mode, f"one of {FEATURE_MODES}")
+    h, d_i, psi_i, d_f, psi_f = x.T
+    return np.column_stack([h, d_i, d_f, psi_i**2, psi_f**2, psi_i * psi_f])
+
+
+def mirror_params(params: FloatArray) -> FloatArray:
+    """The left-right mirror images of parameter rows: yaws change sign."""
+    out = np.array(params, dtype=float)
+    out[:, [2, 4]] *= -1.0
+    return out
+
+
+@dataclass(frozen=True)
+class JFC:
+    """A trained classifier: ``decision(params) >= threshold`` means feasible."""
+
+    support_vectors: FloatArray  # (m, f), standardised features
+    dual_coef: FloatArray  # (m,)
+    intercept: float
+    gamma: float
+    scaler_mean: FloatArray  # (f,)
+    scaler_scale: FloatArray  # (f,)
+    threshold: float
+    feature_mode: str
+    metadata: dict[str, Any]
+
+    def __post_init__(self) -> None:
+        m, f = self.support_vectors.shape
+        if self.dual_coef.shape != (m,) or self.scaler_mean.shape != (f,):
+            raise InvalidInputError("JFC arrays", (self.support_vectors.shape,), "consistent")
+        # Precomputed once: |sv|^2 for the expansion |x - sv|^2 = |x|^2 + |sv|^2 - 2 x.sv.
+        object.__setattr__(
+            self, "_sv_sq", np.einsum("ij,ij->i", self.support_vectors, self.support_vectors)
+        )
+
+    @property
+    def n_support(self) -> int:
+        return int(self.support_vectors.shape[0])
+
+    def standardise(self, params: FloatArray) -> FloatArray:
+        return (features(params, self.feature_mode) - self.scaler_mean) / self.scaler_scale
+
+    def decision(self, params: FloatArray) -> FloatArray:
+        """SVM decision value of each parameter row (n, 5); equals sklearn's."""
+        z = self.standardise(np.atleast_2d(params))
+        sv, sv_sq = self.support_vectors, self._sv_sq  # type: ignore[attr-defined]
+        out = np.empty(len(z))
+        for start in range(0, len(z), _CHUNK):
+            block = z[start : start + _CHUNK]
+            d2 = np.einsum("ij,ij->i", block, block)[:, None] + sv_sq[None, :] - 2.0 * block @ sv.T
+            np.maximum(d2, 0.0, out=d2)  # rounding can make a tiny distance negative
+            out[start : start + _CHUNK] = np.exp(-self.gamma * d2) @ self.dual_coef
+        return out + self.intercept
+
+    def feasible(self, params: FloatArray) -> np.ndarray:
+        """Boolean feasibility of each row; outside ``PARAM_RANGES`` a jump is never feasible."""
+        x = np.atleast_2d(np.asarray(params, dtype=float))
+        return np.asarray((self.decision(x) >= self.threshold) & in_ranges(x, self.param_ranges))
+
+    @property
+    def param_ranges(self) -> dict[str, tuple[float, float]]:
+        ranges = self.metadata.get("param_ranges", PARAM_RANGES)
+        return {n: (float(ranges[n][0]), float(ranges[n][1])) for n in PARAM_NAMES}
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        return save_model_file(
+            path,
+            KIND,
+            VERSION,
+            {
+                "support_vectors": self.support_vectors,
+                "dual_coef": self.dual_coef,
+                "intercept": np.array(self.intercept),
+                "gamma": np.array(self.gamma),
+                "scaler_mean": self.scaler_mean,
+                "scaler_scale": self.scaler_scale,
+                "threshold": np.array(self.threshold),
+            },
+            {**self.metadata, "feature_mode": self.feature_mode, "kernel": "rbf"},
+        )
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, *, check_robot: str | None = "default") -> JFC:
+        """Load a model file (default: the shipped one). ``check_robot``: an MJCF path whose
+        hash the file must carry, ``"default"`` for the shipped robot, None for no check."""
+        src = Path(path) if path is not None else default_model_path()
+        sha = (
+            None
+            if check_robot is None
+            else robot_sha256(None if check_robot == "default" else check_robot)
+        )
+        mf = load_model_file(src, KIND, VERSION, sha)
+        return cls.from_file(mf)
+
+    @classmethod
+    def from_file(cls, mf: ModelFile) -> JFC:
+        mode = mf.meta("feature_mode")
+        if mode not in FEATURE_MODES:
+            raise InvalidInputError(f"{mf.source}: feature_mode", mode, f"one of {FEATURE_MODES}")
+        sv = mf.array("support_vectors", 2)
+        return cls(
+            support_vectors=sv,
+            dual_coef=mf.array("dual_coef", 1),
+            intercept=float(mf.array("intercept", 0)),
+            gamma=float(mf.array("gamma", 0)),
+            scaler_mean=mf.array("scaler_mean", 1),
+            scaler_scale=mf.array("scaler_scale", 1),
+            threshold=float(mf.array("threshold", 0)),
+            feature_mode=mode,
+            metadata=mf.metadata,
+        )
+
+
+def default_model_path() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("omnijump") / "data" / "jfc.npz"))
+
+
+def in_ranges(params: FloatArray, ranges: dict[str, tuple[float, float]]) -> np.ndarray:
+    lo = np.array([ranges[n][0] for n in PARAM_NAMES])
+    hi = np.array([ranges[n][1] for n in PARAM_NAMES])
+    return np.asarray(np.all((params >= lo) & (params <= hi), axis=1))
+
+
+# ---------------------------------------------------------------------------- metrics
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Confusion counts and rates of feasibility predictions against labels."""
+
+    samples: int
+    positives: int  # jumps that succeeded
+    true_feasible: int
+    false_feasible: int  # predicted feasible, failed: the dangerous error
+    true_infeasible: int
+    false_infeasible: int
+    roc_auc: float
+
+    @property
+    def false_feasible_rate(self) -> float:
+        """Share of the failed jumps that the classifier calls feasible."""
+        neg = self.false_feasible + self.true_infeasible
+        return self.false_feasible / neg if neg else float("nan")
+
+    @property
+    def false_infeasible_rate(self) -> float:
+        """Share of the successful jumps that the classifier calls infeasible."""
+        pos = self.true_feasible + self.false_infeasible
+        return self.false_infeasible / pos if pos else float("nan")
+
+    @property
+    def balanced_accuracy(self) -> float:
+        return 1.0 - 0.5 * (self.false_feasible_rate + self.false_infeasible_rate)
+
+    @property
+    def feasible_but_failed_share(self) -> float:
+        """Of the jumps called feasible, the share that failed (what a planner sees)."""
+        called = self.true_feasible + self.false_feasible
+        return self.false_feasible / called if called else float("nan")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "samples": self.samples,
+            "positives": self.positives,
+            "true_feasible": self.true_feasible,
+            "false_feasible": self.false_feasible,
+            "true_infeasible": self.true_infeasible,
+            "false_infeasible": self.false_infeasible,
+            "balanced_accuracy": self.balanced_accuracy,
+            "false_feasible_rate": self.false_feasible_rate,
+            "false_infeasible_rate": self.false_infeasible_rate,
+            "feasible_but_failed_share": self.feasible_but_failed_share,
+            "roc_auc": self.roc_auc,
+        }
+
+
+def metrics(decision: FloatArray, labels: np.ndarray, threshold: float) -> Metrics:
+    from sklearn.metrics import roc_auc_score
+
+    y = np.asarray(labels, dtype=bool)
+    pred = np.asarray(decision) >= threshold
+    auc = float(roc_auc_score(y, decision)) if 0 < y.sum() < len(y) else float("nan")
+    return Metrics(
+        samples=len(y),
+        positives=int(y.sum()),
+        true_feasible=int(np.sum(pred & y)),
+        false_feasible=int(np.sum(pred & ~y)),
+        true_infeasible=int(np.sum(~pred & ~y)),
+        false_infeasible=int(np.sum(~pred & y)),
+        roc_auc=auc,
+    )
+
+
+def evaluate(model: JFC, params: FloatArray, labels: np.ndarray) -> Metrics:
+    x = np.asarray(params, dtype=float)
+    dec = model.decision(x)
+    # Out of range means infeasible whatever the SVM says (a finite stand-in for -inf, which
+    # the ROC computation refuses).
+    dec[~in_ranges(x, model.param_ranges)] = min(float(dec.min()), model.threshold) - 1.0
+    return metrics(dec, labels, model.threshold)
+
+
+# ---------------------------------------------------------------------------- training
+
+
+@dataclass(frozen=True)
+class TrainReport:
+    model: JFC
+    cv_scores: dict[str, float]  # "C=..,gamma=.." -> mean CV balanced accuracy
+    cv_metrics: Metrics  # cross-validated predictions at the chosen threshold
+    holdout_metrics: Metrics | None
+    train_time_s: float
+
+
+def data_sha256(params: FloatArray, labels: np.ndarray) -> str:
+    """Hash of what a model learned from: the parameter rows and their labels."""
+    digest = hashlib.sha256(np.ascontiguousarray(params, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(labels, dtype=bool).tobytes())
+    return digest.hexdigest()
+
+
+def _check_training_data(params: FloatArray, labels: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+    x = np.asarray(params, dtype=float)
+    y = np.asarray(labels, dtype=bool)
+    if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES) or len(y) != len(x):
+        raise InvalidInputError("training data", (x.shape, y.shape), "(n, 5) parameters, n labels")
+    n_pos, n_neg = int(y.sum()), int((~y).sum())
+    if min(n_pos, n_neg) < 10:
+        raise InvalidInputError(
+            "training data", f"{n_pos} feasible, {n_neg} infeasible", "at least 10 of each class"
+        )
+    return x, y
+
+
+def train_jfc(
+    params: FloatArray,
+    labels: np.ndarray,
+    *,
+    seed: int = 0,
+    feature_mode: str = "mirror",
+    c_grid: tuple[float, ...] = DEFAULT_C_GRID,
+    gamma_grid: tuple[float, ...] = DEFAULT_GAMMA_GRID,
+    folds: int = 5,
+    holdout_fraction: float = 0.2,
+    max_false_feasible: float = DEFAULT_MAX_FALSE_FEASIBLE,
+    metadata: dict[str, Any] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> TrainReport:
+    """Fit the JFC on labelled parameter rows (module doc); hold out a stratified split."""
+    from sklearn.model_selection import (
+        GridSearchCV,
+        StratifiedKFold,
+        cross_val_predict,
+        train_test_split,
+    )
+    from sklearn.preprocessing import StandardScaler
+    from sklearn.svm import SVC
+
+    t0 = time.perf_counter()
+    x, y = _check_training_data(params, labels)
+    if not 0.0 <= holdout_fraction < 0.9:
+        raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
+    if holdout_fraction > 0:
+        x_tr, x_te, y_tr, y_te = train_test_split(
+            x, y, test_size=holdout_fraction, stratify=y, random_state=seed
+        )
+    else:
+        x_tr, y_tr, x_te, y_te = x, y, None, None
+    scaler = StandardScaler().fit(features(x_tr, feature_mode))
+    z_tr = scaler.transform(features(x_tr, feature_mode))
+    cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    say = progress or (lambda _msg: None)
+    say(
+        f"grid search: {len(c_grid)} x {len(gamma_grid)} settings, {folds}-fold CV, "
+        f"{len(y_tr)} rows"
+    )
+    search = GridSearchCV(
+        SVC(kernel="rbf", class_weight="balanced", cache_size=500),
+        {"C": list(c_grid), "gamma": list(gamma_grid)},
+        scoring="balanced_accuracy",
+        cv=cv,
+        n_jobs=-1,
+    )
+    search.fit(z_tr, y_tr)
+    best = search.best_params_
+    scores = {
+        f"C={p['C']:g},gamma={p['gamma']:g}": float(s)
+        for p, s in zip(
+            search.cv_results_["params"], search.cv_results_["mean_test_score"], strict=True
+        )
+    }
+    say(
+        f"best C={best['C']:g} gamma={best['gamma']:g} "
+        f"(CV balanced accuracy {search.best_score_:.3f})"
+    )
+    svc = SVC(
+        kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
+    )
+    cv_dec = cross_val_predict(svc, z_tr, y_tr, cv=cv, method="decision_function", n_jobs=-1)
+    threshold = conservative_threshold(cv_dec, y_tr, max_false_feasible)
+    svc.fit(z_tr, y_tr)
+    if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
+        raise RuntimeError(f"unexpected class order {svc.classes_}")
+    meta = {
+        "param_names": list(PARAM_NAMES),
+        "param_ranges": {n: list(PARAM_RANGES[n]) for n in PARAM_NAMES},
+        "C": float(best["C"]),
+        "class_weight": "balanced",
+        "cv_folds": folds,
+        "max_false_feasible_cv": max_false_feasible,
+        "train_rows": len(y_tr),
+        "holdout_rows": 0 if y_te is None else len(y_te),
+        "data_sha256": data_sha256(x, y),
+        "seed": seed,
+        "robot_mjcf_sha256": robot_sha256(),
+        "library_versions": _versions(),
+        "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **(metadata or {}),
+    }
+    model = JFC(
+        support_vectors=np.asarray(svc.support_vectors_, dtype=float),
+        dual_coef=np.asarray(svc.dual_coef_, dtype=float).ravel(),
+        intercept=float(svc.intercept_[0]),
+        gamma=float(best["gamma"]),
+        scaler_mean=np.asarray(scaler.mean_, dtype=float),
+        scaler_scale=np.asarray(scaler.scale_, dtype=float),
+        threshold=threshold,
+        feature_mode=feature_mode,
+        metadata=meta,
+    )
+    cv_metrics = metrics(cv_dec, y_tr, threshold)
+    hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
+    meta["metrics"] = {
+        "cv": cv_metrics.as_dict(),
+        "holdout": None if hold is None else hold.as_dict(),
+        "cv_grid": scores,
+    }
+    return TrainReport(
+        model=model,
+        cv_scores=scores,
+        cv_metrics=cv_metrics,
+        holdout_metrics=hold,
+        train_time_s=time.perf_counter() - t0,
+    )
+
+
+def conservative_threshold(
+    decision: FloatArray, labels: np.ndarray, max_false_feasible: float
+) -> float:
+    """The lowest threshold >= 0 at which at most ``max_false_feasible`` of failures pass."""
+    if not 0.0 <= max_false_feasible <= 1.0:
+        raise InvalidInputError("max_false_feasible", max_false_feasible, "a share in [0, 1]")
+    neg = np.sort(np.asarray(decision)[~np.asarray(labels, dtype=bool)])
+    if len(neg) == 0:
+        return 0.0
+    allowed = int(np.floor(max_false_feasible * len(neg)))
+    # With threshold t, failures with decision >= t pass: keep at most `allowed` of them.
+    t = float(np.nextafter(neg[len(neg) - allowed - 1], np.inf)) if allowed < len(neg) else -np.inf
+    return max(0.0, t)
+
+
+def _versions() -> dict[str, str]:
+    import sklearn
+
+    from omnijump import __version__
+
+    return {"omnijump": __version__, "scikit-learn": sklearn.__version__, "numpy": np.__version__}
+
+
+# ---------------------------------------------------------------------------- datasets
+
+
+def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str, Any]]:
+    """Parameter rows, labels and a description of a dataset directory or rows file."""
+    import pyarrow.parquet as pq
+
+    from omnijump.dataset import DatasetError, read_manifest, read_rows
+
+    src = Path(source)
+    if src.is_dir():
+        table = read_rows(src)
+        manifest = read_manifest(src) or {}
+        info = {
+            "source": str(src),
+            "seed": manifest.get("seed"),
+            "pipeline_sha256": manifest.get("pipeline_sha256"),
+        }
+    elif src.is_file():
+        try:
+            table = pq.read_table(src)
+        except Exception as exc:  # pyarrow raises several types for a bad file
+            raise DatasetError(f"{src}: not a readable Parquet file ({exc})") from None
+        meta = table.schema.metadata or {}
+        info = {"source": str(src), **{k.decode(): v.decode() for k, v in meta.items()}}
+    else:
+        raise InvalidInputError("dataset", str(src), "a dataset directory or a .parquet rows file")
+    missing = [c for c in (*PARAM_NAMES, "label") if c not in table.column_names]
+    if missing:
+        raise DatasetError(f"{src}: no column(s) {missing}")
+    x = np.column_stack([table[n].to_numpy() for n in PARAM_NAMES]).astype(float)
+    y = table["label"].to_numpy().astype(bool)
+    info["rows"] = len(y)
+    return x, y, info

@@ -1,0 +1,120 @@
+"""Learned-model files: numpy arrays plus JSON metadata in one ``.npz``, never a pickle.
+
+A model file holds named float/int arrays and one ``metadata_json`` string array. It is read
+with ``numpy.load(allow_pickle=False)``, so opening a file from elsewhere cannot run code.
+The metadata names the robot the model was learned for (the SHA-256 of its MJCF): a model
+trained on one robot says nothing about another, and loading refuses the mismatch.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omnijump.errors import ModelFileError
+from omnijump.robot.model import FloatArray
+
+META_KEY = "metadata_json"
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    """The arrays and metadata of one model file."""
+
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    source: str
+
+    def array(self, name: str, ndim: int | None = None) -> FloatArray:
+        if name not in self.arrays:
+            raise ModelFileError(f"{self.source}: missing array {name!r}")
+        value = self.arrays[name]
+        if ndim is not None and value.ndim != ndim:
+            raise ModelFileError(
+                f"{self.source}: array {name!r} has {value.ndim} dimensions, expected {ndim}"
+            )
+        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            raise ModelFileError(f"{self.source}: array {name!r} holds NaN or infinity")
+        return value
+
+    def meta(self, key: str) -> Any:
+        if key not in self.metadata:
+            raise ModelFileError(f"{self.source}: metadata lacks {key!r}")
+        return self.metadata[key]
+
+
+def robot_sha256(mjcf_path: str | Path | None = None) -> str:
+    """SHA-256 of a robot MJCF (default: the shipped Mini Cheetah), as the dataset records it."""
+    from omnijump.dataset import robot_sha256 as file_sha256
+    from omnijump.robot.model import default_mjcf_path
+
+    return file_sha256(default_mjcf_path() if mjcf_path is None else Path(mjcf_path))
+
+
+def save_model_file(
+    path: str | Path, kind: str, version: int, arrays: dict[str, Any], metadata: dict[str, Any]
+) -> Path:
+    """Write ``arrays`` and ``metadata`` to ``path`` (.npz), atomically."""
+    out = Path(path)
+    if out.suffix != ".npz":
+        raise ModelFileError(f"{out}: a model file name must end in .npz")
+    meta = {"format": kind, "format_version": version, **metadata}
+    payload: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
+    for name, value in payload.items():
+        if value.dtype == object:  # would need pickle to read back
+            raise TypeError(f"array {name!r} is an object array")
+    payload[META_KEY] = np.array(json.dumps(meta, sort_keys=True))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".tmp-{uuid.uuid4().hex}-{out.name}"
+    try:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **payload)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def load_model_file(
+    path: str | Path, kind: str, version: int, robot_mjcf_sha256: str | None
+) -> ModelFile:
+    """Read a model file of ``kind``; refuse it when it was made for another robot.
+
+    ``robot_mjcf_sha256``: the hash of the robot in use (``robot_sha256()``), or None to skip
+    the check (inspecting a file, not using it).
+    """
+    src = Path(path)
+    if not src.is_file():
+        raise ModelFileError(f"model file not found: {src}")
+    try:
+        with np.load(src, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise ModelFileError(f"{src}: not a readable .npz model file ({exc})") from None
+    if META_KEY not in arrays:
+        raise ModelFileError(f"{src}: no {META_KEY!r} entry; not an omnijump model file")
+    try:
+        meta = json.loads(str(arrays.pop(META_KEY)))
+    except json.JSONDecodeError as exc:
+        raise ModelFileError(f"{src}: malformed metadata ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != kind:
+        found = meta.get("format") if isinstance(meta, dict) else None
+        raise ModelFileError(f"{src}: a {found!r} file, expected {kind!r}")
+    if meta.get("format_version") != version:
+        raise ModelFileError(
+            f"{src}: {kind} version {meta.get('format_version')!r}, this omnijump reads {version}"
+        )
+    if robot_mjcf_sha256 is not None and meta.get("robot_mjcf_sha256") != robot_mjcf_sha256:
+        raise ModelFileError(
+            f"{src}: trained for the robot MJCF with SHA-256 "
+            f"{str(meta.get('robot_mjcf_sha256'))[:12]}..., "
+            f"but the robot in use has {robot_mjcf_sha256[:12]}...; retrain it on a dataset "
+            "generated with this robot (docs/CLASSIFIER.md)"
+        )
+    return ModelFile(arrays=arrays, metadata=meta, source=str(src))

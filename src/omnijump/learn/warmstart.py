@@ -1,0 +1,241 @@
+"""Learned warm starts (paper Section VI-B): jump parameters -> an initial guess of the solve.
+
+The dataset keeps the optimal decision vector of every optimal sample. A network trained on
+them predicts, for new parameters, a whole decision vector, which the optimiser takes in
+place of its heuristic guess (``JumpProblem.solve(..., initial_guess_x=...)``).
+
+Model: the decision vectors are standardised per entry and compressed by PCA (scikit-learn)
+to ``components`` coefficients, which an MLP regressor (scikit-learn, tanh) predicts from
+the standardised parameters. Why this and not a nearest neighbour: the optimum varies
+smoothly with the parameters over most of the feasible set, an MLP interpolates between
+solved jumps instead of copying one of them, and the model is a few hundred kilobytes where
+the solutions it learned from are tens of megabytes. ``omnijump bench to --warm-start
+learned`` measures what it buys. Saved as arrays (``omnijump.learn.modelfile``); predicting
+is numpy only.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.jump.params import PARAM_NAMES, JumpParams
+from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file
+from omnijump.robot.model import FloatArray
+
+KIND = "omnijump_warmstart"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class WarmStartModel:
+    in_mean: FloatArray  # (5,)
+    in_scale: FloatArray  # (5,)
+    weights: tuple[FloatArray, ...]  # MLP layers, each (n_in, n_out)
+    biases: tuple[FloatArray, ...]
+    pca_components: FloatArray  # (k, nx), in standardised decision-vector units
+    pca_mean: FloatArray  # (nx,)
+    out_mean: FloatArray  # (nx,)
+    out_scale: FloatArray  # (nx,)
+    metadata: dict[str, Any]
+
+    @property
+    def n_decision(self) -> int:
+        return int(self.out_mean.shape[0])
+
+    def predict(self, params: FloatArray | JumpParams) -> FloatArray:
+        """Decision vectors ``(n, nx)`` for parameter rows ``(n, 5)`` (or one JumpParams)."""
+        if isinstance(params, JumpParams):
+            params = params.to_array()[None, :]
+        x = np.atleast_2d(np.asarray(params, dtype=float))
+        if x.shape[1] != len(PARAM_NAMES):
+            raise InvalidInputError("params", x.shape, f"(n, {len(PARAM_NAMES)})")
+        a = (x - self.in_mean) / self.in_scale
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            a = a @ w + b
+            if i < len(self.weights) - 1:
+                a = np.tanh(a)
+        z = a @ self.pca_components + self.pca_mean
+        return np.asarray(z * self.out_scale + self.out_mean)
+
+    def guess(self, params: JumpParams) -> FloatArray:
+        return np.asarray(self.predict(params)[0], dtype=float)
+
+    def check_problem(self, problem: Any) -> None:
+        """Refuse a problem whose decision vector is not the one this model predicts."""
+        cfg = problem.config
+        want = (self.n_decision, self.metadata.get("n_takeoff"), self.metadata.get("n_flight"))
+        have = (problem.n_decision, cfg.n_takeoff, cfg.n_flight)
+        if want != have:
+            raise ModelFileError(
+                f"warm-start model predicts decision vectors of {want[0]} entries for "
+                f"{want[1]}+{want[2]} knots; this problem has {have[0]} for {have[1]}+{have[2]}; "
+                "retrain it (omnijump warmstart train)"
+            )
+
+    def save(self, path: str | Path) -> Path:
+        arrays: dict[str, Any] = {
+            "in_mean": self.in_mean,
+            "in_scale": self.in_scale,
+            "pca_components": self.pca_components,
+            "pca_mean": self.pca_mean,
+            "out_mean": self.out_mean,
+            "out_scale": self.out_scale,
+        }
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            arrays[f"w{i}"], arrays[f"b{i}"] = w, b
+        meta = {**self.metadata, "layers": len(self.weights), "activation": "tanh"}
+        return save_model_file(path, KIND, VERSION, arrays, meta)
+
+    @classmethod
+    def load(
+        cls, path: str | Path | None = None, *, check_robot: str | None = "default"
+    ) -> WarmStartModel:
+        src = Path(path) if path is not None else default_model_path()
+        sha = (
+            None
+            if check_robot is None
+            else robot_sha256(None if check_robot == "default" else check_robot)
+        )
+        mf = load_model_file(src, KIND, VERSION, sha)
+        layers = int(mf.meta("layers"))
+        return cls(
+            in_mean=mf.array("in_mean", 1),
+            in_scale=mf.array("in_scale", 1),
+            weights=tuple(mf.array(f"w{i}", 2) for i in range(layers)),
+            biases=tuple(mf.array(f"b{i}", 1) for i in range(layers)),
+            pca_components=mf.array("pca_components", 2),
+            pca_mean=mf.array("pca_mean", 1),
+            out_mean=mf.array("out_mean", 1),
+            out_scale=mf.array("out_scale", 1),
+            metadata=mf.metadata,
+        )
+
+
+def default_model_path() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("omnijump") / "data" / "warmstart.npz"))
+
+
+def load_solutions(
+    source: str | Path, progress: Callable[[int, int], None] | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """Parameters ``(n, 5)`` and optimal decision vectors ``(n, nx)`` of a dataset directory."""
+    from omnijump.dataset import DatasetError, read_rows, solution_path
+
+    src = Path(source)
+    if not src.is_dir():
+        raise InvalidInputError("dataset", str(src), "a dataset directory (with solutions/)")
+    table = read_rows(src)
+    keep = table["has_solution"].to_numpy()
+    idx = table["index"].to_numpy()[keep]
+    params, xs = [], []
+    for n, i in enumerate(idx):
+        path = solution_path(src, int(i))
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                xs.append(np.asarray(z["solution_x"], dtype=float))
+                params.append(np.asarray(z["params"], dtype=float))
+        except (OSError, KeyError, ValueError) as exc:
+            raise DatasetError(f"{path}: unreadable solution ({exc})") from None
+        if progress is not None:
+            progress(n + 1, len(idx))
+    if not xs:
+        raise DatasetError(f"{src}: no optimal solutions to learn from")
+    sizes = {len(x) for x in xs}
+    if len(sizes) != 1:
+        raise DatasetError(f"{src}: solutions of different sizes {sorted(sizes)}")
+    return np.array(params), np.array(xs)
+
+
+@dataclass(frozen=True)
+class WarmStartReport:
+    model: WarmStartModel
+    train_rows: int
+    validation_rows: int
+    validation_rmse: float  # standardised units, over all entries
+    mean_guess_rmse: float  # the same for the mean solution (what learning must beat)
+    train_time_s: float
+
+
+def train_warmstart(
+    params: FloatArray,
+    solutions: FloatArray,
+    *,
+    n_takeoff: int,
+    n_flight: int,
+    components: int = 40,
+    hidden: tuple[int, ...] = (128, 128),
+    seed: int = 0,
+    validation_fraction: float = 0.1,
+    metadata: dict[str, Any] | None = None,
+) -> WarmStartReport:
+    from sklearn.decomposition import PCA
+    from sklearn.model_selection import train_test_split
+    from sklearn.neural_network import MLPRegressor
+
+    t0 = time.perf_counter()
+    x = np.asarray(params, dtype=float)
+    y = np.asarray(solutions, dtype=float)
+    if len(x) < 20 or len(y) != len(x):
+        raise InvalidInputError("solutions", len(y), "at least 20 solved jumps, one per row")
+    x_tr, x_va, y_tr, y_va = train_test_split(
+        x, y, test_size=validation_fraction, random_state=seed
+    )
+    in_mean, in_scale = x_tr.mean(axis=0), x_tr.std(axis=0) + 1e-12
+    out_mean = y_tr.mean(axis=0)
+    # Entries fixed by the bounds (initial state, landing targets) have no spread: floor the
+    # scale so they standardise to 0 instead of dividing by 0.
+    out_scale = np.maximum(y_tr.std(axis=0), 1e-6)
+    ys_tr = (y_tr - out_mean) / out_scale
+    k = int(min(components, len(x_tr) - 1, y.shape[1]))
+    pca = PCA(n_components=k, random_state=seed).fit(ys_tr)
+    coef_tr = pca.transform(ys_tr)
+    mlp = MLPRegressor(
+        hidden_layer_sizes=hidden,
+        activation="tanh",
+        alpha=1e-4,
+        max_iter=3000,
+        early_stopping=True,
+        n_iter_no_change=50,
+        random_state=seed,
+    ).fit((x_tr - in_mean) / in_scale, coef_tr)
+    model = WarmStartModel(
+        in_mean=in_mean,
+        in_scale=in_scale,
+        weights=tuple(np.asarray(w, dtype=float) for w in mlp.coefs_),
+        biases=tuple(np.asarray(b, dtype=float) for b in mlp.intercepts_),
+        pca_components=np.asarray(pca.components_, dtype=float),
+        pca_mean=np.asarray(pca.mean_, dtype=float),
+        out_mean=out_mean,
+        out_scale=out_scale,
+        metadata={
+            "n_takeoff": n_takeoff,
+            "n_flight": n_flight,
+            "components": k,
+            "hidden": list(hidden),
+            "train_rows": len(x_tr),
+            "robot_mjcf_sha256": robot_sha256(),
+            "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            **(metadata or {}),
+        },
+    )
+
+    def rmse(pred: FloatArray) -> float:
+        return float(np.sqrt(np.mean(((pred - y_va) / out_scale) ** 2)))
+
+    return WarmStartReport(
+        model=model,
+        train_rows=len(x_tr),
+        validation_rows=len(x_va),
+        validation_rmse=rmse(model.predict(x_va)),
+        mean_guess_rmse=rmse(np.broadcast_to(out_mean, y_va.shape)),
+        train_time_s=time.perf_counter() - t0,
+    )
