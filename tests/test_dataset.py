@@ -1,7 +1,7 @@
 """The offline dataset: deterministic samples, resumable shards, manifest checks, Dask, CLI.
 
 Samples come from the core region (``--region core``): over the whole space many jumps are
-infeasible and IPOPT spends 300 iterations (about 10 s) on each, too slow for a unit test.
+infeasible and IPOPT runs to its 150-iteration cap (about 5 s) on each, too slow for a unit test.
 """
 
 from __future__ import annotations
@@ -205,4 +205,39 @@ def test_cli_refuses_a_file_as_out(tmp_path: Path) -> None:
     path.write_text("x")
     assert_user_error(
         run_cli("dataset", "generate", "--samples", "1", "--out", str(path)), "--out", "file"
+    )
+
+
+def test_manifest_refuses_rows_of_other_code(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    manifest = prepare(out, 3, 0, CORE_REGION)
+    assert manifest["optimiser"] == {"solver": "ipopt", "max_iter": 150}
+    assert len(manifest["pipeline_sha256"]) == 64
+    path = out / "manifest.json"
+    changed = {**manifest, "pipeline_sha256": "0" * 64}
+    path.write_text(json.dumps(changed))
+    with pytest.raises(DatasetError, match="pipeline_sha256"):
+        prepare(out, 3, 0, CORE_REGION)
+
+
+def test_export_writes_the_rows_and_the_manifest(reference: Path, tmp_path: Path) -> None:
+    from omnijump.dataset import export_rows
+    from omnijump.learn.jfc import load_labelled
+
+    path, rows = export_rows(reference, tmp_path / "rows.parquet")
+    assert rows == N
+    _same_rows(pq.read_table(path), read_rows(reference))
+    x, y, info = load_labelled(path)
+    assert x.shape == (N, 5) and y.shape == (N,)
+    assert info["seed"] == 0 and info["rows"] == N
+    assert (
+        info["pipeline_sha256"]
+        == json.loads((reference / "manifest.json").read_text())["pipeline_sha256"]
+    )
+    assert_user_error(
+        run_cli("dataset", "export", str(reference), "--out", str(tmp_path / "r.csv")), ".parquet"
+    )
+    assert_user_error(
+        run_cli("dataset", "export", str(tmp_path), "--out", str(tmp_path / "r.parquet")),
+        "dataset directory",
     )

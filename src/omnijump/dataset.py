@@ -600,6 +600,27 @@ def _run_dask(
     return n_workers
 
 
+def export_rows(out: str | Path, dest: str | Path) -> tuple[Path, int]:
+    """Write all rows of dataset ``out`` to one Parquet file, the manifest in its metadata.
+
+    What the package ships (rows only: the solutions stay in DIR). The metadata keeps
+    the manifest's fields as JSON strings, so the file says how its rows were made.
+    """
+    src, target = Path(out), Path(dest)
+    manifest = read_manifest(src) if src.is_dir() else None
+    if manifest is None:
+        raise InvalidInputError("DIR", str(src), "a dataset directory (with manifest.json)")
+    if target.suffix != ".parquet":
+        raise InvalidInputError("--out", str(target), "a file name ending in .parquet")
+    table = read_rows(src)
+    meta = {k: json.dumps(v) for k, v in manifest.items() if k not in ("robot_mjcf", "columns")}
+    meta["rows"] = str(len(table))
+    table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in meta.items()})
+    target.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write(target, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    return target, len(table)
+
+
 def format_result(result: GenerateResult) -> str:
     s = result.summary()
     return (

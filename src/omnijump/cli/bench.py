@@ -80,6 +80,14 @@ def register(commands: Any) -> None:
     ds.add_argument("--seed", type=int, default=0, help="seed of the samples")
     ds.add_argument("--json", action="store_true", help="end with one JSON object of results")
     ds.set_defaults(handler=run_dataset)
+    jfc = sub.add_parser("jfc", help="classifier accuracy on fresh samples and query cost")
+    jfc.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
+    jfc.add_argument(
+        "--test-data", type=Path, default=None, help="dataset of another seed (default: shipped)"
+    )
+    jfc.add_argument("--batch", type=int, default=10_000, help="points per timed query")
+    jfc.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    jfc.set_defaults(handler=run_jfc)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -172,6 +180,19 @@ def run_dataset(args: argparse.Namespace) -> int:
 
     results = bench_dataset(samples=args.samples, seed=args.seed)
     print(format_dataset(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_jfc(args: argparse.Namespace) -> int:
+    from omnijump.bench.jfc import bench_jfc, format_jfc
+    from omnijump.errors import InvalidInputError
+
+    if args.batch < 1:
+        raise InvalidInputError("--batch", args.batch, "an integer >= 1")
+    results = bench_jfc(model_path=args.model, test_data=args.test_data, batch=args.batch)
+    print(format_jfc(results))
     if args.json:
         print(json.dumps(results))
     return 0

@@ -46,6 +46,13 @@ def register(commands: Any) -> None:
     gen.add_argument("--no-progress", action="store_true", help="no progress line")
     gen.add_argument("--json", action="store_true", help="end with one JSON object of results")
     gen.set_defaults(handler=run_generate)
+    exp = sub.add_parser(
+        "export",
+        help="write a dataset's rows (no solutions) to one Parquet file, manifest in its metadata",
+    )
+    exp.add_argument("dir", type=Path, metavar="DIR", help="dataset directory")
+    exp.add_argument("--out", type=Path, required=True, help="rows file (.parquet)")
+    exp.set_defaults(handler=run_export)
 
 
 def run_generate(args: argparse.Namespace) -> int:
@@ -69,4 +76,12 @@ def run_generate(args: argparse.Namespace) -> int:
     print(format_result(result))
     if args.json:
         print(json.dumps(result.summary()))
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from omnijump.dataset import export_rows
+
+    path, rows = export_rows(args.dir, args.out)
+    print(f"dataset: {rows} rows of {args.dir} written to {path}")
     return 0

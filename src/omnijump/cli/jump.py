@@ -49,6 +49,12 @@ def register(commands: Any) -> None:
     parser.add_argument(
         "--sim-plot", type=Path, default=None, help="tracked against planned plot (.png)"
     )
+    parser.add_argument(
+        "--warm-start",
+        choices=("cold", "learned"),
+        default="cold",
+        help="initial guess: the heuristic one (cold) or the shipped learned warm start",
+    )
     parser.add_argument("--json", action="store_true", help="end with one JSON object")
     parser.set_defaults(handler=run_jump)
 
@@ -85,13 +91,21 @@ def run_jump(args: argparse.Namespace) -> int:
     noise = _noise(args)
 
     problem = JumpProblem(config=config)
-    traj = problem.solve(params)
+    guess = None
+    if args.warm_start == "learned":
+        from omnijump.learn.warmstart import WarmStartModel
+
+        warm = WarmStartModel.load()
+        warm.check_problem(problem)
+        guess = warm.guess(params)
+    traj = problem.solve(params, initial_guess_x=guess)
     s = traj.summary()
+    s["warm_start"] = args.warm_start
     print(f"jump {params.as_dict()}")
     print(f"  status          {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
     print(
         f"  solve time      {s['solve_time_s']:.3f} s ({s['iterations']} iterations, "
-        f"problem built in {s['build_time_s']:.2f} s)"
+        f"{args.warm_start} start, problem built in {s['build_time_s']:.2f} s)"
     )
     if traj.n_knots:
         check = traj.check(problem.robot, config)

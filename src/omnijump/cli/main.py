@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from omnijump import __version__
-from omnijump.cli import bench, dataset, demo, jump, robot, terrain
+from omnijump.cli import bench, classifier, dataset, demo, jump, robot, terrain
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.register(commands)
     terrain.register(commands)
     dataset.register(commands)
+    classifier.register(commands)
     return parser
 
 

@@ -2,7 +2,8 @@
 
 Training (scikit-learn): the five parameters are mapped to mirror-invariant features,
 standardised, and an RBF ``SVC`` with balanced class weights is fitted, its ``C`` and
-``gamma`` chosen by stratified cross-validation on balanced accuracy. The decision threshold
+``gamma`` chosen by stratified cross-validation on balanced accuracy at the operating
+threshold (below). The decision threshold
 is then moved, on cross-validated decision values, until at most ``max_false_feasible`` of
 the failed jumps are called feasible: calling a failing jump feasible loses the robot, calling
 a feasible one infeasible only costs a detour.
@@ -21,6 +22,7 @@ the symmetry exactly and every sample teaches it about its mirror image too.
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,14 +33,20 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
-from omnijump.learn.modelfile import ModelFile, load_model_file, robot_sha256, save_model_file
+from omnijump.learn.modelfile import (
+    ModelFile,
+    load_model_file,
+    robot_sha256,
+    save_model_file,
+    shipped_path,
+)
 from omnijump.robot.model import FloatArray
 
 KIND = "omnijump_jfc"
 VERSION = 1
 FEATURE_MODES = ("mirror", "raw")
 DEFAULT_C_GRID = (1.0, 10.0, 100.0, 1000.0)
-DEFAULT_GAMMA_GRID = (0.1, 0.3, 1.0, 3.0)
+DEFAULT_GAMMA_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
 DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
 _CHUNK = 2048  # rows per block of the kernel matrix (bounds memory, keeps BLAS busy)
 
@@ -147,6 +155,27 @@ class JFC:
         return cls.from_file(mf)
 
     @classmethod
+    def from_svc(
+        cls, svc: Any, scaler: Any, threshold: float, feature_mode: str, metadata: dict[str, Any]
+    ) -> JFC:
+        """The arrays of a fitted binary RBF ``sklearn.svm.SVC`` and its ``StandardScaler``."""
+        if getattr(svc, "kernel", None) != "rbf" or len(svc.classes_) != 2:
+            raise InvalidInputError("svc", svc, "a fitted binary SVC with an RBF kernel")
+        if isinstance(svc.gamma, str):
+            raise InvalidInputError("svc.gamma", svc.gamma, "a number (not 'scale'/'auto')")
+        return cls(
+            support_vectors=np.asarray(svc.support_vectors_, dtype=float),
+            dual_coef=np.asarray(svc.dual_coef_, dtype=float).ravel(),
+            intercept=float(svc.intercept_[0]),
+            gamma=float(svc.gamma),
+            scaler_mean=np.asarray(scaler.mean_, dtype=float),
+            scaler_scale=np.asarray(scaler.scale_, dtype=float),
+            threshold=float(threshold),
+            feature_mode=feature_mode,
+            metadata=metadata,
+        )
+
+    @classmethod
     def from_file(cls, mf: ModelFile) -> JFC:
         mode = mf.meta("feature_mode")
         if mode not in FEATURE_MODES:
@@ -166,9 +195,7 @@ class JFC:
 
 
 def default_model_path() -> Path:
-    from importlib import resources
-
-    return Path(str(resources.files("omnijump") / "data" / "jfc.npz"))
+    return shipped_path("jfc")
 
 
 def in_ranges(params: FloatArray, ranges: dict[str, tuple[float, float]]) -> np.ndarray:
@@ -330,10 +357,20 @@ def train_jfc(
         f"grid search: {len(c_grid)} x {len(gamma_grid)} settings, {folds}-fold CV, "
         f"{len(y_tr)} rows"
     )
+
+    def capped_balanced_accuracy(estimator: Any, z: FloatArray, y_true: np.ndarray) -> float:
+        # Scored where the model will operate: balanced accuracy once the threshold lets at
+        # most max_false_feasible of the fold's failures through. Plain balanced accuracy
+        # at threshold 0 preferred settings that lose half the feasible jumps once raised.
+        dec = estimator.decision_function(z)
+        return metrics(
+            dec, y_true, conservative_threshold(dec, y_true, max_false_feasible)
+        ).balanced_accuracy
+
     search = GridSearchCV(
         SVC(kernel="rbf", class_weight="balanced", cache_size=500),
         {"C": list(c_grid), "gamma": list(gamma_grid)},
-        scoring="balanced_accuracy",
+        scoring=capped_balanced_accuracy,
         cv=cv,
         n_jobs=-1,
     )
@@ -347,7 +384,7 @@ def train_jfc(
     }
     say(
         f"best C={best['C']:g} gamma={best['gamma']:g} "
-        f"(CV balanced accuracy {search.best_score_:.3f})"
+        f"(CV balanced accuracy at the operating threshold {search.best_score_:.3f})"
     )
     svc = SVC(
         kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
@@ -373,17 +410,7 @@ def train_jfc(
         "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         **(metadata or {}),
     }
-    model = JFC(
-        support_vectors=np.asarray(svc.support_vectors_, dtype=float),
-        dual_coef=np.asarray(svc.dual_coef_, dtype=float).ravel(),
-        intercept=float(svc.intercept_[0]),
-        gamma=float(best["gamma"]),
-        scaler_mean=np.asarray(scaler.mean_, dtype=float),
-        scaler_scale=np.asarray(scaler.scale_, dtype=float),
-        threshold=threshold,
-        feature_mode=feature_mode,
-        metadata=meta,
-    )
+    model = JFC.from_svc(svc, scaler, threshold, feature_mode, meta)
     cv_metrics = metrics(cv_dec, y_tr, threshold)
     hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
     meta["metrics"] = {
@@ -446,8 +473,12 @@ def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str,
             table = pq.read_table(src)
         except Exception as exc:  # pyarrow raises several types for a bad file
             raise DatasetError(f"{src}: not a readable Parquet file ({exc})") from None
-        meta = table.schema.metadata or {}
-        info = {"source": str(src), **{k.decode(): v.decode() for k, v in meta.items()}}
+        info = {"source": str(src)}
+        for key, value in (table.schema.metadata or {}).items():
+            try:
+                info[key.decode()] = json.loads(value)
+            except ValueError:  # not written by export_rows: keep the raw text
+                info[key.decode()] = value.decode(errors="replace")
     else:
         raise InvalidInputError("dataset", str(src), "a dataset directory or a .parquet rows file")
     missing = [c for c in (*PARAM_NAMES, "label") if c not in table.column_names]

@@ -49,6 +49,21 @@ class ModelFile:
         return self.metadata[key]
 
 
+SHIPPED_FILES = {
+    "jfc": "jfc.npz",
+    "warmstart": "warmstart.npz",
+    "train_rows": "jump_dataset_seed0.parquet",
+    "test_rows": "jump_dataset_seed1.parquet",
+}
+
+
+def shipped_path(name: str) -> Path:
+    """Where the package keeps one of its trained files (``SHIPPED_FILES``)."""
+    from importlib import resources
+
+    return Path(str(resources.files("omnijump") / "data" / SHIPPED_FILES[name]))
+
+
 def robot_sha256(mjcf_path: str | Path | None = None) -> str:
     """SHA-256 of a robot MJCF (default: the shipped Mini Cheetah), as the dataset records it."""
     from omnijump.dataset import robot_sha256 as file_sha256

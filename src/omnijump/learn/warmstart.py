@@ -26,7 +26,7 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.jump.params import PARAM_NAMES, JumpParams
-from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file
+from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file, shipped_path
 from omnijump.robot.model import FloatArray
 
 KIND = "omnijump_warmstart"
@@ -119,9 +119,7 @@ class WarmStartModel:
 
 
 def default_model_path() -> Path:
-    from importlib import resources
-
-    return Path(str(resources.files("omnijump") / "data" / "warmstart.npz"))
+    return shipped_path("warmstart")
 
 
 def load_solutions(

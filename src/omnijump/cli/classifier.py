@@ -1,0 +1,259 @@
+"""``omnijump classifier`` and ``omnijump warmstart``: train, query and picture the models."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from omnijump.errors import InvalidInputError
+
+PARAM_FLAGS = (
+    ("--h-obs", "h_obs_m", "step height h_obs (m)"),
+    ("--d-i", "d_i_m", "initial CoM distance to the edge d_i (m)"),
+    ("--psi-i", "psi_i_rad", "initial yaw to the edge psi_i (rad)"),
+    ("--d-f", "d_f_m", "final CoM distance past the edge d_f (m)"),
+    ("--psi-f", "psi_f_rad", "final yaw psi_f (rad)"),
+)
+
+
+def _floats(flag: str, text: str, count: int | None = None) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InvalidInputError(flag, text, "comma-separated numbers") from None
+    if count is not None and len(values) != count:
+        raise InvalidInputError(flag, text, f"{count} comma-separated numbers")
+    return values
+
+
+def register(commands: Any) -> None:
+    group = commands.add_parser("classifier", help="the jump feasibility classifier (JFC)")
+    sub = group.add_subparsers(title="actions", metavar="ACTION", required=True)
+
+    train = sub.add_parser(
+        "train",
+        help="fit the JFC (RBF SVM, cross-validated) on a labelled dataset",
+        description="DATA is a dataset directory (omnijump dataset generate) or a rows file "
+        "(omnijump dataset export). A stratified share is held out and reported.",
+    )
+    train.add_argument("data", type=Path, metavar="DATA", help="dataset directory or .parquet")
+    train.add_argument("--out", type=Path, required=True, help="model file to write (.npz)")
+    train.add_argument("--features", choices=("mirror", "raw"), default="mirror")
+    train.add_argument("--seed", type=int, default=0, help="seed of the splits")
+    train.add_argument("--holdout", type=float, default=0.2, help="share held out for testing")
+    train.add_argument(
+        "--max-false-feasible",
+        type=float,
+        default=0.02,
+        help="share of failed jumps the threshold may let through, on cross-validation",
+    )
+    train.add_argument("--c-grid", default=None, help="SVM C values tried (comma-separated)")
+    train.add_argument("--gamma-grid", default=None, help="RBF gamma values tried")
+    train.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    train.set_defaults(handler=run_train)
+
+    pred = sub.add_parser("predict", help="is this jump feasible? (one parameter set)")
+    for flag, _name, text in PARAM_FLAGS:
+        pred.add_argument(flag, type=float, required=True, help=text)
+    pred.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
+    pred.add_argument("--json", action="store_true", help="end with one JSON object")
+    pred.set_defaults(handler=run_predict)
+
+    rep = sub.add_parser(
+        "report", help="slices of the feasible set (paper Fig. 5), ROC and metrics, in a folder"
+    )
+    rep.add_argument("--out", type=Path, required=True, help="folder to write")
+    rep.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
+    rep.add_argument("--train-data", type=Path, default=None, help="default: shipped rows")
+    rep.add_argument("--test-data", type=Path, default=None, help="default: shipped test rows")
+    rep.add_argument(
+        "--centre",
+        default="0.2,0.3,0,0.3,0",
+        help="slice centre h_obs,d_i,psi_i,d_f,psi_f (default 0.2,0.3,0,0.3,0)",
+    )
+    rep.add_argument("--json", action="store_true", help="end with one JSON object")
+    rep.set_defaults(handler=run_report)
+
+    ws = commands.add_parser("warmstart", help="learned warm starts of the jump optimisation")
+    wsub = ws.add_subparsers(title="actions", metavar="ACTION", required=True)
+    wtrain = wsub.add_parser(
+        "train", help="fit the warm-start regressor on a dataset's optimal solutions"
+    )
+    wtrain.add_argument("data", type=Path, metavar="DIR", help="dataset directory")
+    wtrain.add_argument("--out", type=Path, required=True, help="model file to write (.npz)")
+    wtrain.add_argument("--components", type=int, default=40, help="PCA components")
+    wtrain.add_argument("--hidden", default="128,128", help="MLP hidden layer sizes")
+    wtrain.add_argument("--seed", type=int, default=0)
+    wtrain.add_argument("--json", action="store_true", help="end with one JSON object")
+    wtrain.set_defaults(handler=run_warm_train)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from omnijump.learn.jfc import DEFAULT_C_GRID, DEFAULT_GAMMA_GRID, load_labelled, train_jfc
+
+    if args.out.suffix != ".npz":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    for flag, value in (
+        ("--holdout", args.holdout),
+        ("--max-false-feasible", args.max_false_feasible),
+    ):
+        if not 0.0 <= value < 1.0:
+            raise InvalidInputError(flag, value, "a share in [0, 1)")
+    c_grid = DEFAULT_C_GRID if args.c_grid is None else _floats("--c-grid", args.c_grid)
+    g_grid = (
+        DEFAULT_GAMMA_GRID if args.gamma_grid is None else _floats("--gamma-grid", args.gamma_grid)
+    )
+    if min(c_grid) <= 0 or min(g_grid) <= 0:
+        raise InvalidInputError("--c-grid/--gamma-grid", (c_grid, g_grid), "positive numbers")
+    x, y, info = load_labelled(args.data)
+    report = train_jfc(
+        x,
+        y,
+        seed=args.seed,
+        feature_mode=args.features,
+        c_grid=c_grid,
+        gamma_grid=g_grid,
+        holdout_fraction=args.holdout,
+        max_false_feasible=args.max_false_feasible,
+        metadata={"dataset": {k: v for k, v in info.items() if k != "source"}},
+        progress=lambda msg: print(f"  {msg}", flush=True),
+    )
+    path = report.model.save(args.out)
+    summary = {
+        "model": str(path),
+        "rows": len(y),
+        "feasible_rows": int(y.sum()),
+        "support_vectors": report.model.n_support,
+        "C": report.model.metadata["C"],
+        "gamma": report.model.gamma,
+        "threshold": report.model.threshold,
+        "train_time_s": report.train_time_s,
+        "cv": report.cv_metrics.as_dict(),
+        "holdout": None if report.holdout_metrics is None else report.holdout_metrics.as_dict(),
+    }
+    hold = report.holdout_metrics
+    print(
+        f"classifier: {path} from {len(y)} rows ({int(y.sum())} feasible), "
+        f"{report.model.n_support} support vectors, C={summary['C']:g}, "
+        f"gamma={report.model.gamma:g}, threshold {report.model.threshold:.3f}, "
+        f"{report.train_time_s:.1f} s"
+    )
+    for name, m in (("cv", report.cv_metrics), ("holdout", hold)):
+        if m is not None:
+            print(
+                f"  {name:<8} balanced accuracy {100 * m.balanced_accuracy:.1f} %, "
+                f"false-feasible {100 * m.false_feasible_rate:.1f} %, false-infeasible "
+                f"{100 * m.false_infeasible_rate:.1f} %, ROC AUC {m.roc_auc:.3f} (n={m.samples})"
+            )
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def run_predict(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from omnijump.jump.params import JumpParams
+    from omnijump.learn.jfc import JFC
+
+    params = JumpParams(**{name: getattr(args, name_attr(flag)) for flag, name, _ in PARAM_FLAGS})
+    model = JFC.load(args.model)
+    x = params.to_array()[None, :]
+    decision = float(model.decision(x)[0])
+    feasible = bool(model.feasible(x)[0])
+    in_range = params.in_range(model.param_ranges)
+    print(
+        f"jump {params.as_dict()}: {'feasible' if feasible else 'infeasible'} "
+        f"(decision {decision:.3f}, threshold {model.threshold:.3f}"
+        f"{'' if in_range else ', outside the trained parameter ranges'})"
+    )
+    if args.json:
+        out = {
+            "params": params.as_dict(),
+            "in_range": bool(in_range),
+            "threshold": model.threshold,
+            "feasible": feasible,
+            "decision": decision if np.isfinite(decision) else None,
+        }
+        print(json.dumps(out))
+    return 0
+
+
+def name_attr(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from omnijump.learn.report import write_report
+
+    centre = _floats("--centre", args.centre, 5)
+    summary = write_report(
+        args.out,
+        model_path=args.model,
+        train_data=args.train_data,
+        test_data=args.test_data,
+        centre=centre,
+    )
+    print(f"classifier report: {summary['report']}")
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def run_warm_train(args: argparse.Namespace) -> int:
+    from omnijump.bench.common import Progress
+    from omnijump.dataset import read_manifest
+    from omnijump.jump import JumpProblem
+    from omnijump.learn.warmstart import load_solutions, train_warmstart
+
+    if args.out.suffix != ".npz":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    hidden = tuple(int(v) for v in _floats("--hidden", args.hidden))
+    if not hidden or min(hidden) < 1 or args.components < 1:
+        raise InvalidInputError("--hidden/--components", (hidden, args.components), "positive")
+    bar = Progress(1, "solutions")
+
+    def step(done: int, total: int) -> None:
+        bar.total = total
+        if done % 200 == 0 or done == total:
+            bar.step(done)
+
+    params, xs = load_solutions(args.data, step)
+    bar.close()
+    from omnijump.dataset import dataset_config
+
+    cfg = dataset_config()
+    problem_nx = JumpProblem(config=cfg).n_decision
+    if xs.shape[1] != problem_nx:
+        raise InvalidInputError(
+            "DIR", str(args.data), f"solutions of {problem_nx} entries (this optimiser's)"
+        )
+    manifest = read_manifest(args.data) or {}
+    report = train_warmstart(
+        params,
+        xs,
+        n_takeoff=cfg.n_takeoff,
+        n_flight=cfg.n_flight,
+        components=args.components,
+        hidden=hidden,
+        seed=args.seed,
+        metadata={"dataset": {"seed": manifest.get("seed"), "solutions": len(xs)}},
+    )
+    path = report.model.save(args.out)
+    summary = {
+        "model": str(path),
+        "solutions": len(xs),
+        "validation_rmse": report.validation_rmse,
+        "mean_guess_rmse": report.mean_guess_rmse,
+        "train_time_s": report.train_time_s,
+    }
+    print(
+        f"warm start: {path} from {len(xs)} solutions; validation RMSE "
+        f"{report.validation_rmse:.3f} (mean solution: {report.mean_guess_rmse:.3f}, "
+        f"standardised units), {report.train_time_s:.1f} s"
+    )
+    if args.json:
+        print(json.dumps(summary))
+    return 0

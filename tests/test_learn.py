@@ -1,0 +1,213 @@
+"""The JFC, the warm-start model and their pickle-free files (synthetic data: fast)."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
+from omnijump.learn.jfc import (
+    JFC,
+    conservative_threshold,
+    evaluate,
+    features,
+    metrics,
+    mirror_params,
+    train_jfc,
+)
+from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file
+from omnijump.learn.warmstart import WarmStartModel, train_warmstart
+
+LO = np.array([PARAM_RANGES[n][0] for n in PARAM_NAMES])
+HI = np.array([PARAM_RANGES[n][1] for n in PARAM_NAMES])
+
+
+def synthetic(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A mirror-symmetric feasible set: low steps, moderate yaws, not too far."""
+    x = np.random.default_rng(seed).uniform(LO, HI, size=(n, 5))
+    h, d_i, psi_i, d_f, psi_f = x.T
+    score = 1.0 - h / 0.22 - (psi_i**2 + psi_f**2) / 3.0 - (d_i + d_f - 0.7) ** 2 / 0.1
+    return x, score > 0
+
+
+@pytest.fixture(scope="module")
+def trained() -> tuple[JFC, object]:
+    x, y = synthetic(700)
+    report = train_jfc(x, y, c_grid=(10.0, 100.0), gamma_grid=(0.3, 1.0), folds=3)
+    return report.model, report
+
+
+def test_mirror_features_are_invariant_and_separate_non_mirror_pairs() -> None:
+    x, _ = synthetic(50)
+    np.testing.assert_array_equal(features(x), features(mirror_params(x)))
+    flipped_one = x.copy()
+    flipped_one[:, 2] *= -1.0  # only psi_i: not a mirror image unless a yaw is 0
+    assert np.all(np.any(features(flipped_one) != features(x), axis=1))
+    with pytest.raises(InvalidInputError, match="features"):
+        features(x, "polar")
+    with pytest.raises(InvalidInputError, match="params"):
+        features(x[:, :4])
+
+
+def test_training_learns_the_set_and_holds_out(trained: tuple[JFC, object]) -> None:
+    model, report = trained
+    hold = report.holdout_metrics  # type: ignore[attr-defined]
+    assert hold.samples == 140
+    assert hold.balanced_accuracy > 0.85
+    fresh_x, fresh_y = synthetic(2000, seed=7)
+    m = evaluate(model, fresh_x, fresh_y)
+    assert m.balanced_accuracy > 0.85
+    assert m.false_feasible_rate < 0.08
+    assert model.metadata["robot_mjcf_sha256"] == robot_sha256()
+    assert set(report.cv_scores) == {  # type: ignore[attr-defined]
+        "C=10,gamma=0.3",
+        "C=10,gamma=1",
+        "C=100,gamma=0.3",
+        "C=100,gamma=1",
+    }
+
+
+def test_numpy_decision_equals_sklearn() -> None:
+    from sklearn.preprocessing import StandardScaler
+    from sklearn.svm import SVC
+
+    x, y = synthetic(400, seed=3)
+    scaler = StandardScaler().fit(features(x))
+    svc = SVC(kernel="rbf", C=30.0, gamma=0.7, class_weight="balanced")
+    svc.fit(scaler.transform(features(x)), y)
+    model = JFC.from_svc(svc, scaler, 0.0, "mirror", {})
+    q, _ = synthetic(5000, seed=4)  # more than one block of the kernel matrix
+    expected = svc.decision_function(scaler.transform(features(q)))
+    np.testing.assert_allclose(model.decision(q), expected, rtol=1e-10, atol=1e-10)
+    np.testing.assert_array_equal(model.feasible(q), expected >= 0)
+
+
+def test_classifier_respects_mirror_symmetry(trained: tuple[JFC, object]) -> None:
+    model, _ = trained
+    x, _ = synthetic(500, seed=9)
+    np.testing.assert_array_equal(model.decision(x), model.decision(mirror_params(x)))
+
+
+def test_out_of_range_is_never_feasible(trained: tuple[JFC, object]) -> None:
+    model, _ = trained
+    inside = np.array([[0.05, 0.35, 0.0, 0.35, 0.0]])
+    assert model.feasible(inside)[0]
+    outside = inside.copy()
+    outside[0, 0] = -0.2  # a step down, outside the trained ranges
+    assert not model.feasible(outside)[0]
+
+
+def test_conservative_threshold_bounds_false_feasible() -> None:
+    rng = np.random.default_rng(0)
+    y = rng.random(1000) < 0.4
+    dec = np.where(y, 1.0, -1.0) + rng.normal(0, 1.0, 1000)
+    for target in (0.0, 0.01, 0.05, 0.2):
+        t = conservative_threshold(dec, y, target)
+        assert t >= 0.0
+        m = metrics(dec, y, t)
+        assert m.false_feasible_rate <= target + 1e-12
+    loose = conservative_threshold(dec, y, 1.0)
+    assert loose == 0.0  # never below the SVM's own boundary
+
+
+def test_metrics_counts() -> None:
+    y = np.array([True, True, False, False, False])
+    dec = np.array([1.0, -1.0, 1.0, -1.0, -2.0])
+    m = metrics(dec, y, 0.0)
+    assert (m.true_feasible, m.false_infeasible, m.false_feasible, m.true_infeasible) == (
+        1,
+        1,
+        1,
+        2,
+    )
+    assert m.false_feasible_rate == pytest.approx(1 / 3)
+    assert m.false_infeasible_rate == pytest.approx(0.5)
+    assert m.balanced_accuracy == pytest.approx(1 - 0.5 * (1 / 3 + 0.5))
+    assert m.feasible_but_failed_share == pytest.approx(0.5)
+
+
+def test_training_refuses_one_class_data() -> None:
+    x, _ = synthetic(100)
+    with pytest.raises(InvalidInputError, match="at least 10 of each class"):
+        train_jfc(x, np.zeros(100, dtype=bool))
+
+
+def test_model_file_round_trip_without_pickle(tmp_path: Path, trained: tuple[JFC, object]) -> None:
+    model, _ = trained
+    path = model.save(tmp_path / "jfc.npz")
+    with zipfile.ZipFile(path) as z:  # plain .npy members and a JSON string, nothing else
+        assert all(name.endswith(".npy") for name in z.namelist())
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["metadata_json"]))
+    assert meta["format"] == "omnijump_jfc" and meta["kernel"] == "rbf"
+    loaded = JFC.load(path)
+    x, _ = synthetic(300, seed=5)
+    np.testing.assert_array_equal(loaded.decision(x), model.decision(x))
+    assert loaded.threshold == model.threshold
+
+
+def test_model_file_for_another_robot_is_refused(tmp_path: Path) -> None:
+    path = save_model_file(
+        tmp_path / "m.npz", "omnijump_jfc", 1, {"a": np.zeros(3)}, {"robot_mjcf_sha256": "ab" * 32}
+    )
+    with pytest.raises(ModelFileError, match="trained for the robot MJCF with SHA-256 ababab"):
+        load_model_file(path, "omnijump_jfc", 1, robot_sha256())
+    assert load_model_file(path, "omnijump_jfc", 1, None).arrays["a"].shape == (3,)
+
+
+def test_bad_model_files_give_clear_errors(tmp_path: Path) -> None:
+    with pytest.raises(ModelFileError, match="not found"):
+        JFC.load(tmp_path / "missing.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(ModelFileError, match="not a readable"):
+        JFC.load(junk)
+    other = save_model_file(
+        tmp_path / "w.npz", "omnijump_warmstart", 1, {}, {"robot_mjcf_sha256": robot_sha256()}
+    )
+    with pytest.raises(ModelFileError, match="expected 'omnijump_jfc'"):
+        JFC.load(other)
+    with pytest.raises(TypeError, match="object array"):
+        save_model_file(tmp_path / "o.npz", "k", 1, {"o": np.array([{}], dtype=object)}, {})
+    with pytest.raises(ModelFileError, match=r"must end in \.npz"):
+        save_model_file(tmp_path / "m.pkl", "k", 1, {}, {})
+
+
+def test_warm_start_model_learns_and_round_trips(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    x = rng.uniform(LO, HI, size=(300, 5))
+    basis = rng.normal(size=(5, 60))
+    y = np.tanh(x @ basis) + 0.01 * rng.normal(size=(300, 60))
+    y[:, :4] = 1.5  # entries fixed by bounds: no spread
+    report = train_warmstart(x, y, n_takeoff=8, n_flight=8, components=20, hidden=(32,))
+    assert report.validation_rmse < 0.5 * report.mean_guess_rmse
+    model = report.model
+    path = model.save(tmp_path / "ws.npz")
+    loaded = WarmStartModel.load(path)
+    np.testing.assert_allclose(loaded.predict(x[:7]), model.predict(x[:7]))
+    np.testing.assert_allclose(loaded.predict(x[:7])[:, :4], 1.5)
+    assert loaded.n_decision == 60
+
+
+def test_warm_start_refuses_another_problem() -> None:
+    from types import SimpleNamespace
+
+    model = WarmStartModel(
+        in_mean=np.zeros(5),
+        in_scale=np.ones(5),
+        weights=(np.zeros((5, 2)),),
+        biases=(np.zeros(2),),
+        pca_components=np.zeros((2, 10)),
+        pca_mean=np.zeros(10),
+        out_mean=np.zeros(10),
+        out_scale=np.ones(10),
+        metadata={"n_takeoff": 8, "n_flight": 8},
+    )
+    problem = SimpleNamespace(n_decision=997, config=SimpleNamespace(n_takeoff=8, n_flight=8))
+    with pytest.raises(ModelFileError, match="10 entries"):
+        model.check_problem(problem)

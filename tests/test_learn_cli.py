@@ -1,0 +1,126 @@
+"""``omnijump classifier``, ``warmstart`` and ``bench jfc`` as a user runs them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from tests.test_cli import assert_user_error, run_cli
+from tests.test_learn import synthetic
+
+from omnijump.jump.params import PARAM_NAMES
+from omnijump.learn.jfc import JFC, data_sha256, load_labelled
+from omnijump.learn.modelfile import SHIPPED_FILES, shipped_path
+from omnijump.learn.warmstart import WarmStartModel
+
+
+def write_rows(path: Path, n: int, seed: int) -> Path:
+    x, y = synthetic(n, seed)
+    table = pa.table({**{name: x[:, i] for i, name in enumerate(PARAM_NAMES)}, "label": y})
+    table = table.replace_schema_metadata({b"seed": json.dumps(seed).encode()})
+    pq.write_table(table, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    root = tmp_path_factory.mktemp("jfc")
+    train = write_rows(root / "train.parquet", 500, 0)
+    test = write_rows(root / "test.parquet", 400, 1)
+    model = root / "jfc.npz"
+    result = run_cli(
+        "classifier", "train", str(train), "--out", str(model), "--c-grid", "10,100",
+        "--gamma-grid", "0.3,1", "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["rows"] == 500 and summary["holdout"]["samples"] == 100
+    assert "best C=" in result.stdout and "holdout" in result.stdout
+    return model, train, test
+
+
+def test_predict_last_line(model_file: tuple[Path, Path, Path]) -> None:
+    model, _, _ = model_file
+    args = ("--h-obs", "0.05", "--d-i", "0.35", "--psi-i", "0.1", "--d-f", "0.35", "--psi-f", "0")
+    result = run_cli("classifier", "predict", *args, "--model", str(model), "--json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout.strip().splitlines()[-1])
+    assert out["feasible"] is True and out["decision"] > out["threshold"]
+    high = ("--h-obs", "0.29", "--d-i", "0.35", "--psi-i", "1.9", "--d-f", "0.35", "--psi-f", "2")
+    out = json.loads(
+        run_cli("classifier", "predict", *high, "--model", str(model), "--json")
+        .stdout.strip()
+        .splitlines()[-1]
+    )
+    assert out["feasible"] is False
+
+
+def test_report_and_bench(model_file: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    model, train, test = model_file
+    result = run_cli(
+        "classifier", "report", "--out", str(tmp_path / "rep"), "--model", str(model),
+        "--train-data", str(train), "--test-data", str(test), "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    for name in ("slices.png", "roc.png", "metrics.json", "report.md"):
+        assert (tmp_path / "rep" / name).stat().st_size > 0
+    assert summary["mirror_gap_max"] == 0.0
+    assert summary["test"]["samples"] == 400
+    bench = run_cli("bench", "jfc", "--model", str(model), "--test-data", str(test), "--json")
+    assert bench.returncode == 0, bench.stderr
+    last = json.loads(bench.stdout.strip().splitlines()[-1])
+    for key in ("balanced_accuracy", "false_feasible_rate", "query_us_per_point", "test_samples"):
+        assert key in last
+    assert last["test_samples"] == 400 and last["test_seed"] == 1
+    assert last["balanced_accuracy"] > 0.8
+
+
+def test_user_errors(model_file: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    model, train, _ = model_file
+    args = ("--h-obs", "0.1", "--d-i", "0.3", "--psi-i", "0", "--d-f", "0.3", "--psi-f", "0")
+    assert_user_error(
+        run_cli("classifier", "train", str(train), "--out", str(tmp_path / "m.pkl")), ".npz"
+    )
+    assert_user_error(
+        run_cli("classifier", "train", str(tmp_path / "none"), "--out", str(tmp_path / "m.npz")),
+        "dataset",
+    )
+    assert_user_error(
+        run_cli("classifier", "predict", *args, "--model", str(tmp_path / "no.npz")), "not found"
+    )
+    assert_user_error(run_cli("classifier", "predict", "--h-obs", "x"), "--h-obs")
+    assert_user_error(
+        run_cli("classifier", "report", "--out", str(tmp_path / "r"), "--centre", "1,2"),
+        "--centre",
+    )
+    assert_user_error(
+        run_cli("classifier", "train", str(train), "--out", str(model), "--c-grid", "-1"),
+        "--c-grid",
+    )
+
+
+def test_shipped_models_load_and_match_the_shipped_rows() -> None:
+    for name in SHIPPED_FILES:
+        assert shipped_path(name).is_file(), name
+    jfc = JFC.load()
+    x, y, info = load_labelled(shipped_path("train_rows"))
+    assert jfc.metadata["data_sha256"] == data_sha256(x, y)
+    assert info["seed"] == 0 and info["optimiser"]["max_iter"] == 150
+    test_x, _, test_info = load_labelled(shipped_path("test_rows"))
+    assert test_info["seed"] == 1 and len(test_x) > 0
+    warm = WarmStartModel.load()
+    assert warm.predict(x[:3]).shape == (3, warm.n_decision)
+    assert np.all(np.isfinite(warm.predict(x[:3])))
+
+
+def test_shipped_classifier_answers_from_the_command_line() -> None:
+    args = ("--h-obs", "0.1", "--d-i", "0.3", "--psi-i", "0", "--d-f", "0.3", "--psi-f", "0")
+    result = run_cli("classifier", "predict", *args, "--json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout.strip().splitlines()[-1])
+    assert isinstance(out["feasible"], bool) and isinstance(out["decision"], float)
