@@ -104,6 +104,9 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     with Image.open(out / "rotational_jump.gif") as gif:
         assert gif.n_frames > 20
     assert (out / "rotational_jump_tracking.png").is_file()
+    assert (out / "feasible_set_slices.png").is_file()
+    assert isinstance(report["classifier"]["feasible"], bool)
+    assert report["warm_start"]["status"] == "optimal"
     assert "report:" in result.stdout.splitlines()[-1]
     assert (out / "report.md").is_file()
 

@@ -54,8 +54,15 @@ DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little wor
 # cost of a dataset. Past 150 iterations a jump is too slow to plan online anyway, so the
 # dataset labels it a failure of the optimisation (``max_iterations``).
 DATASET_MAX_ITER = 150
-# The source whose behaviour a label depends on: the optimiser, the simulator and the robot.
-PIPELINE_PACKAGES = ("jump", "sim", "robot")
+# The source a label depends on: the optimiser, the jump simulator and the robot (package
+# re-export files excluded: they hold no behaviour, and later stages extend them).
+PIPELINE_FILES = (
+    "jump/[!_]*.py",
+    "robot/[!_]*.py",
+    "robot/assets/*.xml",
+    "sim/jump_sim.py",
+    "sim/scene.py",
+)
 
 Ranges = dict[str, tuple[float, float]]
 # One computed sample: its row and, when optimal, the trajectory as .npz bytes.
@@ -106,18 +113,17 @@ def dataset_config() -> Any:
 
 
 def pipeline_sha256() -> str:
-    """Hash of the optimiser, simulator and robot sources (and the MJCF beside them).
+    """Hash of the optimiser, jump simulator and robot sources and the MJCF (PIPELINE_FILES).
 
     A label is a function of (seed, index) *and this code*: a resumed run must not append
     rows computed by different code to rows computed before.
     """
     root = Path(__file__).parent
     digest = hashlib.sha256()
-    for pkg in PIPELINE_PACKAGES:
-        for path in sorted((root / pkg).rglob("*")):
-            if path.is_file() and path.suffix in (".py", ".xml"):
-                digest.update(str(path.relative_to(root)).encode())
-                digest.update(path.read_bytes())
+    for pattern in PIPELINE_FILES:
+        for path in sorted(root.glob(pattern)):
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()
 
 

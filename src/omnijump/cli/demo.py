@@ -68,11 +68,46 @@ def run_demo(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     problem = JumpProblem(robot)
     timings_s["build_jump_optimisation"] = time.perf_counter() - t0
-    jump = problem.solve(REFERENCE_JUMPS["rotational"])
+    # What the shipped classifier says of the jump before anything is solved, and its
+    # feasible set around it (the paper's Fig. 5).
+    from omnijump.learn import JFC, WarmStartModel
+    from omnijump.learn.jfc import load_labelled
+    from omnijump.learn.modelfile import shipped_path
+    from omnijump.viz.jfc_plot import plot_slices
+
+    rotational = REFERENCE_JUMPS["rotational"]
+    jfc = JFC.load()
+    row = rotational.to_array()[None, :]
+    decision = float(jfc.decision(row)[0])
+    jfc_line = (
+        f"classifier: rotational jump {'feasible' if jfc.feasible(row)[0] else 'infeasible'} "
+        f"(decision {decision:.2f}, threshold {jfc.threshold:.2f})"
+    )
+    images = {
+        "stand": image.name,
+        "feasible_set_slices": plot_slices(
+            jfc,
+            rotational,
+            out / "feasible_set_slices.png",
+            points=load_labelled(shipped_path("train_rows"))[:2],
+        ).name,
+    }
+
+    jump = problem.solve(rotational)
     timings_s["solve_rotational_jump"] = jump.info.solve_time_s
+    warm = WarmStartModel.load()
+    warm.check_problem(problem)
+    warm_jump = problem.solve(rotational, initial_guess_x=warm.guess(rotational))
+    timings_s["solve_rotational_jump_warm_start"] = warm_jump.info.solve_time_s
     jump_ok = jump.optimal
-    jump_lines = [f"rotational jump {jump.params.as_dict()}: {jump.status}"]
-    images = {"stand": image.name}
+    jump_lines = [
+        jfc_line,
+        f"rotational jump {jump.params.as_dict()}: {jump.status}",
+    ]
+    warm_line = (
+        f"  from the learned warm start: {warm_jump.status} in "
+        f"{warm_jump.info.solve_time_s:.3f} s ({warm_jump.info.iterations} iterations)"
+    )
     if jump.n_knots:
         jump_check = jump.check(robot, problem.config)
         jump_ok = jump_ok and jump_check.ok()
@@ -82,6 +117,7 @@ def run_demo(args: argparse.Namespace) -> int:
             f"  solved in {jump.info.solve_time_s:.3f} s ({jump.info.iterations} iterations), "
             f"flight {jump.flight_time_s:.3f} s, worst self-check residual {jump_check.worst():.1e}"
         )
+        jump_lines.append(warm_line)
         # Executed in MuJoCo, judged, animated and plotted against the plan.
         from omnijump.sim.jump_sim import simulate_jump
         from omnijump.sim.scene import jump_scene_boxes
@@ -120,19 +156,32 @@ def run_demo(args: argparse.Namespace) -> int:
         "robot": summary.to_dict(),
         "symbolic_check": check.to_dict(),
         "rotational_jump": jump.summary() | (sim.summary() if jump.n_knots else {}),
+        "classifier": {"feasible": bool(jfc.feasible(row)[0]), "decision": decision},
+        "warm_start": {
+            "status": warm_jump.status,
+            "solve_time_s": warm_jump.info.solve_time_s,
+            "iterations": warm_jump.info.iterations,
+        },
         "timings_s": timings_s,
         "images": images,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
     md = [
         "# omnijump demo\n",
-        "Stage reached: robot model, symbolic kinematics, jump optimisation and its execution "
-        "in MuJoCo (the classifier, terrain and planning are not in the demo yet).\n",
+        "Stage reached: robot model, symbolic kinematics, the jump feasibility classifier, "
+        "jump optimisation (cold and from the learned warm start) and its execution in MuJoCo "
+        "(terrain and planning are not in the demo yet).\n",
         f"![stand pose]({image.name})\n",
         f"```\n{format_summary(summary)}\n```\n",
         "\n".join(f"    {line}" for line in jump_lines) + "\n",
     ]
-    for key in ("rotational_jump", "rotational_jump_tracking", "rotational_jump_animation"):
+    keys = (
+        "feasible_set_slices",
+        "rotational_jump",
+        "rotational_jump_tracking",
+        "rotational_jump_animation",
+    )
+    for key in keys:
         if key in images:
             md.append(f"![{key.replace('_', ' ')}]({images[key]})\n")
     md.append(
