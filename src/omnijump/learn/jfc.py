@@ -35,10 +35,9 @@ from omnijump.errors import InvalidInputError
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.modelfile import (
     ModelFile,
-    load_model_file,
+    open_model,
     robot_sha256,
     save_model_file,
-    shipped_path,
 )
 from omnijump.robot.model import FloatArray
 
@@ -145,13 +144,7 @@ class JFC:
     def load(cls, path: str | Path | None = None, *, check_robot: str | None = "default") -> JFC:
         """Load a model file (default: the shipped one). ``check_robot``: an MJCF path whose
         hash the file must carry, ``"default"`` for the shipped robot, None for no check."""
-        src = Path(path) if path is not None else default_model_path()
-        sha = (
-            None
-            if check_robot is None
-            else robot_sha256(None if check_robot == "default" else check_robot)
-        )
-        mf = load_model_file(src, KIND, VERSION, sha)
+        mf = open_model(path, "jfc", KIND, VERSION, check_robot)
         return cls.from_file(mf)
 
     @classmethod
@@ -192,10 +185,6 @@ class JFC:
             feature_mode=mode,
             metadata=mf.metadata,
         )
-
-
-def default_model_path() -> Path:
-    return shipped_path("jfc")
 
 
 def in_ranges(params: FloatArray, ranges: dict[str, tuple[float, float]]) -> np.ndarray:

@@ -133,3 +133,17 @@ def load_model_file(
             "generated with this robot (docs/CLASSIFIER.md)"
         )
     return ModelFile(arrays=arrays, metadata=meta, source=str(src))
+
+
+def open_model(
+    path: str | Path | None, shipped: str, kind: str, version: int, check_robot: str | None
+) -> ModelFile:
+    """``load_model_file`` with the package's defaults: ``path`` None is the shipped file
+    ``shipped``; ``check_robot`` is an MJCF path whose hash the file must carry,
+    ``"default"`` for the shipped robot, or None for no check."""
+    src = Path(path) if path is not None else shipped_path(shipped)
+    if check_robot is None:
+        sha = None
+    else:
+        sha = robot_sha256(None if check_robot == "default" else check_robot)
+    return load_model_file(src, kind, version, sha)

@@ -26,7 +26,7 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.jump.params import PARAM_NAMES, JumpParams
-from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file, shipped_path
+from omnijump.learn.modelfile import open_model, robot_sha256, save_model_file
 from omnijump.robot.model import FloatArray
 
 KIND = "omnijump_warmstart"
@@ -97,13 +97,7 @@ class WarmStartModel:
     def load(
         cls, path: str | Path | None = None, *, check_robot: str | None = "default"
     ) -> WarmStartModel:
-        src = Path(path) if path is not None else default_model_path()
-        sha = (
-            None
-            if check_robot is None
-            else robot_sha256(None if check_robot == "default" else check_robot)
-        )
-        mf = load_model_file(src, KIND, VERSION, sha)
+        mf = open_model(path, "warmstart", KIND, VERSION, check_robot)
         layers = int(mf.meta("layers"))
         return cls(
             in_mean=mf.array("in_mean", 1),
@@ -116,10 +110,6 @@ class WarmStartModel:
             out_scale=mf.array("out_scale", 1),
             metadata=mf.metadata,
         )
-
-
-def default_model_path() -> Path:
-    return shipped_path("warmstart")
 
 
 def load_solutions(
