@@ -84,7 +84,11 @@ def test_numpy_decision_equals_sklearn() -> None:
     q, _ = synthetic(5000, seed=4)  # more than one block of the kernel matrix
     expected = svc.decision_function(scaler.transform(features(q)))
     np.testing.assert_allclose(model.decision(q), expected, rtol=1e-10, atol=1e-10)
+    # The fast single-precision kernel that feasible() uses stays within 1e-4.
+    np.testing.assert_allclose(model.decision(q, "float32"), expected, atol=1e-4)
     np.testing.assert_array_equal(model.feasible(q), expected >= 0)
+    with pytest.raises(InvalidInputError, match="precision"):
+        model.decision(q, "float16")
 
 
 def test_classifier_respects_mirror_symmetry(trained: tuple[JFC, object]) -> None:

@@ -124,3 +124,23 @@ def test_shipped_classifier_answers_from_the_command_line() -> None:
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout.strip().splitlines()[-1])
     assert isinstance(out["feasible"], bool) and isinstance(out["decision"], float)
+
+
+def test_learned_warm_start_solves_the_references_in_fewer_iterations() -> None:
+    result = run_cli("bench", "to", "--samples", "0", "--warm-start", "learned", "--json")
+    assert result.returncode == 0, result.stderr
+    r = json.loads(result.stdout.strip().splitlines()[-1])
+    assert r["warm_start"] == "learned"
+    warm = r["warm"]
+    assert warm["optimal_fraction"] == 1.0 and r["optimal_fraction"] == 1.0
+    assert warm["iterations_median"] < r["iterations_median"]
+    assert "learned warm start (same jumps)" in result.stdout
+
+
+def test_jump_command_takes_the_learned_warm_start() -> None:
+    args = ("--h-obs", "0.15", "--d-i", "0.30", "--psi-i", "0", "--d-f", "0.25", "--psi-f", "0")
+    result = run_cli("jump", *args, "--warm-start", "learned", "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["status"] == "optimal" and summary["warm_start"] == "learned"
+    assert "learned start" in result.stdout

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
-from omnijump.learn.jfc import JFC, evaluate, load_labelled
+from omnijump.learn.jfc import JFC, evaluate, load_labelled, metrics
 from omnijump.learn.modelfile import shipped_path
 from omnijump.learn.report import mirror_gap, query_time_us
 
@@ -21,6 +21,9 @@ def bench_jfc(
     model = JFC.load(model_path)
     x, y, info = load_labelled(test_data or shipped_path("test_rows"))
     m = evaluate(model, x, y)
+    # The same SVM at its own boundary (threshold 0), before the conservative shift: what
+    # the shift costs in feasible jumps and buys in failures let through.
+    at_zero = metrics(model.decision(x), y, 0.0)
     train_seed = (model.metadata.get("dataset") or {}).get("seed")
     return {
         **m.as_dict(),
@@ -32,6 +35,8 @@ def bench_jfc(
         "query_us_per_point": query_time_us(model, batch=batch),
         "query_batch": batch,
         "mirror_gap_max": mirror_gap(model, x),
+        "threshold": model.threshold,
+        "at_threshold_0": at_zero.as_dict(),
         "machine": machine_info(),
     }
 
@@ -47,7 +52,10 @@ def format_jfc(r: dict[str, Any]) -> str:
             f"false-feasible {100 * r['false_feasible_rate']:.2f} % (target <= 3 %), "
             f"false-infeasible {100 * r['false_infeasible_rate']:.2f} %, "
             f"ROC AUC {r['roc_auc']:.3f}",
-            f"  of the jumps called feasible {100 * r['feasible_but_failed_share']:.1f} % failed",
+            f"  of the jumps called feasible {100 * r['feasible_but_failed_share']:.1f} % failed "
+            f"(threshold {r['threshold']:.3f}); at the SVM's own boundary 0: balanced accuracy "
+            f"{100 * r['at_threshold_0']['balanced_accuracy']:.2f} %, false-feasible "
+            f"{100 * r['at_threshold_0']['false_feasible_rate']:.2f} %",
             f"  query {r['query_us_per_point']:.2f} us per point in batches of {r['query_batch']} "
             f"(target <= 5 us), {r['support_vectors']} support vectors; mirror gap "
             f"{r['mirror_gap_max']:.1e}",

@@ -47,7 +47,7 @@ FEATURE_MODES = ("mirror", "raw")
 DEFAULT_C_GRID = (1.0, 10.0, 100.0, 1000.0)
 DEFAULT_GAMMA_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
 DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
-_CHUNK = 2048  # rows per block of the kernel matrix (bounds memory, keeps BLAS busy)
+_CHUNK = 128  # rows per block of the kernel matrix: a block stays in the L2 cache
 
 
 def features(params: FloatArray, mode: str = "mirror") -> FloatArray:
@@ -100,22 +100,39 @@ class JFC:
     def standardise(self, params: FloatArray) -> FloatArray:
         return (features(params, self.feature_mode) - self.scaler_mean) / self.scaler_scale
 
-    def decision(self, params: FloatArray) -> FloatArray:
-        """SVM decision value of each parameter row (n, 5); equals sklearn's."""
-        z = self.standardise(np.atleast_2d(params))
-        sv, sv_sq = self.support_vectors, self._sv_sq  # type: ignore[attr-defined]
+    def decision(self, params: FloatArray, precision: str = "float64") -> FloatArray:
+        """SVM decision value of each parameter row (n, 5).
+
+        ``float64`` equals scikit-learn's ``decision_function`` (to 1e-10); ``float32``, what
+        ``feasible`` uses, computes the kernel in single precision, about 3 times faster
+        (numpy's float32 ``exp`` is vectorised) and within 1e-4 of it: far below the
+        distance between the threshold and any decision the SVM is sure of.
+        """
+        if precision not in ("float64", "float32"):
+            raise InvalidInputError("precision", precision, "float64 or float32")
+        dtype: Any = np.float64 if precision == "float64" else np.float32
+        z: Any = self.standardise(np.atleast_2d(params)).astype(dtype)
+        # -gamma |z - sv|^2 = z.(2 gamma sv) - gamma |sv|^2 - gamma |z|^2: the support-vector
+        # terms are precomputed, so a block costs one product, two additions and the exp.
+        sv2g: Any = (2.0 * self.gamma * self.support_vectors).astype(dtype)
+        sv_term: Any = (-self.gamma * self._sv_sq).astype(dtype)  # type: ignore[attr-defined]
+        coef: Any = self.dual_coef.astype(dtype, copy=False)
         out = np.empty(len(z))
         for start in range(0, len(z), _CHUNK):
             block = z[start : start + _CHUNK]
-            d2 = np.einsum("ij,ij->i", block, block)[:, None] + sv_sq[None, :] - 2.0 * block @ sv.T
-            np.maximum(d2, 0.0, out=d2)  # rounding can make a tiny distance negative
-            out[start : start + _CHUNK] = np.exp(-self.gamma * d2) @ self.dual_coef
+            k = block @ sv2g.T
+            k += sv_term[None, :]
+            k -= (self.gamma * np.einsum("ij,ij->i", block, block))[:, None].astype(dtype)
+            np.minimum(k, 0.0, out=k)  # rounding can make a tiny squared distance negative
+            np.exp(k, out=k)
+            out[start : start + _CHUNK] = k @ coef
         return out + self.intercept
 
     def feasible(self, params: FloatArray) -> np.ndarray:
         """Boolean feasibility of each row; outside ``PARAM_RANGES`` a jump is never feasible."""
         x = np.atleast_2d(np.asarray(params, dtype=float))
-        return np.asarray((self.decision(x) >= self.threshold) & in_ranges(x, self.param_ranges))
+        feasible = self.decision(x, "float32") >= self.threshold
+        return np.asarray(feasible & in_ranges(x, self.param_ranges))
 
     @property
     def param_ranges(self) -> dict[str, tuple[float, float]]:
