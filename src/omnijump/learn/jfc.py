@@ -88,10 +88,18 @@ class JFC:
         m, f = self.support_vectors.shape
         if self.dual_coef.shape != (m,) or self.scaler_mean.shape != (f,):
             raise InvalidInputError("JFC arrays", (self.support_vectors.shape,), "consistent")
-        # Precomputed once: |sv|^2 for the expansion |x - sv|^2 = |x|^2 + |sv|^2 - 2 x.sv.
-        object.__setattr__(
-            self, "_sv_sq", np.einsum("ij,ij->i", self.support_vectors, self.support_vectors)
-        )
+        # -gamma |z - sv|^2 = z.(2 gamma sv) - gamma |sv|^2 - gamma |z|^2: the support-vector
+        # terms, in each precision ``decision`` offers, are computed once here, not per query.
+        sv_sq = np.einsum("ij,ij->i", self.support_vectors, self.support_vectors)
+        terms = {
+            dtype: (
+                (2.0 * self.gamma * self.support_vectors).astype(dtype),
+                (-self.gamma * sv_sq).astype(dtype),
+                self.dual_coef.astype(dtype),
+            )
+            for dtype in (np.float64, np.float32)
+        }
+        object.__setattr__(self, "_kernel_terms", terms)
 
     @property
     def n_support(self) -> int:
@@ -112,11 +120,8 @@ class JFC:
             raise InvalidInputError("precision", precision, "float64 or float32")
         dtype: Any = np.float64 if precision == "float64" else np.float32
         z: Any = self.standardise(np.atleast_2d(params)).astype(dtype)
-        # -gamma |z - sv|^2 = z.(2 gamma sv) - gamma |sv|^2 - gamma |z|^2: the support-vector
-        # terms are precomputed, so a block costs one product, two additions and the exp.
-        sv2g: Any = (2.0 * self.gamma * self.support_vectors).astype(dtype)
-        sv_term: Any = (-self.gamma * self._sv_sq).astype(dtype)  # type: ignore[attr-defined]
-        coef: Any = self.dual_coef.astype(dtype, copy=False)
+        # A block costs one product, two additions and the exp (terms: __post_init__).
+        sv2g, sv_term, coef = self._kernel_terms[dtype]  # type: ignore[attr-defined]
         out = np.empty(len(z))
         for start in range(0, len(z), _CHUNK):
             block = z[start : start + _CHUNK]
@@ -355,8 +360,9 @@ def train_jfc(
         )
     else:
         x_tr, y_tr, x_te, y_te = x, y, None, None
-    scaler = StandardScaler().fit(features(x_tr, feature_mode))
-    z_tr = scaler.transform(features(x_tr, feature_mode))
+    f_tr = features(x_tr, feature_mode)
+    scaler = StandardScaler().fit(f_tr)
+    z_tr = scaler.transform(f_tr)
     cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     say = progress or (lambda _msg: None)
     say(
