@@ -88,6 +88,15 @@ def register(commands: Any) -> None:
     jfc.add_argument("--batch", type=int, default=10_000, help="points per timed query")
     jfc.add_argument("--json", action="store_true", help="end with one JSON object of results")
     jfc.set_defaults(handler=run_jfc)
+    pia = sub.add_parser("pia", help="robust jump selection: PIA time and optimality gap")
+    pia.add_argument("--trials", type=int, default=20, help="random crossings")
+    pia.add_argument("--seed", type=int, default=0, help="seed of the crossings")
+    pia.add_argument("--repeats", type=int, default=5, help="timed searches per crossing")
+    pia.add_argument(
+        "--no-dense", action="store_true", help="skip the dense-grid check (timing only)"
+    )
+    pia.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    pia.set_defaults(handler=run_pia)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -195,4 +204,19 @@ def run_jfc(args: argparse.Namespace) -> int:
     print(format_jfc(results))
     if args.json:
         print(json.dumps(results))
+    return 0
+
+
+def run_pia(args: argparse.Namespace) -> int:
+    from omnijump.bench.pia import bench_pia, format_pia
+    from omnijump.errors import InvalidInputError
+
+    for flag, value, low in (("--trials", args.trials, 1), ("--repeats", args.repeats, 1)):
+        if value < low:
+            raise InvalidInputError(flag, value, f"an integer >= {low}")
+    results = bench_pia(args.trials, args.seed, args.repeats, dense=not args.no_dense)
+    print(format_pia(results))
+    if args.json:
+        rows = results.pop("rows")
+        print(json.dumps({**results, "rows": rows}))
     return 0

@@ -76,6 +76,21 @@ def register(commands: Any) -> None:
     rep.add_argument("--json", action="store_true", help="end with one JSON object")
     rep.set_defaults(handler=run_report)
 
+    fld = sub.add_parser(
+        "field",
+        help="the classifier's boundary as a signed distance field, for the robust selection",
+    )
+    fld.add_argument("--out", type=Path, required=True, help="field file to write (.npz)")
+    fld.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
+    fld.add_argument(
+        "--sigma-d-m", type=float, default=0.03, help="one sigma of distance noise (m)"
+    )
+    fld.add_argument(
+        "--sigma-yaw-rad", type=float, default=0.0872664626, help="one sigma of yaw noise (rad)"
+    )
+    fld.add_argument("--json", action="store_true", help="end with one JSON object")
+    fld.set_defaults(handler=run_field)
+
     ws = commands.add_parser("warmstart", help="learned warm starts of the jump optimisation")
     wsub = ws.add_subparsers(title="actions", metavar="ACTION", required=True)
     wtrain = wsub.add_parser(
@@ -199,6 +214,41 @@ def run_report(args: argparse.Namespace) -> int:
     print(f"classifier report: {summary['report']}")
     if args.json:
         print(json.dumps(summary))
+    return 0
+
+
+def run_field(args: argparse.Namespace) -> int:
+    import sys
+    import time
+
+    from omnijump.learn.jfc import JFC
+    from omnijump.robust import ProcessNoise, build_field
+
+    if args.out.suffix != ".npz":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    noise = ProcessNoise(args.sigma_d_m, args.sigma_yaw_rad)
+    model = JFC.load(args.model)
+    t0 = time.perf_counter()
+
+    def progress(done: int, total: int) -> None:
+        rate = done / max(time.perf_counter() - t0, 1e-9)
+        print(
+            f"\r  {done}/{total} height slices, {rate:.2f}/s, ETA {(total - done) / rate:.0f} s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    field = build_field(model, noise, progress=progress)
+    print(file=sys.stderr)
+    path = field.save(args.out)
+    shape = " x ".join(str(a.n) for a in field.axes)
+    print(
+        f"distance field {shape} ({noise.as_dict()}) "
+        f"in {field.metadata['build_time_s']:.1f} s: {path}"
+    )
+    if args.json:
+        print(json.dumps({"out": str(path), "shape": [a.n for a in field.axes], **field.metadata}))
     return 0
 
 

@@ -191,3 +191,134 @@ def _noise(args: argparse.Namespace) -> Any:
         raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
     scales = (noise.pos_along_m, noise.yaw_rad, noise.vel_mps, noise.friction_frac)
     return noise if any((*scales, noise.motor_strength_frac)) else None
+
+
+EXIT_NO_JUMP = 3
+
+
+def register_select(commands: Any) -> None:
+    """``omnijump jump select``: reached through ``main``, which routes ``jump select`` here
+    (``jump`` itself takes the five parameters as required options, not a sub-command)."""
+    from omnijump.robust.select import SELECTION_METHODS
+
+    parser = commands.add_parser(
+        "jump-select",
+        help="the most robust jump across one edge of a terrain (also: jump select)",
+        description="Build J_T at a crossing, intersect it with the classifier's J_P and "
+        "choose a jump in J_FA (default: its pole of inaccessibility). Exit code 0 with a "
+        "jump, 3 when the method finds none (J_FA empty), 2 for bad input.",
+    )
+    parser.add_argument("input", type=Path, help="a scene (.yaml), height map (.npz) or cloud")
+    parser.add_argument("--edge", type=int, required=True, help="edge index (terrain segment)")
+    parser.add_argument(
+        "--crossing", default=None, help="x,y of the crossing point on the edge (default: middle)"
+    )
+    parser.add_argument("--method", choices=SELECTION_METHODS, default="pia")
+    parser.add_argument("--seed", type=int, default=0, help="seed of random-feasible")
+    parser.add_argument(
+        "--margin-m", type=float, default=None, help="footprint margin (default 0.02 m)"
+    )
+    parser.add_argument(
+        "--tolerance-sigma", type=float, default=None, help="PIA optimality tolerance (0.05)"
+    )
+    parser.add_argument("--out", type=Path, default=None, help="draw the slices (.png)")
+    parser.add_argument(
+        "--field",
+        type=Path,
+        default=None,
+        help="classifier distance field (default: shipped; see classifier field)",
+    )
+    parser.add_argument(
+        "--resolution", type=float, default=0.02, help="cell size (m) for scenes and clouds"
+    )
+    parser.add_argument("--json", action="store_true", help="end with one JSON object")
+    parser.set_defaults(handler=run_select)
+
+
+def parse_xy(text: str, flag: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 2 or not all(abs(v) < 1e6 for v in values):
+        raise InvalidInputError(flag, text, "two numbers x,y (m), e.g. 1.1,0.14")
+    return values[0], values[1]
+
+
+def run_select(args: argparse.Namespace) -> int:
+    import math
+
+    from omnijump.robust import (
+        DEFAULT_MARGIN_M,
+        DEFAULT_TOLERANCE_SIGMA,
+        FeasibleField,
+        JumpSelector,
+    )
+    from omnijump.robust.terrain_set import crossing_on_edge
+    from omnijump.terrain.heightmap import check_resolution
+    from omnijump.terrain.segment import segment
+    from omnijump.terrain.sources import load_source
+
+    if args.out is not None and args.out.suffix.lower() != ".png":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
+    point = None if args.crossing is None else parse_xy(args.crossing, "--crossing")
+    source = load_source(args.input, check_resolution(args.resolution, "--resolution"))
+    terrain = segment(source.heightmap)
+    if not (0 <= args.edge < len(terrain.edges)) or terrain.edges[args.edge].to_surface is None:
+        jumpable = [i for i, e in enumerate(terrain.edges) if e.to_surface is not None]
+        raise InvalidInputError(
+            "--edge",
+            args.edge,
+            f"the index of an edge between two surfaces: {jumpable} (see omnijump terrain segment)",
+        )
+    crossing = crossing_on_edge(terrain, args.edge, point)
+    selector = JumpSelector(
+        FeasibleField.load(args.field),
+        margin_m=DEFAULT_MARGIN_M if args.margin_m is None else args.margin_m,
+        tolerance_sigma=DEFAULT_TOLERANCE_SIGMA
+        if args.tolerance_sigma is None
+        else args.tolerance_sigma,
+    )
+    sel = selector.select(terrain, crossing, args.method, seed=args.seed)
+    e = crossing.edge
+    print(
+        f"edge {args.edge}: surface {e.from_surface} ({crossing.takeoff_height_m:+.3f} m) -> "
+        f"surface {e.to_surface} ({crossing.landing_height_m:+.3f} m), h_obs "
+        f"{crossing.h_obs_m:.3f} m, crossing at ({crossing.point_world_m[0]:.3f}, "
+        f"{crossing.point_world_m[1]:.3f})"
+    )
+    t = sel.timings_s
+    line = f"J_T {t['terrain_set'] * 1e3:.1f} ms, J_FA {t['feasible_set'] * 1e3:.1f} ms"
+    if sel.search is not None:
+        s = sel.search
+        line += (
+            f", search {s.time_s * 1e3:.1f} ms ({s.boxes} boxes, proven within "
+            f"{max(s.gap_sigma, 0.0):.3f} of {s.tolerance_sigma:g} sigma)"
+        )
+    print(line)
+    if sel.params is None:
+        print(f"no jump ({args.method}): {sel.reason}")
+    else:
+        p = sel.params
+        poses = sel.poses_world()
+        assert poses is not None
+        print(
+            f"jump ({args.method}): d_i {p.d_i_m:.3f} m, "
+            f"psi_i {math.degrees(p.psi_i_rad):+.1f} deg, "
+            f"d_f {p.d_f_m:.3f} m, psi_f {math.degrees(p.psi_f_rad):+.1f} deg; margin "
+            f"{sel.gamma_sigma:.2f} sigma (1 sigma = {selector.noise.sigma_d_m * 100:g} cm, "
+            f"{math.degrees(selector.noise.sigma_yaw_rad):g} deg)"
+        )
+        for name, pose in zip(("take-off", "landing"), poses, strict=True):
+            print(
+                f"  {name:8s} CoM ({pose[0]:.3f}, {pose[1]:.3f}) m, "
+                f"yaw {math.degrees(pose[2]):+.1f} deg"
+            )
+    if args.out is not None:
+        from omnijump.viz.pia_plot import plot_selection
+
+        print(f"slices: {plot_selection(sel, terrain, args.out)}")
+    if args.json:
+        print(json.dumps(sel.to_dict()))
+    return 0 if sel.found else EXIT_NO_JUMP

@@ -30,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.register(commands)
     robot.register(commands)
     jump.register(commands)
+    jump.register_select(commands)
     bench.register(commands)
     terrain.register(commands)
     dataset.register(commands)
@@ -39,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the CLI; exits 0 on success, 1 when a self-check fails, 2 on a user error."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # ``jump`` takes the five jump parameters as required options, so ``jump select`` is
+    # its own parser under another name.
+    if argv[:2] == ["jump", "select"]:
+        argv = ["jump-select", *argv[2:]]
     args = build_parser().parse_args(argv)
     try:
         code = int(args.handler(args))

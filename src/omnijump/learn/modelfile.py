@@ -52,6 +52,7 @@ class ModelFile:
 SHIPPED_FILES = {
     "jfc": "jfc.npz",
     "warmstart": "warmstart.npz",
+    "jfc_field": "jfc_field.npz",
     "train_rows": "jump_dataset_seed0.parquet",
     "test_rows": "jump_dataset_seed1.parquet",
 }

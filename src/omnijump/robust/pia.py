@@ -1,0 +1,394 @@
+"""J_FA = J_P ∩ J_T at one crossing, and its pole of inaccessibility (paper Sections IV-C, VI-D).
+
+For a point inside both sets, the distance to the boundary of the intersection is the
+smallest of the distances to the boundaries of the parts: the signed distance of J_FA is
+``F(x) = min(P(x), T_takeoff(d_i, psi_i), T_landing(d_f, psi_f), T_sweep(psi_i, psi_f),
+B(x))`` with P the classifier's field at this h_obs (`physical`), the T terms the terrain's
+(`terrain_set`) and B the distance to the faces of the parameter box the classifier was
+trained on. Everything is in sigmas of process noise, so max F = gamma is the number of
+sigmas of tracking error the best jump tolerates.
+
+`pia_search` finds max F by branch and bound, in the manner of polylabel (Garcia-Castellanos
+and Lombardo 2007) but with exact bounds instead of a Lipschitz estimate. Every term is a
+piecewise-multilinear interpolant on a grid, and the maximum of such a function over a box is
+known: over blocks of whole grid cells it is the largest corner value, read from a max
+pyramid; within a cell it is at a corner of the box (`Grid.max_over_boxes`). The min of the
+terms' maxima bounds F over the box from above; F at the box's centre bounds max F from
+below. Boxes whose bound cannot beat the best value by more than the tolerance are dropped,
+the others split (blocks into 16; boxes inside a cell in two, across the longest side among the
+axes of the parts whose maximum over the box is not yet close to their value at its centre),
+until none is left. The result is then within the
+tolerance of the global maximum of F (the tests compare it with a dense grid).
+
+If no box can reach zero margin, J_FA is empty (to within the tolerance: a set whose best
+point clears the boundary by less than the tolerance counts as empty).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from omnijump.errors import InvalidInputError
+from omnijump.robust.grid import (
+    Axis,
+    FloatArray,
+    Grid,
+    ProcessNoise,
+    cell_max,
+    max_pyramid,
+)
+from omnijump.robust.physical import PhysicalSlice
+from omnijump.robust.terrain_set import TerrainSet
+
+DEFAULT_TOLERANCE_SIGMA = 0.05
+_MAX_SUBCELL_SPLITS = 160  # 40 halvings per axis
+# Pattern-search moves: along each axis, and along each diagonal of the 4-cube.
+_DIRECTIONS = np.concatenate(
+    [
+        np.vstack([np.eye(4), -np.eye(4)]),
+        0.5 * np.array(np.meshgrid(*[[-1.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T,
+    ]
+)
+
+
+@dataclass(frozen=True)
+class FeasibleActionSet:
+    """J_FA at one crossing; either part may be left out (J_T alone, J_P alone)."""
+
+    axes: tuple[Axis, Axis, Axis, Axis]  # the block structure: the classifier field's grid
+    h_obs_m: float
+    physical: PhysicalSlice | None
+    terrain: TerrainSet | None
+    box_lo: FloatArray  # parameter ranges of the free parameters
+    box_hi: FloatArray
+    noise: ProcessNoise
+    _terrain_pyramids: list[tuple[Grid, int, list[NDArray[np.float64]]]] = field(
+        default_factory=list, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        if self.physical is not None and self.physical.axes != self.axes:
+            raise InvalidInputError("physical", "axes", "the same grid as the set's axes")
+        if self.terrain is not None:
+            for g in self.terrain.terms:
+                offsets = set()
+                for ax, d in zip(g.axes, g.dims, strict=True):
+                    base = self.axes[d]
+                    ratio = (ax.n - 1) / (base.n - 1)
+                    if not (ratio in (1.0, 2.0) and ax.lo == base.lo and ax.hi == base.hi):
+                        raise InvalidInputError(
+                            f"terrain grid axis {ax.name}",
+                            (ax.lo, ax.hi, ax.n),
+                            f"the grid ({base.lo}, {base.hi}, {base.n}) or one twice as fine",
+                        )
+                    offsets.add(int(ratio) - 1)
+                if len(offsets) != 1:
+                    raise InvalidInputError("terrain grid", g.dims, "one refinement on both axes")
+                # Level k of the classifier's blocks is level k + 1 of a twice finer grid.
+                self._terrain_pyramids.append(
+                    (g, offsets.pop(), max_pyramid(cell_max(g.values), -np.inf))
+                )
+
+    @property
+    def sigmas(self) -> FloatArray:
+        return self.noise.sigmas()
+
+    def parts(self, x: FloatArray) -> dict[str, FloatArray]:
+        """Each part's signed distance (sigmas) at points ``x`` (n, 4)."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        out: dict[str, FloatArray] = {"box": box_distance(x, self.box_lo, self.box_hi, self.sigmas)}
+        if self.physical is not None:
+            out["physical"] = self.physical(x)
+        if self.terrain is not None:
+            for name, g in zip(("takeoff", "landing", "sweep"), self.terrain.terms, strict=True):
+                out[name] = g(x)
+        return out
+
+    def value(self, x: FloatArray) -> FloatArray:
+        """Signed distance (sigmas) of points (n, 4) to the boundary of the set."""
+        return np.asarray(np.min(np.stack(list(self.parts(x).values())), axis=0))
+
+    # ------------------------------------------------------------ bounds
+    def _box_max(self, lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """Exact maximum of the box term over boxes: it is a min of per-axis functions."""
+        blo, bhi = self.box_lo, self.box_hi
+        mid = 0.5 * (blo + bhi)
+        f_lo = np.minimum(lo - blo, bhi - lo)
+        f_hi = np.minimum(hi - blo, bhi - hi)
+        per_axis = np.where((lo <= mid) & (mid <= hi), 0.5 * (bhi - blo), np.maximum(f_lo, f_hi))
+        return np.asarray(np.min(per_axis / self.sigmas, axis=1))
+
+    def block_bound(self, level: int, blocks: NDArray[np.intp]) -> FloatArray:
+        """Upper bound of F over blocks (n, 4) of 2^level classifier-grid cells per axis."""
+        lo, hi = self.block_extent(level, blocks)
+        bound = self._box_max(lo, hi)
+        if self.physical is not None:
+            np.minimum(bound, self.physical.block_max(level, tuple(blocks.T)), out=bound)
+        for g, offset, pyr in self._terrain_pyramids:
+            a, b = g.dims
+            # Past its top level a pyramid's single block holds the maximum of everything.
+            lvl = pyr[min(level + offset, len(pyr) - 1)]
+            ia = np.minimum(blocks[:, a], lvl.shape[0] - 1)
+            ib = np.minimum(blocks[:, b], lvl.shape[1] - 1)
+            np.minimum(bound, lvl[ia, ib], out=bound)
+        return bound
+
+    def box_bound(
+        self, lo: FloatArray, hi: FloatArray, tolerance: float
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """Upper bound of F over boxes within one classifier-grid cell along each axis, F at
+        their centres, and per box the axes worth splitting (n, 4): those of the parts whose
+        maximum over the box still exceeds their value at its centre by more than a quarter
+        of the tolerance (splitting elsewhere cannot close the gap)."""
+        mid = 0.5 * (lo + hi)
+        box_max = self._box_max(lo, hi)
+        box_mid = box_distance(mid, self.box_lo, self.box_hi, self.sigmas)
+        bound = box_max.copy()
+        centre = box_mid.copy()
+        useful = np.zeros(lo.shape, dtype=bool)
+        useful |= (box_max - box_mid > 0.25 * tolerance)[:, None]
+        parts: list[tuple[FloatArray, FloatArray, tuple[int, ...]]] = []
+        if self.physical is not None:
+            p_max, p_mid = self.physical.box_max_and_centre(lo, hi)
+            parts.append((p_max, p_mid, (0, 1, 2, 3)))
+        for g, _, _ in self._terrain_pyramids:
+            parts.append((g.max_over_boxes(lo, hi), g(mid), g.dims))
+        for p_max, p_mid, dims in parts:
+            np.minimum(bound, p_max, out=bound)
+            np.minimum(centre, p_mid, out=centre)
+            gap = p_max - p_mid > 0.25 * tolerance
+            for d in dims:
+                useful[:, d] |= gap
+        return bound, centre, useful
+
+    def block_extent(self, level: int, blocks: NDArray[np.intp]) -> tuple[FloatArray, FloatArray]:
+        size = 1 << level
+        lo = np.empty(blocks.shape)
+        hi = np.empty(blocks.shape)
+        for k, ax in enumerate(self.axes):
+            lo[:, k] = ax.lo + blocks[:, k] * size * ax.step
+            hi[:, k] = np.minimum(ax.lo + (blocks[:, k] + 1) * size * ax.step, ax.hi)
+        return lo, hi
+
+    def cells_of(self, x: FloatArray) -> NDArray[np.intp]:
+        """Index of the classifier-grid cell holding each coordinate of ``x`` (4,)."""
+        return np.array(
+            [
+                min(max(math.floor((x[k] - ax.lo) / ax.step), 0), ax.n - 2)
+                for k, ax in enumerate(self.axes)
+            ]
+        )
+
+
+def box_distance(x: FloatArray, lo: FloatArray, hi: FloatArray, sigmas: FloatArray) -> FloatArray:
+    """Signed distance (sigmas) of points (n, k) to the faces of the box [lo, hi]."""
+    return np.asarray(np.min(np.minimum(x - lo, hi - x) / sigmas, axis=1))
+
+
+@dataclass(frozen=True)
+class PiaResult:
+    """The pole of inaccessibility of a set over a domain, or the finding that it is empty."""
+
+    x: FloatArray | None  # (d_i, psi_i, d_f, psi_f), None when empty
+    gamma_sigma: float  # F at x: its distance to the boundary (negative: outside)
+    upper_bound_sigma: float  # proven: no point of the domain has F above this
+    tolerance_sigma: float
+    empty: bool
+    boxes: int  # bounds evaluated
+    time_s: float
+
+    @property
+    def gap_sigma(self) -> float:
+        return self.upper_bound_sigma - self.gamma_sigma
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "x": None if self.x is None else [round(float(v), 6) for v in self.x],
+            "gamma_sigma": round(self.gamma_sigma, 4),
+            "upper_bound_sigma": round(self.upper_bound_sigma, 4),
+            "tolerance_sigma": self.tolerance_sigma,
+            "empty": self.empty,
+            "boxes": self.boxes,
+            "time_s": round(self.time_s, 6),
+        }
+
+
+def pia_search(
+    fa: FeasibleActionSet,
+    domain_lo: FloatArray | None = None,
+    domain_hi: FloatArray | None = None,
+    tolerance_sigma: float = DEFAULT_TOLERANCE_SIGMA,
+) -> PiaResult:
+    """The point of the domain (default: the parameter box) furthest inside ``fa``.
+
+    The domain may be degenerate along axes (lo == hi), e.g. psi_i = psi_f = 0 for
+    sagittal jumps. See the module docstring for the method and its guarantee.
+    """
+    if not (math.isfinite(tolerance_sigma) and tolerance_sigma > 0):
+        raise InvalidInputError("tolerance_sigma", tolerance_sigma, "a positive number")
+    t0 = time.perf_counter()
+    dlo = np.array(fa.box_lo if domain_lo is None else domain_lo, dtype=float)
+    dhi = np.array(fa.box_hi if domain_hi is None else domain_hi, dtype=float)
+    if dlo.shape != (4,) or dhi.shape != (4,) or np.any(dlo > dhi):
+        raise InvalidInputError("domain", (dlo.tolist(), dhi.tolist()), "4 lows <= 4 highs")
+    dlo = np.maximum(dlo, fa.box_lo)
+    dhi = np.minimum(dhi, fa.box_hi)
+    if np.any(dlo > dhi):  # the domain lies outside the parameter ranges: nothing to find
+        return PiaResult(
+            None, -math.inf, -math.inf, tolerance_sigma, True, 0, time.perf_counter() - t0
+        )
+    cell_lo, cell_hi = fa.cells_of(dlo), fa.cells_of(dhi)
+    top = max(math.ceil(math.log2(max(ax.n - 1, 1))) for ax in fa.axes)
+    best = -math.inf
+    best_x = 0.5 * (dlo + dhi)
+    pruned_max = -math.inf
+    boxes = 0
+
+    def consider(points: FloatArray, f: FloatArray | None = None, polish: int = 0) -> None:
+        """Raise the incumbent from these points, polishing the ``polish`` best of them:
+        a better value to beat early lets far fewer boxes survive (the bounds stay exact)."""
+        nonlocal best, best_x
+        f = fa.value(points) if f is None else f
+        order = np.argsort(-f)[: max(polish, 1)]
+        xs, fs = points[order], f[order]
+        if polish and fs[0] > best - 1.0:
+            xs, fs = _polish(fa, xs, fs, dlo, dhi, tolerance_sigma)
+        i = int(np.argmax(fs))
+        if fs[i] > best:
+            best, best_x = float(fs[i]), xs[i].copy()
+
+    def threshold() -> float:
+        return max(best, 0.0) + tolerance_sigma
+
+    # Blocks of 2^level cells, from one block down to single cells.
+    ranges = [np.arange(cell_lo[k] >> top, (cell_hi[k] >> top) + 1) for k in range(4)]
+    blocks = np.stack(np.meshgrid(*ranges, indexing="ij"), axis=-1).reshape(-1, 4)
+    for level in range(top, -1, -1):
+        bound = fa.block_bound(level, blocks)
+        lo, hi = fa.block_extent(level, blocks)
+        consider(np.clip(0.5 * (lo + hi), dlo, dhi), polish=4 if level == 1 else 0)
+        boxes += len(blocks)
+        keep = bound > threshold()
+        if (~keep).any():
+            pruned_max = max(pruned_max, float(bound[~keep].max()))
+        blocks = blocks[keep]
+        if not len(blocks):
+            break
+        if level > 0:
+            blocks = _children(blocks, level - 1, cell_lo, cell_hi)
+    # Within cells: boxes clipped to the domain, halved across their longest side (in
+    # sigmas) until none can beat the best value found by more than the tolerance.
+    if len(blocks):
+        lo, hi = fa.block_extent(0, blocks)
+        lo, hi = np.maximum(lo, dlo), np.minimum(hi, dhi)
+        for _ in range(_MAX_SUBCELL_SPLITS):
+            bound, centre, binding = fa.box_bound(lo, hi, tolerance_sigma)
+            consider(0.5 * (lo + hi), centre, polish=1)
+            boxes += len(lo)
+            keep = bound > threshold()
+            if (~keep).any():
+                pruned_max = max(pruned_max, float(bound[~keep].max()))
+            lo, hi, binding = lo[keep], hi[keep], binding[keep]
+            if not len(lo):
+                break
+            lo, hi = _halve_longest(lo, hi, fa.sigmas, binding)
+        else:  # the splits ran out (boxes far below the tolerance): what is left bounds the rest
+            pruned_max = max(pruned_max, float(fa.box_bound(lo, hi, tolerance_sigma)[0].max()))
+    upper = max(best, pruned_max)
+    empty = best < 0.0
+    return PiaResult(
+        None if empty else best_x,
+        best,
+        upper,
+        tolerance_sigma,
+        empty,
+        boxes,
+        time.perf_counter() - t0,
+    )
+
+
+def _children(
+    blocks: NDArray[np.intp], level: int, cell_lo: NDArray[np.intp], cell_hi: NDArray[np.intp]
+) -> NDArray[np.intp]:
+    """The 16 sub-blocks at ``level`` of each block, those overlapping the domain."""
+    offsets = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
+    kids = (2 * blocks[:, None, :] + offsets[None, :, :]).reshape(-1, 4)
+    ok = np.all((kids >= (cell_lo >> level)) & (kids <= (cell_hi >> level)), axis=1)
+    out: NDArray[np.intp] = kids[ok]
+    return out
+
+
+def _halve_longest(
+    lo: FloatArray, hi: FloatArray, sigmas: FloatArray, allowed: NDArray[np.bool_]
+) -> tuple[FloatArray, FloatArray]:
+    """Split each box in two across its longest side (in sigmas) among the ``allowed`` axes;
+    across its longest side overall when those have no extent."""
+    width = (hi - lo) / sigmas
+    pick = np.where(allowed, width, -1.0)
+    k = np.argmax(pick, axis=1)
+    flat = pick[np.arange(len(lo)), k] <= 0
+    k[flat] = np.argmax(width[flat], axis=1)
+    rows = np.arange(len(lo))
+    mid = 0.5 * (lo[rows, k] + hi[rows, k])
+    a_hi = hi.copy()
+    a_hi[rows, k] = mid
+    b_lo = lo.copy()
+    b_lo[rows, k] = mid
+    return np.concatenate([lo, b_lo]), np.concatenate([a_hi, hi])
+
+
+def _polish(
+    fa: FeasibleActionSet,
+    starts: FloatArray,
+    values: FloatArray,
+    dlo: FloatArray,
+    dhi: FloatArray,
+    tol: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Pattern search (axis and diagonal moves) from several points at once, with steps
+    halving from half a sigma down to the tolerance: better incumbents, cheaply."""
+    x, f = starts.copy(), values.copy()
+    sig = fa.sigmas
+    step = 0.5
+    while step >= tol:
+        for _ in range(2):
+            cand = np.clip(x[:, None, :] + step * _DIRECTIONS[None] * sig, dlo, dhi)
+            fc = fa.value(cand.reshape(-1, 4)).reshape(len(x), -1)
+            j = np.argmax(fc, axis=1)
+            better = fc[np.arange(len(x)), j] > f
+            if not better.any():
+                break
+            x[better] = cand[better, j[better]]
+            f[better] = fc[better, j[better]]
+        step *= 0.5
+    return x, f
+
+
+def dense_grid_max(
+    fa: FeasibleActionSet,
+    points_per_axis: tuple[int, int, int, int] = (26, 81, 26, 89),
+    domain_lo: FloatArray | None = None,
+    domain_hi: FloatArray | None = None,
+) -> tuple[float, FloatArray]:
+    """Brute force: the largest F on a dense grid over the domain (the test oracle)."""
+    dlo = np.array(fa.box_lo if domain_lo is None else domain_lo, dtype=float)
+    dhi = np.array(fa.box_hi if domain_hi is None else domain_hi, dtype=float)
+    axes = [
+        np.linspace(a, b, n if b > a else 1)
+        for a, b, n in zip(dlo, dhi, points_per_axis, strict=True)
+    ]
+    best, best_x = -math.inf, dlo
+    # Slab by slab along d_i to keep memory small.
+    for d_i in axes[0]:
+        g = np.stack(np.meshgrid([d_i], *axes[1:], indexing="ij"), axis=-1).reshape(-1, 4)
+        f = fa.value(g)
+        i = int(np.argmax(f))
+        if f[i] > best:
+            best, best_x = float(f[i]), g[i]
+    return best, best_x

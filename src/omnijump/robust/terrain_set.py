@@ -1,0 +1,331 @@
+"""J_T, the terrain set: the jump parameters whose take-off, landing and crossing are clear.
+
+A jump crosses one edge at one crossing point; in the crossing's jump frame (origin at the
+point, +x along the edge normal out of the take-off surface, `JumpFrame`) the take-off CoM is
+(-d_i, 0) at yaw psi_i and the landing CoM (+d_f, 0) at yaw psi_f, and h_obs is the landing
+surface's height minus the take-off surface's. Three conditions make a jump collision-free:
+
+- **take-off** (d_i, psi_i): the standing footprint (`ROBOT_FOOTPRINT_HALF_M`, the 0.44 m x
+  0.27 m rectangle about the CoM that covers the trunk and the stance feet) grown by
+  ``margin_m`` (default 2 cm) lies on cells of the take-off surface;
+- **landing** (d_f, psi_f): the grown footprint lies on cells of the landing surface;
+- **sweep** (psi_i, psi_f): when the CoM passes over the edge the body overhangs both sides,
+  turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
+  must be clear of everything taller than the landing surface (a wall beside the landing
+  spot, the side of a nook) at **every** yaw in between. The flight before and after the
+  crossing lies over the two surfaces the take-off and landing checks cleared.
+
+Each condition is a clearance in metres (how far the grown footprint stays inside the
+allowed cells) sampled on a grid of its two parameters, then turned into a signed distance
+in sigmas of process noise (`grid.signed_distance`). The clearance of a footprint is the
+smallest signed distance to a disallowed cell over points sampled across the rectangle every
+3 cm or less, minus the sampling's covering radius, so a sample grid can never step over a
+disallowed cell. J_T is the product of the three sets with the box of parameter ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from omnijump.errors import InvalidInputError
+from omnijump.robust.grid import Axis, FloatArray, Grid, ProcessNoise, signed_distance
+from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
+from omnijump.terrain.sigmoid_fit import JumpFrame
+from omnijump.terrain.surfaces import Edge, Terrain
+
+DEFAULT_MARGIN_M = 0.02
+SAMPLE_SPACING_M = 0.03
+CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """Where a jump crosses an edge: the edge, the point, its frame and the two heights."""
+
+    edge_index: int
+    edge: Edge
+    at: float  # fraction along the edge, 0 at its start
+    frame: JumpFrame
+    takeoff_height_m: float
+    landing_height_m: float
+
+    @property
+    def h_obs_m(self) -> float:
+        return self.landing_height_m - self.takeoff_height_m
+
+    @property
+    def point_world_m(self) -> tuple[float, float]:
+        return self.frame.origin_world_m
+
+    def poses_world(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Take-off and landing CoM poses (n, 3: x, y, yaw) of parameter rows (n, 4)."""
+        x = np.atleast_2d(x)
+        cx, cy = self.frame.origin_world_m
+        c, s = math.cos(self.frame.yaw_rad), math.sin(self.frame.yaw_rad)
+        d_i, psi_i, d_f, psi_f = x.T
+        takeoff = np.column_stack([cx - d_i * c, cy - d_i * s, self.frame.yaw_rad + psi_i])
+        landing = np.column_stack([cx + d_f * c, cy + d_f * s, self.frame.yaw_rad + psi_f])
+        return takeoff, landing
+
+
+def crossing_on_edge(
+    terrain: Terrain, edge_index: int, point_world_m: tuple[float, float] | None = None
+) -> Crossing:
+    """The crossing of edge ``edge_index`` nearest ``point_world_m`` (default: its middle)."""
+    if not (0 <= edge_index < len(terrain.edges)):
+        raise InvalidInputError("edge", edge_index, f"an edge index in 0..{len(terrain.edges) - 1}")
+    edge = terrain.edges[edge_index]
+    if edge.to_surface is None:
+        raise InvalidInputError(
+            "edge", edge_index, "an edge between two surfaces (this one is a wall)"
+        )
+    p0 = np.asarray(edge.start_world_m)
+    p1 = np.asarray(edge.end_world_m)
+    if point_world_m is None:
+        at = 0.5
+    else:
+        p = np.asarray(point_world_m, dtype=float)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError("crossing", point_world_m, "two finite numbers x,y")
+        seg = p1 - p0
+        t = float(np.clip((p - p0) @ seg / max(float(seg @ seg), 1e-12), 0.0, 1.0))
+        off = float(np.linalg.norm(p0 + t * seg - p))
+        if off > CROSSING_TOLERANCE_M:
+            raise InvalidInputError(
+                "crossing",
+                tuple(point_world_m),
+                f"a point within {CROSSING_TOLERANCE_M} m of edge {edge_index} "
+                f"({_fmt(edge.start_world_m)} to {_fmt(edge.end_world_m)}); it is {off:.2f} m off",
+            )
+        at = t
+    h0 = terrain.surface(edge.from_surface).height_m
+    h1 = terrain.surface(edge.to_surface).height_m
+    return Crossing(edge_index, edge, at, JumpFrame.from_edge(edge, h0, at), h0, h1)
+
+
+def _fmt(p: tuple[float, float]) -> str:
+    return f"({p[0]:.2f}, {p[1]:.2f})"
+
+
+def footprint_samples(margin_m: float, interior: bool = True) -> tuple[FloatArray, float]:
+    """Points across the grown footprint (body frame) and the radius they cover.
+
+    ``interior=False``: the rectangle's outline only. That suffices where no disallowed
+    region lies wholly inside the allowed one (no islands): a footprint whose outline lies
+    in the allowed region then encloses only allowed cells.
+    """
+    hx, hy = ROBOT_FOOTPRINT_HALF_M
+    hx += margin_m
+    hy += margin_m
+    nx = math.ceil(2 * hx / SAMPLE_SPACING_M) + 1
+    ny = math.ceil(2 * hy / SAMPLE_SPACING_M) + 1
+    u, v = np.meshgrid(np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny), indexing="ij")
+    keep = np.ones(u.shape, dtype=bool)
+    if not interior:
+        keep[1:-1, 1:-1] = False
+        # On the outline a sample covers half a spacing along it.
+        cover = 0.5 * max(2 * hx / (nx - 1), 2 * hy / (ny - 1))
+    else:
+        cover = 0.5 * math.hypot(2 * hx / (nx - 1), 2 * hy / (ny - 1))
+    return np.column_stack([u[keep], v[keep]]), cover
+
+
+def has_islands(allowed: NDArray[np.bool_]) -> bool:
+    """Whether some disallowed region is enclosed by allowed cells (touches no border)."""
+    labels, n = ndimage.label(~allowed)
+    if n == 0:
+        return False
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    return bool(n > np.count_nonzero(border > 0))
+
+
+@dataclass(frozen=True)
+class ClearanceMap:
+    """Signed distance (m) to the nearest disallowed cell, on a window of the height map."""
+
+    values_m: NDArray[np.float64]  # rows y, columns x, at cell centres
+    x0_m: float  # centre of column 0
+    y0_m: float  # centre of row 0
+    res_m: float
+
+    @classmethod
+    def from_mask(
+        cls, allowed: NDArray[np.bool_], x0_m: float, y0_m: float, res_m: float
+    ) -> ClearanceMap:
+        if allowed.all():
+            values = np.full(allowed.shape, 10.0)
+        elif not allowed.any():
+            values = np.full(allowed.shape, -10.0)
+        else:
+            inside = ndimage.distance_transform_edt(allowed) * res_m
+            outside = ndimage.distance_transform_edt(~allowed) * res_m
+            # Centre-to-centre distances; the boundary between cells lies half a cell closer.
+            values = np.where(allowed, inside - 0.5 * res_m, -(outside - 0.5 * res_m))
+        return cls(values, x0_m, y0_m, res_m)
+
+    def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
+        """Bilinear interpolation; beyond the window, the value at its border."""
+        ny, nx = self.values_m.shape
+        tx = np.clip((x_m - self.x0_m) / self.res_m, 0.0, nx - 1.0)
+        ty = np.clip((y_m - self.y0_m) / self.res_m, 0.0, ny - 1.0)
+        j = np.minimum(tx.astype(np.intp), nx - 2)
+        i = np.minimum(ty.astype(np.intp), ny - 2)
+        fx = tx - j
+        fy = ty - i
+        v = self.values_m
+        out: FloatArray = (1 - fy) * ((1 - fx) * v[i, j] + fx * v[i, j + 1]) + fy * (
+            (1 - fx) * v[i + 1, j] + fx * v[i + 1, j + 1]
+        )
+        return out
+
+    def footprint_clearance(
+        self, poses: FloatArray, samples: FloatArray, cover_m: float
+    ) -> FloatArray:
+        """Clearance (m) of the footprint at each pose (n, 3): >= 0 means it fits."""
+        c = np.cos(poses[:, 2])[:, None]
+        s = np.sin(poses[:, 2])[:, None]
+        px = poses[:, 0:1] + c * samples[None, :, 0] - s * samples[None, :, 1]
+        py = poses[:, 1:2] + s * samples[None, :, 0] + c * samples[None, :, 1]
+        out: FloatArray = self(px, py).min(axis=1) - cover_m
+        return out
+
+
+def _window(
+    terrain: Terrain, crossing: Crossing, radius_m: float
+) -> tuple[slice, slice, NDArray[np.bool_]]:
+    """Rows and columns of the map within ``radius_m`` of the crossing (a square window),
+    padded where it leaves the map; the mask says which window cells are on the map."""
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    cx, cy = crossing.point_world_m
+    ny, nx = hm.shape
+    j0 = math.floor((cx - radius_m - hm.origin_m[0]) / res)
+    i0 = math.floor((cy - radius_m - hm.origin_m[1]) / res)
+    n = math.ceil(2 * radius_m / res) + 1
+    rows = slice(i0, i0 + n)
+    cols = slice(j0, j0 + n)
+    ii = np.arange(i0, i0 + n)[:, None]
+    jj = np.arange(j0, j0 + n)[None, :]
+    on_map = (ii >= 0) & (ii < ny) & (jj >= 0) & (jj < nx)
+    return rows, cols, on_map
+
+
+def _crop(
+    arr: NDArray[Any], rows: slice, cols: slice, on_map: NDArray[np.bool_], fill: float
+) -> NDArray[Any]:
+    ny, nx = arr.shape
+    out = np.full(on_map.shape, fill, dtype=arr.dtype)
+    ii = np.clip(np.arange(rows.start, rows.stop), 0, ny - 1)
+    jj = np.clip(np.arange(cols.start, cols.stop), 0, nx - 1)
+    out[...] = arr[np.ix_(ii, jj)]
+    out[~on_map] = fill
+    return out
+
+
+@dataclass(frozen=True)
+class TerrainSet:
+    """J_T of one crossing: three signed-distance grids (sigmas) and the parameter box."""
+
+    crossing: Crossing
+    takeoff: Grid  # over (d_i, psi_i): dims (0, 1)
+    landing: Grid  # over (d_f, psi_f): dims (2, 3)
+    sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
+    takeoff_clearance_m: NDArray[np.float64]  # the clearances behind the grids (for plots)
+    landing_clearance_m: NDArray[np.float64]
+    sweep_clearance_m: NDArray[np.float64]
+    margin_m: float
+    noise: ProcessNoise
+
+    @property
+    def terms(self) -> tuple[Grid, ...]:
+        return (self.takeoff, self.landing, self.sweep)
+
+
+def build_terrain_set(
+    terrain: Terrain,
+    crossing: Crossing,
+    axes: tuple[Axis, Axis, Axis, Axis],
+    noise: ProcessNoise | None = None,
+    margin_m: float = DEFAULT_MARGIN_M,
+) -> TerrainSet:
+    """J_T on ``axes`` (d_i, psi_i, d_f, psi_f), in the grids' parameter units."""
+    noise = noise or ProcessNoise()
+    if not (math.isfinite(margin_m) and 0.0 <= margin_m <= 0.2):
+        raise InvalidInputError("margin_m", margin_m, "a footprint margin in [0, 0.2] m")
+    ax_di, ax_pi, ax_df, ax_pf = axes
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    full, full_cover = footprint_samples(margin_m)
+    reach = max(ax_di.hi, ax_df.hi) + float(np.max(np.hypot(full[:, 0], full[:, 1]))) + 2 * res
+    rows, cols, on_map = _window(terrain, crossing, reach)
+    labels = _crop(terrain.labels, rows, cols, on_map, -3)
+    heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
+    x0 = hm.origin_m[0] + (cols.start + 0.5) * res
+    y0 = hm.origin_m[1] + (rows.start + 0.5) * res
+    edge = crossing.edge
+    outline, outline_cover = footprint_samples(margin_m, interior=False)
+    masks = {
+        "takeoff": labels == edge.from_surface,
+        "landing": labels == edge.to_surface,
+        # Over the edge the body is above the landing surface: anything taller is in the way.
+        "sweep": heights <= crossing.landing_height_m + STEP_TOLERANCE_M,
+    }
+    maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
+    pts = {
+        k: (full, full_cover) if has_islands(m) else (outline, outline_cover)
+        for k, m in masks.items()
+    }
+    fr = crossing.frame
+    c, s = math.cos(fr.yaw_rad), math.sin(fr.yaw_rad)
+    ox, oy = fr.origin_world_m
+
+    def side(d_axis: Axis, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
+        d, psi = np.meshgrid(d_axis.points(), yaw_axis.points(), indexing="ij")
+        poses = np.column_stack(
+            [ox + sign * d.ravel() * c, oy + sign * d.ravel() * s, fr.yaw_rad + psi.ravel()]
+        )
+        return maps[which].footprint_clearance(poses, *pts[which]).reshape(d.shape)
+
+    takeoff_c = side(ax_di, ax_pi, -1.0, "takeoff")
+    landing_c = side(ax_df, ax_pf, +1.0, "landing")
+    # The sweep: the clearance at the crossing point for each yaw on a grid holding both
+    # yaw axes' points, then the least clearance over every yaw between psi_i and psi_f.
+    step = min(ax_pi.step, ax_pf.step)
+    lo = min(ax_pi.lo, ax_pf.lo)
+    hi = max(ax_pi.hi, ax_pf.hi)
+    yaws = np.arange(lo, hi + 0.5 * step, step)
+    at_edge = np.column_stack([np.full(len(yaws), ox), np.full(len(yaws), oy), fr.yaw_rad + yaws])
+    g = maps["sweep"].footprint_clearance(at_edge, *pts["sweep"])
+    ki = np.clip(np.rint((ax_pi.points() - lo) / step).astype(int), 0, len(yaws) - 1)
+    kf = np.clip(np.rint((ax_pf.points() - lo) / step).astype(int), 0, len(yaws) - 1)
+    sweep_c = np.empty((ax_pi.n, ax_pf.n))
+    for a, k in enumerate(ki):
+        right = np.minimum.accumulate(g[k:])  # min over yaws k..k+j
+        left = np.minimum.accumulate(g[k::-1])  # min over yaws k-j..k
+        sweep_c[a] = np.where(
+            kf >= k,
+            right[np.clip(kf - k, 0, len(right) - 1)],
+            left[np.clip(k - kf, 0, len(left) - 1)],
+        )
+
+    def grid(vals: NDArray[np.float64], ax: tuple[Axis, Axis], dims: tuple[int, int]) -> Grid:
+        steps = tuple(a.step / noise.sigma(a.name) for a in ax)
+        return Grid(ax, dims, signed_distance(vals, 0.0, steps).astype(np.float64))
+
+    return TerrainSet(
+        crossing=crossing,
+        takeoff=grid(takeoff_c, (ax_di, ax_pi), (0, 1)),
+        landing=grid(landing_c, (ax_df, ax_pf), (2, 3)),
+        sweep=grid(sweep_c, (ax_pi, ax_pf), (1, 3)),
+        takeoff_clearance_m=takeoff_c,
+        landing_clearance_m=landing_c,
+        sweep_clearance_m=sweep_c,
+        margin_m=margin_m,
+        noise=noise,
+    )
