@@ -52,8 +52,10 @@ def random_crossing_scene(rng: np.random.Generator) -> tuple[Scene, float]:
         x, y = world(0.5 * depth, off + math.copysign(0.1, off))
         boxes.append(Box((x, y, 0.3 + 0.5 * h), (depth, 0.2, 0.6 + h), yaw))
     bounds = Bounds((-2.0, 2.0), (-2.0, 2.0))
-    sx, sy = world(-0.3, 0.0)
-    return Scene("bench-pia", tuple(boxes), Pose2(sx, sy, yaw), bounds), yaw + math.pi
+    # The robot waits side-on just before the edge: clear of a corridor wall 0.35 m away.
+    sx, sy = world(-0.2, 0.0)
+    start = Pose2(sx, sy, yaw + math.pi / 2)
+    return Scene("bench-pia", tuple(boxes), start, bounds), yaw + math.pi
 
 
 def _pick_edge(terrain: Terrain, normal_yaw: float) -> int | None:

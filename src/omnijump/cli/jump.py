@@ -219,7 +219,10 @@ def register_select(commands: Any) -> None:
         "--margin-m", type=float, default=None, help="footprint margin (default 0.02 m)"
     )
     parser.add_argument(
-        "--tolerance-sigma", type=float, default=None, help="PIA optimality tolerance (0.05)"
+        "--tolerance-sigma",
+        type=float,
+        default=None,
+        help="PIA optimality tolerance in sigmas (default 0.1)",
     )
     parser.add_argument("--out", type=Path, default=None, help="draw the slices (.png)")
     parser.add_argument(

@@ -148,13 +148,53 @@ class Grid:
             g = axis.lo + above * axis.step
             mid = np.where((g < b) & (g > a), g, a)
             per_axis.append((a, mid, b))
-        best: FloatArray = np.full(len(lo), -np.inf)
-        pts = np.array(lo, dtype=float)
-        for choice in itertools.product(range(3), repeat=len(self.axes)):
-            for k, dim in enumerate(self.dims):
-                pts[:, dim] = per_axis[k][choice[k]]
-            np.maximum(best, self(pts), out=best)
+        # All 3^k candidate points of all boxes in one interpolation (one call, not 3^k).
+        n, k = len(lo), len(self.axes)
+        choices = np.array(list(itertools.product(range(3), repeat=k)))  # (3^k, k)
+        pts = np.repeat(np.asarray(lo, dtype=float)[None], len(choices), axis=0)  # (3^k, n, 4)
+        for j, dim in enumerate(self.dims):
+            options = np.stack(per_axis[j])  # (3, n)
+            pts[:, :, dim] = options[choices[:, j]]
+        best: FloatArray = self(pts.reshape(-1, lo.shape[1])).reshape(len(choices), n).max(axis=0)
         return best
+
+
+def cell_box_max_and_centre(
+    grids: tuple[Grid, ...], weights: tuple[float, ...], lo: FloatArray, hi: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Exact maximum of ``sum_i weights[i] grids[i]`` (grids on one layout) over boxes (n, 4)
+    that each lie within one grid cell, and its value at their centres.
+
+    The function is multilinear on a cell, so its maximum over a box inside the cell is at
+    one of the box's 2^k corners. The cell's 2^k values are gathered once and interpolated
+    axis by axis to {low end, middle, high end} of the box: 3^k values, 2^k of them corners.
+    """
+    g0 = grids[0]
+    lo_ax, step, _, top_cell, _, offsets, strides = g0._layout  # type: ignore[attr-defined]
+    k = len(g0.axes)
+    n = len(lo)
+    a, b = lo[:, g0.dims], hi[:, g0.dims]
+    mid = 0.5 * (a + b)
+    cell = np.clip(np.floor((mid - lo_ax) / step), 0, top_cell).astype(np.intp)
+    origin = lo_ax + cell * step
+    fr = np.stack([a - origin, mid - origin, b - origin], axis=2) / step[None, :, None]
+    index = (cell @ strides)[:, None] + offsets[None, :]
+    values = np.zeros((n, 1 << k))
+    for g, w in zip(grids, weights, strict=True):
+        if w > 0:
+            values += (w * g.scale) * g.values.reshape(-1)[index]
+    # Corner c has bit j set when it is the upper end of axis j; in C order the most
+    # significant bit comes first, so axis j is dimension k - j of ``c``.
+    c = values.reshape((n,) + (2,) * k)
+    for j in range(k):
+        dim = k - j
+        v0 = np.expand_dims(np.take(c, 0, axis=dim), -1)
+        v1 = np.expand_dims(np.take(c, 1, axis=dim), -1)
+        f = fr[:, j, :].reshape((n,) + (1,) * (k - 1) + (3,))
+        c = np.moveaxis(v0 + f * (v1 - v0), -1, dim)
+    corners = c[(slice(None),) + (slice(None, None, 2),) * k].reshape(n, -1)
+    centre: FloatArray = c[(slice(None),) + (1,) * k]
+    return corners.max(axis=1), centre
 
 
 def cell_max(values: NDArray[Any]) -> NDArray[Any]:

@@ -48,6 +48,7 @@ from omnijump.robust.grid import (
     FloatArray,
     Grid,
     ProcessNoise,
+    cell_box_max_and_centre,
     cell_max,
     max_pyramid,
     signed_distance,
@@ -149,46 +150,8 @@ class PhysicalSlice:
 
     def box_max_and_centre(self, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Exact maximum over boxes (n, 4) that each lie within one grid cell, and the value
-        at their centres.
-
-        The blend is multilinear on a cell, so its maximum over a box inside the cell is at
-        one of the box's 16 corners. The cell's 16 values are gathered once and interpolated
-        axis by axis to {low end, middle, high end}: 81 values per box, 16 of them corners.
-        """
-        axes = self.axes
-        n = len(lo)
-        g0 = self.grids[0]
-        strides = [s // g0.values.itemsize for s in g0.values.strides]
-        mid = 0.5 * (lo + hi)
-        base = np.zeros(n, dtype=np.intp)
-        fracs = []
-        for k, ax in enumerate(axes):
-            cell = np.clip(np.floor((mid[:, k] - ax.lo) / ax.step), 0, ax.n - 2).astype(np.intp)
-            base += cell * strides[k]
-            origin = ax.lo + cell * ax.step
-            fracs.append(
-                np.stack([(lo[:, k] - origin), (mid[:, k] - origin), (hi[:, k] - origin)], axis=1)
-                / ax.step
-            )
-        offs = np.array(
-            [sum(((c >> k) & 1) * strides[k] for k in range(4)) for c in range(16)], dtype=np.intp
-        )
-        # Corner c has bit k set when it is the upper end of axis k: reshape to axes (3,2,1,0).
-        values = np.zeros((n, 16))
-        for g, w in zip(self.grids, self.weights, strict=True):
-            if w > 0:
-                values += w * g.values.reshape(-1)[base[:, None] + offs[None, :]]
-        c = values.reshape(n, 2, 2, 2, 2) * QUANTUM_SIGMA  # [n, bit3, bit2, bit1, bit0]
-        for k in range(4):  # interpolate along axis k, which is dimension 4 - k of ``c``
-            dim = 4 - k
-            v0 = np.take(c, 0, axis=dim)
-            v1 = np.take(c, 1, axis=dim)
-            f = fracs[k].reshape((n,) + (1,) * (c.ndim - 2) + (3,))
-            v0 = np.expand_dims(v0, -1)
-            v1 = np.expand_dims(v1, -1)
-            c = np.moveaxis(v0 + f * (v1 - v0), -1, dim)
-        corners = c[:, ::2, ::2, ::2, ::2].reshape(n, -1)
-        return corners.max(axis=1), c[:, 1, 1, 1, 1]
+        at their centres (`grid.cell_box_max_and_centre`)."""
+        return cell_box_max_and_centre(self.grids, self.weights, lo, hi)
 
     def block_max(self, level: int, index: tuple[NDArray[np.intp], ...]) -> FloatArray:
         """Upper bound over blocks of 2^level grid cells per axis (block indices per axis)."""

@@ -40,13 +40,14 @@ from omnijump.robust.grid import (
     FloatArray,
     Grid,
     ProcessNoise,
+    cell_box_max_and_centre,
     cell_max,
     max_pyramid,
 )
 from omnijump.robust.physical import PhysicalSlice
 from omnijump.robust.terrain_set import TerrainSet
 
-DEFAULT_TOLERANCE_SIGMA = 0.05
+DEFAULT_TOLERANCE_SIGMA = 0.1  # 3 mm or 0.5 deg: below the fields' own accuracy (~0.2 sigma)
 _MAX_SUBCELL_SPLITS = 160  # 40 halvings per axis
 # Pattern-search moves: along each axis, and along each diagonal of the 4-cube.
 _DIRECTIONS = np.concatenate(
@@ -157,8 +158,12 @@ class FeasibleActionSet:
         if self.physical is not None:
             p_max, p_mid = self.physical.box_max_and_centre(lo, hi)
             parts.append((p_max, p_mid, (0, 1, 2, 3)))
-        for g, _, _ in self._terrain_pyramids:
-            parts.append((g.max_over_boxes(lo, hi), g(mid), g.dims))
+        for g, offset, _ in self._terrain_pyramids:
+            if offset == 0:  # on the classifier's grid: the box lies within one of its cells
+                t_max, t_mid = cell_box_max_and_centre((g,), (1.0,), lo, hi)
+            else:
+                t_max, t_mid = g.max_over_boxes(lo, hi), g(mid)
+            parts.append((t_max, t_mid, g.dims))
         for p_max, p_mid, dims in parts:
             np.minimum(bound, p_max, out=bound)
             np.minimum(centre, p_mid, out=centre)
@@ -250,14 +255,16 @@ def pia_search(
     pruned_max = -math.inf
     boxes = 0
 
-    def consider(points: FloatArray, f: FloatArray | None = None, polish: int = 0) -> None:
+    def consider(
+        points: FloatArray, f: FloatArray | None = None, polish: int = 0, polish_window: float = 1.0
+    ) -> None:
         """Raise the incumbent from these points, polishing the ``polish`` best of them:
         a better value to beat early lets far fewer boxes survive (the bounds stay exact)."""
         nonlocal best, best_x
         f = fa.value(points) if f is None else f
         order = np.argsort(-f)[: max(polish, 1)]
         xs, fs = points[order], f[order]
-        if polish and fs[0] > best - 1.0:
+        if polish and fs[0] > best - polish_window:
             xs, fs = _polish(fa, xs, fs, dlo, dhi, tolerance_sigma)
         i = int(np.argmax(fs))
         if fs[i] > best:
@@ -289,7 +296,8 @@ def pia_search(
         lo, hi = np.maximum(lo, dlo), np.minimum(hi, dhi)
         for _ in range(_MAX_SUBCELL_SPLITS):
             bound, centre, binding = fa.box_bound(lo, hi, tolerance_sigma)
-            consider(0.5 * (lo + hi), centre, polish=1)
+            # Inside cells, polish only a point that already beats the incumbent.
+            consider(0.5 * (lo + hi), centre, polish=1, polish_window=0.0)
             boxes += len(lo)
             keep = bound > threshold()
             if (~keep).any():
