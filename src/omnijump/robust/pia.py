@@ -49,11 +49,15 @@ from omnijump.robust.terrain_set import TerrainSet
 
 DEFAULT_TOLERANCE_SIGMA = 0.1  # 3 mm or 0.5 deg: below the fields' own accuracy (~0.2 sigma)
 _MAX_SUBCELL_SPLITS = 160  # 40 halvings per axis
-# Pattern-search moves: along each axis, and along each diagonal of the 4-cube.
+# Pattern-search moves: along each axis, along each diagonal of the 4-cube, and 40 fixed
+# random directions: at a kink of the min of several parts the ascent runs along a ridge
+# that no axis or diagonal may follow.
+_RANDOM = np.random.default_rng(20071).normal(size=(40, 4))
 _DIRECTIONS = np.concatenate(
     [
         np.vstack([np.eye(4), -np.eye(4)]),
         0.5 * np.array(np.meshgrid(*[[-1.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T,
+        _RANDOM / np.linalg.norm(_RANDOM, axis=1, keepdims=True),
     ]
 )
 
@@ -279,7 +283,7 @@ def pia_search(
     for level in range(top, -1, -1):
         bound = fa.block_bound(level, blocks)
         lo, hi = fa.block_extent(level, blocks)
-        consider(np.clip(0.5 * (lo + hi), dlo, dhi), polish=4 if level == 1 else 0)
+        consider(np.clip(0.5 * (lo + hi), dlo, dhi), polish=4 if level <= 1 else 0)
         boxes += len(blocks)
         keep = bound > threshold()
         if (~keep).any():
