@@ -1,0 +1,326 @@
+"""The coarse path (paper Section V-B): OMPL's RRT-Connect over the CoM's (x, y).
+
+The path is geometric and uses the paper's relaxed traversability heuristics:
+
+- a **state** (x, y) is valid on a flat surface when a disc of the robot's half width
+  (``relaxed_radius_m``, 0.135 m: the standing footprint's half width, so the robot fits if
+  it walks facing along its path) around it lies on cells of that surface;
+- a **motion** within one surface is a walk: every point along it (every 2 cm) valid on that
+  surface. Across surfaces whose heights differ by at most ``max_walk_step_m`` (4 cm) it is a
+  walk as well, each point valid on its own surface;
+- a motion from surface A to a surface B higher by more than that and at most
+  ``max_jump_height_m`` (the paper's 25 cm) is a **jump** when it crosses one edge from A to B
+  once, its take-off and landing states are valid (collision-free spots), and both lie within
+  the jump's reach of the crossing (d_i, d_f in [0.1, 0.6] m, the classifier's range). The
+  custom `MotionValidator` decides this, not dense state checks along the flight;
+- a **drop** (B lower than A by more than a walk step) is forbidden: the shipped classifier
+  covers h_obs >= 0 only, so no jump down can be judged feasible;
+- crossings the refinement found infeasible (J_FA empty) are forbidden within
+  ``forbid_radius_m`` of the crossing point, so the next coarse path goes elsewhere.
+
+OMPL (PyPI ``ompl`` 2, nanobind) is kept behind this module: the rest of omnijump sees
+`CoarsePath` values.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from omnijump.errors import InvalidInputError
+from omnijump.robot.model import FloatArray
+from omnijump.terrain.surfaces import Terrain
+
+_ompl_quiet = False
+_ompl_seeded: int | None = None
+
+
+def _ompl() -> tuple[Any, Any, Any]:
+    """OMPL's base, geometric and util modules, with its console log turned down."""
+    global _ompl_quiet
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if not _ompl_quiet:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+        _ompl_quiet = True
+    return ob, og, ou
+
+
+@dataclass(frozen=True)
+class CoarseParams:
+    relaxed_radius_m: float = 0.135
+    max_walk_step_m: float = 0.04
+    max_jump_height_m: float = 0.25
+    min_jump_reach_m: float = 0.10
+    max_jump_reach_m: float = 0.60
+    check_step_m: float = 0.02
+    range_m: float = 0.6  # RRT-Connect's extension length
+    forbid_radius_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidInputError(name, value, "a positive number")
+
+
+@dataclass(frozen=True)
+class Forbidden:
+    """A crossing of one edge that the refinement rejected (J_FA empty there)."""
+
+    edge_index: int
+    point_world_m: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class CoarsePath:
+    """Vertices (x, y), the surface under each, and what each segment is."""
+
+    points_world_m: FloatArray  # (n, 2)
+    surfaces: tuple[int, ...]
+    kinds: tuple[str, ...]  # per segment: "walk" or "jump"
+    crossings: tuple[tuple[int, tuple[float, float]] | None, ...]  # per segment: edge, point
+    time_s: float
+
+    @property
+    def jumps(self) -> int:
+        return sum(k == "jump" for k in self.kinds)
+
+    @property
+    def length_m(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.points_world_m, axis=0), axis=1)))
+
+
+class TerrainIndex:
+    """Per-surface clearance fields over the whole map: how far (m) a point lies inside its
+    surface's cells (negative outside), for the validity checks."""
+
+    def __init__(self, terrain: Terrain) -> None:
+        self.terrain = terrain
+        hm = terrain.heightmap
+        self.res = hm.resolution_m
+        self.x0 = hm.origin_m[0] + 0.5 * self.res
+        self.y0 = hm.origin_m[1] + 0.5 * self.res
+        self.labels = terrain.labels
+        self.heights = np.array([s.height_m for s in terrain.surfaces])
+        self._fields: dict[int, NDArray[np.float64]] = {}
+
+    def field(self, sid: int) -> NDArray[np.float64]:
+        if sid not in self._fields:
+            mask = self.labels == sid
+            inside = ndimage.distance_transform_edt(mask) * self.res
+            self._fields[sid] = np.where(mask, inside - 0.5 * self.res, -0.5 * self.res)
+        return self._fields[sid]
+
+    def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
+        """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
+        ny, nx = self.labels.shape
+        j = np.floor((x - self.x0) / self.res + 0.5).astype(np.intp)
+        i = np.floor((y - self.y0) / self.res + 0.5).astype(np.intp)
+        on = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        out = np.full(np.shape(x), -3, dtype=np.intp)
+        out[on] = self.labels[i[on], j[on]]
+        return out
+
+    def clearance(self, sid: int, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Bilinear clearance of points on surface ``sid`` (m)."""
+        f = self.field(sid)
+        ny, nx = f.shape
+        tx = np.clip((x - self.x0) / self.res, 0.0, nx - 1.0)
+        ty = np.clip((y - self.y0) / self.res, 0.0, ny - 1.0)
+        j = np.minimum(tx.astype(np.intp), nx - 2)
+        i = np.minimum(ty.astype(np.intp), ny - 2)
+        fx, fy = tx - j, ty - i
+        out: FloatArray = (1 - fy) * ((1 - fx) * f[i, j] + fx * f[i, j + 1]) + fy * (
+            (1 - fx) * f[i + 1, j] + fx * f[i + 1, j + 1]
+        )
+        return out
+
+    def valid(self, x: FloatArray, y: FloatArray, radius_m: float) -> NDArray[np.bool_]:
+        """Whether the disc of ``radius_m`` about each point lies on the surface under it."""
+        x, y = np.atleast_1d(x), np.atleast_1d(y)
+        sid = self.surface_at(x, y)
+        ok = sid >= 0
+        for s in np.unique(sid[ok]):
+            m = sid == s
+            ok[m] = self.clearance(int(s), x[m], y[m]) >= radius_m
+        return ok
+
+
+@dataclass
+class _Checker:
+    index: TerrainIndex
+    params: CoarseParams
+    forbidden: tuple[Forbidden, ...]
+    checks: int = 0
+    motions: int = 0
+    _edges: dict[tuple[int, int], list[int]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for k, e in enumerate(self.index.terrain.edges):
+            if e.to_surface is not None:
+                self._edges.setdefault((e.from_surface, e.to_surface), []).append(k)
+
+    def state_valid(self, x: float, y: float) -> bool:
+        self.checks += 1
+        return bool(self.index.valid(np.array([x]), np.array([y]), self.params.relaxed_radius_m)[0])
+
+    def classify(
+        self, p0: FloatArray, p1: FloatArray
+    ) -> tuple[str, tuple[int, tuple[float, float]] | None] | None:
+        """ "walk", "jump" (with the edge and crossing point) or None (not allowed)."""
+        self.motions += 1
+        pr = self.params
+        length = float(np.linalg.norm(p1 - p0))
+        n = max(2, math.ceil(length / pr.check_step_m) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
+        sid = self.index.surface_at(pts[:, 0], pts[:, 1])
+        a, b = int(sid[0]), int(sid[-1])
+        if a < 0 or b < 0:
+            return None
+        h = self.index.heights
+        # Walk: every sample valid on its own surface, neighbouring surfaces a step apart.
+        valid = self.index.valid(pts[:, 0], pts[:, 1], pr.relaxed_radius_m)
+        if valid.all():
+            if a == b and (sid == a).all():
+                return ("walk", None)
+            on = sid[sid >= 0]
+            steps = np.abs(np.diff(h[on]))
+            if steps.size == 0 or steps.max() <= pr.max_walk_step_m:
+                return ("walk", None)
+        if a == b:
+            return None
+        dh = h[b] - h[a]
+        if not (pr.max_walk_step_m < dh <= pr.max_jump_height_m):
+            return None  # a drop or too high
+        if not (valid[0] and valid[-1]):
+            return None
+        # One transition: A, then at most the unlabelled band of the step, then B.
+        runs = [int(sid[0])] + [int(v) for u, v in itertools.pairwise(sid) if v != u]
+        if runs not in ([a, b], [a, -1, b]):
+            return None
+        crossing = self._crossing(a, b, p0, p1)
+        if crossing is None:
+            return None
+        k, c = crossing
+        d_i = float(np.linalg.norm(np.asarray(c) - p0))
+        d_f = float(np.linalg.norm(p1 - np.asarray(c)))
+        if not (pr.min_jump_reach_m <= d_i <= pr.max_jump_reach_m):
+            return None
+        if not (pr.min_jump_reach_m <= d_f <= pr.max_jump_reach_m):
+            return None
+        for f in self.forbidden:
+            if f.edge_index == k and math.dist(f.point_world_m, c) < pr.forbid_radius_m:
+                return None
+        return ("jump", crossing)
+
+    def _crossing(
+        self, a: int, b: int, p0: FloatArray, p1: FloatArray
+    ) -> tuple[int, tuple[float, float]] | None:
+        """The edge from A to B the segment p0-p1 crosses, and where (None: none, or it
+        crosses the edge at a shallow angle or past its ends)."""
+        best = None
+        for k in self._edges.get((a, b), []):
+            e = self.index.terrain.edges[k]
+            q0, q1 = np.asarray(e.start_world_m), np.asarray(e.end_world_m)
+            d, f = p1 - p0, q1 - q0
+            den = d[0] * f[1] - d[1] * f[0]
+            if abs(den) < 1e-12:
+                continue
+            w = q0 - p0
+            t = (w[0] * f[1] - w[1] * f[0]) / den
+            u = (w[0] * d[1] - w[1] * d[0]) / den
+            if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+                # The jump runs along the edge normal (the optimiser's frame): the motion
+                # must cross it steeply enough for its ends to be the take-off and landing.
+                n = np.asarray(e.normal_world)
+                if d @ n < 0.7 * np.linalg.norm(d):
+                    continue
+                c = p0 + t * d
+                if best is None or t < best[2]:
+                    best = (k, (float(c[0]), float(c[1])), t)
+        return None if best is None else (best[0], best[1])
+
+
+def plan_coarse(
+    terrain: Terrain,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    params: CoarseParams | None = None,
+    forbidden: tuple[Forbidden, ...] = (),
+    time_limit_s: float = 1.0,
+    seed: int = 0,
+) -> CoarsePath | None:
+    """An RRT-Connect path from start to goal, simplified; None when none was found in time."""
+    ob, og, ou = _ompl()
+    pr = params or CoarseParams()
+    index = TerrainIndex(terrain)
+    checker = _Checker(index, pr, forbidden)
+    for name, p in (("start", start_xy), ("goal", goal_xy)):
+        if not checker.state_valid(*p):
+            raise InvalidInputError(
+                name,
+                tuple(round(v, 3) for v in p),
+                f"a point on a flat surface with {pr.relaxed_radius_m} m of room around it",
+            )
+    t0 = time.perf_counter()
+    x0, x1, y0, y1 = terrain.heightmap.extent_m
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, x0)
+    bounds.setHigh(0, x1)
+    bounds.setLow(1, y0)
+    bounds.setHigh(1, y1)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: checker.state_valid(s[0], s[1]))
+
+    class _Motions(ob.MotionValidator):  # type: ignore[misc,name-defined]
+        def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
+            return checker.classify(np.array([s1[0], s1[1]]), np.array([s2[0], s2[1]])) is not None
+
+    motions = _Motions(si)
+    si.setMotionValidator(motions)
+    si.setup()
+    # OMPL seeds one global generator once per process, before its first random number;
+    # every planner's sampler draws its own seed from it. A process's first plan with a
+    # seed is therefore reproducible, and later plans follow from it deterministically.
+    global _ompl_seeded
+    if _ompl_seeded is None:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL takes 0 as "no seed"
+        _ompl_seeded = int(seed)
+    pdef = ob.ProblemDefinition(si)
+    s, g = si.allocState(), si.allocState()
+    s[0], s[1] = start_xy
+    g[0], g[1] = goal_xy
+    pdef.setStartAndGoalStates(s, g)
+    planner = og.RRTConnect(si)
+    planner.setRange(pr.range_m)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    status = planner.solve(float(time_limit_s))
+    if not pdef.hasExactSolution() or "Exact" not in str(status):
+        return None
+    path = pdef.getSolutionPath()
+    og.PathSimplifier(si).reduceVertices(path)
+    pts = np.array(
+        [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
+    )
+    kinds, crossings = [], []
+    for p, q in itertools.pairwise(pts):
+        c = checker.classify(p, q)
+        if c is None:  # cannot happen: OMPL only joined motions the validator accepted
+            raise RuntimeError("coarse path holds a motion its validator rejects")
+        kinds.append(c[0])
+        crossings.append(c[1])
+    surfaces = tuple(int(v) for v in index.surface_at(pts[:, 0], pts[:, 1]))
+    return CoarsePath(pts, surfaces, tuple(kinds), tuple(crossings), time.perf_counter() - t0)
