@@ -97,6 +97,12 @@ def register(commands: Any) -> None:
     )
     pia.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pia.set_defaults(handler=run_pia)
+    pl = sub.add_parser("planner", help="planning time and success on random terrains")
+    pl.add_argument("--scenes", type=int, default=50, help="random scenes")
+    pl.add_argument("--seed", type=int, default=0, help="seed of the scenes")
+    pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
+    pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    pl.set_defaults(handler=run_planner)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -216,6 +222,17 @@ def run_pia(args: argparse.Namespace) -> int:
             raise InvalidInputError(flag, value, f"an integer >= {low}")
     results = bench_pia(args.trials, args.seed, args.repeats, dense=not args.no_dense)
     print(format_pia(results))
+    if args.json:
+        rows = results.pop("rows")
+        print(json.dumps({**results, "rows": rows}))
+    return 0
+
+
+def run_planner(args: argparse.Namespace) -> int:
+    from omnijump.bench.planner import bench_planner, format_planner
+
+    results = bench_planner(args.scenes, args.seed, args.time_limit_s)
+    print(format_planner(results))
     if args.json:
         rows = results.pop("rows")
         print(json.dumps({**results, "rows": rows}))

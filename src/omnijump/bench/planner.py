@@ -1,0 +1,123 @@
+"""``omnijump bench planner``: planning time and success on random multi-level terrains.
+
+Each scene: the robot starts at the origin facing +x; the goal is on a platform 10 to 25 cm
+high, 3 to 5 m away; between them up to two boxes 5 to 30 cm high (a box over 25 cm cannot
+be jumped onto and is in the way), up to two walls 0.6 m high, and gaps between them. Every
+goal needs at least one jump. A failure is classified by the planner's reason: "no path"
+(unreachable or too high under the planner's rules: the scene has no plan) or "planner"
+(a time-out: a plan may exist that the planner did not find).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from omnijump.bench.common import machine_info
+from omnijump.errors import InvalidInputError
+from omnijump.plan.refine import make_plan
+from omnijump.robust import JumpSelector
+from omnijump.sim.scene import Box
+from omnijump.terrain.heightmap import rasterize_scene
+from omnijump.terrain.scene_file import Bounds, Pose2, Scene
+from omnijump.terrain.segment import segment
+
+
+def random_scene(rng: np.random.Generator, index: int) -> Scene:
+    """One scene (see the module docstring); resampled until the loader accepts it."""
+    while True:
+        gx = float(rng.uniform(3.0, 4.6))
+        gy = float(rng.uniform(-1.0, 1.0))
+        h_goal = float(rng.uniform(0.10, 0.25))
+        yaw_goal = float(rng.uniform(-0.5, 0.5))
+        boxes = [Box((gx, gy, 0.5 * h_goal), (1.2, float(rng.uniform(1.2, 2.4)), h_goal), yaw_goal)]
+        for _ in range(int(rng.integers(0, 3))):
+            h = float(rng.uniform(0.05, 0.30))
+            boxes.append(Box(
+                (float(rng.uniform(1.0, 2.6)), float(rng.uniform(-1.2, 1.2)), 0.5 * h),
+                (float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.5, 1.2)), h),
+                float(rng.uniform(-math.pi, math.pi)),
+            ))  # fmt: skip
+        for _ in range(int(rng.integers(0, 3))):
+            boxes.append(Box(
+                (float(rng.uniform(0.8, 3.0)), float(rng.uniform(-1.5, 1.5)), 0.3),
+                (0.2, float(rng.uniform(0.6, 1.5)), 0.6),
+                float(rng.uniform(-math.pi, math.pi)),
+            ))  # fmt: skip
+        # Platforms must not overlap one another (a height map holds one height per cell).
+        try:
+            scene = Scene(
+                f"random-{index}", tuple(boxes), Pose2(0.0, 0.0, 0.0),
+                Bounds((-1.0, 5.6), (-2.2, 2.2)), Pose2(gx, gy, 0.0),
+            )  # fmt: skip
+        except InvalidInputError:
+            continue
+        return scene
+
+
+def bench_planner(scenes: int = 50, seed: int = 0, time_limit_s: float = 2.0) -> dict[str, Any]:
+    if scenes < 1:
+        raise InvalidInputError("--scenes", scenes, "an integer >= 1")
+    rng = np.random.default_rng(seed)
+    selector = JumpSelector()
+    rows: list[dict[str, Any]] = []
+    for i in range(scenes):
+        scene = random_scene(rng, i)
+        terrain = segment(rasterize_scene(scene))
+        assert scene.goal is not None
+        t0 = time.perf_counter()
+        r = make_plan(
+            terrain, (0.0, 0.0, 0.0), (scene.goal.x_m, scene.goal.y_m), selector, seed=seed + i,
+            time_limit_s=time_limit_s, scene_name=scene.name,
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+        row: dict[str, Any] = {"scene": i, "found": r.found, "time_s": wall, "attempts": r.attempts}
+        if r.plan is not None:
+            check = r.plan.verify(terrain, selector)
+            row.update(jumps=r.plan.jumps, length_m=r.plan.path_length_m, verified=check.ok)
+            if not check.ok:
+                row["problems"] = list(check.problems[:3])
+        else:
+            row["failure"] = "planner" if r.reason.startswith("time-out") else "no path"
+            row["reason"] = r.reason
+        rows.append(row)
+    found = [r for r in rows if r["found"]]
+    solvable = [r for r in rows if r["found"] or r.get("failure") == "planner"]
+    times = [r["time_s"] for r in found]
+    return {
+        "planning_time_median_s": statistics.median(times) if times else None,
+        "planning_time_p95_s": float(np.percentile(times, 95)) if times else None,
+        "success_rate": len(found) / len(solvable) if solvable else None,
+        "scenes": scenes,
+        "found": len(found),
+        "no_path": sum(r.get("failure") == "no path" for r in rows),
+        "planner_failed": sum(r.get("failure") == "planner" for r in rows),
+        "verified": sum(bool(r.get("verified")) for r in found),
+        "jumps_median": statistics.median(r["jumps"] for r in found) if found else None,
+        "time_limit_s": time_limit_s,
+        "seed": seed,
+        "rows": rows,
+        "machine": machine_info(),
+    }
+
+
+def format_planner(r: dict[str, Any]) -> str:
+    m = r["machine"]
+
+    def ms(v: float | None) -> str:
+        return "-" if v is None else f"{v * 1e3:.0f} ms"
+
+    rate = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
+    return "\n".join([
+        f"planner on {r['scenes']} random scenes (seed {r['seed']}): {r['found']} plans, "
+        f"{r['no_path']} with no path by the planner's rules, {r['planner_failed']} time-outs",
+        f"  planning time {ms(r['planning_time_median_s'])} median, {ms(r['planning_time_p95_s'])} "
+        f"p95 (targets <= 25 ms, <= 100 ms); success on solvable scenes {rate} (target >= 98 %)",
+        f"  plans passing Plan.verify: {r['verified']} of {r['found']}; jumps per plan "
+        f"{r['jumps_median']} median",
+        f"  machine: {m['cpu']} ({m['cores']} cores), {m['date_utc']}",
+    ])  # fmt: skip

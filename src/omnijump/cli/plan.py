@@ -1,0 +1,129 @@
+"""``omnijump plan``: a walk-and-jump plan from a start to a goal over a terrain."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from omnijump.errors import InvalidInputError
+
+EXIT_NO_PLAN = 3
+
+
+def register(commands: Any) -> None:
+    from omnijump.plan.refine import JUMP_MODES
+
+    p = commands.add_parser(
+        "plan",
+        help="plan walks and jumps from start to goal (RRT-Connect, robust jumps)",
+        description="Exit code 0 with a plan, 3 when none exists within the limits (the "
+        "reason: unreachable, too high, time-out), 2 for bad input.",
+    )
+    p.add_argument("input", type=Path, help="a scene (.yaml), height map (.npz) or cloud")
+    p.add_argument("--start", default=None, help="x,y,yaw (default: the scene's start)")
+    p.add_argument("--goal", default=None, help="x,y (default: the scene's goal)")
+    p.add_argument("--jumps", choices=JUMP_MODES, default="omni", help="which jumps to allow")
+    p.add_argument(
+        "--selection",
+        choices=("pia", "random-feasible", "terrain-centre"),
+        default="pia",
+        help="how each jump is chosen in J_FA (with --jumps omni)",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--time-limit-s", type=float, default=2.0)
+    p.add_argument("--out", type=Path, required=True, help="plan file to write (.json)")
+    p.add_argument("--plot", type=Path, default=None, help="draw the plan (.png)")
+    p.add_argument("--resolution", type=float, default=0.02, help="cell size (m) for scenes")
+    p.add_argument("--json", action="store_true", help="end with one JSON object")
+    p.set_defaults(handler=run_plan)
+
+
+def _numbers(text: str, flag: str, n: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise InvalidInputError(flag, text, f"{n} comma-separated numbers")
+    return values
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    from omnijump.plan.refine import make_plan
+    from omnijump.robust import JumpSelector
+    from omnijump.terrain.heightmap import check_resolution
+    from omnijump.terrain.segment import segment
+    from omnijump.terrain.sources import load_source
+
+    if args.out.suffix != ".json":
+        raise InvalidInputError("--out", str(args.out), "a file name ending in .json")
+    if args.plot is not None and args.plot.suffix.lower() != ".png":
+        raise InvalidInputError("--plot", str(args.plot), "a file name ending in .png")
+    if not (math.isfinite(args.time_limit_s) and 0 < args.time_limit_s <= 600):
+        raise InvalidInputError("--time-limit-s", args.time_limit_s, "seconds in (0, 600]")
+    source = load_source(args.input, check_resolution(args.resolution, "--resolution"))
+    scene = source.scene
+    if args.start is not None:
+        start = _numbers(args.start, "--start", 3)
+    elif scene is not None:
+        start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
+    else:
+        raise InvalidInputError("--start", None, "x,y,yaw (this input has no start of its own)")
+    goal_yaw = None
+    if args.goal is not None:
+        goal = _numbers(args.goal, "--goal", 2)
+    elif scene is not None and scene.goal is not None:
+        goal = (scene.goal.x_m, scene.goal.y_m)
+        goal_yaw = scene.goal.yaw_rad
+    else:
+        raise InvalidInputError("--goal", None, "x,y (this input has no goal of its own)")
+    terrain = segment(source.heightmap)
+    selector = JumpSelector()
+    name = scene.name if scene is not None else args.input.stem
+    result = make_plan(
+        terrain, (start[0], start[1], start[2]), (goal[0], goal[1]), selector,
+        jumps=args.jumps, selection=args.selection, seed=args.seed,
+        time_limit_s=args.time_limit_s, goal_yaw=goal_yaw, scene_name=name,
+    )  # fmt: skip
+    summary: dict[str, Any] = {
+        "found": result.found,
+        "planning_time_s": round(result.planning_time_s, 5),
+        "attempts": result.attempts,
+        "jumps": None,
+        "path_length_m": None,
+        "reason": result.reason,
+    }
+    if result.plan is None:
+        print(f"no plan ({args.jumps} jumps): {result.reason}")
+        if args.json:
+            print(json.dumps(summary))
+        return EXIT_NO_PLAN
+    plan = result.plan
+    out = plan.save(args.out)
+    summary.update(jumps=plan.jumps, path_length_m=round(plan.path_length_m, 4), out=str(out))
+    print(
+        f"plan: {plan.jumps} jumps, {plan.path_length_m:.2f} m, "
+        f"{result.planning_time_s * 1e3:.0f} ms, {result.attempts} attempts: {out}"
+    )
+    for seg in plan.segments:
+        d = seg.to_dict()
+        if d["type"] == "jump":
+            p = d["params"]
+            print(
+                f"  jump {d['from_surface']} -> {d['to_surface']}: h_obs {p['h_obs_m']:.3f} m, "
+                f"d_i {p['d_i_m']:.3f}, psi_i {math.degrees(p['psi_i_rad']):+.0f} deg, d_f "
+                f"{p['d_f_m']:.3f}, psi_f {math.degrees(p['psi_f_rad']):+.0f} deg, gamma "
+                f"{d['gamma_sigma']:.2f} sigma"
+            )
+        else:
+            print(f"  walk on surface {d['surface']}: {len(d['waypoints'])} waypoints")
+    if args.plot is not None:
+        from omnijump.plan.plot import plot_plan
+
+        print(f"plot: {plot_plan(terrain, plan, args.plot, result.coarse)}")
+    if args.json:
+        print(json.dumps(summary))
+    return 0

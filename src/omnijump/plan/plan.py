@@ -1,0 +1,371 @@
+"""The Plan: walk and jump segments, its versioned JSON file, and an independent check.
+
+```json
+{"omnijump_plan": 1, "scene": "lateral-jump", "start": [0.0, -0.03, 0.0], "goal": [2.0, 0.6],
+ "segments": [
+   {"type": "walk", "surface": 0, "height_m": 0.0, "waypoints": [[0.0, -0.03, 0.0], ...]},
+   {"type": "jump", "from_surface": 0, "to_surface": 1, "edge": [[-0.5, 0.14], [3.5, 0.14]],
+    "params": {"h_obs_m": 0.2, "d_i_m": 0.17, ...}, "takeoff": [x, y, yaw],
+    "landing": [x, y, yaw], "gamma_sigma": 2.1}],
+ "stats": {"planning_time_s": 0.02, "attempts": 1}}
+```
+
+Poses are CoM (x, y, yaw) in the world frame. A walk moves from waypoint to waypoint with
+the yaw turning linearly (the shorter way) along each leg. `Plan.verify` recomputes what a
+plan promises from the terrain alone.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.jump.params import PARAM_NAMES, JumpParams
+from omnijump.robot.model import FloatArray
+from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
+from omnijump.terrain.surfaces import Terrain
+
+PLAN_FORMAT_VERSION = 1
+POSE_TOLERANCE_M = 1e-6
+GOAL_TOLERANCE_M = 0.05
+VERIFY_STEP_M = 0.02
+VERIFY_STEP_RAD = 0.05
+JUMP_POSE_TOLERANCE_M = 0.005
+
+Pose = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class WalkSegment:
+    surface: int
+    height_m: float
+    waypoints: tuple[Pose, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "type": "walk",
+            "surface": self.surface,
+            "height_m": round(self.height_m, 5),
+            "waypoints": [[round(v, 5) for v in w] for w in self.waypoints],
+        }
+
+    @property
+    def length_m(self) -> float:
+        w = np.array(self.waypoints)[:, :2]
+        return float(np.sum(np.linalg.norm(np.diff(w, axis=0), axis=1))) if len(w) > 1 else 0.0
+
+
+@dataclass(frozen=True)
+class JumpSegment:
+    from_surface: int
+    to_surface: int
+    edge: tuple[tuple[float, float], tuple[float, float]]
+    params: JumpParams
+    takeoff: Pose
+    landing: Pose
+    gamma_sigma: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "type": "jump",
+            "from_surface": self.from_surface,
+            "to_surface": self.to_surface,
+            "edge": [[round(v, 5) for v in p] for p in self.edge],
+            "params": {k: round(v, 5) for k, v in self.params.as_dict().items()},
+            "takeoff": [round(v, 5) for v in self.takeoff],
+            "landing": [round(v, 5) for v in self.landing],
+            "gamma_sigma": round(self.gamma_sigma, 4),
+        }
+
+
+Segment = WalkSegment | JumpSegment
+
+
+@dataclass(frozen=True)
+class Verification:
+    ok: bool
+    problems: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: str
+    start: Pose
+    goal: tuple[float, float]
+    segments: tuple[Segment, ...]
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def jumps(self) -> int:
+        return sum(isinstance(s, JumpSegment) for s in self.segments)
+
+    @property
+    def path_length_m(self) -> float:
+        total = 0.0
+        for s in self.segments:
+            if isinstance(s, WalkSegment):
+                total += s.length_m
+            else:
+                total += math.dist(s.takeoff[:2], s.landing[:2])
+        return total
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "omnijump_plan": PLAN_FORMAT_VERSION,
+            "scene": self.scene,
+            "start": [round(v, 5) for v in self.start],
+            "goal": [round(v, 5) for v in self.goal],
+            "segments": [s.to_dict() for s in self.segments],
+            "stats": self.stats,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        out = Path(path)
+        if out.suffix != ".json":
+            raise InvalidInputError("--out", str(out), "a file name ending in .json")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        tmp.replace(out)
+        return out
+
+    @classmethod
+    def load(cls, path: str | Path) -> Plan:
+        src = Path(path)
+        try:
+            data = json.loads(src.read_text())
+        except FileNotFoundError:
+            raise InputFileError(str(src), "file", str(src), "an existing plan file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputFileError(str(src), "file", type(exc).__name__, "a JSON plan") from None
+        return plan_from_dict(data, str(src))
+
+    # ------------------------------------------------------------------ checks
+    def verify(self, terrain: Terrain, selector: Any | None = None) -> Verification:
+        """Recompute the plan's promises from the terrain (and J_FA, given a selector).
+
+        Walks: every waypoint and every point along the legs (2 cm, 0.05 rad apart) keeps the
+        standing footprint on the walk's surface (or surfaces within a walk step of it) and
+        clear of everything else. Jumps: the take-off and landing poses are where the
+        parameters put them across the edge, and, with a selector, the parameters lie in
+        J_FA. Start and goal: the first pose is the start, the last within 5 cm of the goal.
+        """
+        problems: list[str] = []
+        samples, cover = footprint_samples(0.0)
+        pose: Pose | None = None
+        for i, seg in enumerate(self.segments):
+            if isinstance(seg, WalkSegment):
+                if (
+                    pose is not None
+                    and math.dist(pose[:2], seg.waypoints[0][:2]) > POSE_TOLERANCE_M
+                ):
+                    problems.append(f"segment {i}: walk does not start where the last ended")
+                problems += [f"segment {i}: {p}" for p in _check_walk(terrain, seg, samples, cover)]
+                pose = seg.waypoints[-1]
+            else:
+                if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > POSE_TOLERANCE_M:
+                    problems.append(f"segment {i}: jump does not take off where the walk ended")
+                problems += [f"segment {i}: {p}" for p in _check_jump(terrain, seg, selector)]
+                pose = seg.landing
+        if not self.segments:
+            problems.append("no segments")
+        else:
+            first = self.segments[0]
+            p0 = first.waypoints[0] if isinstance(first, WalkSegment) else first.takeoff
+            if math.dist(p0[:2], self.start[:2]) > POSE_TOLERANCE_M:
+                problems.append("the plan does not begin at the start")
+            if pose is not None and math.dist(pose[:2], self.goal) > GOAL_TOLERANCE_M:
+                problems.append(
+                    f"the plan ends {math.dist(pose[:2], self.goal):.3f} m from the goal"
+                )
+        return Verification(not problems, tuple(problems))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
+    """Poses along a walk: every 2 cm and 0.05 rad, yaw turning the shorter way."""
+    out = [np.array(waypoints[0])]
+    for a, b in itertools.pairwise(waypoints):
+        dyaw = _wrap(b[2] - a[2])
+        n = max(
+            1, math.ceil(max(math.dist(a[:2], b[:2]) / VERIFY_STEP_M, abs(dyaw) / VERIFY_STEP_RAD))
+        )
+        t = np.linspace(0, 1, n + 1)[1:]
+        out.append(
+            np.column_stack([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw])
+        )
+    return np.vstack(out)
+
+
+def _check_walk(terrain: Terrain, seg: WalkSegment, samples: FloatArray, cover: float) -> list[str]:
+    if not (0 <= seg.surface < len(terrain.surfaces)):
+        return [f"surface {seg.surface} does not exist"]
+    if len(seg.waypoints) < 1:
+        return ["no waypoints"]
+    h0 = terrain.surfaces[seg.surface].height_m
+    from omnijump.plan.coarse import CoarseParams
+
+    step = CoarseParams().max_walk_step_m
+    allowed_ids = [s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step]
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    cmap = ClearanceMap.from_mask(
+        np.isin(terrain.labels, allowed_ids),
+        hm.origin_m[0] + 0.5 * res,
+        hm.origin_m[1] + 0.5 * res,
+        res,
+    )
+    poses = interpolate_walk(seg.waypoints)
+    clear = cmap.footprint_clearance(poses, samples, cover)
+    bad = np.nonzero(clear < 0)[0]
+    if len(bad):
+        p = poses[bad[0]]
+        return [
+            f"footprint leaves the surface or meets an obstacle at ({p[0]:.3f}, {p[1]:.3f}, "
+            f"{p[2]:.2f} rad), by {-clear[bad[0]]:.3f} m ({len(bad)} of {len(poses)} poses)"
+        ]
+    return []
+
+
+def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> list[str]:
+    out: list[str] = []
+    p = seg.params
+    (x0, y0), (x1, y1) = seg.edge
+    d = np.array([x1 - x0, y1 - y0])
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        return ["degenerate edge"]
+    n = np.array([d[1], -d[0]]) / length
+    # The crossing: where the take-off-to-landing line meets the edge.
+    to = np.array(seg.takeoff[:2])
+    la = np.array(seg.landing[:2])
+    c = to + p.d_i_m * n
+    yaw_n = math.atan2(n[1], n[0])
+    want_to = (c[0] - p.d_i_m * n[0], c[1] - p.d_i_m * n[1], yaw_n + p.psi_i_rad)
+    want_la = (c[0] + p.d_f_m * n[0], c[1] + p.d_f_m * n[1], yaw_n + p.psi_f_rad)
+    if math.dist(want_la[:2], la) > JUMP_POSE_TOLERANCE_M:
+        out.append("landing pose does not match d_i, d_f across the edge normal")
+    if (
+        abs(_wrap(want_to[2] - seg.takeoff[2])) > 1e-3
+        or abs(_wrap(want_la[2] - seg.landing[2])) > 1e-3
+    ):
+        out.append("take-off or landing yaw does not match psi_i, psi_f")
+    t = float((c - np.array([x0, y0])) @ d / length**2)
+    off = float(np.linalg.norm(np.array([x0, y0]) + t * d - c))
+    if not (-1e-6 <= t <= 1 + 1e-6) or off > JUMP_POSE_TOLERANCE_M:
+        out.append("the jump does not cross its edge")
+    hs = [s.height_m for s in terrain.surfaces]
+    if not (0 <= seg.from_surface < len(hs) and 0 <= seg.to_surface < len(hs)):
+        return [*out, "jump names a surface that does not exist"]
+    if abs(hs[seg.to_surface] - hs[seg.from_surface] - p.h_obs_m) > 0.01:
+        out.append("h_obs does not match the two surfaces")
+    if selector is not None and not out:
+        from omnijump.robust.terrain_set import crossing_on_edge
+
+        k = _edge_index(terrain, seg)
+        if k is None:
+            return [*out, "no edge of the terrain between these surfaces matches"]
+        fa = selector.feasible_set(
+            terrain, crossing_on_edge(terrain, k, (float(c[0]), float(c[1])))
+        )
+        x = np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
+        if fa is None or float(fa.value(x)[0]) < -1e-6:
+            out.append("the jump's parameters are not in J_FA")
+    return out
+
+
+def _edge_index(terrain: Terrain, seg: JumpSegment) -> int | None:
+    for k, e in enumerate(terrain.edges):
+        if (
+            e.from_surface == seg.from_surface
+            and e.to_surface == seg.to_surface
+            and math.dist(e.start_world_m, seg.edge[0]) < 1e-3
+            and math.dist(e.end_world_m, seg.edge[1]) < 1e-3
+        ):
+            return k
+    return None
+
+
+def _pose(value: Any, field_name: str, src: str, n: int = 3) -> Any:
+    if not (
+        isinstance(value, list)
+        and len(value) == n
+        and all(isinstance(v, int | float) and math.isfinite(v) for v in value)
+    ):
+        raise InputFileError(src, field_name, value, f"{n} finite numbers")
+    return tuple(float(v) for v in value)
+
+
+def plan_from_dict(data: Any, src: str = "<plan>") -> Plan:
+    if not isinstance(data, dict):
+        raise InputFileError(src, "plan", type(data).__name__, "a JSON object")
+    if data.get("omnijump_plan") != PLAN_FORMAT_VERSION:
+        raise InputFileError(
+            src, "omnijump_plan", data.get("omnijump_plan"), f"version {PLAN_FORMAT_VERSION}"
+        )
+    segs: list[Segment] = []
+    raw = data.get("segments")
+    if not isinstance(raw, list):
+        raise InputFileError(src, "segments", raw, "a list")
+    for i, s in enumerate(raw):
+        f = f"segments[{i}]"
+        if not isinstance(s, dict) or s.get("type") not in ("walk", "jump"):
+            raise InputFileError(
+                src, f"{f}.type", s.get("type") if isinstance(s, dict) else s, "walk or jump"
+            )
+        try:
+            if s["type"] == "walk":
+                wps = s["waypoints"]
+                if not isinstance(wps, list) or not wps:
+                    raise InputFileError(src, f"{f}.waypoints", wps, "a non-empty list of poses")
+                segs.append(
+                    WalkSegment(
+                        int(s["surface"]),
+                        float(s["height_m"]),
+                        tuple(_pose(w, f"{f}.waypoints[{j}]", src) for j, w in enumerate(wps)),
+                    )
+                )
+            else:
+                params = s["params"]
+                if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
+                    raise InputFileError(
+                        src, f"{f}.params", params, f"an object with {', '.join(PARAM_NAMES)}"
+                    )
+                edge = s["edge"]
+                if not isinstance(edge, list) or len(edge) != 2:
+                    raise InputFileError(src, f"{f}.edge", edge, "two points")
+                segs.append(
+                    JumpSegment(
+                        int(s["from_surface"]),
+                        int(s["to_surface"]),
+                        (
+                            _pose(edge[0], f"{f}.edge[0]", src, 2),
+                            _pose(edge[1], f"{f}.edge[1]", src, 2),
+                        ),
+                        JumpParams(**{k: float(params[k]) for k in PARAM_NAMES}),
+                        _pose(s["takeoff"], f"{f}.takeoff", src),
+                        _pose(s["landing"], f"{f}.landing", src),
+                        float(s["gamma_sigma"]),
+                    )
+                )
+        except KeyError as exc:
+            raise InputFileError(src, f"{f}.{exc.args[0]}", None, "a value") from None
+        except (TypeError, ValueError) as exc:
+            raise InputFileError(src, f, str(exc), "numbers where numbers belong") from None
+    return Plan(
+        scene=str(data.get("scene", "")),
+        start=_pose(data.get("start"), "start", src),
+        goal=_pose(data.get("goal"), "goal", src, 2),
+        segments=tuple(segs),
+        stats=dict(data.get("stats") or {}),
+    )

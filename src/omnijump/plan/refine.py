@@ -1,0 +1,296 @@
+"""Refinement (paper Section V-C): the coarse path turned into a walk-and-jump `Plan`.
+
+- Every jump edge of the coarse path becomes a jump by the robust selection at its crossing
+  (the PIA by default; `omnijump.robust`). Of the selected jump and its mirror image (the
+  classifier is left-right symmetric) the one whose take-off heading is nearer the heading
+  the robot arrives with is kept when both have the margin to within the tolerance: a robot
+  walking along a corridor cannot turn round in it.
+- When J_FA is empty at a crossing, the crossing is forbidden and the coarse planner runs
+  again, up to ``max_attempts`` times and within the time limit.
+- Walking vertices are pushed away from the surface's boundary by gradient ascent on its
+  clearance field (a few 1 cm steps while the vertex has less than ``push_target_m`` of room
+  and the legs beside it stay valid); the walk before a jump ends at its take-off pose, the
+  walk after it starts at its landing pose. Waypoint yaws point along the next leg; the last
+  waypoint of a walk takes the take-off (or goal) yaw.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from omnijump.errors import InvalidInputError
+from omnijump.jump.params import JumpParams
+from omnijump.plan.coarse import (
+    CoarseParams,
+    CoarsePath,
+    Forbidden,
+    TerrainIndex,
+    _Checker,
+    plan_coarse,
+)
+from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment
+from omnijump.robust.select import JumpSelection, JumpSelector
+from omnijump.robust.terrain_set import crossing_on_edge
+from omnijump.terrain.surfaces import Terrain
+
+JUMP_MODES = ("omni", "sagittal", "frontal")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    found: bool
+    plan: Plan | None
+    reason: str  # "" when found; else "unreachable", "too high", "time-out" with detail
+    attempts: int
+    planning_time_s: float
+    coarse: tuple[CoarsePath, ...]
+
+
+def _heading(a: np.ndarray, b: np.ndarray, default: float) -> float:
+    d = b - a
+    return math.atan2(d[1], d[0]) if float(np.hypot(*d)) > 1e-9 else default
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _push(index: TerrainIndex, checker: _Checker, pts: np.ndarray, target_m: float) -> np.ndarray:
+    """Move interior vertices up their surface's clearance gradient (1 cm steps)."""
+    out = pts.copy()
+    eps = 0.01
+    for k in range(1, len(out) - 1):
+        sid = int(index.surface_at(out[k : k + 1, 0], out[k : k + 1, 1])[0])
+        if sid < 0:
+            continue
+        for _ in range(10):
+            x, y = out[k]
+            c = index.clearance(sid, np.array([x]), np.array([y]))[0]
+            if c >= target_m:
+                break
+            gx = (index.clearance(sid, np.array([x + eps]), np.array([y]))[0] - c) / eps
+            gy = (index.clearance(sid, np.array([x]), np.array([y + eps]))[0] - c) / eps
+            g = math.hypot(gx, gy)
+            if g < 1e-9:
+                break
+            cand = out[k] + 0.01 * np.array([gx, gy]) / g
+            before, after = out[k - 1], out[k + 1]
+            ok_in = checker.classify(before, cand)
+            ok_out = checker.classify(cand, after)
+            if ok_in is None or ok_out is None or ok_in[0] != "walk" or ok_out[0] != "walk":
+                break
+            out[k] = cand
+    return out
+
+
+def _choose(sel: JumpSelection, arrival_yaw: float, tol: float) -> tuple[JumpParams, float] | None:
+    """The selected jump or its mirror image: the one starting nearer the arrival heading."""
+    if sel.params is None or sel.feasible_set is None:
+        return None
+    p = sel.params
+    frame_yaw = sel.crossing.frame.yaw_rad
+    options = [(p, sel.gamma_sigma)]
+    mirror = p.mirrored()
+    g = float(
+        sel.feasible_set.value(
+            np.array([[mirror.d_i_m, mirror.psi_i_rad, mirror.d_f_m, mirror.psi_f_rad]])
+        )[0]
+    )
+    if g >= sel.gamma_sigma - tol:
+        options.append((mirror, g))
+    return min(options, key=lambda o: abs(_wrap(frame_yaw + o[0].psi_i_rad - arrival_yaw)))
+
+
+def make_plan(
+    terrain: Terrain,
+    start: Pose,
+    goal_xy: tuple[float, float],
+    selector: JumpSelector,
+    *,
+    jumps: str = "omni",
+    selection: str = "pia",
+    seed: int = 0,
+    time_limit_s: float = 2.0,
+    max_attempts: int = 8,
+    goal_yaw: float | None = None,
+    scene_name: str = "",
+    coarse_params: CoarseParams | None = None,
+    push_target_m: float = 0.25,
+) -> PlanResult:
+    if jumps not in JUMP_MODES:
+        raise InvalidInputError("jumps", jumps, f"one of {', '.join(JUMP_MODES)}")
+    if not (math.isfinite(time_limit_s) and time_limit_s > 0):
+        raise InvalidInputError("time_limit_s", time_limit_s, "a positive number of seconds")
+    method = selection if jumps == "omni" else jumps
+    pr = coarse_params or CoarseParams()
+    index = TerrainIndex(terrain)
+    t0 = time.perf_counter()
+    if not index.valid(np.array([start[0]]), np.array([start[1]]), pr.relaxed_radius_m)[0]:
+        raise InvalidInputError(
+            "start",
+            tuple(round(v, 3) for v in start),
+            f"a pose on a flat surface with {pr.relaxed_radius_m} m of room around it",
+        )
+    if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
+        reason = _why_unreachable(terrain, index, goal_xy, pr)
+        return PlanResult(False, None, reason, 0, time.perf_counter() - t0, ())
+    forbidden: list[Forbidden] = []
+    coarse_paths: list[CoarsePath] = []
+    rejected: list[str] = []
+    rejected_geometry: list[str] = []
+    attempt = 0
+    while attempt < max_attempts:
+        attempt += 1
+        left = time_limit_s - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        coarse = plan_coarse(
+            terrain, start[:2], goal_xy, pr, tuple(forbidden), left, seed + attempt - 1
+        )
+        if coarse is None:
+            break
+        coarse_paths.append(coarse)
+        checker = _Checker(index, pr, tuple(forbidden))
+        pts = _push(index, checker, coarse.points_world_m, push_target_m)
+        segments: list[WalkSegment | JumpSegment] = []
+        walk_xy: list[tuple[float, float]] = [(start[0], start[1])]
+        first_yaw = start[2]
+        failed = False
+        for k, kind in enumerate(coarse.kinds):
+            b = (float(pts[k + 1][0]), float(pts[k + 1][1]))
+            if kind == "walk":
+                walk_xy.append(b)
+                continue
+            crossing_k = coarse.crossings[k]
+            assert crossing_k is not None
+            edge_k, point = crossing_k
+            crossing = crossing_on_edge(terrain, edge_k, point)
+            sel = selector.select(terrain, crossing, method, seed=seed)
+            arrival = first_yaw
+            if len(walk_xy) > 1:
+                arrival = _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
+            chosen = _choose(sel, arrival, selector.tolerance_sigma)
+            if chosen is None:
+                forbidden.append(Forbidden(edge_k, point))
+                rejected.append(f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}")
+                failed = True
+                break
+            params, gamma = chosen
+            x = np.array([[params.d_i_m, params.psi_i_rad, params.d_f_m, params.psi_f_rad]])
+            to, la = crossing.poses_world(x)
+            takeoff: Pose = (float(to[0, 0]), float(to[0, 1]), float(to[0, 2]))
+            landing: Pose = (float(la[0, 0]), float(la[0, 1]), float(la[0, 2]))
+            if math.dist(walk_xy[-1], takeoff[:2]) > 1e-9:
+                walk_xy.append(takeoff[:2])
+            segments.append(_walk(index, walk_xy, first_yaw, takeoff[2]))
+            e = crossing.edge
+            assert e.to_surface is not None  # crossings are between surfaces
+            segments.append(
+                JumpSegment(
+                    e.from_surface,
+                    e.to_surface,
+                    (e.start_world_m, e.end_world_m),
+                    params,
+                    takeoff,
+                    landing,
+                    gamma,
+                )
+            )
+            walk_xy = [landing[:2]]
+            first_yaw = landing[2]
+        if failed:
+            continue
+        if math.dist(walk_xy[-1], goal_xy) > 1e-9:
+            walk_xy.append((float(goal_xy[0]), float(goal_xy[1])))
+        last_yaw = goal_yaw
+        if last_yaw is None:
+            last_yaw = (
+                _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
+                if len(walk_xy) > 1
+                else first_yaw
+            )
+        segments.append(_walk(index, walk_xy, first_yaw, last_yaw))
+        # A walk of one waypoint that does not turn is no walk (a jump right at the start).
+        segments = [
+            sg
+            for sg in segments
+            if not (
+                isinstance(sg, WalkSegment) and len(sg.waypoints) == 1 and sg is not segments[-1]
+            )
+        ]
+        candidate = Plan(scene_name, start, goal_xy, tuple(segments))
+        check = candidate.verify(terrain)
+        if not check.ok:  # the relaxed coarse path left too little room: try another one
+            rejected_geometry.append(check.problems[0])
+            continue
+        elapsed = time.perf_counter() - t0
+        plan = Plan(
+            scene_name,
+            start,
+            goal_xy,
+            tuple(segments),
+            {
+                "planning_time_s": round(elapsed, 5),
+                "attempts": attempt,
+                "coarse_time_s": round(sum(c.time_s for c in coarse_paths), 5),
+                "jump_method": method,
+                "seed": seed,
+            },
+        )
+        return PlanResult(True, plan, "", attempt, elapsed, tuple(coarse_paths))
+    elapsed = time.perf_counter() - t0
+    if rejected_geometry and not rejected:
+        reason = (
+            "unreachable: no coarse path left the robot room to walk it ("
+            + rejected_geometry[0]
+            + ")"
+        )
+    elif rejected:
+        reason = (
+            "unreachable: every crossing tried had an empty J_FA (" + "; ".join(rejected[:3]) + ")"
+        )
+    elif elapsed >= time_limit_s:
+        reason = f"time-out: no coarse path within {time_limit_s:g} s"
+    else:
+        reason = _why_unreachable(terrain, index, goal_xy, pr)
+    return PlanResult(False, None, reason, attempt, elapsed, tuple(coarse_paths))
+
+
+def _walk(
+    index: TerrainIndex, xy: list[tuple[float, float]], first_yaw: float, last_yaw: float
+) -> WalkSegment:
+    """Waypoints (x, y, yaw) through ``xy``, from ``first_yaw`` to ``last_yaw``."""
+    # The robot turns in place at each waypoint and walks each leg straight, facing along
+    # it: the footprint then sweeps the leg lengthwise (the coarse path's room is a disc of
+    # the robot's half width), and turns happen where the refinement gave room.
+    poses: list[Pose] = [(float(xy[0][0]), float(xy[0][1]), float(first_yaw))]
+    for i in range(len(xy) - 1):
+        a, b = np.array(xy[i]), np.array(xy[i + 1])
+        heading = _heading(a, b, poses[-1][2])
+        if abs(_wrap(heading - poses[-1][2])) > 1e-9:
+            poses.append((float(a[0]), float(a[1]), heading))
+        poses.append((float(b[0]), float(b[1]), heading))
+    if abs(_wrap(last_yaw - poses[-1][2])) > 1e-9:
+        poses.append((poses[-1][0], poses[-1][1], float(last_yaw)))
+    sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
+    return WalkSegment(sid, float(index.heights[sid]) if sid >= 0 else math.nan, tuple(poses))
+
+
+def _why_unreachable(
+    terrain: Terrain, index: TerrainIndex, goal_xy: tuple[float, float], pr: CoarseParams
+) -> str:
+    sid = int(index.surface_at(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[0])
+    if sid < 0:
+        return "too high: the goal is not on a surface the robot can stand on (an obstacle)"
+    if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
+        return f"unreachable: the goal has less than {pr.relaxed_radius_m} m of room on its surface"
+    ups = [e for e in terrain.edges if e.to_surface == sid]
+    if ups and all(e.height_diff_m > pr.max_jump_height_m for e in ups):
+        return (
+            f"too high: every way onto the goal's surface climbs more than {pr.max_jump_height_m} m"
+        )
+    return "unreachable: no coarse path connects start and goal (drops are not jumped)"

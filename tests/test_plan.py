@@ -1,0 +1,112 @@
+"""Plans: refinement of coarse paths, the JSON file, Plan.verify, and ``omnijump plan``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from tests.test_cli import assert_user_error, run_cli
+
+from omnijump.errors import InputFileError
+from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
+from omnijump.plan.refine import make_plan
+from omnijump.robust import JumpSelector
+from omnijump.terrain import load_scene, rasterize_scene, segment
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+@pytest.fixture(scope="module")
+def selector() -> JumpSelector:
+    return JumpSelector()
+
+
+def plan_scene(name: str, selector: JumpSelector, **kw):
+    sc = load_scene(SCENES / f"{name}.yaml")
+    assert sc.goal is not None
+    t = segment(rasterize_scene(sc))
+    r = make_plan(
+        t, (sc.start.x_m, sc.start.y_m, sc.start.yaw_rad), (sc.goal.x_m, sc.goal.y_m), selector,
+        scene_name=name, **kw,
+    )  # fmt: skip
+    return t, r
+
+
+def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector) -> None:
+    t, r = plan_scene("lateral-jump", selector, seed=0)
+    assert r.found and r.plan is not None
+    plan = r.plan
+    assert plan.jumps == 1
+    check = plan.verify(t, selector)
+    assert check.ok, check.problems
+    jump = next(s for s in plan.segments if isinstance(s, JumpSegment))
+    # Side-on to the platform, facing along the corridor it walked in (world yaw ~0 or ~pi).
+    assert abs(math.sin(jump.takeoff[2])) < 0.3
+    walk_in = plan.segments[0]
+    assert isinstance(walk_in, WalkSegment)
+    assert walk_in.waypoints[-1] == pytest.approx(jump.takeoff)
+    assert jump.gamma_sigma > 0
+
+
+def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:
+    for name in ("lateral-jump", "rotational-jump"):
+        _, r = plan_scene(name, selector, jumps="sagittal", time_limit_s=1.0)
+        assert not r.found and "J_FA" in r.reason
+
+
+def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path) -> None:
+    t, r = plan_scene("rotational-jump", selector, seed=1)
+    assert r.plan is not None
+    path = r.plan.save(tmp_path / "plan.json")
+    back = Plan.load(path)
+    assert back.to_dict() == json.loads(path.read_text())
+    assert back.verify(t, selector).ok
+    data = json.loads(path.read_text())
+    k = next(i for i, s in enumerate(data["segments"]) if s["type"] == "jump")
+    data["segments"][k]["params"]["d_f_m"] += 0.1  # the landing no longer matches
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert not Plan.load(bad).verify(t).ok
+    data = json.loads(path.read_text())
+    data["segments"][0]["waypoints"][-1][1] += 1.0  # walks off its surface
+    bad.write_text(json.dumps(data))
+    assert not Plan.load(bad).verify(t).ok
+    bad.write_text('{"omnijump_plan": 2}')
+    with pytest.raises(InputFileError, match="omnijump_plan"):
+        Plan.load(bad)
+
+
+def test_plan_cli(tmp_path: Path) -> None:
+    out = tmp_path / "plan.json"
+    png = tmp_path / "plan.png"
+    scene = str(SCENES / "lateral-jump.yaml")
+    result = run_cli("plan", scene, "--out", str(out), "--plot", str(png), "--json")
+    assert result.returncode == 0, result.stderr
+    last = json.loads(result.stdout.strip().splitlines()[-1])
+    assert {"found", "planning_time_s", "jumps", "path_length_m", "attempts"} <= set(last)
+    assert last["found"] and last["jumps"] == 1
+    assert json.loads(out.read_text())["omnijump_plan"] == 1
+    assert png.stat().st_size > 10_000
+    none = run_cli("plan", str(SCENES / "unreachable-goal.yaml"), "--out", str(out), "--json")
+    assert none.returncode == 3, none.stderr
+    assert "too high" in json.loads(none.stdout.strip().splitlines()[-1])["reason"]
+    sag = run_cli("plan", scene, "--jumps", "sagittal", "--time-limit-s", "1", "--out", str(out))
+    assert sag.returncode == 3
+
+
+@pytest.mark.parametrize(
+    ("extra", "word"),
+    [
+        (["--out", "p.txt"], "--out"),
+        (["--out", "p.json", "--plot", "p.jpg"], "--plot"),
+        (["--out", "p.json", "--start", "1,2"], "--start"),
+        (["--out", "p.json", "--goal", "a,b"], "--goal"),
+        (["--out", "p.json", "--time-limit-s", "0"], "--time-limit-s"),
+        (["--out", "p.json", "--start", "1.5,-0.4,0"], "start"),  # inside the wall
+    ],
+)
+def test_plan_cli_user_errors(extra: list[str], word: str, tmp_path: Path) -> None:
+    scene = str(SCENES / "lateral-jump.yaml")
+    assert_user_error(run_cli("plan", scene, *extra), word)
