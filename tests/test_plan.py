@@ -110,3 +110,13 @@ def test_plan_cli(tmp_path: Path) -> None:
 def test_plan_cli_user_errors(extra: list[str], word: str, tmp_path: Path) -> None:
     scene = str(SCENES / "lateral-jump.yaml")
     assert_user_error(run_cli("plan", scene, *extra), word)
+
+
+def test_bench_planner_json() -> None:
+    result = run_cli("bench", "planner", "--scenes", "2", "--seed", "0", "--json")
+    assert result.returncode == 0, result.stderr
+    last = json.loads(result.stdout.strip().splitlines()[-1])
+    assert {"planning_time_median_s", "planning_time_p95_s", "success_rate", "scenes"} <= set(last)
+    assert last["scenes"] == 2
+    assert last["verified"] == last["found"]
+    assert_user_error(run_cli("bench", "planner", "--scenes", "0"), "--scenes")

@@ -3,9 +3,11 @@
 Each scene: the robot starts at the origin facing +x; the goal is on a platform 10 to 25 cm
 high, 3 to 5 m away; between them up to two boxes 5 to 30 cm high (a box over 25 cm cannot
 be jumped onto and is in the way), up to two walls 0.6 m high, and gaps between them. Every
-goal needs at least one jump. A failure is classified by the planner's reason: "no path"
-(unreachable or too high under the planner's rules: the scene has no plan) or "planner"
-(a time-out: a plan may exist that the planner did not find).
+goal needs at least one jump. A failure is "no path" when the planner proves before
+searching that none exists under its rules (the goal is on an obstacle, or no chain of walk
+steps and jumps up of at most 25 cm leads to its surface) and "planner" otherwise (a
+time-out, every crossing tried with an empty J_FA, or no refined path that passes
+Plan.verify: a plan may exist that it missed).
 """
 
 from __future__ import annotations
@@ -82,7 +84,10 @@ def bench_planner(scenes: int = 50, seed: int = 0, time_limit_s: float = 2.0) ->
             if not check.ok:
                 row["problems"] = list(check.problems[:3])
         else:
-            row["failure"] = "planner" if r.reason.startswith("time-out") else "no path"
+            # No path exists (by the planner's rules) when the goal is out of reach of every
+            # chain of walks and jumps; anything else is the planner's failure.
+            proven = r.attempts == 0
+            row["failure"] = "no path" if proven else "planner"
             row["reason"] = r.reason
         rows.append(row)
     found = [r for r in rows if r["found"]]
@@ -114,7 +119,8 @@ def format_planner(r: dict[str, Any]) -> str:
     rate = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
     return "\n".join([
         f"planner on {r['scenes']} random scenes (seed {r['seed']}): {r['found']} plans, "
-        f"{r['no_path']} with no path by the planner's rules, {r['planner_failed']} time-outs",
+        f"{r['no_path']} with no path by the planner's rules, "
+        f"{r['planner_failed']} planner failures",
         f"  planning time {ms(r['planning_time_median_s'])} median, {ms(r['planning_time_p95_s'])} "
         f"p95 (targets <= 25 ms, <= 100 ms); success on solvable scenes {rate} (target >= 98 %)",
         f"  plans passing Plan.verify: {r['verified']} of {r['found']}; jumps per plan "

@@ -5,8 +5,12 @@
   classifier is left-right symmetric) the one whose take-off heading is nearer the heading
   the robot arrives with is kept when both have the margin to within the tolerance: a robot
   walking along a corridor cannot turn round in it.
-- When J_FA is empty at a crossing, the crossing is forbidden and the coarse planner runs
-  again, up to ``max_attempts`` times and within the time limit.
+- When J_FA is empty at a crossing, two points of the same edge nearer its middle are tried
+  (near an edge's end there is often no room to land); when all three are empty the
+  crossing is forbidden and the coarse planner runs again, up to ``max_attempts`` times and
+  within the time limit. Every plan returned has passed `Plan.verify`'s geometric checks;
+  a refined path that fails them (the relaxed coarse footprint is a disc, the verified one
+  the full rectangle) is dropped and the coarse planner tries again.
 - Walking vertices are pushed away from the surface's boundary by gradient ascent on its
   clearance field (a few 1 cm steps while the vertex has less than ``push_target_m`` of room
   and the legs beside it stay valid); the walk before a jump ends at its take-off pose, the
@@ -115,7 +119,7 @@ def make_plan(
     selection: str = "pia",
     seed: int = 0,
     time_limit_s: float = 2.0,
-    max_attempts: int = 8,
+    max_attempts: int = 24,
     goal_yaw: float | None = None,
     scene_name: str = "",
     coarse_params: CoarseParams | None = None,
@@ -136,6 +140,11 @@ def make_plan(
             f"a pose on a flat surface with {pr.relaxed_radius_m} m of room around it",
         )
     if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
+        reason = _why_unreachable(terrain, index, goal_xy, pr)
+        return PlanResult(False, None, reason, 0, time.perf_counter() - t0, ())
+    s_start = int(index.surface_at(np.array([start[0]]), np.array([start[1]]))[0])
+    s_goal = int(index.surface_at(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[0])
+    if s_goal not in reachable_surfaces(terrain, s_start, pr):
         reason = _why_unreachable(terrain, index, goal_xy, pr)
         return PlanResult(False, None, reason, 0, time.perf_counter() - t0, ())
     forbidden: list[Forbidden] = []
@@ -168,12 +177,17 @@ def make_plan(
             crossing_k = coarse.crossings[k]
             assert crossing_k is not None
             edge_k, point = crossing_k
-            crossing = crossing_on_edge(terrain, edge_k, point)
-            sel = selector.select(terrain, crossing, method, seed=seed)
             arrival = first_yaw
             if len(walk_xy) > 1:
                 arrival = _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
-            chosen = _choose(sel, arrival, selector.tolerance_sigma)
+            # The coarse crossing, else points of the same edge towards its middle (a
+            # crossing near an edge's end often leaves no room to land).
+            for at in _slides(terrain, edge_k, point):
+                crossing = crossing_on_edge(terrain, edge_k, at)
+                sel = selector.select(terrain, crossing, method, seed=seed)
+                chosen = _choose(sel, arrival, selector.tolerance_sigma)
+                if chosen is not None:
+                    break
             if chosen is None:
                 forbidden.append(Forbidden(edge_k, point))
                 rejected.append(f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}")
@@ -260,6 +274,19 @@ def make_plan(
     return PlanResult(False, None, reason, attempt, elapsed, tuple(coarse_paths))
 
 
+def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[tuple[float, float]]:
+    """The crossing point, then 40 % and 100 % of the way to the edge's middle."""
+    e = terrain.edges[edge_k]
+    mid = np.asarray(e.midpoint_world_m)
+    p = np.asarray(point)
+    out = [point]
+    for f in (0.4, 1.0):
+        q = p + f * (mid - p)
+        if float(np.linalg.norm(q - p)) > 0.05:
+            out.append((float(q[0]), float(q[1])))
+    return out
+
+
 def _walk(
     index: TerrainIndex, xy: list[tuple[float, float]], first_yaw: float, last_yaw: float
 ) -> WalkSegment:
@@ -278,6 +305,24 @@ def _walk(
         poses.append((poses[-1][0], poses[-1][1], float(last_yaw)))
     sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
     return WalkSegment(sid, float(index.heights[sid]) if sid >= 0 else math.nan, tuple(poses))
+
+
+def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseParams) -> set[int]:
+    """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
+    step either way, or a jump up of at most ``max_jump_height_m`` (a necessary condition:
+    room on the surfaces is checked by the planner)."""
+    seen = {start_surface}
+    todo = [start_surface]
+    while todo:
+        a = todo.pop()
+        for e in terrain.edges:
+            if e.from_surface != a or e.to_surface is None or e.to_surface in seen:
+                continue
+            dh = e.height_diff_m
+            if abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m:
+                seen.add(e.to_surface)
+                todo.append(e.to_surface)
+    return seen
 
 
 def _why_unreachable(

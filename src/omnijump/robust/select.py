@@ -104,8 +104,12 @@ class JumpSelector:
         noise: ProcessNoise | None = None,
         margin_m: float = DEFAULT_MARGIN_M,
         tolerance_sigma: float = DEFAULT_TOLERANCE_SIGMA,
+        warm: bool = True,
     ) -> None:
         self.field = feasible_field if feasible_field is not None else FeasibleField.load()
+        if warm:  # every height slice's max pyramid now (~0.4 s), not at a first jump
+            for k in range(self.field.axes[0].n):
+                self.field.pyramid(k)
         self.noise = noise or self.field.noise
         if self.noise != self.field.noise:
             raise InvalidInputError(
