@@ -259,11 +259,13 @@ def plan_coarse(
     forbidden: tuple[Forbidden, ...] = (),
     time_limit_s: float = 1.0,
     seed: int = 0,
+    index: TerrainIndex | None = None,
 ) -> CoarsePath | None:
     """An RRT-Connect path from start to goal, simplified; None when none was found in time."""
     ob, og, ou = _ompl()
     pr = params or CoarseParams()
-    index = TerrainIndex(terrain)
+    if index is None or index.terrain is not terrain:
+        index = TerrainIndex(terrain)  # a caller planning again passes its own: fields kept
     checker = _Checker(index, pr, forbidden)
     for name, p in (("start", start_xy), ("goal", goal_xy)):
         if not checker.state_valid(*p):

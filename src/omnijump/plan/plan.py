@@ -148,7 +148,12 @@ class Plan:
         return plan_from_dict(data, str(src))
 
     # ------------------------------------------------------------------ checks
-    def verify(self, terrain: Terrain, selector: Any | None = None) -> Verification:
+    def verify(
+        self,
+        terrain: Terrain,
+        selector: Any | None = None,
+        cache: dict[tuple[int, ...], ClearanceMap] | None = None,
+    ) -> Verification:
         """Recompute the plan's promises from the terrain (and J_FA, given a selector).
 
         Walks: every waypoint and every point along the legs (2 cm, 0.05 rad apart) keeps the
@@ -156,7 +161,9 @@ class Plan:
         clear of everything else. Jumps: the take-off and landing poses are where the
         parameters put them across the edge, and, with a selector, the parameters lie in
         J_FA. Start and goal: the first pose is the start, the last within 5 cm of the goal.
+        ``cache`` keeps the clearance maps between calls on the same terrain.
         """
+        cache = {} if cache is None else cache
         problems: list[str] = []
         samples, cover = footprint_samples(0.0)
         pose: Pose | None = None
@@ -167,7 +174,9 @@ class Plan:
                     and math.dist(pose[:2], seg.waypoints[0][:2]) > POSE_TOLERANCE_M
                 ):
                     problems.append(f"segment {i}: walk does not start where the last ended")
-                problems += [f"segment {i}: {p}" for p in _check_walk(terrain, seg, samples, cover)]
+                problems += [
+                    f"segment {i}: {p}" for p in _check_walk(terrain, seg, samples, cover, cache)
+                ]
                 pose = seg.waypoints[-1]
             else:
                 if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > POSE_TOLERANCE_M:
@@ -207,7 +216,13 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     return np.vstack(out)
 
 
-def _check_walk(terrain: Terrain, seg: WalkSegment, samples: FloatArray, cover: float) -> list[str]:
+def _check_walk(
+    terrain: Terrain,
+    seg: WalkSegment,
+    samples: FloatArray,
+    cover: float,
+    cache: dict[tuple[int, ...], ClearanceMap],
+) -> list[str]:
     if not (0 <= seg.surface < len(terrain.surfaces)):
         return [f"surface {seg.surface} does not exist"]
     if len(seg.waypoints) < 1:
@@ -216,15 +231,17 @@ def _check_walk(terrain: Terrain, seg: WalkSegment, samples: FloatArray, cover: 
     from omnijump.plan.coarse import CoarseParams
 
     step = CoarseParams().max_walk_step_m
-    allowed_ids = [s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step]
-    hm = terrain.heightmap
-    res = hm.resolution_m
-    cmap = ClearanceMap.from_mask(
-        np.isin(terrain.labels, allowed_ids),
-        hm.origin_m[0] + 0.5 * res,
-        hm.origin_m[1] + 0.5 * res,
-        res,
-    )
+    allowed_ids = tuple(s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step)
+    if allowed_ids not in cache:
+        hm = terrain.heightmap
+        res = hm.resolution_m
+        cache[allowed_ids] = ClearanceMap.from_mask(
+            np.isin(terrain.labels, allowed_ids),
+            hm.origin_m[0] + 0.5 * res,
+            hm.origin_m[1] + 0.5 * res,
+            res,
+        )
+    cmap = cache[allowed_ids]
     poses = interpolate_walk(seg.waypoints)
     clear = cmap.footprint_clearance(poses, samples, cover)
     bad = np.nonzero(clear < 0)[0]

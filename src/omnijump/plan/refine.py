@@ -38,7 +38,7 @@ from omnijump.plan.coarse import (
 )
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment
 from omnijump.robust.select import JumpSelection, JumpSelector
-from omnijump.robust.terrain_set import crossing_on_edge
+from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
 from omnijump.terrain.surfaces import Terrain
 
 JUMP_MODES = ("omni", "sagittal", "frontal")
@@ -151,6 +151,7 @@ def make_plan(
     coarse_paths: list[CoarsePath] = []
     rejected: list[str] = []
     rejected_geometry: list[str] = []
+    verify_cache: dict[tuple[int, ...], ClearanceMap] = {}
     attempt = 0
     while attempt < max_attempts:
         attempt += 1
@@ -158,7 +159,7 @@ def make_plan(
         if left <= 0:
             break
         coarse = plan_coarse(
-            terrain, start[:2], goal_xy, pr, tuple(forbidden), left, seed + attempt - 1
+            terrain, start[:2], goal_xy, pr, tuple(forbidden), left, seed + attempt - 1, index
         )
         if coarse is None:
             break
@@ -237,7 +238,7 @@ def make_plan(
             )
         ]
         candidate = Plan(scene_name, start, goal_xy, tuple(segments))
-        check = candidate.verify(terrain)
+        check = candidate.verify(terrain, cache=verify_cache)
         if not check.ok:  # the relaxed coarse path left too little room: try another one
             rejected_geometry.append(check.problems[0])
             continue
