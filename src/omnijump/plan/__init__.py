@@ -1,8 +1,8 @@
 """Planning (paper Section V): an RRT-Connect coarse path refined into a walk-and-jump Plan.
 
-    plan_coarse(terrain, start, goal) -> CoarsePath          (OMPL, omnijump.plan.coarse)
-    make_plan(terrain, start, goal, JumpSelector) -> PlanResult(plan: Plan | None, reason)
-    Plan.save(path) / Plan.load(path), Plan.verify(terrain, selector) -> Verification
+plan_coarse(terrain, start, goal) -> CoarsePath          (OMPL, omnijump.plan.coarse)
+make_plan(terrain, start, goal, JumpSelector) -> PlanResult(plan: Plan | None, reason)
+Plan.save(path) / Plan.load(path), Plan.verify(terrain, selector) -> Verification
 """
 
 from omnijump.plan.coarse import CoarseParams, CoarsePath, Forbidden, plan_coarse

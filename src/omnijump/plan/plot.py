@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib
@@ -10,22 +9,12 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Polygon as MplPolygon
 
 from omnijump.errors import InvalidInputError
 from omnijump.plan.coarse import CoarsePath
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
-from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M
 from omnijump.terrain.surfaces import Terrain
-
-
-def _footprint(x: float, y: float, yaw: float) -> np.ndarray:
-    hx, hy = ROBOT_FOOTPRINT_HALF_M
-    c, s = math.cos(yaw), math.sin(yaw)
-    corners = np.array([(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)])
-    return np.column_stack(
-        [x + c * corners[:, 0] - s * corners[:, 1], y + s * corners[:, 0] + c * corners[:, 1]]
-    )
+from omnijump.viz.footprint import draw_pose
 
 
 def plot_plan(
@@ -64,15 +53,7 @@ def plot_plan(
         else:
             assert isinstance(seg, JumpSegment)
             for pose, colour in ((seg.takeoff, "#e15759"), (seg.landing, "#59a14f")):
-                ax.add_patch(
-                    MplPolygon(_footprint(*pose), closed=True, fill=False, ec=colour, lw=2)
-                )
-                ax.annotate(
-                    "",
-                    xy=(pose[0] + 0.15 * math.cos(pose[2]), pose[1] + 0.15 * math.sin(pose[2])),
-                    xytext=pose[:2],
-                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 2},
-                )
+                draw_pose(ax, pose, colour)
             ax.annotate(
                 "",
                 xy=seg.landing[:2],

@@ -20,13 +20,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Ellipse, Patch
-from matplotlib.patches import Polygon as MplPolygon
 
 from omnijump.errors import InvalidInputError
 from omnijump.robust.grid import FloatArray
 from omnijump.robust.select import JumpSelection
-from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M
 from omnijump.terrain.surfaces import Terrain
+from omnijump.viz.footprint import draw_pose
 
 _SLICES = ((0, 1), (2, 3), (1, 3))
 _NAMES = ("d_i (m)", "psi_i (deg)", "d_f (m)", "psi_f (deg)")
@@ -123,20 +122,6 @@ def plot_selection(
     return out
 
 
-def _footprint(pose: tuple[float, float, float], grow_m: float) -> FloatArray:
-    hx, hy = ROBOT_FOOTPRINT_HALF_M
-    hx += grow_m
-    hy += grow_m
-    cs, sn = math.cos(pose[2]), math.sin(pose[2])
-    corners = np.array([(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)])
-    return np.column_stack(
-        [
-            pose[0] + cs * corners[:, 0] - sn * corners[:, 1],
-            pose[1] + sn * corners[:, 0] + cs * corners[:, 1],
-        ]
-    )
-
-
 def _top_view(ax: Axes, selection: JumpSelection, terrain: Terrain) -> None:
     hm = terrain.heightmap
     cr = selection.crossing
@@ -165,17 +150,7 @@ def _top_view(ax: Axes, selection: JumpSelection, terrain: Terrain) -> None:
             (poses[0], "#f28e2b", "take-off"),
             (poses[1], "#59a14f", "landing"),
         ):
-            ax.add_patch(
-                MplPolygon(
-                    _footprint(pose, margin), closed=True, fill=False, ec=colour, lw=2, label=label
-                )
-            )
-            ax.annotate(
-                "",
-                xy=(pose[0] + 0.15 * math.cos(pose[2]), pose[1] + 0.15 * math.sin(pose[2])),
-                xytext=(pose[0], pose[1]),
-                arrowprops={"arrowstyle": "->", "color": colour, "lw": 2},
-            )
+            draw_pose(ax, pose, colour, margin, label)
         ax.legend(loc="upper right", fontsize=9)
     r = 1.0
     ax.set_xlim(cx - r, cx + r)
