@@ -112,6 +112,7 @@ class TerrainIndex:
         self.labels = terrain.labels
         self.heights = np.array([s.height_m for s in terrain.surfaces])
         self._fields: dict[int, NDArray[np.float64]] = {}
+        self._rooms: dict[float, NDArray[np.int8]] = {}
 
     def field(self, sid: int) -> NDArray[np.float64]:
         if sid not in self._fields:
@@ -145,14 +146,41 @@ class TerrainIndex:
         return out
 
     def valid(self, x: FloatArray, y: FloatArray, radius_m: float) -> NDArray[np.bool_]:
-        """Whether the disc of ``radius_m`` about each point lies on the surface under it."""
+        """Whether the disc of ``radius_m`` about each point lies on the surface under it.
+
+        Cells whose centre has half a cell diagonal more room than needed, or that much
+        less, decide at once (the clearance changes by at most the distance moved); only
+        points in the cells between are interpolated.
+        """
         x, y = np.atleast_1d(x), np.atleast_1d(y)
-        sid = self.surface_at(x, y)
-        ok = sid >= 0
-        for s in np.unique(sid[ok]):
-            m = sid == s
-            ok[m] = self.clearance(int(s), x[m], y[m]) >= radius_m
+        room = self.room(radius_m)
+        ny, nx = room.shape
+        j = np.floor((x - self.x0) / self.res + 0.5).astype(np.intp)
+        i = np.floor((y - self.y0) / self.res + 0.5).astype(np.intp)
+        on = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        verdict = np.zeros(np.shape(x), dtype=np.int8)
+        verdict[on] = room[i[on], j[on]]
+        ok: NDArray[np.bool_] = verdict == 1
+        unsure = np.nonzero(verdict == 2)[0]
+        if len(unsure):
+            sid = self.labels[i[unsure], j[unsure]]
+            for s in np.unique(sid):
+                m = unsure[sid == s]
+                ok[m] = self.clearance(int(s), x[m], y[m]) >= radius_m
         return ok
+
+    def room(self, radius_m: float) -> NDArray[np.int8]:
+        """Per cell: 1 every point in it has room, 0 none has, 2 it depends where."""
+        key = round(radius_m, 9)
+        if key not in self._rooms:
+            slack = 0.5 * math.sqrt(2.0) * self.res
+            out = np.zeros(self.labels.shape, dtype=np.int8)
+            for sid in range(len(self.terrain.surfaces)):
+                m = self.labels == sid
+                c = self.field(sid)[m]
+                out[m] = np.where(c >= radius_m + slack, 1, np.where(c < radius_m - slack, 0, 2))
+            self._rooms[key] = out
+        return self._rooms[key]
 
 
 @dataclass

@@ -216,20 +216,14 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     return np.vstack(out)
 
 
-def _check_walk(
-    terrain: Terrain,
-    seg: WalkSegment,
-    samples: FloatArray,
-    cover: float,
-    cache: dict[tuple[int, ...], ClearanceMap],
-) -> list[str]:
-    if not (0 <= seg.surface < len(terrain.surfaces)):
-        return [f"surface {seg.surface} does not exist"]
-    if len(seg.waypoints) < 1:
-        return ["no waypoints"]
-    h0 = terrain.surfaces[seg.surface].height_m
+def walk_map(
+    terrain: Terrain, surface: int, cache: dict[tuple[int, ...], ClearanceMap]
+) -> ClearanceMap:
+    """Clearance of the cells a walk on ``surface`` may use: that surface and those within
+    a walk step of its height (kept in ``cache``)."""
     from omnijump.plan.coarse import CoarseParams
 
+    h0 = terrain.surfaces[surface].height_m
     step = CoarseParams().max_walk_step_m
     allowed_ids = tuple(s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step)
     if allowed_ids not in cache:
@@ -241,7 +235,27 @@ def _check_walk(
             hm.origin_m[1] + 0.5 * res,
             res,
         )
-    cmap = cache[allowed_ids]
+    return cache[allowed_ids]
+
+
+def walk_is_clear(cmap: ClearanceMap, waypoints: tuple[Pose, ...]) -> bool:
+    """Whether the footprint stays clear along these waypoints (as `Plan.verify` checks)."""
+    samples, cover = footprint_samples(0.0)
+    return bool(np.all(cmap.footprint_clearance(interpolate_walk(waypoints), samples, cover) >= 0))
+
+
+def _check_walk(
+    terrain: Terrain,
+    seg: WalkSegment,
+    samples: FloatArray,
+    cover: float,
+    cache: dict[tuple[int, ...], ClearanceMap],
+) -> list[str]:
+    if not (0 <= seg.surface < len(terrain.surfaces)):
+        return [f"surface {seg.surface} does not exist"]
+    if len(seg.waypoints) < 1:
+        return ["no waypoints"]
+    cmap = walk_map(terrain, seg.surface, cache)
     poses = interpolate_walk(seg.waypoints)
     clear = cmap.footprint_clearance(poses, samples, cover)
     bad = np.nonzero(clear < 0)[0]

@@ -14,8 +14,10 @@
 - Walking vertices are pushed away from the surface's boundary by gradient ascent on its
   clearance field (a few 1 cm steps while the vertex has less than ``push_target_m`` of room
   and the legs beside it stay valid); the walk before a jump ends at its take-off pose, the
-  walk after it starts at its landing pose. Waypoint yaws point along the next leg; the last
-  waypoint of a walk takes the take-off (or goal) yaw.
+  walk after it starts at its landing pose. Each leg is walked straight at one yaw (facing
+  along it where the footprint has room, else side-stepping at the current yaw, else at the
+  walk's final yaw), turning in place between legs; the last waypoint of a walk takes the
+  take-off (or goal) yaw.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from omnijump.plan.coarse import (
     _Checker,
     plan_coarse,
 )
-from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment
+from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
 from omnijump.terrain.surfaces import Terrain
@@ -201,7 +203,7 @@ def make_plan(
             landing: Pose = (float(la[0, 0]), float(la[0, 1]), float(la[0, 2]))
             if math.dist(walk_xy[-1], takeoff[:2]) > 1e-9:
                 walk_xy.append(takeoff[:2])
-            segments.append(_walk(index, walk_xy, first_yaw, takeoff[2]))
+            segments.append(_walk(index, walk_xy, first_yaw, takeoff[2], terrain, verify_cache))
             e = crossing.edge
             assert e.to_surface is not None  # crossings are between surfaces
             segments.append(
@@ -228,7 +230,7 @@ def make_plan(
                 if len(walk_xy) > 1
                 else first_yaw
             )
-        segments.append(_walk(index, walk_xy, first_yaw, last_yaw))
+        segments.append(_walk(index, walk_xy, first_yaw, last_yaw, terrain, verify_cache))
         # A walk of one waypoint that does not turn is no walk (a jump right at the start).
         segments = [
             sg
@@ -289,22 +291,42 @@ def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[t
 
 
 def _walk(
-    index: TerrainIndex, xy: list[tuple[float, float]], first_yaw: float, last_yaw: float
+    index: TerrainIndex,
+    xy: list[tuple[float, float]],
+    first_yaw: float,
+    last_yaw: float,
+    terrain: Terrain,
+    cache: dict[tuple[int, ...], ClearanceMap],
 ) -> WalkSegment:
-    """Waypoints (x, y, yaw) through ``xy``, from ``first_yaw`` to ``last_yaw``."""
-    # The robot turns in place at each waypoint and walks each leg straight, facing along
-    # it: the footprint then sweeps the leg lengthwise (the coarse path's room is a disc of
-    # the robot's half width), and turns happen where the refinement gave room.
+    """Waypoints (x, y, yaw) through ``xy``, from ``first_yaw`` to ``last_yaw``.
+
+    The robot walks omnidirectionally. For each leg it turns in place (or not) and walks
+    straight at one yaw: facing along the leg where the footprint stays clear, else keeping
+    the yaw it has (a side-step, where there is no room to turn), else already at the walk's
+    final yaw; the first of these whose footprint stays clear along the leg is taken.
+    """
+    sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
+    cmap = walk_map(terrain, sid, cache) if sid >= 0 else None
     poses: list[Pose] = [(float(xy[0][0]), float(xy[0][1]), float(first_yaw))]
     for i in range(len(xy) - 1):
         a, b = np.array(xy[i]), np.array(xy[i + 1])
-        heading = _heading(a, b, poses[-1][2])
-        if abs(_wrap(heading - poses[-1][2])) > 1e-9:
-            poses.append((float(a[0]), float(a[1]), heading))
-        poses.append((float(b[0]), float(b[1]), heading))
+        here = poses[-1][2]
+        options = [_heading(a, b, here), here, float(last_yaw)]
+        chosen = options[0]
+        for yaw in options:
+            leg: tuple[Pose, ...] = (
+                poses[-1],
+                (float(a[0]), float(a[1]), yaw),
+                (float(b[0]), float(b[1]), yaw),
+            )
+            if cmap is None or walk_is_clear(cmap, leg):
+                chosen = yaw
+                break
+        if abs(_wrap(chosen - here)) > 1e-9:
+            poses.append((float(a[0]), float(a[1]), chosen))
+        poses.append((float(b[0]), float(b[1]), chosen))
     if abs(_wrap(last_yaw - poses[-1][2])) > 1e-9:
         poses.append((poses[-1][0], poses[-1][1], float(last_yaw)))
-    sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
     return WalkSegment(sid, float(index.heights[sid]) if sid >= 0 else math.nan, tuple(poses))
 
 
