@@ -109,6 +109,13 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert report["warm_start"]["status"] == "optimal"
     assert "report:" in result.stdout.splitlines()[-1]
     assert (out / "report.md").is_file()
+    # The embedded course: planned with a lateral and a rotational jump, verified, drawn;
+    # with sagittal jumps only there is no plan.
+    course = report["course_plan"]
+    assert course["found"] and course["jumps"] == 2 and course["verified"]
+    assert course["sagittal_found"] is False
+    assert (out / "plan.json").is_file() and (out / "plan.png").is_file()
+    assert (out / "course_jump_1_slices.png").is_file()
 
 
 def test_demo_refuses_a_file_as_folder(tmp_path: Path) -> None:

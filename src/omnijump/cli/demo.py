@@ -152,6 +152,9 @@ def run_demo(args: argparse.Namespace) -> int:
         timings_s["render_animation"] = time.perf_counter() - t0
     print("\n".join(jump_lines))
 
+    plan_lines, plan_report = _plan_course(out, images, timings_s)
+    print("\n".join(plan_lines))
+
     report = {
         "robot": summary.to_dict(),
         "symbolic_check": check.to_dict(),
@@ -162,6 +165,7 @@ def run_demo(args: argparse.Namespace) -> int:
             "solve_time_s": warm_jump.info.solve_time_s,
             "iterations": warm_jump.info.iterations,
         },
+        "course_plan": plan_report,
         "timings_s": timings_s,
         "images": images,
     }
@@ -169,17 +173,21 @@ def run_demo(args: argparse.Namespace) -> int:
     md = [
         "# omnijump demo\n",
         "Stage reached: robot model, symbolic kinematics, the jump feasibility classifier, "
-        "jump optimisation (cold and from the learned warm start) and its execution in MuJoCo "
-        "(terrain and planning are not in the demo yet).\n",
+        "jump optimisation (cold and from the learned warm start) and its execution in MuJoCo, "
+        "and a plan of the demo course (segmentation, RRT-Connect, robust jumps); walking and "
+        "executing the plan are not in the demo yet.\n",
         f"![stand pose]({image.name})\n",
         f"```\n{format_summary(summary)}\n```\n",
         "\n".join(f"    {line}" for line in jump_lines) + "\n",
+        "\n".join(f"    {line}" for line in plan_lines) + "\n",
     ]
     keys = (
         "feasible_set_slices",
         "rotational_jump",
         "rotational_jump_tracking",
         "rotational_jump_animation",
+        "course_plan",
+        *sorted(k for k in images if k.startswith("course_jump_")),
     )
     for key in keys:
         if key in images:
@@ -205,3 +213,71 @@ def run_demo(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _plan_course(
+    out: Path, images: dict[str, str], timings_s: dict[str, float]
+) -> tuple[list[str], dict[str, Any]]:
+    """Plan the embedded course (data/demo_course.yaml) with omnidirectional jumps, draw it
+    and each jump's feasible-set slices, and try it with sagittal jumps only."""
+    from importlib import resources
+
+    from omnijump.plan import JumpSegment, make_plan
+    from omnijump.plan.plan import jump_edge_index
+    from omnijump.plan.plot import plot_plan
+    from omnijump.robust import JumpSelector, crossing_on_edge
+    from omnijump.terrain import load_scene, rasterize_scene, segment
+    from omnijump.viz.pia_plot import plot_selection
+
+    course = Path(str(resources.files("omnijump") / "data" / "demo_course.yaml"))
+    scene = load_scene(course)
+    assert scene.goal is not None
+    t0 = time.perf_counter()
+    terrain = segment(rasterize_scene(scene))
+    timings_s["segment_course"] = time.perf_counter() - t0
+    selector = JumpSelector()
+    start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
+    goal = (scene.goal.x_m, scene.goal.y_m)
+    result = make_plan(
+        terrain, start, goal, selector, goal_yaw=scene.goal.yaw_rad, scene_name=scene.name
+    )
+    timings_s["plan_course"] = result.planning_time_s
+    lines = [f"course {scene.name}: {len(terrain.surfaces)} surfaces, {len(terrain.edges)} edges"]
+    report: dict[str, Any] = {"found": result.found, "reason": result.reason}
+    if result.plan is not None:
+        plan = result.plan
+        plan.save(out / "plan.json")
+        images["course_plan"] = plot_plan(terrain, plan, out / "plan.png", result.coarse).name
+        check = plan.verify(terrain, selector)
+        lines.append(
+            f"  plan: {plan.jumps} jumps, {plan.path_length_m:.2f} m, in "
+            f"{result.planning_time_s * 1e3:.0f} ms ({result.attempts} attempts), "
+            f"verified: {check.ok}"
+        )
+        for k, seg in enumerate(s for s in plan.segments if isinstance(s, JumpSegment)):
+            p = seg.params
+            lines.append(
+                f"  jump {k + 1}: h_obs {p.h_obs_m:.2f} m, psi_i {p.psi_i_rad:+.2f} rad, "
+                f"psi_f {p.psi_f_rad:+.2f} rad, margin {seg.gamma_sigma:.2f} sigma"
+            )
+            edge = jump_edge_index(terrain, seg)
+            if edge is not None:
+                # The crossing lies d_i along the flight from the take-off.
+                f = p.d_i_m / (p.d_i_m + p.d_f_m)
+                mid = (
+                    seg.takeoff[0] + f * (seg.landing[0] - seg.takeoff[0]),
+                    seg.takeoff[1] + f * (seg.landing[1] - seg.takeoff[1]),
+                )
+                sel = selector.select(terrain, crossing_on_edge(terrain, edge, mid))
+                name = f"course_jump_{k + 1}_slices"
+                images[name] = plot_selection(sel, terrain, out / f"{name}.png").name
+        report |= {"jumps": plan.jumps, "verified": check.ok, "path_length_m": plan.path_length_m}
+    else:
+        lines.append(f"  no plan: {result.reason}")
+    sagittal = make_plan(terrain, start, goal, selector, jumps="sagittal", time_limit_s=1.0)
+    lines.append(
+        "  with sagittal jumps only: "
+        + ("a plan" if sagittal.found else "no plan, as the paper argues")
+    )
+    report["sagittal_found"] = sagittal.found
+    return lines, report

@@ -303,7 +303,7 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
     if selector is not None and not out:
         from omnijump.robust.terrain_set import crossing_on_edge
 
-        k = _edge_index(terrain, seg)
+        k = jump_edge_index(terrain, seg)
         if k is None:
             return [*out, "no edge of the terrain between these surfaces matches"]
         fa = selector.feasible_set(
@@ -315,7 +315,8 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
     return out
 
 
-def _edge_index(terrain: Terrain, seg: JumpSegment) -> int | None:
+def jump_edge_index(terrain: Terrain, seg: JumpSegment) -> int | None:
+    """Index of the terrain edge a jump segment names (by its surfaces and end points)."""
     for k, e in enumerate(terrain.edges):
         if (
             e.from_surface == seg.from_surface
