@@ -103,6 +103,9 @@ def register(commands: Any) -> None:
     pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
     pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pl.set_defaults(handler=run_planner)
+    wk = sub.add_parser("walk", help="path tracking of the trot in MuJoCo, real-time factor")
+    wk.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    wk.set_defaults(handler=run_walk)
 
 
 def run_kinematics(args: argparse.Namespace) -> int:
@@ -236,4 +239,14 @@ def run_planner(args: argparse.Namespace) -> int:
     if args.json:
         rows = results.pop("rows")
         print(json.dumps({**results, "rows": rows}))
+    return 0
+
+
+def run_walk(args: argparse.Namespace) -> int:
+    from omnijump.bench.walk import bench_walk, format_walk
+
+    results = bench_walk()
+    print(format_walk(results))
+    if args.json:
+        print(json.dumps(results))
     return 0

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from omnijump import __version__
-from omnijump.cli import bench, classifier, dataset, demo, jump, plan, robot, terrain
+from omnijump.cli import bench, classifier, dataset, demo, jump, plan, robot, terrain, walk
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset.register(commands)
     classifier.register(commands)
     plan.register(commands)
+    walk.register(commands)
     return parser
 
 

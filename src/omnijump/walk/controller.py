@@ -1,0 +1,156 @@
+"""Trotting and standing in MuJoCo: gait schedule, convex MPC for stance, swing legs.
+
+Stance legs apply tau = -J^T f (f the MPC's ground-reaction force on the robot); swing legs
+follow a foot trajectory to a Raibert foothold (hip position ahead by half a stance of the
+velocity, plus a correction on the velocity error) by Cartesian PD, tau = J^T F. The MPC is
+re-solved every ``mpc_dt`` of simulated time (33 Hz); torques are set every physics step
+(1 kHz) and clipped to the actuators' ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from omnijump.robot.model import FOOT_SITE_NAMES, NV_BASE, Robot
+from omnijump.walk.mpc import ConvexMpc, FloatArray, MpcConfig
+
+# Single-rigid-body inertia of the Mini Cheetah about its CoM (body frame), the values the
+# MIT controller uses for the whole robot with its legs.
+BODY_INERTIA = np.diag([0.07, 0.26, 0.242])
+TROT_OFFSETS = np.array([0.0, 0.5, 0.5, 0.0])  # FR, FL, HR, HL: diagonal pairs
+
+
+def quat_to_rpy(q: FloatArray) -> FloatArray:
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+@dataclass
+class Command:
+    vx_mps: float = 0.0  # body frame
+    vy_mps: float = 0.0
+    yaw_rate_rps: float = 0.0
+    gait: str = "trot"  # "trot" or "stand"
+
+
+@dataclass
+class WalkController:
+    robot: Robot
+    model: mujoco.MjModel  # the scene (robot, floor, boxes) being simulated
+    body_height_m: float = 0.29
+    gait_period_s: float = 0.30
+    stance_fraction: float = 0.5
+    swing_height_m: float = 0.07
+    kp_swing: float = 500.0
+    kd_swing: float = 12.0
+    mpc_config: MpcConfig = field(default_factory=MpcConfig)
+    _mpc: ConvexMpc = field(init=False)
+    _forces: FloatArray = field(init=False)
+    _last_mpc_t: float = field(init=False, default=-1.0)
+    _liftoff: FloatArray = field(init=False)
+    _was_stance: np.ndarray = field(init=False)
+    _phase_t0: float = field(init=False, default=0.0)
+    _hold_xy: FloatArray | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        self._mpc = ConvexMpc(self.robot.total_mass_kg, BODY_INERTIA, self.mpc_config)
+        self._forces = np.zeros((4, 3))
+        self._liftoff = np.zeros((4, 3))
+        self._was_stance = np.ones(4, dtype=bool)
+        m = self.model
+        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FOOT_SITE_NAMES]
+        self._hip_body = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_abad")
+            for leg in ("FR", "FL", "HR", "HL")
+        ]
+        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self._jacp = np.zeros((3, m.nv))
+        self._lo = m.actuator_ctrlrange[:, 0].copy()
+        self._hi = m.actuator_ctrlrange[:, 1].copy()
+        self._foot_r = self.robot.foot_radius_m
+
+    # ------------------------------------------------------------------ gait
+    def stance(self, t: float, cmd: Command) -> np.ndarray:
+        if cmd.gait == "stand":
+            return np.ones(4, dtype=bool)
+        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        return phase < self.stance_fraction
+
+    def swing_progress(self, t: float) -> FloatArray:
+        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        return np.clip((phase - self.stance_fraction) / (1 - self.stance_fraction), 0.0, 1.0)
+
+    # ------------------------------------------------------------------ control
+    def torques(self, data: mujoco.MjData, cmd: Command) -> FloatArray:
+        m = self.model
+        t = float(data.time)
+        q = data.qpos
+        rpy = quat_to_rpy(q[3:7])
+        rot9 = np.empty(9)
+        mujoco.mju_quat2Mat(rot9, q[3:7])
+        rot = rot9.reshape(3, 3)
+        com = data.subtree_com[self._trunk].copy()
+        v = data.qvel[0:3].copy()
+        w_world = rot @ data.qvel[3:6]
+        yaw = rpy[2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        v_des = np.array([c * cmd.vx_mps - s * cmd.vy_mps, s * cmd.vx_mps + c * cmd.vy_mps, 0.0])
+        feet = np.array([data.site_xpos[i] for i in self._sites])
+        stance = self.stance(t, cmd)
+        # Standing holds the spot where the stand began; walking follows the velocity.
+        if cmd.gait == "stand":
+            if self._hold_xy is None:
+                self._hold_xy = com[:2].copy()
+        else:
+            self._hold_xy = None
+        dt = self.mpc_config.dt_s
+        if self._last_mpc_t < 0 or t - self._last_mpc_t >= dt - 1e-9:
+            self._last_mpc_t = t
+            n = self.mpc_config.horizon
+            x0 = np.concatenate([rpy, com, w_world, v, [9.81]])
+            ref = np.zeros((n, 13))
+            for k in range(n):
+                tk = (k + 1) * dt
+                ref[k, 0:3] = (0.0, 0.0, yaw + cmd.yaw_rate_rps * tk)
+                ref[k, 3:5] = (
+                    self._hold_xy if self._hold_xy is not None else com[:2] + v_des[:2] * tk
+                )
+                ref[k, 5] = self.body_height_m
+                ref[k, 8] = cmd.yaw_rate_rps
+                ref[k, 9:12] = v_des
+                ref[k, 12] = 9.81
+            contact = np.array([self.stance(t + k * dt, cmd) for k in range(n)])
+            self._forces = self._mpc.solve(x0, ref, feet - com, contact)
+        tau = np.zeros(12)
+        progress = self.swing_progress(t)
+        t_stance = self.gait_period_s * self.stance_fraction
+        t_swing = self.gait_period_s - t_stance
+        for i in range(4):
+            mujoco.mj_jacSite(m, data, self._jacp, None, self._sites[i])
+            cols = slice(NV_BASE + 3 * i, NV_BASE + 3 * i + 3)
+            j = self._jacp[:, cols]
+            if stance[i]:
+                tau[3 * i : 3 * i + 3] = -j.T @ self._forces[i]
+            else:
+                if self._was_stance[i]:
+                    self._liftoff[i] = feet[i]
+                hip = data.xpos[self._hip_body[i]].copy()
+                left = (1.0 - progress[i]) * t_swing
+                target = hip + v * left + v * (0.5 * t_stance) + 0.03 * (v - v_des)
+                target[2] = self._foot_r
+                sp = progress[i]
+                blend = sp * sp * (3 - 2 * sp)
+                p_des = self._liftoff[i] + blend * (target - self._liftoff[i])
+                p_des[2] = self._foot_r + self.swing_height_m * 4 * sp * (1 - sp)
+                v_foot = j @ data.qvel[cols] + (self._jacp[:, :NV_BASE] @ data.qvel[:NV_BASE])
+                force = self.kp_swing * (p_des - feet[i]) - self.kd_swing * (v_foot - v)
+                tau[3 * i : 3 * i + 3] = j.T @ force
+            self._was_stance[i] = stance[i]
+        return np.clip(tau, self._lo, self._hi)
