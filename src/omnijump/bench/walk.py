@@ -53,13 +53,13 @@ def format_walk(r: dict[str, Any]) -> str:
             f"  {v} m/s: {'reached' if run['reached'] else 'NOT reached'}, tracking RMS "
             f"{run['tracking_rms_m'] * 100:.2f} cm (target <= 3 cm), stop error "
             f"{run['final_pose_error_m'] * 100:.2f} cm / "
-            f"{math.degrees(run['final_yaw_error_rad']):.2f} deg (targets 3 cm / 5 deg), {run['sim_time_s']:.1f} s simulated at "
+            f"{math.degrees(run['final_yaw_error_rad']):.2f} deg (targets 3 cm / 5 deg), "
+            f"{run['sim_time_s']:.1f} s simulated at "
             f"{run['real_time_factor']:.2f}x real time (target >= 1)"
         )
     p = r["push_4ns"]
-    lines.append(
-        f"  pushed sideways 4 N s while trotting: {'recovered, reached' if p['reached'] else 'failed'}"
-    )
+    outcome = "recovered, reached" if p["reached"] else "failed"
+    lines.append(f"  pushed sideways 4 N s while trotting: {outcome}")
     m = r["machine"]
     lines.append(f"  machine: {m['cpu']} ({m['cores']} cores), {m['date_utc']}")
     return "\n".join(lines)
