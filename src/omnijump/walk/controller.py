@@ -1,10 +1,13 @@
 """Trotting and standing in MuJoCo: gait schedule, convex MPC for stance, swing legs.
 
 Stance legs apply tau = -J^T f (f the MPC's ground-reaction force on the robot); swing legs
-follow a foot trajectory to a Raibert foothold (hip position ahead by half a stance of the
-velocity, plus a correction on the velocity error) by Cartesian PD, tau = J^T F. The MPC is
-re-solved every ``mpc_dt`` of simulated time (33 Hz); torques are set every physics step
-(1 kHz) and clipped to the actuators' ranges.
+follow a foot trajectory (smooth-step across, a 7 cm parabola up) to a Raibert foothold: the
+hip's position when the foot lands, ahead by half a stance of the velocity, plus 0.03 s times
+the velocity error, by Cartesian PD, tau = J^T F. The MPC is re-solved every 30 ms of
+simulated time (33 Hz); torques are set every physics step (1 kHz), through the motors'
+torque-speed curve and the actuators' ranges. The state is read from the simulator (no
+estimator). The trot's period is 0.30 s, half of it in stance; a stand holds the spot where
+it began at the stand keyframe's CoM height, the stance the jump optimisation starts from.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ class Command:
 class WalkController:
     robot: Robot
     model: mujoco.MjModel  # the scene (robot, floor, boxes) being simulated
-    body_height_m: float = 0.29
+    body_height_m: float | None = None  # default: the CoM height of the stand keyframe
     gait_period_s: float = 0.30
     stance_fraction: float = 0.5
     swing_height_m: float = 0.07
@@ -58,8 +61,15 @@ class WalkController:
     _was_stance: np.ndarray = field(init=False)
     _phase_t0: float = field(init=False, default=0.0)
     _hold_xy: FloatArray | None = field(init=False, default=None)
+    _active: str = field(init=False, default="stand")
 
     def __post_init__(self) -> None:
+        if self.body_height_m is None:
+            # Standing in the stance the jump optimisation starts from (the stand keyframe).
+            data = mujoco.MjData(self.robot.model)
+            data.qpos[:] = self.robot.stand_qpos
+            mujoco.mj_fwdPosition(self.robot.model, data)
+            self.body_height_m = float(data.subtree_com[self.robot.trunk_id][2])
         self._mpc = ConvexMpc(self.robot.total_mass_kg, BODY_INERTIA, self.mpc_config)
         self._forces = np.zeros((4, 3))
         self._liftoff = np.zeros((4, 3))
@@ -87,10 +97,26 @@ class WalkController:
         phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
         return np.clip((phase - self.stance_fraction) / (1 - self.stance_fraction), 0.0, 1.0)
 
+    def _transition(self, t: float, cmd: Command) -> Command:
+        """The gait actually run: a stand asked for mid-swing waits, trotting in place, until
+        the swinging pair touches down (a stance on feet still in the air would drop it)."""
+        if cmd.gait == "trot":
+            if self._active != "trot":
+                self._phase_t0 = t  # start the cycle cleanly: one pair lifts now
+            self._active = "trot"
+            return cmd
+        if self._active == "trot":
+            swinging = ~self.stance(t, Command())
+            if swinging.any() and float(self.swing_progress(t)[swinging].max()) < 0.95:
+                return Command(gait="trot")
+            self._active = "stand"
+        return cmd
+
     # ------------------------------------------------------------------ control
     def torques(self, data: mujoco.MjData, cmd: Command) -> FloatArray:
         m = self.model
         t = float(data.time)
+        cmd = self._transition(t, cmd)
         q = data.qpos
         rpy = quat_to_rpy(q[3:7])
         rot9 = np.empty(9)
@@ -122,7 +148,7 @@ class WalkController:
                 ref[k, 3:5] = (
                     self._hold_xy if self._hold_xy is not None else com[:2] + v_des[:2] * tk
                 )
-                ref[k, 5] = self.body_height_m
+                ref[k, 5] = float(self.body_height_m or 0.0)
                 ref[k, 8] = cmd.yaw_rate_rps
                 ref[k, 9:12] = v_des
                 ref[k, 12] = 9.81
@@ -153,4 +179,6 @@ class WalkController:
                 force = self.kp_swing * (p_des - feet[i]) - self.kd_swing * (v_foot - v)
                 tau[3 * i : 3 * i + 3] = j.T @ force
             self._was_stance[i] = stance[i]
+        # The motors' torque-speed curve and the actuators' ranges (what the robot can give).
+        tau = self.robot.motor.saturate(tau, data.qvel[NV_BASE : NV_BASE + 12])
         return np.clip(tau, self._lo, self._hi)
