@@ -226,8 +226,7 @@ def run_pia(args: argparse.Namespace) -> int:
     results = bench_pia(args.trials, args.seed, args.repeats, dense=not args.no_dense)
     print(format_pia(results))
     if args.json:
-        rows = results.pop("rows")
-        print(json.dumps({**results, "rows": rows}))
+        print(json.dumps(results))
     return 0
 
 
@@ -237,8 +236,7 @@ def run_planner(args: argparse.Namespace) -> int:
     results = bench_planner(args.scenes, args.seed, args.time_limit_s)
     print(format_planner(results))
     if args.json:
-        rows = results.pop("rows")
-        print(json.dumps({**results, "rows": rows}))
+        print(json.dumps(results))
     return 0
 
 
