@@ -153,6 +153,7 @@ class Plan:
         terrain: Terrain,
         selector: Any | None = None,
         cache: dict[tuple[int, ...], ClearanceMap] | None = None,
+        check_jfa: bool = True,
     ) -> Verification:
         """Recompute the plan's promises from the terrain (and J_FA, given a selector).
 
@@ -161,9 +162,19 @@ class Plan:
         clear of everything else. Jumps: the take-off and landing poses are where the
         parameters put them across the edge, and, with a selector, the parameters lie in
         J_FA. Start and goal: the first pose is the start, the last within 5 cm of the goal.
-        ``cache`` keeps the clearance maps between calls on the same terrain.
+        ``cache`` keeps the clearance maps between calls on the same terrain. Without a
+        ``selector`` the shipped classifier's is used for the J_FA check; ``check_jfa=False``
+        leaves that check out (the planner, which took the jumps from J_FA itself).
         """
         cache = {} if cache is None else cache
+        if (
+            selector is None
+            and check_jfa
+            and any(isinstance(s, JumpSegment) for s in self.segments)
+        ):
+            from omnijump.robust.select import JumpSelector
+
+            selector = JumpSelector()
         problems: list[str] = []
         samples, cover = footprint_samples(0.0)
         pose: Pose | None = None

@@ -240,7 +240,7 @@ def make_plan(
             )
         ]
         candidate = Plan(scene_name, start, goal_xy, tuple(segments))
-        check = candidate.verify(terrain, cache=verify_cache)
+        check = candidate.verify(terrain, cache=verify_cache, check_jfa=False)
         if not check.ok:  # the relaxed coarse path left too little room: try another one
             rejected_geometry.append(check.problems[0])
             continue
