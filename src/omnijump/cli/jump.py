@@ -238,20 +238,10 @@ def register_select(commands: Any) -> None:
     parser.set_defaults(handler=run_select)
 
 
-def parse_xy(text: str, flag: str) -> tuple[float, float]:
-    parts = text.split(",")
-    try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 2 or not all(abs(v) < 1e6 for v in values):
-        raise InvalidInputError(flag, text, "two numbers x,y (m), e.g. 1.1,0.14")
-    return values[0], values[1]
-
-
 def run_select(args: argparse.Namespace) -> int:
     import math
 
+    from omnijump.cli.args import parse_numbers
     from omnijump.robust import (
         DEFAULT_MARGIN_M,
         DEFAULT_TOLERANCE_SIGMA,
@@ -265,7 +255,12 @@ def run_select(args: argparse.Namespace) -> int:
 
     if args.out is not None and args.out.suffix.lower() != ".png":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
-    point = None if args.crossing is None else parse_xy(args.crossing, "--crossing")
+    point = None
+    if args.crossing is not None:
+        x, y = parse_numbers(
+            "--crossing", args.crossing, 2, "two numbers x,y (m), e.g. 1.1,0.14", limit=1e6
+        )
+        point = (x, y)
     source = load_source(args.input, check_resolution(args.resolution, "--resolution"))
     terrain = segment(source.heightmap)
     if not (0 <= args.edge < len(terrain.edges)) or terrain.edges[args.edge].to_surface is None:
@@ -278,6 +273,7 @@ def run_select(args: argparse.Namespace) -> int:
     crossing = crossing_on_edge(terrain, args.edge, point)
     selector = JumpSelector(
         FeasibleField.load(args.field),
+        warm=False,  # one jump: only its height's pyramids are needed
         margin_m=DEFAULT_MARGIN_M if args.margin_m is None else args.margin_m,
         tolerance_sigma=DEFAULT_TOLERANCE_SIGMA
         if args.tolerance_sigma is None

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from omnijump.cli.args import parse_numbers
 from omnijump.errors import InvalidInputError
 
 EXIT_NO_PLAN = 3
@@ -42,13 +43,7 @@ def register(commands: Any) -> None:
 
 
 def _numbers(text: str, flag: str, n: int) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise InvalidInputError(flag, text, f"{n} comma-separated numbers")
-    return values
+    return parse_numbers(flag, text, n, f"{n} comma-separated numbers")
 
 
 def run_plan(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from omnijump.cli.args import parse_numbers
 from omnijump.errors import InvalidInputError
 
 EXIT_NOT_REACHED = 1
@@ -33,13 +34,8 @@ def register(commands: Any) -> None:
 
 
 def _pose(text: str, flag: str) -> tuple[float, float, float]:
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        v = ()
-    if len(v) != 3 or not all(math.isfinite(x) and abs(x) < 1000 for x in v):
-        raise InvalidInputError(flag, text, "x,y,yaw: three numbers (m, m, rad)")
-    return v[0], v[1], v[2]
+    x, y, yaw = parse_numbers(flag, text, 3, "x,y,yaw: three numbers (m, m, rad)", limit=1000)
+    return x, y, yaw
 
 
 def run_walk(args: argparse.Namespace) -> int:

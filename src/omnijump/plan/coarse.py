@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.robot.model import FloatArray
+from omnijump.robust.terrain_set import ClearanceMap
 from omnijump.terrain.surfaces import Terrain
 
 _ompl_quiet = False
@@ -100,50 +100,33 @@ class CoarsePath:
 
 
 class TerrainIndex:
-    """Per-surface clearance fields over the whole map: how far (m) a point lies inside its
-    surface's cells (negative outside), for the validity checks."""
+    """Per-surface clearance maps over the whole map (`ClearanceMap`: how far, in metres, a
+    point lies inside its surface's cells, negative outside), for the validity checks."""
 
     def __init__(self, terrain: Terrain) -> None:
         self.terrain = terrain
         hm = terrain.heightmap
         self.res = hm.resolution_m
-        self.x0 = hm.origin_m[0] + 0.5 * self.res
-        self.y0 = hm.origin_m[1] + 0.5 * self.res
         self.labels = terrain.labels
         self.heights = np.array([s.height_m for s in terrain.surfaces])
-        self._fields: dict[int, NDArray[np.float64]] = {}
+        self._maps: dict[int, ClearanceMap] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
 
-    def field(self, sid: int) -> NDArray[np.float64]:
-        if sid not in self._fields:
-            mask = self.labels == sid
-            inside = ndimage.distance_transform_edt(mask) * self.res
-            self._fields[sid] = np.where(mask, inside - 0.5 * self.res, -0.5 * self.res)
-        return self._fields[sid]
+    def map(self, sid: int) -> ClearanceMap:
+        if sid not in self._maps:
+            hm = self.terrain.heightmap
+            x0, y0 = hm.origin_m[0] + 0.5 * self.res, hm.origin_m[1] + 0.5 * self.res
+            self._maps[sid] = ClearanceMap.from_mask(self.labels == sid, x0, y0, self.res)
+        return self._maps[sid]
 
     def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
         """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
-        ny, nx = self.labels.shape
-        j = np.floor((x - self.x0) / self.res + 0.5).astype(np.intp)
-        i = np.floor((y - self.y0) / self.res + 0.5).astype(np.intp)
-        on = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-        out = np.full(np.shape(x), -3, dtype=np.intp)
-        out[on] = self.labels[i[on], j[on]]
-        return out
+        i, j, on = self.terrain.heightmap.cell_index(x, y)
+        return np.where(on, self.labels[i, j], -3).astype(np.intp)
 
     def clearance(self, sid: int, x: FloatArray, y: FloatArray) -> FloatArray:
         """Bilinear clearance of points on surface ``sid`` (m)."""
-        f = self.field(sid)
-        ny, nx = f.shape
-        tx = np.clip((x - self.x0) / self.res, 0.0, nx - 1.0)
-        ty = np.clip((y - self.y0) / self.res, 0.0, ny - 1.0)
-        j = np.minimum(tx.astype(np.intp), nx - 2)
-        i = np.minimum(ty.astype(np.intp), ny - 2)
-        fx, fy = tx - j, ty - i
-        out: FloatArray = (1 - fy) * ((1 - fx) * f[i, j] + fx * f[i, j + 1]) + fy * (
-            (1 - fx) * f[i + 1, j] + fx * f[i + 1, j + 1]
-        )
-        return out
+        return self.map(sid)(x, y)
 
     def valid(self, x: FloatArray, y: FloatArray, radius_m: float) -> NDArray[np.bool_]:
         """Whether the disc of ``radius_m`` about each point lies on the surface under it.
@@ -153,13 +136,8 @@ class TerrainIndex:
         points in the cells between are interpolated.
         """
         x, y = np.atleast_1d(x), np.atleast_1d(y)
-        room = self.room(radius_m)
-        ny, nx = room.shape
-        j = np.floor((x - self.x0) / self.res + 0.5).astype(np.intp)
-        i = np.floor((y - self.y0) / self.res + 0.5).astype(np.intp)
-        on = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-        verdict = np.zeros(np.shape(x), dtype=np.int8)
-        verdict[on] = room[i[on], j[on]]
+        i, j, on = self.terrain.heightmap.cell_index(x, y)
+        verdict = np.where(on, self.room(radius_m)[i, j], 0)
         ok: NDArray[np.bool_] = verdict == 1
         unsure = np.nonzero(verdict == 2)[0]
         if len(unsure):
@@ -177,7 +155,7 @@ class TerrainIndex:
             out = np.zeros(self.labels.shape, dtype=np.int8)
             for sid in range(len(self.terrain.surfaces)):
                 m = self.labels == sid
-                c = self.field(sid)[m]
+                c = self.map(sid).values_m[m]
                 out[m] = np.where(c >= radius_m + slack, 1, np.where(c < radius_m - slack, 0, 2))
             self._rooms[key] = out
         return self._rooms[key]
@@ -188,8 +166,6 @@ class _Checker:
     index: TerrainIndex
     params: CoarseParams
     forbidden: tuple[Forbidden, ...]
-    checks: int = 0
-    motions: int = 0
     _edges: dict[tuple[int, int], list[int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -198,14 +174,12 @@ class _Checker:
                 self._edges.setdefault((e.from_surface, e.to_surface), []).append(k)
 
     def state_valid(self, x: float, y: float) -> bool:
-        self.checks += 1
         return bool(self.index.valid(np.array([x]), np.array([y]), self.params.relaxed_radius_m)[0])
 
     def classify(
         self, p0: FloatArray, p1: FloatArray
     ) -> tuple[str, tuple[int, tuple[float, float]] | None] | None:
         """ "walk", "jump" (with the edge and crossing point) or None (not allowed)."""
-        self.motions += 1
         pr = self.params
         length = float(np.linalg.norm(p1 - p0))
         n = max(2, math.ceil(length / pr.check_step_m) + 1)

@@ -30,6 +30,7 @@ from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.robot.model import FloatArray
 from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
+from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.terrain.surfaces import Terrain
 
 PLAN_FORMAT_VERSION = 1
@@ -174,7 +175,7 @@ class Plan:
         ):
             from omnijump.robust.select import JumpSelector
 
-            selector = JumpSelector()
+            selector = JumpSelector(warm=False)  # values only: no pyramids up front
         problems: list[str] = []
         samples, cover = footprint_samples(0.0)
         pose: Pose | None = None
@@ -208,15 +209,11 @@ class Plan:
         return Verification(not problems, tuple(problems))
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     """Poses along a walk: every 2 cm and 0.05 rad, yaw turning the shorter way."""
     out = [np.array(waypoints[0])]
     for a, b in itertools.pairwise(waypoints):
-        dyaw = _wrap(b[2] - a[2])
+        dyaw = wrap_angle_rad(b[2] - a[2])
         n = max(
             1, math.ceil(max(math.dist(a[:2], b[:2]) / VERIFY_STEP_M, abs(dyaw) / VERIFY_STEP_RAD))
         )
@@ -298,8 +295,8 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
     if math.dist(want_la[:2], la) > JUMP_POSE_TOLERANCE_M:
         out.append("landing pose does not match d_i, d_f across the edge normal")
     if (
-        abs(_wrap(want_to[2] - seg.takeoff[2])) > 1e-3
-        or abs(_wrap(want_la[2] - seg.landing[2])) > 1e-3
+        abs(wrap_angle_rad(want_to[2] - seg.takeoff[2])) > 1e-3
+        or abs(wrap_angle_rad(want_la[2] - seg.landing[2])) > 1e-3
     ):
         out.append("take-off or landing yaw does not match psi_i, psi_f")
     t = float((c - np.array([x0, y0])) @ d / length**2)

@@ -41,6 +41,7 @@ from omnijump.plan.coarse import (
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
+from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.terrain.surfaces import Terrain
 
 JUMP_MODES = ("omni", "sagittal", "frontal")
@@ -59,10 +60,6 @@ class PlanResult:
 def _heading(a: np.ndarray, b: np.ndarray, default: float) -> float:
     d = b - a
     return math.atan2(d[1], d[0]) if float(np.hypot(*d)) > 1e-9 else default
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def _push(index: TerrainIndex, checker: _Checker, pts: np.ndarray, target_m: float) -> np.ndarray:
@@ -108,7 +105,7 @@ def _choose(sel: JumpSelection, arrival_yaw: float, tol: float) -> tuple[JumpPar
     )
     if g >= sel.gamma_sigma - tol:
         options.append((mirror, g))
-    return min(options, key=lambda o: abs(_wrap(frame_yaw + o[0].psi_i_rad - arrival_yaw)))
+    return min(options, key=lambda o: abs(wrap_angle_rad(frame_yaw + o[0].psi_i_rad - arrival_yaw)))
 
 
 def make_plan(
@@ -322,10 +319,10 @@ def _walk(
             if cmap is None or walk_is_clear(cmap, leg):
                 chosen = yaw
                 break
-        if abs(_wrap(chosen - here)) > 1e-9:
+        if abs(wrap_angle_rad(chosen - here)) > 1e-9:
             poses.append((float(a[0]), float(a[1]), chosen))
         poses.append((float(b[0]), float(b[1]), chosen))
-    if abs(_wrap(last_yaw - poses[-1][2])) > 1e-9:
+    if abs(wrap_angle_rad(last_yaw - poses[-1][2])) > 1e-9:
         poses.append((poses[-1][0], poses[-1][1], float(last_yaw)))
     return WalkSegment(sid, float(index.heights[sid]) if sid >= 0 else math.nan, tuple(poses))
 

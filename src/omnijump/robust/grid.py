@@ -263,7 +263,6 @@ def signed_distance(
     flat_inside = inside.ravel()
     flat = out.reshape(-1)
     for side, mask, limit in ((1.0, flat_inside, max_inside), (-1.0, ~flat_inside, max_outside)):
-        ub = limit if math.isfinite(limit) else np.inf
-        d, _ = tree.query(grid_pts[mask], k=1, distance_upper_bound=ub * 1.0001)
+        d, _ = tree.query(grid_pts[mask], k=1, distance_upper_bound=limit * 1.0001)
         flat[mask] = side * np.minimum(d, limit if math.isfinite(limit) else far)
     return out

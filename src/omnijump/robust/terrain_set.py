@@ -236,9 +236,6 @@ class TerrainSet:
     takeoff: Grid  # over (d_i, psi_i): dims (0, 1)
     landing: Grid  # over (d_f, psi_f): dims (2, 3)
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
-    takeoff_clearance_m: NDArray[np.float64]  # the clearances behind the grids (for plots)
-    landing_clearance_m: NDArray[np.float64]
-    sweep_clearance_m: NDArray[np.float64]
     margin_m: float
     noise: ProcessNoise
 
@@ -323,9 +320,6 @@ def build_terrain_set(
         takeoff=grid(takeoff_c, (ax_di, ax_pi), (0, 1)),
         landing=grid(landing_c, (ax_df, ax_pf), (2, 3)),
         sweep=grid(sweep_c, (ax_pi, ax_pf), (1, 3)),
-        takeoff_clearance_m=takeoff_c,
-        landing_clearance_m=landing_c,
-        sweep_clearance_m=sweep_c,
         margin_m=margin_m,
         noise=noise,
     )

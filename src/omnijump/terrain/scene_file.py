@@ -48,6 +48,11 @@ ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
 STEP_TOLERANCE_M = 0.01  # a box this much above the surface under a pose is "in the way"
 
 
+def wrap_angle_rad(a: float) -> float:
+    """An angle (rad) brought into [-pi, pi): the shorter way between two headings."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
 @dataclass(frozen=True)
 class Pose2:
     """A planar pose in the world frame: CoM position and heading (yaw about z)."""

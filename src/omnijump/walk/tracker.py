@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from omnijump.robot.model import Robot
+from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.walk.controller import Command, WalkController, quat_to_rpy
 from omnijump.walk.mpc import FloatArray
 
@@ -27,10 +28,6 @@ Pose = tuple[float, float, float]
 MAX_SPEED_MPS = 0.6
 MAX_YAW_RATE_RPS = 0.8
 STOP_SPEED_MPS = 0.04  # it stands only once it has (nearly) stopped: no momentum to drift
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass
@@ -55,7 +52,7 @@ class PathTracker:
             length = float(np.linalg.norm(d))
             last = self.leg == len(w) - 2
             yaw_goal = w[self.leg + 1][2]
-            e_yaw = _wrap(yaw_goal - yaw)
+            e_yaw = wrap_angle_rad(yaw_goal - yaw)
             p = np.array([x, y])
             if length < 1e-6:  # turn in place at a
                 vw = self.k_pos * (a - p)
@@ -171,7 +168,7 @@ def walk_path(
     ctl = WalkController(robot, model)
     tracker = PathTracker(list(waypoints), speed_mps)
     length = sum(math.dist(a[:2], b[:2]) for a, b in itertools.pairwise(waypoints))
-    turns = sum(abs(_wrap(b[2] - a[2])) for a, b in itertools.pairwise(waypoints))
+    turns = sum(abs(wrap_angle_rad(b[2] - a[2])) for a, b in itertools.pairwise(waypoints))
     limit = timeout_s or (settle_s + 3.0 + 2.0 * length / max(speed_mps, 1e-3) + 2.0 * turns / 0.5)
     dt = model.opt.timestep
     ctl_every = max(1, round(0.03 / dt))
@@ -217,7 +214,7 @@ def walk_path(
     yaw = quat_to_rpy(data.qpos[3:7])[2]
     gx, gy, gyaw = waypoints[-1]
     pos_err = math.hypot(com[0] - gx, com[1] - gy)
-    yaw_err = abs(_wrap(yaw - gyaw))
+    yaw_err = abs(wrap_angle_rad(yaw - gyaw))
     reached = tracker.done and pos_err <= 0.03 and yaw_err <= math.radians(5) and data.qpos[2] > 0.2
     rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else 0.0
     return WalkResult(
