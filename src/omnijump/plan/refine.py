@@ -22,6 +22,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -242,12 +243,9 @@ def make_plan(
             rejected_geometry.append(check.problems[0])
             continue
         elapsed = time.perf_counter() - t0
-        plan = Plan(
-            scene_name,
-            start,
-            goal_xy,
-            tuple(segments),
-            {
+        plan = dataclasses.replace(
+            candidate,
+            stats={
                 "planning_time_s": round(elapsed, 5),
                 "attempts": attempt,
                 "coarse_time_s": round(sum(c.time_s for c in coarse_paths), 5),
