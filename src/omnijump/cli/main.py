@@ -12,7 +12,18 @@ import sys
 from collections.abc import Sequence
 
 from omnijump import __version__
-from omnijump.cli import bench, classifier, dataset, demo, jump, plan, robot, terrain, walk
+from omnijump.cli import (
+    bench,
+    classifier,
+    dataset,
+    demo,
+    execute,
+    jump,
+    plan,
+    robot,
+    terrain,
+    walk,
+)
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -37,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     classifier.register(commands)
     plan.register(commands)
     walk.register(commands)
+    execute.register(commands)
     return parser
 
 

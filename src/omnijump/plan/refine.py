@@ -91,8 +91,12 @@ def _push(index: TerrainIndex, checker: _Checker, pts: np.ndarray, target_m: flo
     return out
 
 
-def _choose(sel: JumpSelection, arrival_yaw: float, tol: float) -> tuple[JumpParams, float] | None:
-    """The selected jump or its mirror image: the one starting nearer the arrival heading."""
+def _choose(
+    sel: JumpSelection, arrival_yaw: float, tol: float, departure_yaw: float | None = None
+) -> tuple[JumpParams, float] | None:
+    """The selected jump or its mirror image: the one starting nearer the arrival heading
+    (and, given ``departure_yaw``, landing nearer it: the goal's yaw after the last jump, so
+    that a robot on a shallow ledge need not turn round)."""
     if sel.params is None or sel.feasible_set is None:
         return None
     p = sel.params
@@ -104,9 +108,18 @@ def _choose(sel: JumpSelection, arrival_yaw: float, tol: float) -> tuple[JumpPar
             np.array([[mirror.d_i_m, mirror.psi_i_rad, mirror.d_f_m, mirror.psi_f_rad]])
         )[0]
     )
-    if g >= sel.gamma_sigma - tol:
+    # After the last jump a robot that lands facing away from the goal's yaw may have no
+    # room to turn round: there any feasible mirror is an option, margin or not.
+    if g >= sel.gamma_sigma - tol or (departure_yaw is not None and g > 0):
         options.append((mirror, g))
-    return min(options, key=lambda o: abs(wrap_angle_rad(frame_yaw + o[0].psi_i_rad - arrival_yaw)))
+
+    def turns(o: tuple[JumpParams, float]) -> float:
+        total = abs(wrap_angle_rad(frame_yaw + o[0].psi_i_rad - arrival_yaw))
+        if departure_yaw is not None:
+            total += abs(wrap_angle_rad(frame_yaw + o[0].psi_f_rad - departure_yaw))
+        return total
+
+    return min(options, key=turns)
 
 
 def make_plan(
@@ -186,7 +199,10 @@ def make_plan(
             for at in _slides(terrain, edge_k, point):
                 crossing = crossing_on_edge(terrain, edge_k, at)
                 sel = selector.select(terrain, crossing, method, seed=seed)
-                chosen = _choose(sel, arrival, selector.tolerance_sigma)
+                last_jump = all(kd == "walk" for kd in coarse.kinds[k + 1 :])
+                chosen = _choose(
+                    sel, arrival, selector.tolerance_sigma, goal_yaw if last_jump else None
+                )
                 if chosen is not None:
                     break
             if chosen is None:

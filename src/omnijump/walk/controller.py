@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from omnijump.robot import LEG_SIDE_SIGN
 from omnijump.robot.model import FOOT_SITE_NAMES, NV_BASE, Robot
 from omnijump.walk.mpc import ConvexMpc, FloatArray, MpcConfig
 
@@ -47,12 +48,13 @@ class Command:
 class WalkController:
     robot: Robot
     model: mujoco.MjModel  # the scene (robot, floor, boxes) being simulated
-    body_height_m: float | None = None  # default: the CoM height of the stand keyframe
+    body_height_m: float | None = None  # above the ground; default: the stand keyframe's
+    ground_height_m: float = 0.0  # the surface walked on (world z of its top)
     gait_period_s: float = 0.30
     stance_fraction: float = 0.5
     swing_height_m: float = 0.07
-    kp_swing: float = 500.0
-    kd_swing: float = 12.0
+    kp_swing: float = 1500.0  # stiff enough to land within ~5 mm of the foothold
+    kd_swing: float = 25.0
     mpc_config: MpcConfig = field(default_factory=MpcConfig)
     _mpc: ConvexMpc = field(init=False)
     _forces: FloatArray = field(init=False)
@@ -85,30 +87,43 @@ class WalkController:
         self._lo = m.actuator_ctrlrange[:, 0].copy()
         self._hi = m.actuator_ctrlrange[:, 1].copy()
         self._foot_r = self.robot.foot_radius_m
+        # Footholds under the shoulders, not the abad joints: each foot sits out by the
+        # leg's lateral offsets (the stance the jump optimisation starts from). Aimed at the
+        # abad joint, the feet ended a trot 2-4 cm from the body's midline.
+        lateral = self.robot.abad_offset_m + self.robot.knee_offset_y_m
+        self._foot_offset_body = np.array([[0.0, side * lateral, 0.0] for side in LEG_SIDE_SIGN])
 
     # ------------------------------------------------------------------ gait
+    def _gait(self, gait: str) -> tuple[FloatArray, float, float]:
+        """Phase offsets, stance fraction and period of a stepping gait (the trot)."""
+        return TROT_OFFSETS, self.stance_fraction, self.gait_period_s
+
     def stance(self, t: float, cmd: Command) -> np.ndarray:
         if cmd.gait == "stand":
             return np.ones(4, dtype=bool)
-        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
-        return phase < self.stance_fraction
+        offsets, fraction, period = self._gait(cmd.gait)
+        phase = ((t - self._phase_t0) / period + offsets) % 1.0
+        return phase < fraction
 
-    def swing_progress(self, t: float) -> FloatArray:
-        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
-        return np.clip((phase - self.stance_fraction) / (1 - self.stance_fraction), 0.0, 1.0)
+    def swing_progress(self, t: float, gait: str = "trot") -> FloatArray:
+        offsets, fraction, period = self._gait(gait)
+        phase = ((t - self._phase_t0) / period + offsets) % 1.0
+        return np.clip((phase - fraction) / (1 - fraction), 0.0, 1.0)
 
     def _transition(self, t: float, cmd: Command) -> Command:
-        """The gait actually run: a stand asked for mid-swing waits, trotting in place, until
-        the swinging pair touches down (a stance on feet still in the air would drop it)."""
-        if cmd.gait == "trot":
-            if self._active != "trot":
-                self._phase_t0 = t  # start the cycle cleanly: one pair lifts now
-            self._active = "trot"
+        """The gait actually run: a stand asked for mid-swing waits, stepping in place, until
+        the swinging feet touch down (a stance on feet still in the air would drop it)."""
+        if cmd.gait != "stand":
+            if self._active != cmd.gait:
+                self._phase_t0 = t  # start the cycle cleanly: the first feet lift now
+            self._active = cmd.gait
             return cmd
-        if self._active == "trot":
-            swinging = ~self.stance(t, Command())
-            if swinging.any() and float(self.swing_progress(t)[swinging].max()) < 0.95:
-                return Command(gait="trot")
+        if self._active != "stand":
+            stepping = Command(gait=self._active)
+            swinging = ~self.stance(t, stepping)
+            progress = self.swing_progress(t, self._active)
+            if swinging.any() and float(progress[swinging].max()) < 0.95:
+                return stepping
             self._active = "stand"
         return cmd
 
@@ -148,16 +163,17 @@ class WalkController:
                 ref[k, 3:5] = (
                     self._hold_xy if self._hold_xy is not None else com[:2] + v_des[:2] * tk
                 )
-                ref[k, 5] = float(self.body_height_m or 0.0)
+                ref[k, 5] = self.ground_height_m + float(self.body_height_m or 0.0)
                 ref[k, 8] = cmd.yaw_rate_rps
                 ref[k, 9:12] = v_des
                 ref[k, 12] = 9.81
             contact = np.array([self.stance(t + k * dt, cmd) for k in range(n)])
             self._forces = self._mpc.solve(x0, ref, feet - com, contact)
         tau = np.zeros(12)
-        progress = self.swing_progress(t)
-        t_stance = self.gait_period_s * self.stance_fraction
-        t_swing = self.gait_period_s - t_stance
+        _, fraction, period = self._gait(cmd.gait)
+        progress = self.swing_progress(t, cmd.gait)
+        t_stance = period * fraction
+        t_swing = period - t_stance
         for i in range(4):
             mujoco.mj_jacSite(m, data, self._jacp, None, self._sites[i])
             cols = slice(NV_BASE + 3 * i, NV_BASE + 3 * i + 3)
@@ -169,14 +185,22 @@ class WalkController:
                     self._liftoff[i] = feet[i]
                 hip = data.xpos[self._hip_body[i]].copy()
                 left = (1.0 - progress[i]) * t_swing
-                target = hip + v * left + v * (0.5 * t_stance) + 0.03 * (v - v_des)
-                target[2] = self._foot_r
+                shoulder = hip + rot @ self._foot_offset_body[i]
+                target = shoulder + v * left + v * (0.5 * t_stance) + 0.03 * (v - v_des)
+                ground = self.ground_height_m + self._foot_r
+                target[2] = ground
                 sp = progress[i]
                 blend = sp * sp * (3 - 2 * sp)
                 p_des = self._liftoff[i] + blend * (target - self._liftoff[i])
-                p_des[2] = self._foot_r + self.swing_height_m * 4 * sp * (1 - sp)
+                p_des[2] = ground + self.swing_height_m * 4 * sp * (1 - sp)
+                # The reference's own velocity in the damping: against the body's velocity
+                # alone the foot trailed its descent (1.9 m/s at the end) by kd/kp x v ~ 3 cm
+                # and was still 5 cm up when its stance began, to be slammed down off target.
+                blend_rate = 6.0 * sp * (1.0 - sp) / t_swing
+                v_ref = blend_rate * (target - self._liftoff[i]) + blend * v
+                v_ref[2] = self.swing_height_m * 4.0 * (1.0 - 2.0 * sp) / t_swing
                 v_foot = j @ data.qvel[cols] + (self._jacp[:, :NV_BASE] @ data.qvel[:NV_BASE])
-                force = self.kp_swing * (p_des - feet[i]) - self.kd_swing * (v_foot - v)
+                force = self.kp_swing * (p_des - feet[i]) + self.kd_swing * (v_ref - v_foot)
                 tau[3 * i : 3 * i + 3] = j.T @ force
             self._was_stance[i] = stance[i]
         # The motors' torque-speed curve and the actuators' ranges (what the robot can give).

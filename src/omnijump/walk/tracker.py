@@ -139,6 +139,165 @@ class WalkResult:
         }
 
 
+@dataclass
+class Trace:
+    """States of a simulation every ``every`` physics steps: times, CoM (x, y), qpos rows."""
+
+    every: int = 10
+    t_s: list[float] = field(default_factory=list)
+    com_xy: list[FloatArray] = field(default_factory=list)
+    qpos: list[FloatArray] = field(default_factory=list)
+
+    def record(self, data: mujoco.MjData, trunk: int, nq: int) -> None:
+        self.t_s.append(float(data.time))
+        self.com_xy.append(data.subtree_com[trunk][:2].copy())
+        self.qpos.append(data.qpos[:nq].copy())
+
+
+@dataclass(frozen=True)
+class WalkRun:
+    """How walking on a running simulation ended (see `walk_on`)."""
+
+    done: bool  # the tracker reached the last pose and the robot stood still after it
+    fallen: bool
+    path_errors_m: tuple[float, ...]  # distance to the path at each control update
+    wall_time_s: float
+
+
+def walk_time_limit_s(waypoints: list[Pose], speed_mps: float) -> float:
+    """Simulated time a walk may take: twice the time at ``speed_mps`` plus turns and 3 s."""
+    length = sum(math.dist(a[:2], b[:2]) for a, b in itertools.pairwise(waypoints))
+    turns = sum(abs(wrap_angle_rad(b[2] - a[2])) for a, b in itertools.pairwise(waypoints))
+    return 3.0 + 2.0 * length / max(speed_mps, 1e-3) + 2.0 * turns / 0.5
+
+
+def walk_on(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    waypoints: list[Pose],
+    speed_mps: float = 0.25,
+    *,
+    ground_height_m: float = 0.0,
+    settle_s: float = 0.0,
+    duration_s: float | None = None,
+    trace: Trace | None = None,
+    push: tuple[float, FloatArray] | None = None,  # (time, impulse N s on the trunk, world)
+    motor_scale: FloatArray | None = None,
+) -> WalkRun:
+    """Walk the robot of a running simulation along ``waypoints`` on a surface at
+    ``ground_height_m``: stand ``settle_s`` first, stop when it has stood still for 0.5 s
+    after the last pose, when it falls, or after ``duration_s`` (default
+    `walk_time_limit_s`) of simulated time. ``motor_scale`` (12,) scales the motors'
+    torques (a weaker or stronger robot)."""
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    ctl = WalkController(robot, model, ground_height_m=ground_height_m)
+    tracker = PathTracker(list(waypoints), speed_mps)
+    t_begin = float(data.time)
+    limit = (
+        t_begin
+        + settle_s
+        + (duration_s if duration_s is not None else walk_time_limit_s(waypoints, speed_mps))
+    )
+    dt = model.opt.timestep
+    ctl_every = max(1, round(0.03 / dt))
+    cmd = Command(gait="stand")
+    errs: list[float] = []
+    t_wall = time.perf_counter()
+    step = 0
+    stood = 0.0
+    pushed = False
+    fallen = False
+    while data.time < limit:
+        com = data.subtree_com[trunk]
+        if step % ctl_every == 0:
+            yaw = quat_to_rpy(data.qpos[3:7])[2]
+            speed = float(np.linalg.norm(data.qvel[0:2]))
+            settling = data.time < t_begin + settle_s
+            cmd = Command(gait="stand") if settling else tracker.command(com[0], com[1], yaw, speed)
+            if not settling and not tracker.done:
+                errs.append(distance_to_path(com[:2].copy(), waypoints))
+        if push is not None and not pushed and data.time >= push[0]:
+            data.qvel[0:3] += np.asarray(push[1]) / robot.total_mass_kg
+            pushed = True
+        tau = ctl.torques(data, cmd)
+        data.ctrl[:] = tau if motor_scale is None else tau * motor_scale
+        mujoco.mj_step(model, data)
+        step += 1
+        if trace is not None and step % trace.every == 0:
+            trace.record(data, trunk, robot.model.nq)
+        if tracker.done:
+            stood += dt
+            if stood >= 0.5:  # settled in the stand after stopping
+                break
+        if data.qpos[2] - ground_height_m < 0.12:
+            fallen = True
+            break
+    return WalkRun(tracker.done and not fallen, fallen, tuple(errs), time.perf_counter() - t_wall)
+
+
+def square_up(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    pose: Pose,
+    *,
+    ground_height_m: float = 0.0,
+    k_pos: float = 2.0,
+    trace: Trace | None = None,
+    motor_scale: FloatArray | None = None,
+) -> None:
+    """Two trot cycles in place servoing the CoM onto ``pose``, then a 0.5 s stand.
+
+    A walk ends with the feet where its last steps put them, aimed ahead by the speed, and
+    the body then servoed over them: not the symmetric stance jumps start from. Steps at
+    rest land under the shoulders.
+    """
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    ctl = WalkController(robot, model, ground_height_m=ground_height_m)
+    t_end = float(data.time) + 2 * ctl.gait_period_s
+    t_stand = t_end + 0.5
+    dt = model.opt.timestep
+    ctl_every = max(1, round(0.03 / dt))
+    cmd = Command(gait="stand")
+    step = 0
+    while data.time < t_stand:
+        if step % ctl_every == 0:
+            if data.time < t_end:
+                com = data.subtree_com[trunk]
+                yaw = quat_to_rpy(data.qpos[3:7])[2]
+                err = np.array(pose[:2]) - com[:2]
+                cmd = PathTracker._body(k_pos * err, 2.0 * wrap_angle_rad(pose[2] - yaw), yaw)
+            else:
+                cmd = Command(gait="stand")
+        tau = ctl.torques(data, cmd)
+        data.ctrl[:] = tau if motor_scale is None else tau * motor_scale
+        mujoco.mj_step(model, data)
+        step += 1
+        if trace is not None and step % trace.every == 0:
+            trace.record(data, trunk, robot.model.nq)
+
+
+def place_standing(
+    robot: Robot, model: mujoco.MjModel, data: mujoco.MjData, pose: Pose, ground_height_m: float
+) -> None:
+    """Put the robot in its stand keyframe with its CoM at ``pose`` on a surface at
+    ``ground_height_m``, at rest."""
+    x0, y0, yaw0 = pose
+    qpos = robot.stand_qpos.copy()
+    qpos[0], qpos[1] = x0, y0
+    qpos[2] += ground_height_m
+    qpos[3:7] = (math.cos(yaw0 / 2), 0.0, 0.0, math.sin(yaw0 / 2))
+    data.qpos[: robot.model.nq] = qpos
+    data.qvel[:] = 0.0
+    mujoco.mj_forward(model, data)
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    # Poses are CoM poses: place the robot so that its CoM (not its trunk) is on the pose.
+    data.qpos[0] += x0 - data.subtree_com[trunk][0]
+    data.qpos[1] += y0 - data.subtree_com[trunk][1]
+    mujoco.mj_forward(model, data)
+
+
 def walk_path(
     robot: Robot,
     waypoints: list[Pose],
@@ -154,73 +313,36 @@ def walk_path(
 
     model = model if model is not None else build_scene(robot)
     data = mujoco.MjData(model)
-    x0, y0, yaw0 = waypoints[0]
-    qpos = robot.stand_qpos.copy()
-    qpos[0], qpos[1] = x0, y0
-    qpos[3:7] = (math.cos(yaw0 / 2), 0.0, 0.0, math.sin(yaw0 / 2))
-    data.qpos[: robot.model.nq] = qpos
-    mujoco.mj_forward(model, data)
+    place_standing(robot, model, data, waypoints[0], 0.0)
     trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-    # Waypoints are CoM poses: place the robot so that its CoM (not its trunk) is on the first.
-    data.qpos[0] += x0 - data.subtree_com[trunk][0]
-    data.qpos[1] += y0 - data.subtree_com[trunk][1]
-    mujoco.mj_forward(model, data)
-    ctl = WalkController(robot, model)
-    tracker = PathTracker(list(waypoints), speed_mps)
-    length = sum(math.dist(a[:2], b[:2]) for a, b in itertools.pairwise(waypoints))
-    turns = sum(abs(wrap_angle_rad(b[2] - a[2])) for a, b in itertools.pairwise(waypoints))
-    limit = timeout_s or (settle_s + 3.0 + 2.0 * length / max(speed_mps, 1e-3) + 2.0 * turns / 0.5)
-    dt = model.opt.timestep
-    ctl_every = max(1, round(0.03 / dt))
-    cmd = Command(gait="stand")
-    log_t: list[float] = []
-    log_xy: list[FloatArray] = []
-    log_q: list[FloatArray] = []
-    errs: list[float] = []
-    t_wall = time.perf_counter()
-    step = 0
-    stood = 0.0
-    pushed = False
-    while data.time < limit:
-        com = data.subtree_com[trunk]
-        if step % ctl_every == 0:
-            yaw = quat_to_rpy(data.qpos[3:7])[2]
-            speed = float(np.linalg.norm(data.qvel[0:2]))
-            cmd = (
-                Command(gait="stand")
-                if data.time < settle_s
-                else tracker.command(com[0], com[1], yaw, speed)
-            )
-            if data.time >= settle_s and not tracker.done:
-                errs.append(distance_to_path(com[:2].copy(), waypoints))
-        if push is not None and not pushed and data.time >= push[0]:
-            data.qvel[0:3] += np.asarray(push[1]) / robot.total_mass_kg
-            pushed = True
-        data.ctrl[:] = ctl.torques(data, cmd)
-        mujoco.mj_step(model, data)
-        step += 1
-        if step % 10 == 0:
-            log_t.append(data.time)
-            log_xy.append(data.subtree_com[trunk][:2].copy())
-            log_q.append(data.qpos[: robot.model.nq].copy())
-        if tracker.done:
-            stood += dt
-            if stood >= 0.5:  # settled in the stand after stopping
-                break
-        if data.qpos[2] < 0.12:  # fallen
-            break
-    wall = time.perf_counter() - t_wall
+    trace = Trace()
+    duration = None if timeout_s is None else max(0.0, timeout_s - settle_s)
+    run = walk_on(
+        robot, model, data, waypoints, speed_mps,
+        settle_s=settle_s, duration_s=duration, trace=trace, push=push,
+    )  # fmt: skip
     com = data.subtree_com[trunk]
     yaw = quat_to_rpy(data.qpos[3:7])[2]
     gx, gy, gyaw = waypoints[-1]
     pos_err = math.hypot(com[0] - gx, com[1] - gy)
     yaw_err = abs(wrap_angle_rad(yaw - gyaw))
-    reached = tracker.done and pos_err <= 0.03 and yaw_err <= math.radians(5) and data.qpos[2] > 0.2
+    reached = run.done and pos_err <= 0.03 and yaw_err <= math.radians(5) and data.qpos[2] > 0.2
+    errs = run.path_errors_m
     rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else 0.0
     return WalkResult(
-        reached, pos_err, yaw_err, rms, data.time / max(wall, 1e-9), float(data.time), wall,
-        np.array(log_t), np.array(log_xy), np.array(log_q),
+        reached, pos_err, yaw_err, rms, data.time / max(run.wall_time_s, 1e-9), float(data.time),
+        run.wall_time_s, np.array(trace.t_s), np.array(trace.com_xy), np.array(trace.qpos),
     )  # fmt: skip
 
 
-__all__ = ["PathTracker", "WalkResult", "walk_path"]
+__all__ = [
+    "PathTracker",
+    "Trace",
+    "WalkResult",
+    "WalkRun",
+    "place_standing",
+    "square_up",
+    "walk_on",
+    "walk_path",
+    "walk_time_limit_s",
+]

@@ -1,0 +1,431 @@
+"""A plan executed on the simulated Mini Cheetah: walk, re-optimise each jump, jump, walk on.
+
+One MuJoCo world (the scene's boxes) runs from the plan's start to its end. Walks are the
+walking controller's (`omnijump.walk`) on the surface's height. At each take-off the robot
+stands; its actual state (from the simulator: omnijump has no estimator) is expressed in the
+jump frame of its crossing, which gives the jump it can actually do: its real take-off
+distance and yaw (d_i, psi_i), the plan's landing distance and yaw (d_f, psi_f), the crossing
+slid along the edge to where the robot stands (the paper's jumps are perpendicular to the
+edge). That jump is re-optimised from the actual state, warm-started from the plan's own
+jump solved before the run (IPOPT's warm start, primal and dual), and executed by the jump
+controller; after the landing the robot stands and walks on.
+
+Process noise: the walking error (real, from the walking controller), plus ``ExecutionNoise``:
+before each take-off the standing robot is displaced by a draw of (x, y, yaw) offsets (a
+slip, or the error of a less precise tracker: the robot knows where it is, as a state
+estimator would tell it, but not where the plan wanted it), and for the whole run the
+ground's friction and each motor's strength are scaled. A seed fixes every draw.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from omnijump.errors import InvalidInputError
+from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
+from omnijump.jump.params import JumpParams
+from omnijump.jump.trajectory import JumpTrajectory
+from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
+from omnijump.robot import Robot
+from omnijump.robot.kinematics import mujoco_to_euler
+from omnijump.robot.model import FloatArray
+from omnijump.sim.jump_sim import JumpSimConfig
+from omnijump.sim.scene import ContactParams, build_scene
+from omnijump.terrain.scene_file import Scene, wrap_angle_rad
+from omnijump.walk.controller import quat_to_rpy
+from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
+
+Pose = tuple[float, float, float]
+STAND_BEFORE_JUMP_S = 0.3  # the displaced robot settles on its feet before the take-off
+
+
+@dataclass(frozen=True)
+class ExecutionNoise:
+    """Perturbations of a run (standard deviations; Gaussian draws clipped at 3 sigma).
+
+    ``pos_m``, ``yaw_rad``: displacement of the standing robot before each take-off, each of
+    x and y, and its yaw. ``friction_frac``, ``motor_frac``: relative change of the ground's
+    friction coefficient and of each motor's torque, drawn once per run.
+    """
+
+    pos_m: float = 0.0
+    yaw_rad: float = 0.0
+    friction_frac: float = 0.0
+    motor_frac: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, flag, limit in (
+            ("pos_m", "--noise-pos-m", 0.2),
+            ("yaw_rad", "--noise-yaw-rad", 0.5),
+            ("friction_frac", "--noise-friction-frac", 0.3),
+            ("motor_frac", "--noise-motor-frac", 0.3),
+        ):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and 0.0 <= v <= limit):
+                raise InvalidInputError(flag, v, f"a standard deviation in [0, {limit}]")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InvalidInputError("--seed", self.seed, "a non-negative integer")
+
+    def draw(self, n_jumps: int) -> NoiseDraw:
+        rng = np.random.default_rng(self.seed)
+
+        def gauss(sigma: float, n: int) -> FloatArray:
+            return sigma * np.clip(rng.standard_normal(n), -3.0, 3.0)
+
+        offsets = [
+            (float(dx), float(dy), float(dyaw))
+            for dx, dy, dyaw in zip(
+                gauss(self.pos_m, n_jumps),
+                gauss(self.pos_m, n_jumps),
+                gauss(self.yaw_rad, n_jumps),
+                strict=True,
+            )
+        ]
+        return NoiseDraw(
+            tuple(offsets),
+            float(1.0 + gauss(self.friction_frac, 1)[0]),
+            tuple(float(1.0 + x) for x in gauss(self.motor_frac, 12)),
+        )
+
+
+@dataclass(frozen=True)
+class NoiseDraw:
+    takeoff_offsets: tuple[Pose, ...]  # (dx, dy, dyaw) world, one per jump
+    friction_scale: float = 1.0
+    motor_scale: tuple[float, ...] = (1.0,) * 12
+
+
+@dataclass(frozen=True)
+class JumpReport:
+    """One jump of a run: what was planned, what the robot did, how it ended."""
+
+    index: int
+    planned: JumpParams
+    realised: JumpParams | None  # the take-off it re-optimised for, and where it landed
+    offset: Pose
+    status: str  # of the re-optimisation
+    solve_time_s: float
+    iterations: int
+    warm_started: bool
+    landing: Landing | None
+    failure_reason: str | None
+
+    @property
+    def ok(self) -> bool:
+        return self.failure_reason is None
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "index": self.index,
+            "ok": self.ok,
+            "planned": {k: round(v, 4) for k, v in self.planned.as_dict().items()},
+            "takeoff_offset": [round(v, 4) for v in self.offset],
+            "reoptimisation": {
+                "status": self.status,
+                "solve_time_s": round(self.solve_time_s, 4),
+                "iterations": self.iterations,
+                "warm_started": self.warm_started,
+            },
+            "failure_reason": self.failure_reason,
+        }
+        if self.realised is not None:
+            out["realised"] = {k: round(v, 4) for k, v in self.realised.as_dict().items()}
+        if self.landing is not None:
+            out["landing_com_world_m"] = [round(v, 4) for v in self.landing.com_world_m]
+        return out
+
+
+@dataclass
+class ExecutionResult:
+    success: bool
+    failure_reason: str | None
+    jumps: list[JumpReport]
+    n_jumps: int
+    wall_time_s: float
+    sim_time_s: float
+    final_pose: Pose
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+    trace: Trace = field(default_factory=Trace)
+
+    @property
+    def jumps_ok(self) -> int:
+        return sum(j.ok for j in self.jumps)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "success": self.success,
+            "jumps_ok": self.jumps_ok,
+            "jumps": self.n_jumps,
+            "failure_reason": self.failure_reason,
+            "wall_time_s": round(self.wall_time_s, 3),
+            "sim_time_s": round(self.sim_time_s, 3),
+            "final_pose": [round(v, 4) for v in self.final_pose],
+            "stage_times_s": {k: round(v, 4) for k, v in self.stage_times_s.items()},
+            "jump_details": [j.to_dict() for j in self.jumps],
+        }
+
+
+def edge_frame(seg: JumpSegment) -> tuple[FloatArray, FloatArray, float]:
+    """A point of the segment's edge, its unit normal towards the landing side, its yaw."""
+    (x0, y0), (x1, y1) = seg.edge
+    d = np.array([x1 - x0, y1 - y0])
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        raise InvalidInputError("edge", seg.edge, "two distinct points")
+    n = np.array([d[1], -d[0]]) / length
+    return np.array([x0, y0]), n, math.atan2(n[1], n[0])
+
+
+def _yaw(data: mujoco.MjData) -> float:
+    return float(quat_to_rpy(data.qpos[3:7])[2])
+
+
+class PlanExecutor:
+    """Runs plans on one scene: `prepare` solves the plan's jumps, `execute` runs it all,
+    `execute_jump` one jump from a (displaced) standing take-off pose."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene,
+        *,
+        speed_mps: float = 0.25,
+        trace_every: int = 10,
+        sim_config: JumpSimConfig | None = None,
+    ) -> None:
+        from omnijump.jump import JumpProblem
+        from omnijump.learn import WarmStartModel
+
+        self.robot = robot
+        self.scene = scene
+        self.speed_mps = speed_mps
+        self.trace_every = trace_every
+        self.sim_config = sim_config if sim_config is not None else JumpSimConfig()
+        self.problem = JumpProblem(robot)
+        self.warm = WarmStartModel.load()
+        self.warm.check_problem(self.problem)
+        self._nominal: dict[JumpParams, JumpTrajectory] = {}
+
+    # ------------------------------------------------------------------ jumps
+    def prepare(self, plan: Plan) -> float:
+        """Solve every planned jump (from the learned warm start); the seconds it took."""
+        t0 = time.perf_counter()
+        for seg in plan.segments:
+            if isinstance(seg, JumpSegment):
+                self.nominal(seg.params)
+        return time.perf_counter() - t0
+
+    def nominal(self, params: JumpParams) -> JumpTrajectory:
+        if params not in self._nominal:
+            traj = self.problem.solve(params, initial_guess_x=self.warm.guess(params))
+            if not traj.optimal:
+                traj = self.problem.solve(params)  # the heuristic guess, as a second try
+            self._nominal[params] = traj
+        return self._nominal[params]
+
+    def _world(self, friction_scale: float) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        friction = float(np.clip(ContactParams().friction * friction_scale, 0.1, 1.5))
+        model = build_scene(self.robot, self.scene.boxes, contact=ContactParams(friction))
+        return model, mujoco.MjData(model)
+
+    def _jump(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        seg: JumpSegment,
+        index: int,
+        offset: Pose,
+        motor_scale: FloatArray,
+        trace: Trace | None,
+        square: bool = True,
+    ) -> JumpReport:
+        """Square up the stance (``square``: steps in place onto the take-off pose), displace
+        the standing robot by ``offset``, let it settle, re-optimise the jump from its actual
+        state and execute it."""
+        robot = self.robot
+        planned = seg.params
+        z_s = self.scene.surface_height_m(seg.takeoff[0], seg.takeoff[1])
+        if square:
+            square_up(
+                robot, model, data, seg.takeoff, ground_height_m=z_s, trace=trace,
+                motor_scale=motor_scale,
+            )  # fmt: skip
+        if any(offset):
+            _displace(model, data, robot, offset)
+            _stand(robot, model, data, z_s, STAND_BEFORE_JUMP_S, trace, motor_scale)
+        com = data.subtree_com[robot.trunk_id][:2].copy()
+        yaw = _yaw(data)
+        point, n, yaw_n = edge_frame(seg)
+        d_i = float((point - com) @ n)
+        crossing = com + d_i * n
+        frame = JumpFrame((float(crossing[0]), float(crossing[1]), z_s), yaw_n)
+        psi_i = wrap_angle_rad(yaw - yaw_n)
+        params = JumpParams(planned.h_obs_m, d_i, psi_i, planned.d_f_m, planned.psi_f_rad)
+        qpos_c, qvel_c = frame.qpos_from_world(data.qpos.copy(), data.qvel.copy())
+        # The simulator's feet sink a millimetre into the ground; the optimisation's stand
+        # on it.
+        feet_z = data.site_xpos[list(robot.foot_site_ids), 2] - z_s - robot.foot_radius_m
+        qpos_c[2] -= float(np.mean(feet_z))
+        q0, v0 = mujoco_to_euler(qpos_c, qvel_c)
+        nominal = self.nominal(planned)
+        traj = self.problem.solve(
+            params, initial_state=(q0, v0), warm_start=nominal if nominal.optimal else None
+        )
+        solve_time, iters, warm = traj.info.solve_time_s, traj.info.iterations, True
+        if not traj.optimal:
+            retry = self.problem.solve(
+                params, initial_state=(q0, v0), initial_guess_x=self.warm.guess(params)
+            )
+            solve_time += retry.info.solve_time_s
+            iters += retry.info.iterations
+            warm = False
+            traj = retry
+        if not traj.optimal:
+            return JumpReport(
+                index, planned, params, offset, traj.status, solve_time, iters, warm, None,
+                f"jump {index + 1}: re-optimisation from the actual take-off failed "
+                f"({traj.status}: {traj.info.reason}); the robot does not jump",
+            )  # fmt: skip
+        landing = run_jump(
+            robot, model, data, traj, frame, self.scene.surface_height_m,
+            config=self.sim_config, motor_scale=motor_scale, trace=trace,
+        )  # fmt: skip
+        realised = JumpParams(planned.h_obs_m, d_i, psi_i, landing.d_f_m, landing.psi_f_rad)
+        reason = None if landing.landed else f"jump {index + 1}: {landing.failure_reason}"
+        return JumpReport(
+            index, planned, realised, offset, traj.status, solve_time, iters, warm, landing, reason
+        )
+
+    def execute_jump(
+        self, seg: JumpSegment, offset: Pose, *, friction_scale: float = 1.0,
+        motor_scale: FloatArray | None = None, index: int = 0,
+    ) -> JumpReport:  # fmt: skip
+        """The fast mode: the robot stands at the planned take-off displaced by ``offset``
+        (no walk to it) and does the jump."""
+        model, data = self._world(friction_scale)
+        z_s = self.scene.surface_height_m(seg.takeoff[0], seg.takeoff[1])
+        x, y, yaw = seg.takeoff
+        pose = (x + offset[0], y + offset[1], yaw + offset[2])
+        place_standing(self.robot, model, data, pose, z_s)
+        scale = np.ones(12) if motor_scale is None else np.asarray(motor_scale)
+        _stand(self.robot, model, data, z_s, STAND_BEFORE_JUMP_S, None, scale)
+        return self._jump(model, data, seg, index, (0.0, 0.0, 0.0), scale, None, square=False)
+
+    # ------------------------------------------------------------------ plans
+    def execute(
+        self,
+        plan: Plan,
+        noise: ExecutionNoise | None = None,
+        *,
+        log: Callable[[str], None] | None = None,
+    ) -> ExecutionResult:
+        """Run ``plan`` from its start in one simulation; stop at the first failure."""
+        say = log if log is not None else (lambda _msg: None)
+        started = time.perf_counter()
+        times: dict[str, float] = {"optimise_planned_jumps": self.prepare(plan)}
+        noise = noise if noise is not None else ExecutionNoise()
+        draw = noise.draw(plan.jumps)
+        robot = self.robot
+        model, data = self._world(draw.friction_scale)
+        motor_scale = np.asarray(draw.motor_scale)
+        trace = Trace(every=self.trace_every)
+        z0 = self.scene.surface_height_m(plan.start[0], plan.start[1])
+        place_standing(robot, model, data, plan.start, z0)
+        reports: list[JumpReport] = []
+        reason: str | None = None
+        walk_wall = 0.0
+        reopt = 0.0
+        jump_wall = 0.0
+        k = 0
+        first = True
+        for i, seg in enumerate(plan.segments):
+            if isinstance(seg, WalkSegment):
+                run = walk_on(
+                    robot, model, data, list(seg.waypoints), self.speed_mps,
+                    ground_height_m=seg.height_m, settle_s=0.3 if first else 0.0, trace=trace,
+                    motor_scale=motor_scale,
+                )  # fmt: skip
+                walk_wall += run.wall_time_s
+                first = False
+                com = data.subtree_com[robot.trunk_id]
+                say(
+                    f"walk {i + 1}/{len(plan.segments)} on surface {seg.surface}: "
+                    + ("done" if run.done else ("fell" if run.fallen else "did not arrive"))
+                    + f", at ({com[0]:.3f}, {com[1]:.3f}, {_yaw(data):+.3f} rad), "
+                    f"t = {data.time:.1f} s"
+                )
+                if not run.done:
+                    reason = f"walk {i + 1}: " + (
+                        "the robot fell" if run.fallen else "did not reach its end in time"
+                    )
+                    break
+            else:
+                first = False
+                t0 = time.perf_counter()
+                report = self._jump(
+                    model, data, seg, k, draw.takeoff_offsets[k], motor_scale, trace
+                )
+                jump_wall += time.perf_counter() - t0 - report.solve_time_s
+                reopt += report.solve_time_s
+                reports.append(report)
+                say(
+                    f"jump {k + 1}/{plan.jumps}: re-optimised ({report.status}, "
+                    f"{report.solve_time_s:.2f} s), "
+                    + ("landed" if report.ok else f"failed: {report.failure_reason}")
+                )
+                k += 1
+                if not report.ok:
+                    reason = report.failure_reason
+                    break
+        com = data.subtree_com[robot.trunk_id]
+        final = (float(com[0]), float(com[1]), _yaw(data))
+        if reason is None and math.dist(final[:2], plan.goal) > GOAL_TOLERANCE_M:
+            reason = f"ended {math.dist(final[:2], plan.goal):.3f} m from the goal"
+        times |= {"walk_sim": walk_wall, "reoptimise_jumps": reopt, "jump_sim": jump_wall}
+        return ExecutionResult(
+            success=reason is None, failure_reason=reason, jumps=reports,
+            n_jumps=plan.jumps, wall_time_s=time.perf_counter() - started,
+            sim_time_s=float(data.time), final_pose=final, stage_times_s=times, trace=trace,
+        )  # fmt: skip
+
+
+def _displace(model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, offset: Pose) -> None:
+    """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y)."""
+    dx, dy, dyaw = offset
+    com = data.subtree_com[robot.trunk_id][:2].copy()
+    c, s = math.cos(dyaw), math.sin(dyaw)
+    p = data.qpos[:2] - com
+    data.qpos[0] = com[0] + c * p[0] - s * p[1] + dx
+    data.qpos[1] = com[1] + s * p[0] + c * p[1] + dy
+    turn = np.array([math.cos(0.5 * dyaw), 0.0, 0.0, math.sin(0.5 * dyaw)])
+    quat = data.qpos[3:7].copy()
+    mujoco.mju_mulQuat(data.qpos[3:7], turn, quat)
+    v = data.qvel[:2].copy()
+    data.qvel[0], data.qvel[1] = c * v[0] - s * v[1], s * v[0] + c * v[1]
+    mujoco.mj_forward(model, data)
+
+
+def _stand(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    ground_height_m: float,
+    duration_s: float,
+    trace: Trace | None,
+    motor_scale: FloatArray,
+) -> None:
+    """Stand (the walking controller's stand) for ``duration_s``."""
+    com = data.subtree_com[robot.trunk_id]
+    here = (float(com[0]), float(com[1]), _yaw(data))
+    walk_on(
+        robot, model, data, [here], ground_height_m=ground_height_m,
+        settle_s=duration_s, duration_s=0.0, trace=trace, motor_scale=motor_scale,
+    )  # fmt: skip
