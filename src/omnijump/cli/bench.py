@@ -103,6 +103,29 @@ def register(commands: Any) -> None:
     pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
     pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pl.set_defaults(handler=run_planner)
+    rb = sub.add_parser(
+        "robustness",
+        help="success under process noise of PIA, random-feasible, terrain-centre jumps and "
+        "of sagittal/frontal-only planners",
+    )
+    rb.add_argument("--trials", type=int, default=100, help="trials per scene and method")
+    rb.add_argument("--seed", type=int, default=0, help="seed of the noise draws")
+    rb.add_argument(
+        "--mode",
+        choices=("fast", "full"),
+        default="fast",
+        help="fast: stand at the noisy take-off and jump; full: execute the whole plan",
+    )
+    rb.add_argument("--scenes", type=Path, nargs="+", default=None, help="scenes (.yaml)")
+    rb.add_argument("--methods", default=None, help="comma-separated subset of the methods")
+    rb.add_argument("--noise-pos-m", type=float, default=0.03, help="take-off displacement")
+    rb.add_argument("--noise-yaw-rad", type=float, default=0.0873, help="take-off yaw error")
+    rb.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    rb.add_argument(
+        "--out", type=Path, default=Path("omnijump_robustness"), help="folder (resumable)"
+    )
+    rb.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    rb.set_defaults(handler=run_robustness)
     wk = sub.add_parser("walk", help="path tracking of the trot in MuJoCo, real-time factor")
     wk.add_argument("--json", action="store_true", help="end with one JSON object of results")
     wk.set_defaults(handler=run_walk)
@@ -245,6 +268,41 @@ def run_walk(args: argparse.Namespace) -> int:
 
     results = bench_walk()
     print(format_walk(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_robustness(args: argparse.Namespace) -> int:
+    from omnijump.bench.robustness import (
+        METHODS,
+        RobustnessConfig,
+        bench_robustness,
+        default_scenes,
+        format_robustness,
+        plot_robustness,
+    )
+    from omnijump.errors import InvalidInputError
+    from omnijump.execute import ExecutionNoise
+
+    scenes = args.scenes if args.scenes is not None else default_scenes()
+    for path in scenes:
+        if not path.is_file():
+            raise InvalidInputError("--scenes", str(path), "existing scene files (.yaml)")
+    methods = tuple(args.methods.split(",")) if args.methods else METHODS
+    ExecutionNoise(args.noise_pos_m, args.noise_yaw_rad)  # checks the two figures
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInputError("--workers", args.workers, "an integer >= 1")
+    if args.out.exists() and not args.out.is_dir():
+        raise InvalidInputError("--out", str(args.out), "a folder (it exists as a file)")
+    cfg = RobustnessConfig(
+        tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
+        args.noise_pos_m, args.noise_yaw_rad, methods,
+    )  # fmt: skip
+    results = bench_robustness(cfg, args.out, workers=args.workers)
+    print(format_robustness(results))
+    plot = plot_robustness(results, args.out / "robustness.png")
+    print(f"plot: {plot}; trials: {(args.out / 'results.jsonl').resolve()}")
     if args.json:
         print(json.dumps(results))
     return 0

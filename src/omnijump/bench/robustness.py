@@ -1,0 +1,388 @@
+"""``omnijump bench robustness``: how often plans succeed under process noise, by method.
+
+The paper's claim (Section IV-C), measured: jumps at the PIA of J_FA survive the variability
+of their take-off better than any feasible jump (``random-feasible``) or the centre of the
+collision-free set (``terrain-centre``), and planners restricted to ``sagittal`` (facing the
+edge) or ``frontal`` (side-on) jumps fail on terrain that needs omnidirectional ones.
+
+Each trial of a scene draws the take-off displacements once (the same draws for every
+method: common random numbers make the comparison sharper). ``fast`` mode places the robot
+standing at each planned take-off moved by its draw and runs the jump (re-optimised from the
+actual state, judged on the scene); a trial succeeds when every jump of the plan lands.
+``full`` mode executes the whole plan (walking there, so the walking error adds to the draw)
+and succeeds when the robot reaches the goal. A method without a plan on a scene fails all
+its trials there ("no plan").
+
+Results go to ``OUT/results.jsonl`` one trial per line as they finish, so an interrupted run
+resumes where it stopped; trials run in parallel processes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from omnijump.bench.common import Progress, machine_info
+from omnijump.errors import InvalidInputError
+
+METHODS = ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")
+MODES = ("fast", "full")
+RESULTS_FILE = "results.jsonl"
+
+
+def default_scenes() -> list[Path]:
+    """The demo course (shipped), and the repository's example scenes where they are found."""
+    course = Path(str(resources.files("omnijump") / "data" / "demo_course.yaml"))
+    here = [Path("scenes") / n for n in ("lateral-jump.yaml", "rotational-jump.yaml")]
+    return [course, *(p for p in here if p.is_file())]
+
+
+@dataclass(frozen=True)
+class RobustnessConfig:
+    scenes: tuple[str, ...]
+    trials: int = 100
+    seed: int = 0
+    mode: str = "fast"
+    noise_pos_m: float = 0.03
+    noise_yaw_rad: float = math.radians(5.0)
+    methods: tuple[str, ...] = METHODS
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.trials, int) and self.trials >= 1):
+            raise InvalidInputError("--trials", self.trials, "an integer >= 1")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InvalidInputError("--seed", self.seed, "a non-negative integer")
+        if self.mode not in MODES:
+            raise InvalidInputError("--mode", self.mode, " or ".join(MODES))
+        for m in self.methods:
+            if m not in METHODS:
+                raise InvalidInputError("--methods", m, f"one of {', '.join(METHODS)}")
+        if not self.scenes:
+            raise InvalidInputError("--scenes", self.scenes, "at least one scene")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate (sound at 0 % and 100 % too)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+# ---------------------------------------------------------------------- one trial (worker)
+_CACHE: dict[str, Any] = {}
+
+
+def _scene_state(path: str) -> dict[str, Any]:
+    """Per process and scene: the scene, its terrain, a selector and an executor."""
+    if path not in _CACHE:
+        from omnijump.execute import PlanExecutor
+        from omnijump.robot import load_robot
+        from omnijump.robust import JumpSelector
+        from omnijump.terrain import load_scene, rasterize_scene, segment
+
+        robot = _CACHE.setdefault("__robot__", load_robot())
+        scene = load_scene(path)
+        _CACHE[path] = {
+            "scene": scene,
+            "terrain": segment(rasterize_scene(scene)),
+            "selector": JumpSelector(),
+            "executor": PlanExecutor(robot, scene),
+            "plans": {},
+        }
+    return dict(_CACHE[path])
+
+
+def _plan(state: dict[str, Any], method: str, plan_seed: int) -> Any:
+    from omnijump.plan import make_plan
+
+    key = (method, plan_seed)
+    if key not in state["plans"]:
+        scene = state["scene"]
+        assert scene.goal is not None
+        jumps = method if method in ("sagittal", "frontal") else "omni"
+        selection = method if jumps == "omni" else "pia"
+        state["plans"][key] = make_plan(
+            state["terrain"],
+            (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
+            (scene.goal.x_m, scene.goal.y_m),
+            state["selector"],
+            jumps=jumps,
+            selection=selection,
+            seed=plan_seed,
+            goal_yaw=scene.goal.yaw_rad,
+            scene_name=scene.name,
+        )
+    return state["plans"][key]
+
+
+def run_trial(cfg: RobustnessConfig, scene_index: int, method: str, trial: int) -> dict[str, Any]:
+    """One trial: its plan (the random-feasible one drawn per trial), noise, outcome."""
+    from omnijump.execute import ExecutionNoise
+    from omnijump.plan import JumpSegment
+
+    t0 = time.perf_counter()
+    path = cfg.scenes[scene_index]
+    state = _scene_state(path)
+    # Noise depends on (seed, scene, trial) only: every method meets the same draws.
+    noise_seed = (cfg.seed * 1000 + scene_index) * 100_000 + trial
+    plan_seed = trial if method == "random-feasible" else 0
+    result = _plan(state, method, plan_seed)
+    row: dict[str, Any] = {
+        "scene": state["scene"].name,
+        "scene_index": scene_index,
+        "method": method,
+        "trial": trial,
+    }
+    if result.plan is None:
+        return row | {
+            "success": False,
+            "failure_reason": f"no plan: {result.reason}",
+            "jumps": 0,
+            "jumps_ok": 0,
+            "wall_time_s": time.perf_counter() - t0,
+        }
+    plan = result.plan
+    noise = ExecutionNoise(cfg.noise_pos_m, cfg.noise_yaw_rad, seed=noise_seed)
+    executor = state["executor"]
+    if cfg.mode == "full":
+        run = executor.execute(plan, noise)
+        ok, reason, jumps_ok = run.success, run.failure_reason, run.jumps_ok
+        details = [j.to_dict() for j in run.jumps]
+    else:
+        offsets = noise.draw(plan.jumps).takeoff_offsets
+        ok, reason, jumps_ok, details = True, None, 0, []
+        for k, seg in enumerate(s for s in plan.segments if isinstance(s, JumpSegment)):
+            report = executor.execute_jump(seg, offsets[k], index=k)
+            details.append(report.to_dict())
+            if not report.ok:
+                ok, reason = False, report.failure_reason
+                break
+            jumps_ok += 1
+    return row | {
+        "success": bool(ok),
+        "failure_reason": reason,
+        "jumps": plan.jumps,
+        "jumps_ok": jumps_ok,
+        "gamma_sigma": [s.gamma_sigma for s in plan.segments if isinstance(s, JumpSegment)],
+        "details": details,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+# ---------------------------------------------------------------------- the run
+def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
+    path = out / RESULTS_FILE
+    if not path.exists():
+        return []
+    lines = path.read_text().splitlines()
+    if not lines:
+        return []
+    try:
+        header = json.loads(lines[0])
+    except json.JSONDecodeError:
+        header = None
+    if not isinstance(header, dict) or header.get("config") != _config_dict(cfg):
+        raise InvalidInputError(
+            "--out", str(out), "a new folder, or the settings of the run it holds (to resume)"
+        )
+    rows = []
+    for line in lines[1:]:
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            break  # a line cut by an interruption: that trial runs again
+    return rows
+
+
+def _config_dict(cfg: RobustnessConfig) -> dict[str, Any]:
+    """The settings as JSON gives them back (tuples as lists), to compare with a file's."""
+    out: dict[str, Any] = json.loads(json.dumps(asdict(cfg)))
+    return out
+
+
+def bench_robustness(
+    cfg: RobustnessConfig,
+    out: Path,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or resume) every (scene, method, trial) and summarise the success rates."""
+    out.mkdir(parents=True, exist_ok=True)
+    done = _load_done(out, cfg)
+    path = out / RESULTS_FILE
+    if not done:
+        path.write_text(json.dumps({"config": _config_dict(cfg)}) + "\n")
+    else:  # rewrite without a cut last line
+        path.write_text(
+            json.dumps({"config": _config_dict(cfg)})
+            + "\n"
+            + "".join(json.dumps(r) + "\n" for r in done)
+        )
+    have = {(r["scene_index"], r["method"], r["trial"]) for r in done}
+    todo = [
+        (s, m, t)
+        for s in range(len(cfg.scenes))
+        for m in cfg.methods
+        for t in range(cfg.trials)
+        if (s, m, t) not in have
+    ]
+    total = len(cfg.scenes) * len(cfg.methods) * cfg.trials
+    bar = Progress(total, "trials", progress, initial=len(done))
+    rows = list(done)
+    n_workers = workers if workers is not None else max(1, min(len(todo), os.cpu_count() or 1))
+    started = time.perf_counter()
+    with path.open("a") as sink:
+        if n_workers <= 1:
+            for key in todo:
+                row = run_trial(cfg, *key)
+                rows.append(row)
+                sink.write(json.dumps(row) + "\n")
+                sink.flush()
+                bar.step(len(rows))
+        else:
+            with ProcessPoolExecutor(max_workers=n_workers) as pool:
+                futures = [pool.submit(run_trial, cfg, *key) for key in todo]
+                for fut in as_completed(futures):
+                    row = fut.result()
+                    rows.append(row)
+                    sink.write(json.dumps(row) + "\n")
+                    sink.flush()
+                    bar.step(len(rows))
+    bar.close()
+    return summarise(cfg, rows) | {
+        "wall_time_s": round(time.perf_counter() - started, 1),
+        "machine": machine_info(),
+    }
+
+
+def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    per_method: dict[str, dict[str, Any]] = {}
+    per_scene: dict[str, dict[str, Any]] = {}
+    for m in cfg.methods:
+        mine = [r for r in rows if r["method"] == m]
+        k = sum(r["success"] for r in mine)
+        lo, hi = wilson_interval(k, len(mine))
+        per_method[m] = {"successes": k, "trials": len(mine), "ci95": [round(lo, 4), round(hi, 4)]}
+        for s, name in enumerate(cfg.scenes):
+            here = [r for r in mine if r["scene_index"] == s]
+            ks = sum(r["success"] for r in here)
+            lo_s, hi_s = wilson_interval(ks, len(here))
+            reasons: dict[str, int] = {}
+            for r in here:
+                if not r["success"]:
+                    key = _reason_kind(r["failure_reason"] or "")
+                    reasons[key] = reasons.get(key, 0) + 1
+            scene_name = here[0]["scene"] if here else Path(name).stem
+            per_scene.setdefault(scene_name, {})[m] = {
+                "successes": ks,
+                "trials": len(here),
+                "ci95": [round(lo_s, 4), round(hi_s, 4)],
+                "failures": reasons,
+            }
+    return {
+        "mode": cfg.mode,
+        "trials": cfg.trials,
+        "seed": cfg.seed,
+        "noise": {"pos_m": cfg.noise_pos_m, "yaw_rad": round(cfg.noise_yaw_rad, 5)},
+        "scenes": [str(s) for s in cfg.scenes],
+        "per_scene": per_scene,
+        "per_method": per_method,
+        "success_rate": {
+            m: round(v["successes"] / v["trials"], 4) if v["trials"] else None
+            for m, v in per_method.items()
+        },
+    }
+
+
+def _reason_kind(reason: str) -> str:
+    """A failure's kind, for counting: the text before any figures."""
+    for kind in (
+        "no plan",
+        "re-optimisation",
+        "trunk touched",
+        "not upright",
+        "CoM not over",
+        "CoM at",
+        "not on the landing surface",
+        "fell",
+        "did not reach",
+        "from the goal",
+    ):
+        if kind in reason:
+            return kind
+    return reason[:40]
+
+
+def format_robustness(r: dict[str, Any]) -> str:
+    lines = [
+        f"robustness, {r['mode']} mode, {r['trials']} trials per scene and method, noise "
+        f"{r['noise']['pos_m'] * 100:.0f} cm / {math.degrees(r['noise']['yaw_rad']):.0f} deg:"
+    ]
+    for scene, methods in r["per_scene"].items():
+        lines.append(f"  {scene}:")
+        for m, v in methods.items():
+            lo, hi = v["ci95"]
+            fails = ", ".join(f"{k} {n}" for k, n in v["failures"].items())
+            lines.append(
+                f"    {m:16s} {v['successes']:4d}/{v['trials']:<4d} "
+                f"[{lo * 100:5.1f}, {hi * 100:5.1f}] %" + (f"  ({fails})" if fails else "")
+            )
+    lines.append("  all scenes:")
+    for m, v in r["per_method"].items():
+        lo, hi = v["ci95"]
+        count = f"{v['successes']:4d}/{v['trials']:<4d}"
+        lines.append(f"    {m:16s} {count} [{lo * 100:5.1f}, {hi * 100:5.1f}] %")
+    lines.append("  target: pia >= 95 % and clearly above random-feasible and terrain-centre")
+    return "\n".join(lines)
+
+
+def plot_robustness(r: dict[str, Any], out_path: Path) -> Path:
+    """Success rate with its 95 % interval, per scene and method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    scenes = list(r["per_scene"])
+    methods = list(r["per_method"])
+    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(scenes) * len(methods) / 3, 3.6))
+    width = 0.8 / len(methods)
+    for j, m in enumerate(methods):
+        xs, ys, err = [], [], []
+        for i, s in enumerate(scenes):
+            v = r["per_scene"][s][m]
+            p = v["successes"] / v["trials"] if v["trials"] else 0.0
+            lo, hi = v["ci95"]
+            xs.append(i + (j - (len(methods) - 1) / 2) * width)
+            ys.append(100 * p)
+            err.append([100 * (p - lo), 100 * (hi - p)])
+        e = np.array(err).T
+        ax.bar(xs, ys, width * 0.95, yerr=e, capsize=2, label=m)
+    ax.set_xticks(range(len(scenes)), scenes)
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 105)
+    ax.axhline(95, color="k", lw=0.6, ls="--")
+    ax.set_title(
+        f"{r['trials']} trials, {r['mode']} mode, noise {r['noise']['pos_m'] * 100:.0f} cm / "
+        f"{math.degrees(r['noise']['yaw_rad']):.0f} deg (95 % Wilson intervals)",
+        fontsize=9,
+    )
+    ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, -0.1))
+    fig.tight_layout()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return out_path.resolve()

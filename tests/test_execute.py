@@ -1,0 +1,173 @@
+"""Executing plans: the jump frame, noise draws, a jump and a whole plan in one MuJoCo world,
+``omnijump execute`` and ``omnijump bench robustness``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests.test_cli import assert_user_error, run_cli
+
+from omnijump.bench.robustness import wilson_interval
+from omnijump.errors import InvalidInputError
+from omnijump.execute import ExecutionNoise, JumpFrame, PlanExecutor
+from omnijump.execute.executor import edge_frame
+from omnijump.plan import JumpSegment, Plan, make_plan
+from omnijump.robot import Robot
+from omnijump.robust import JumpSelector
+from omnijump.terrain import load_scene, rasterize_scene, segment
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+@pytest.fixture(scope="module")
+def lateral_plan() -> Plan:
+    scene = load_scene(SCENES / "lateral-jump.yaml")
+    assert scene.goal is not None
+    result = make_plan(
+        segment(rasterize_scene(scene)),
+        (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
+        (scene.goal.x_m, scene.goal.y_m),
+        JumpSelector(),
+        scene_name=scene.name,
+    )
+    assert result.plan is not None and result.plan.jumps == 1
+    return result.plan
+
+
+def test_jump_frame_maps_states_both_ways() -> None:
+    frame = JumpFrame((1.2, -0.4, 0.2), 0.7)
+    rng = np.random.default_rng(0)
+    qpos = rng.normal(size=(3, 19))
+    qpos[:, 3:7] /= np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True)
+    qvel = rng.normal(size=(3, 18))
+    world_q, world_v = frame.qpos_to_world(qpos, qvel)
+    assert np.allclose(world_q[:, 7:], qpos[:, 7:]) and np.allclose(world_v[:, 3:], qvel[:, 3:])
+    assert np.allclose(world_q[:, 2], qpos[:, 2] + 0.2)
+    # Rotating a horizontal vector by the frame's yaw keeps its length and turns it by 0.7.
+    assert np.allclose(np.linalg.norm(world_v[:, :2], axis=1), np.linalg.norm(qvel[:, :2], axis=1))
+    for i in range(3):
+        back_q, back_v = frame.qpos_from_world(world_q[i], world_v[i])
+        assert np.allclose(back_v, qvel[i])
+        assert np.allclose(back_q[:3], qpos[i, :3])
+        # The same orientation (a quaternion and its negative are one rotation).
+        assert abs(abs(float(back_q[3:7] @ qpos[i, 3:7])) - 1.0) < 1e-9
+
+
+def test_jump_frame_puts_the_canonical_take_off_on_the_plans_take_off(lateral_plan: Plan) -> None:
+    seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
+    point, n, yaw_n = edge_frame(seg)
+    takeoff = np.array(seg.takeoff[:2])
+    d_i = float((point - takeoff) @ n)
+    assert d_i == pytest.approx(seg.params.d_i_m, abs=1e-4)
+    crossing = takeoff + d_i * n
+    frame = JumpFrame((float(crossing[0]), float(crossing[1]), 0.0), yaw_n)
+    p = seg.params
+    assert np.allclose(frame.to_world_xy(np.array([-p.d_i_m, 0.0]))[0], takeoff, atol=1e-4)
+    assert np.allclose(frame.to_world_xy(np.array([p.d_f_m, 0.0]))[0], seg.landing[:2], atol=1e-3)
+
+
+def test_noise_draws_are_seeded_clipped_and_checked() -> None:
+    a = ExecutionNoise(0.03, 0.087, seed=4).draw(50)
+    b = ExecutionNoise(0.03, 0.087, seed=4).draw(50)
+    assert a == b
+    offsets = np.array(a.takeoff_offsets)
+    assert offsets.shape == (50, 3)
+    assert np.all(np.abs(offsets[:, :2]) <= 0.09 + 1e-12)
+    assert np.all(np.abs(offsets[:, 2]) <= 3 * 0.087 + 1e-12)
+    assert offsets[:, 0].std() == pytest.approx(0.03, rel=0.4)
+    assert ExecutionNoise().draw(2).takeoff_offsets == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    with pytest.raises(InvalidInputError, match="--noise-pos-m"):
+        ExecutionNoise(-0.01)
+    with pytest.raises(InvalidInputError, match="--noise-yaw-rad"):
+        ExecutionNoise(0.0, math.nan)
+
+
+def test_wilson_interval() -> None:
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-3)
+    lo, hi = wilson_interval(10, 10)
+    assert lo == pytest.approx(0.7225, abs=1e-3) and hi == 1.0
+    lo, hi = wilson_interval(95, 100)
+    assert lo < 0.95 < hi and hi - lo < 0.12
+
+
+def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
+    robot: Robot, lateral_plan: Plan
+) -> None:
+    scene = load_scene(SCENES / "lateral-jump.yaml")
+    executor = PlanExecutor(robot, scene)
+    seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
+    report = executor.execute_jump(seg, (0.0, 0.0, 0.0))
+    assert report.ok, report.failure_reason
+    assert report.status == "optimal" and report.warm_started
+    assert report.realised is not None and report.landing is not None
+    assert report.realised.d_i_m == pytest.approx(seg.params.d_i_m, abs=0.01)
+    # Landed on the platform (top 0.20 m), past the edge.
+    assert report.landing.com_world_m[2] > 0.2 + 0.2 and report.realised.d_f_m > 0.05
+    _, n, _ = edge_frame(seg)
+    # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin.
+    shift = 0.1 * n
+    near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
+    assert not near.ok and near.landing is None
+    assert "does not jump" in (near.failure_reason or "")
+
+
+def test_execute_cli_runs_a_plan_to_its_goal(tmp_path: Path, lateral_plan: Plan) -> None:
+    plan = lateral_plan.save(tmp_path / "plan.json")
+    result = run_cli("execute", str(plan), "--scene", str(SCENES / "lateral-jump.yaml"), "--json")
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["success"] is True and summary["failure_reason"] is None
+    assert summary["jumps"] == summary["jumps_ok"] == 1
+    jump = summary["jump_details"][0]
+    assert set(jump["planned"]) == set(jump["realised"]) == {
+        "h_obs_m", "d_i_m", "psi_i_rad", "d_f_m", "psi_f_rad"
+    }  # fmt: skip
+    assert summary["sim_time_s"] > 5.0 and summary["wall_time_s"] > 0
+    goal = load_scene(SCENES / "lateral-jump.yaml").goal
+    assert goal is not None
+    assert math.dist(summary["final_pose"][:2], (goal.x_m, goal.y_m)) <= 0.05
+
+
+def test_execute_cli_rejects_bad_input(tmp_path: Path, lateral_plan: Plan) -> None:
+    plan = lateral_plan.save(tmp_path / "plan.json")
+    scene = str(SCENES / "lateral-jump.yaml")
+    assert_user_error(
+        run_cli("execute", str(plan), "--scene", scene, "--noise-pos-m", "-1"), "--noise-pos-m"
+    )
+    assert_user_error(
+        run_cli("execute", str(tmp_path / "none.json"), "--scene", scene), "none.json"
+    )
+    assert_user_error(
+        run_cli("execute", str(plan), "--scene", scene, "--video", str(tmp_path / "v.avi")),
+        "--video",
+    )
+    # A plan for the lateral-jump scene walks through the two-jumps scene's platforms.
+    other = str(SCENES / "two-jumps.yaml")
+    assert_user_error(run_cli("execute", str(plan), "--scene", other), "plan")
+
+
+def test_bench_robustness_runs_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
+    out = tmp_path / "rb"
+    args = [
+        "bench", "robustness", "--trials", "1", "--methods", "pia,sagittal",
+        "--scenes", str(SCENES / "lateral-jump.yaml"), "--workers", "1", "--out", str(out),
+    ]  # fmt: skip
+    first = run_cli(*args, "--json")
+    assert first.returncode == 0, first.stdout + first.stderr
+    r = json.loads(first.stdout.strip().splitlines()[-1])
+    assert set(r["success_rate"]) == {"pia", "sagittal"}
+    assert r["success_rate"]["sagittal"] == 0.0  # the corridor is too narrow to turn
+    assert r["per_scene"]["lateral-jump"]["sagittal"]["failures"] == {"no plan": 1}
+    assert (out / "robustness.png").stat().st_size > 0
+    lines = (out / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 3  # the settings, then one line per trial
+    again = run_cli(*args, "--json")
+    assert again.returncode == 0
+    assert (out / "results.jsonl").read_text().splitlines() == lines  # nothing ran again
+    assert json.loads(again.stdout.strip().splitlines()[-1])["success_rate"] == r["success_rate"]
+    assert_user_error(run_cli(*args[:-1], str(out), "--seed", "3"), "--out")
