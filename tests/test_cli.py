@@ -116,6 +116,14 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert course["sagittal_found"] is False
     assert (out / "plan.json").is_file() and (out / "plan.png").is_file()
     assert (out / "course_jump_1_slices.png").is_file()
+    # Scanned from its start, then executed in MuJoCo to the goal, both jumps landed.
+    assert report["course_scan"]["points"] > 10_000 and (out / "scan.png").is_file()
+    run = report["course_run"]
+    assert run["success"] is True, run["failure_reason"]
+    assert run["jumps_ok"] == run["jumps"] == 2
+    assert (out / "run.mp4").stat().st_size > 10_000
+    text = (out / "report.md").read_text()
+    assert "reached the goal" in text and "run.mp4" in text and "Timing" in text
 
 
 def test_demo_refuses_a_file_as_folder(tmp_path: Path) -> None:

@@ -1,9 +1,12 @@
-"""``omnijump demo``: the main job, end to end as far as the pipeline reaches today.
+"""``omnijump demo``: the main job, end to end.
 
-Today: load the robot, check the symbolic model against MuJoCo, render the stand pose,
-optimise the paper's rotational jump, execute it in MuJoCo (judged, plotted against the plan,
-animated) and write a short report. Later stages (terrain, planning, execution of whole
-plans) join here.
+The robot model and its symbolic kinematics (checked against MuJoCo); the paper's rotational
+jump optimised, simulated and animated; then the embedded course (data/demo_course.yaml, a
+lateral and a rotational jump): scanned with the simulated depth camera from its start,
+segmented, planned with RRT-Connect and robust jumps (and shown impossible with sagittal
+jumps only), and executed in MuJoCo: walking, each jump re-optimised at its take-off from
+the robot's actual state, landing, walking on to the goal. Writes a folder with the plan,
+its plots, the feasible-set slices of each jump, a video of the run and a report.
 """
 
 from __future__ import annotations
@@ -152,8 +155,12 @@ def run_demo(args: argparse.Namespace) -> int:
         timings_s["render_animation"] = time.perf_counter() - t0
     print("\n".join(jump_lines))
 
+    scan_lines, scan_report = _scan_course(out, images, timings_s)
+    print("\n".join(scan_lines))
     plan_lines, plan_report = _plan_course(out, images, timings_s)
     print("\n".join(plan_lines))
+    run_lines, run_report = _execute_course(robot, problem, out, images, timings_s)
+    print("\n".join(run_lines))
 
     report = {
         "robot": summary.to_dict(),
@@ -165,29 +172,48 @@ def run_demo(args: argparse.Namespace) -> int:
             "solve_time_s": warm_jump.info.solve_time_s,
             "iterations": warm_jump.info.iterations,
         },
+        "course_scan": scan_report,
         "course_plan": plan_report,
+        "course_run": run_report,
         "timings_s": timings_s,
         "images": images,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
+    outcome = (
+        "**reached the goal**"
+        if run_report.get("success")
+        else f"**did not reach the goal** ({run_report.get('failure_reason')})"
+    )
     md = [
         "# omnijump demo\n",
-        "Stage reached: robot model, symbolic kinematics, the jump feasibility classifier, "
-        "jump optimisation (cold and from the learned warm start) and its execution in MuJoCo, "
-        "and a plan of the demo course (segmentation, RRT-Connect, robust jumps); walking and "
-        "executing the plan are not in the demo yet.\n",
+        f"The course ({plan_report.get('jumps', 0)} jumps): the simulated Mini Cheetah "
+        f"{outcome}; {run_report.get('jumps_ok', 0)}/{run_report.get('jumps', 0)} jumps "
+        f"landed, {run_report.get('sim_time_s', 0.0):.1f} s simulated.\n",
+        f"Video of the run: [{images.get('course_run_video', '(none)')}]"
+        f"({images.get('course_run_video', '')})\n",
+        "## The course\n",
+        "\n".join(f"    {line}" for line in scan_lines) + "\n",
+        "\n".join(f"    {line}" for line in plan_lines) + "\n",
+        "\n".join(f"    {line}" for line in run_lines) + "\n",
+    ]
+    for key in (
+        "course_scan",
+        "course_plan",
+        *sorted(k for k in images if k.startswith("course_jump_")),
+    ):
+        if key in images:
+            md.append(f"![{key.replace('_', ' ')}]({images[key]})\n")
+    md += [
+        "## The robot and one jump (the paper's rotational jump, Fig. 4)\n",
         f"![stand pose]({image.name})\n",
         f"```\n{format_summary(summary)}\n```\n",
         "\n".join(f"    {line}" for line in jump_lines) + "\n",
-        "\n".join(f"    {line}" for line in plan_lines) + "\n",
     ]
     keys = (
         "feasible_set_slices",
         "rotational_jump",
         "rotational_jump_tracking",
         "rotational_jump_animation",
-        "course_plan",
-        *sorted(k for k in images if k.startswith("course_jump_")),
     )
     for key in keys:
         if key in images:
@@ -197,6 +223,7 @@ def run_demo(args: argparse.Namespace) -> int:
         f"{check.com_err_m:.1e} m, feet {check.foot_err_m:.1e} m, angular momentum "
         f"{check.angmom_err:.1e} kg m^2/s.\n"
     )
+    md.append("## Timing of every stage (wall clock, this machine)\n")
     md.append("".join(f"- {k}: {v:.3f} s\n" for k, v in timings_s.items()))
     (out / "report.md").write_text("\n".join(md))
     print(f"stand pose rendered: {image}")
@@ -212,6 +239,9 @@ def run_demo(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
+    if not run_report.get("success"):
+        print(f"the course run failed: {run_report.get('failure_reason')}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -220,8 +250,6 @@ def _plan_course(
 ) -> tuple[list[str], dict[str, Any]]:
     """Plan the embedded course (data/demo_course.yaml) with omnidirectional jumps, draw it
     and each jump's feasible-set slices, and try it with sagittal jumps only."""
-    from importlib import resources
-
     from omnijump.plan import JumpSegment, make_plan
     from omnijump.plan.plan import jump_edge_index
     from omnijump.plan.plot import plot_plan
@@ -229,8 +257,7 @@ def _plan_course(
     from omnijump.terrain import load_scene, rasterize_scene, segment
     from omnijump.viz.pia_plot import plot_selection
 
-    course = Path(str(resources.files("omnijump") / "data" / "demo_course.yaml"))
-    scene = load_scene(course)
+    scene = load_scene(_course_path())
     assert scene.goal is not None
     t0 = time.perf_counter()
     terrain = segment(rasterize_scene(scene))
@@ -281,3 +308,81 @@ def _plan_course(
     )
     report["sagittal_found"] = sagittal.found
     return lines, report
+
+
+def _course_path() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("omnijump") / "data" / "demo_course.yaml"))
+
+
+def _scan_course(
+    out: Path, images: dict[str, str], timings_s: dict[str, float]
+) -> tuple[list[str], dict[str, Any]]:
+    """Scan the course from its start with the simulated depth camera and segment the scan.
+
+    What a scan from the start shows: the corridor and the platform beside it; the ledge's
+    top lies above the camera's line of sight. The plan is made on the scene's own map (the
+    paper, too, mapped its courses by hand).
+    """
+    from omnijump.terrain import load_scene, segment
+    from omnijump.terrain.plot import plot_terrain
+    from omnijump.terrain.pointcloud import heightmap_from_cloud
+    from omnijump.terrain.scan import scan_scene
+
+    scene = load_scene(_course_path())
+    t0 = time.perf_counter()
+    scan = scan_scene(scene)
+    timings_s["scan_course"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    terrain = segment(heightmap_from_cloud(scan.cloud).heightmap)
+    timings_s["segment_scan"] = time.perf_counter() - t0
+    images["course_scan"] = plot_terrain(
+        terrain, out / "scan.png", scene, "segmented depth scan from the start"
+    ).name
+    heights = sorted(round(s.height_m, 2) for s in terrain.surfaces)
+    info = scan.summary()
+    lines = [
+        f"depth scan from the start: {info['points']} points from {info['poses']} poses, "
+        f"surfaces at {heights} m (the ledge's top, 0.42 m, is above the camera's view: the "
+        "plan uses the scene's map)"
+    ]
+    return lines, {"points": info["points"], "surface_heights_m": heights}
+
+
+def _execute_course(
+    robot: Any, problem: Any, out: Path, images: dict[str, str], timings_s: dict[str, float]
+) -> tuple[list[str], dict[str, Any]]:
+    """Execute the course's plan (out/plan.json) in MuJoCo and render it."""
+    from omnijump.cli.execute import render_run
+    from omnijump.execute import PlanExecutor
+    from omnijump.plan import Plan
+    from omnijump.terrain import load_scene
+
+    if not (out / "plan.json").is_file():
+        return ["  no plan to execute"], {"success": False, "failure_reason": "no plan"}
+    scene = load_scene(_course_path())
+    plan = Plan.load(out / "plan.json")
+    executor = PlanExecutor(robot, scene, problem=problem)
+    lines = ["execution in MuJoCo (walking error only, no extra noise):"]
+    result = executor.execute(plan, log=lambda line: lines.append(f"  {line}"))
+    for stage, seconds in result.stage_times_s.items():
+        timings_s[f"run_{stage}"] = seconds
+    timings_s["run_total"] = result.wall_time_s
+    t0 = time.perf_counter()
+    video = render_run(robot, result, scene, out / "run.mp4")
+    timings_s["render_run_video"] = time.perf_counter() - t0
+    images["course_run_video"] = video.name
+    lines.append(
+        ("  reached the goal" if result.success else f"  failed: {result.failure_reason}")
+        + f": {result.jumps_ok}/{result.n_jumps} jumps landed, {result.sim_time_s:.1f} s "
+        f"simulated in {result.wall_time_s:.1f} s"
+    )
+    for j in result.jumps:
+        if j.realised is not None:
+            lines.append(
+                f"  jump {j.index + 1}: planned d_f {j.planned.d_f_m:.3f} m, psi_f "
+                f"{j.planned.psi_f_rad:+.2f} rad; landed d_f {j.realised.d_f_m:.3f} m, psi_f "
+                f"{j.realised.psi_f_rad:+.2f} rad (re-optimised in {j.solve_time_s:.2f} s)"
+            )
+    return lines, result.summary()

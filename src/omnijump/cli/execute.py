@@ -82,13 +82,31 @@ def run_execute(args: argparse.Namespace) -> int:
     return 0 if result.success else EXIT_FAILED
 
 
-def render_run(robot: Any, result: Any, scene: Any, path: Path) -> Path:
-    """An animation of an execution (20 frames per simulated second)."""
+def render_run(
+    robot: Any,
+    result: Any,
+    scene: Any,
+    path: Path,
+    fps: int = 15,
+    walk_speedup: float = 3.0,
+    azimuth_deg: float = -110.0,
+) -> Path:
+    """An animation of an execution: jumps in real time, walks ``walk_speedup`` times faster
+    (a plan is mostly walking; rendering costs a frame at a time). The camera looks down
+    30 deg from ``azimuth_deg`` (-110: from the +y side, over walls along x)."""
     import numpy as np
 
     from omnijump.viz.sim_video import render_video
 
+    t = np.array(result.trace.t_s)
+    qpos = np.array(result.trace.qpos)
+    # Video time: the simulated time with the walks compressed.
+    rate = np.full(t.size, 1.0 / walk_speedup)
+    for t0, t1 in result.jump_windows_s:
+        rate[(t >= t0) & (t <= t1)] = 1.0
+    video_t = np.concatenate([[0.0], np.cumsum(rate[1:] * np.diff(t))]) if t.size else t
     return render_video(
-        robot, np.array(result.trace.t_s), np.array(result.trace.qpos), path,
-        boxes=scene.boxes, fps=20, width=480, height=360, distance_m=2.4,
+        robot, video_t, qpos, path,
+        boxes=scene.boxes, fps=fps, width=416, height=312, distance_m=2.6,
+        azimuth_deg=azimuth_deg, elevation_deg=-30.0,
     )  # fmt: skip

@@ -154,6 +154,7 @@ class ExecutionResult:
     final_pose: Pose
     stage_times_s: dict[str, float] = field(default_factory=dict)
     trace: Trace = field(default_factory=Trace)
+    jump_windows_s: list[tuple[float, float]] = field(default_factory=list)  # sim time
 
     @property
     def jumps_ok(self) -> int:
@@ -200,7 +201,9 @@ class PlanExecutor:
         speed_mps: float = 0.25,
         trace_every: int = 10,
         sim_config: JumpSimConfig | None = None,
+        problem: Any | None = None,
     ) -> None:
+        """``problem``: a `JumpProblem` of this robot to reuse (building one takes seconds)."""
         from omnijump.jump import JumpProblem
         from omnijump.learn import WarmStartModel
 
@@ -209,7 +212,7 @@ class PlanExecutor:
         self.speed_mps = speed_mps
         self.trace_every = trace_every
         self.sim_config = sim_config if sim_config is not None else JumpSimConfig()
-        self.problem = JumpProblem(robot)
+        self.problem = problem if problem is not None else JumpProblem(robot)
         self.warm = WarmStartModel.load()
         self.warm.check_problem(self.problem)
         self._nominal: dict[JumpParams, JumpTrajectory] = {}
@@ -340,6 +343,7 @@ class PlanExecutor:
         z0 = self.scene.surface_height_m(plan.start[0], plan.start[1])
         place_standing(robot, model, data, plan.start, z0)
         reports: list[JumpReport] = []
+        windows: list[tuple[float, float]] = []
         reason: str | None = None
         walk_wall = 0.0
         reopt = 0.0
@@ -370,10 +374,12 @@ class PlanExecutor:
             else:
                 first = False
                 t0 = time.perf_counter()
+                t_sim = float(data.time)
                 report = self._jump(
                     model, data, seg, k, draw.takeoff_offsets[k], motor_scale, trace
                 )
                 jump_wall += time.perf_counter() - t0 - report.solve_time_s
+                windows.append((t_sim, float(data.time)))
                 reopt += report.solve_time_s
                 reports.append(report)
                 say(
@@ -394,6 +400,7 @@ class PlanExecutor:
             success=reason is None, failure_reason=reason, jumps=reports,
             n_jumps=plan.jumps, wall_time_s=time.perf_counter() - started,
             sim_time_s=float(data.time), final_pose=final, stage_times_s=times, trace=trace,
+            jump_windows_s=windows,
         )  # fmt: skip
 
 
