@@ -153,16 +153,18 @@ def test_execute_cli_rejects_bad_input(tmp_path: Path, lateral_plan: Plan) -> No
 
 def test_bench_robustness_runs_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
     out = tmp_path / "rb"
+    course = Path(__file__).parent.parent / "src" / "omnijump" / "data" / "demo_course.yaml"
     args = [
         "bench", "robustness", "--trials", "1", "--methods", "pia,sagittal",
-        "--scenes", str(SCENES / "lateral-jump.yaml"), "--workers", "1", "--out", str(out),
+        "--scenes", str(course), "--workers", "1", "--out", str(out),
     ]  # fmt: skip
     first = run_cli(*args, "--json")
     assert first.returncode == 0, first.stdout + first.stderr
     r = json.loads(first.stdout.strip().splitlines()[-1])
     assert set(r["success_rate"]) == {"pia", "sagittal"}
     assert r["success_rate"]["sagittal"] == 0.0  # the corridor is too narrow to turn
-    assert r["per_scene"]["lateral-jump"]["sagittal"]["failures"] == {"no plan": 1}
+    assert r["per_scene"]["demo-course"]["sagittal"]["failures"] == {"no plan": 1}
+    assert r["per_scene"]["demo-course"]["pia"]["trials"] == 1
     assert (out / "robustness.png").stat().st_size > 0
     lines = (out / "results.jsonl").read_text().splitlines()
     assert len(lines) == 3  # the settings, then one line per trial

@@ -83,78 +83,113 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 _CACHE: dict[str, Any] = {}
 
 
-def _scene_state(path: str) -> dict[str, Any]:
-    """Per process and scene: the scene, its terrain, a selector and an executor."""
+def _executor(path: str) -> Any:
+    """Per process and scene: the scene's executor (its jump optimisation built once)."""
     if path not in _CACHE:
         from omnijump.execute import PlanExecutor
         from omnijump.robot import load_robot
+        from omnijump.terrain import load_scene
+
+        robot = _CACHE.setdefault("__robot__", load_robot())
+        _CACHE[path] = PlanExecutor(robot, load_scene(path))
+    return _CACHE[path]
+
+
+class Planner:
+    """The plans of a run, made in the calling process, in a fixed order.
+
+    OMPL seeds its generator once per process and every later plan follows from it: plans
+    made in worker processes would depend on which trials each worker happened to run (and,
+    with the planner's time limit, on the load). Made here, they are the same every run.
+    """
+
+    TIME_LIMIT_S = 10.0
+
+    def __init__(self, cfg: RobustnessConfig) -> None:
+        self.cfg = cfg
+        self._states: dict[int, tuple[Any, Any, Any]] = {}
+        self._plans: dict[tuple[int, str, int], tuple[dict[str, Any] | None, str]] = {}
+
+    def _state(self, scene_index: int) -> tuple[Any, Any, Any]:
         from omnijump.robust import JumpSelector
         from omnijump.terrain import load_scene, rasterize_scene, segment
 
-        robot = _CACHE.setdefault("__robot__", load_robot())
-        scene = load_scene(path)
-        _CACHE[path] = {
-            "scene": scene,
-            "terrain": segment(rasterize_scene(scene)),
-            "selector": JumpSelector(),
-            "executor": PlanExecutor(robot, scene),
-            "plans": {},
-        }
-    return dict(_CACHE[path])
+        if scene_index not in self._states:
+            scene = load_scene(self.cfg.scenes[scene_index])
+            self._states[scene_index] = (scene, segment(rasterize_scene(scene)), JumpSelector())
+        return self._states[scene_index]
+
+    def scene_name(self, scene_index: int) -> str:
+        return str(self._state(scene_index)[0].name)
+
+    def plan(
+        self, scene_index: int, method: str, plan_seed: int
+    ) -> tuple[dict[str, Any] | None, str]:
+        """(the plan as a dict, or None, and why there is none)."""
+        from omnijump.plan import make_plan
+
+        key = (scene_index, method, plan_seed)
+        if key not in self._plans:
+            scene, terrain, selector = self._state(scene_index)
+            assert scene.goal is not None
+            jumps = method if method in ("sagittal", "frontal") else "omni"
+            result = make_plan(
+                terrain,
+                (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
+                (scene.goal.x_m, scene.goal.y_m),
+                selector,
+                jumps=jumps,
+                selection=method if jumps == "omni" else "pia",
+                seed=plan_seed,
+                time_limit_s=self.TIME_LIMIT_S,
+                goal_yaw=scene.goal.yaw_rad,
+                scene_name=scene.name,
+            )
+            plan = None if result.plan is None else result.plan.to_dict()
+            self._plans[key] = (plan, result.reason)
+        return self._plans[key]
 
 
-def _plan(state: dict[str, Any], method: str, plan_seed: int) -> Any:
-    from omnijump.plan import make_plan
-
-    key = (method, plan_seed)
-    if key not in state["plans"]:
-        scene = state["scene"]
-        assert scene.goal is not None
-        jumps = method if method in ("sagittal", "frontal") else "omni"
-        selection = method if jumps == "omni" else "pia"
-        state["plans"][key] = make_plan(
-            state["terrain"],
-            (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
-            (scene.goal.x_m, scene.goal.y_m),
-            state["selector"],
-            jumps=jumps,
-            selection=selection,
-            seed=plan_seed,
-            goal_yaw=scene.goal.yaw_rad,
-            scene_name=scene.name,
-        )
-    return state["plans"][key]
+def plan_seed_of(method: str, trial: int) -> int:
+    """random-feasible draws its jumps anew each trial; the other methods' plans are fixed."""
+    return trial if method == "random-feasible" else 0
 
 
-def run_trial(cfg: RobustnessConfig, scene_index: int, method: str, trial: int) -> dict[str, Any]:
-    """One trial: its plan (the random-feasible one drawn per trial), noise, outcome."""
+def run_trial(
+    cfg: RobustnessConfig,
+    scene_index: int,
+    method: str,
+    trial: int,
+    scene_name: str,
+    plan_dict: dict[str, Any] | None,
+    no_plan_reason: str,
+) -> dict[str, Any]:
+    """One trial of a method's plan (made by `Planner`) under its noise draws."""
     from omnijump.execute import ExecutionNoise
     from omnijump.plan import JumpSegment
+    from omnijump.plan.plan import plan_from_dict
 
     t0 = time.perf_counter()
     path = cfg.scenes[scene_index]
-    state = _scene_state(path)
     # Noise depends on (seed, scene, trial) only: every method meets the same draws.
     noise_seed = (cfg.seed * 1000 + scene_index) * 100_000 + trial
-    plan_seed = trial if method == "random-feasible" else 0
-    result = _plan(state, method, plan_seed)
     row: dict[str, Any] = {
-        "scene": state["scene"].name,
+        "scene": scene_name,
         "scene_index": scene_index,
         "method": method,
         "trial": trial,
     }
-    if result.plan is None:
+    if plan_dict is None:
         return row | {
             "success": False,
-            "failure_reason": f"no plan: {result.reason}",
+            "failure_reason": f"no plan: {no_plan_reason}",
             "jumps": 0,
             "jumps_ok": 0,
             "wall_time_s": time.perf_counter() - t0,
         }
-    plan = result.plan
+    plan = plan_from_dict(plan_dict)
     noise = ExecutionNoise(cfg.noise_pos_m, cfg.noise_yaw_rad, seed=noise_seed)
-    executor = state["executor"]
+    executor = _executor(path)
     if cfg.mode == "full":
         run = executor.execute(plan, noise)
         ok, reason, jumps_ok = run.success, run.failure_reason, run.jumps_ok
@@ -243,17 +278,28 @@ def bench_robustness(
     rows = list(done)
     n_workers = workers if workers is not None else max(1, min(len(todo), os.cpu_count() or 1))
     started = time.perf_counter()
+    planner = Planner(cfg)
+    needed = sorted({(s, m, plan_seed_of(m, t)) for s, m, t in todo})
+    plan_bar = Progress(len(needed), "plans", progress)
+    for k, (s, m, ps) in enumerate(needed):
+        planner.plan(s, m, ps)
+        plan_bar.step(k + 1)
+    plan_bar.close()
+    jobs = [
+        (s, m, t, planner.scene_name(s), *planner.plan(s, m, plan_seed_of(m, t)))
+        for s, m, t in todo
+    ]
     with path.open("a") as sink:
         if n_workers <= 1:
-            for key in todo:
-                row = run_trial(cfg, *key)
+            for job in jobs:
+                row = run_trial(cfg, *job)
                 rows.append(row)
                 sink.write(json.dumps(row) + "\n")
                 sink.flush()
                 bar.step(len(rows))
         else:
             with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                futures = [pool.submit(run_trial, cfg, *key) for key in todo]
+                futures = [pool.submit(run_trial, cfg, *job) for job in jobs]
                 for fut in as_completed(futures):
                     row = fut.result()
                     rows.append(row)
