@@ -164,6 +164,23 @@ class WalkRun:
     wall_time_s: float
 
 
+def _advance(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    tau: FloatArray,
+    motor_scale: FloatArray | None,
+    trace: Trace | None,
+    step: int,
+) -> int:
+    """Apply the torques (scaled by the motors' strengths), step, record; the next step."""
+    data.ctrl[:] = tau if motor_scale is None else tau * motor_scale
+    mujoco.mj_step(model, data)
+    if trace is not None and (step + 1) % trace.every == 0:
+        trace.record(data, robot.trunk_id, robot.model.nq)
+    return step + 1
+
+
 def walk_time_limit_s(waypoints: list[Pose], speed_mps: float) -> float:
     """Simulated time a walk may take: twice the time at ``speed_mps`` plus turns and 3 s."""
     length = sum(math.dist(a[:2], b[:2]) for a, b in itertools.pairwise(waypoints))
@@ -220,12 +237,7 @@ def walk_on(
         if push is not None and not pushed and data.time >= push[0]:
             data.qvel[0:3] += np.asarray(push[1]) / robot.total_mass_kg
             pushed = True
-        tau = ctl.torques(data, cmd)
-        data.ctrl[:] = tau if motor_scale is None else tau * motor_scale
-        mujoco.mj_step(model, data)
-        step += 1
-        if trace is not None and step % trace.every == 0:
-            trace.record(data, trunk, robot.model.nq)
+        step = _advance(robot, model, data, ctl.torques(data, cmd), motor_scale, trace, step)
         if tracker.done:
             stood += dt
             if stood >= 0.5:  # settled in the stand after stopping
@@ -270,12 +282,7 @@ def square_up(
                 cmd = PathTracker._body(k_pos * err, 2.0 * wrap_angle_rad(pose[2] - yaw), yaw)
             else:
                 cmd = Command(gait="stand")
-        tau = ctl.torques(data, cmd)
-        data.ctrl[:] = tau if motor_scale is None else tau * motor_scale
-        mujoco.mj_step(model, data)
-        step += 1
-        if trace is not None and step % trace.every == 0:
-            trace.record(data, trunk, robot.model.nq)
+        step = _advance(robot, model, data, ctl.torques(data, cmd), motor_scale, trace, step)
 
 
 def place_standing(
