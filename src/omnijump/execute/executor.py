@@ -175,14 +175,11 @@ class ExecutionResult:
 
 
 def edge_frame(seg: JumpSegment) -> tuple[FloatArray, FloatArray, float]:
-    """A point of the segment's edge, its unit normal towards the landing side, its yaw."""
-    (x0, y0), (x1, y1) = seg.edge
-    d = np.array([x1 - x0, y1 - y0])
-    length = float(np.linalg.norm(d))
-    if length < 1e-9:
+    """`JumpSegment.edge_normal`, refusing a degenerate edge."""
+    normal = seg.edge_normal()
+    if normal is None:
         raise InvalidInputError("edge", seg.edge, "two distinct points")
-    n = np.array([d[1], -d[0]]) / length
-    return np.array([x0, y0]), n, math.atan2(n[1], n[0])
+    return normal
 
 
 def _yaw(data: mujoco.MjData) -> float:
@@ -349,16 +346,14 @@ class PlanExecutor:
         reopt = 0.0
         jump_wall = 0.0
         k = 0
-        first = True
         for i, seg in enumerate(plan.segments):
             if isinstance(seg, WalkSegment):
                 run = walk_on(
                     robot, model, data, list(seg.waypoints), self.speed_mps,
-                    ground_height_m=seg.height_m, settle_s=0.3 if first else 0.0, trace=trace,
+                    ground_height_m=seg.height_m, settle_s=0.3 if i == 0 else 0.0, trace=trace,
                     motor_scale=motor_scale,
                 )  # fmt: skip
                 walk_wall += run.wall_time_s
-                first = False
                 com = data.subtree_com[robot.trunk_id]
                 say(
                     f"walk {i + 1}/{len(plan.segments)} on surface {seg.surface}: "
@@ -372,7 +367,6 @@ class PlanExecutor:
                     )
                     break
             else:
-                first = False
                 t0 = time.perf_counter()
                 t_sim = float(data.time)
                 report = self._jump(
@@ -405,18 +399,16 @@ class PlanExecutor:
 
 
 def _displace(model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, offset: Pose) -> None:
-    """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y)."""
+    """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y).
+
+    The motion p -> com + R (p - com) + d is the frame R p + (com - R com + d).
+    """
     dx, dy, dyaw = offset
-    com = data.subtree_com[robot.trunk_id][:2].copy()
+    cx, cy = data.subtree_com[robot.trunk_id][:2]
     c, s = math.cos(dyaw), math.sin(dyaw)
-    p = data.qpos[:2] - com
-    data.qpos[0] = com[0] + c * p[0] - s * p[1] + dx
-    data.qpos[1] = com[1] + s * p[0] + c * p[1] + dy
-    turn = np.array([math.cos(0.5 * dyaw), 0.0, 0.0, math.sin(0.5 * dyaw)])
-    quat = data.qpos[3:7].copy()
-    mujoco.mju_mulQuat(data.qpos[3:7], turn, quat)
-    v = data.qvel[:2].copy()
-    data.qvel[0], data.qvel[1] = c * v[0] - s * v[1], s * v[0] + c * v[1]
+    origin = (cx - (c * cx - s * cy) + dx, cy - (s * cx + c * cy) + dy, 0.0)
+    qpos, qvel = JumpFrame(origin, dyaw).qpos_to_world(data.qpos, data.qvel)
+    data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
     mujoco.mj_forward(model, data)
 
 

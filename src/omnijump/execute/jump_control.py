@@ -36,6 +36,7 @@ from omnijump.sim.jump_sim import (
     push_end_time_s,
 )
 from omnijump.sim.scene import terrain_geom_ids
+from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.walk.tracker import Trace
 
 HeightAt = Callable[[float, float], float]
@@ -51,10 +52,6 @@ class JumpFrame:
 
     origin_world_m: tuple[float, float, float]
     yaw_rad: float
-
-    @property
-    def normal(self) -> FloatArray:
-        return np.array([math.cos(self.yaw_rad), math.sin(self.yaw_rad)])
 
     def to_world_xy(self, xy: FloatArray) -> FloatArray:
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
@@ -222,7 +219,7 @@ def _judge(
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
     along = float(frame.from_world_xy(com[:2])[0, 0])
-    psi_f = math.atan2(math.sin(rpy[2] - frame.yaw_rad), math.cos(rpy[2] - frame.yaw_rad))
+    psi_f = wrap_angle_rad(float(rpy[2]) - frame.yaw_rad)
     nominal_height = robot.rest_com_height_m(landing_posture(cfg))
     foot_r = robot.foot_radius_m
     reason: str | None = None

@@ -85,6 +85,17 @@ class JumpSegment:
             "gamma_sigma": round(self.gamma_sigma, 4),
         }
 
+    def edge_normal(self) -> tuple[FloatArray, FloatArray, float] | None:
+        """A point of the edge, its unit normal towards the landing side and that normal's
+        yaw (the jump frame's x axis); None for a degenerate edge."""
+        (x0, y0), (x1, y1) = self.edge
+        d = np.array([x1 - x0, y1 - y0])
+        length = float(np.linalg.norm(d))
+        if length < 1e-9:
+            return None
+        n = np.array([d[1], -d[0]]) / length
+        return np.array([x0, y0]), n, math.atan2(n[1], n[0])
+
 
 Segment = WalkSegment | JumpSegment
 
@@ -279,17 +290,15 @@ def _check_walk(
 def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> list[str]:
     out: list[str] = []
     p = seg.params
-    (x0, y0), (x1, y1) = seg.edge
-    d = np.array([x1 - x0, y1 - y0])
-    length = float(np.linalg.norm(d))
-    if length < 1e-9:
+    normal = seg.edge_normal()
+    if normal is None:
         return ["degenerate edge"]
-    n = np.array([d[1], -d[0]]) / length
+    start, n, yaw_n = normal
+    d = np.asarray(seg.edge[1], dtype=float) - start
     # The crossing: where the take-off-to-landing line meets the edge.
     to = np.array(seg.takeoff[:2])
     la = np.array(seg.landing[:2])
     c = to + p.d_i_m * n
-    yaw_n = math.atan2(n[1], n[0])
     want_to = (c[0] - p.d_i_m * n[0], c[1] - p.d_i_m * n[1], yaw_n + p.psi_i_rad)
     want_la = (c[0] + p.d_f_m * n[0], c[1] + p.d_f_m * n[1], yaw_n + p.psi_f_rad)
     if math.dist(want_la[:2], la) > JUMP_POSE_TOLERANCE_M:
@@ -299,8 +308,8 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
         or abs(wrap_angle_rad(want_la[2] - seg.landing[2])) > 1e-3
     ):
         out.append("take-off or landing yaw does not match psi_i, psi_f")
-    t = float((c - np.array([x0, y0])) @ d / length**2)
-    off = float(np.linalg.norm(np.array([x0, y0]) + t * d - c))
+    t = float((c - start) @ d / float(d @ d))
+    off = float(np.linalg.norm(start + t * d - c))
     if not (-1e-6 <= t <= 1 + 1e-6) or off > JUMP_POSE_TOLERANCE_M:
         out.append("the jump does not cross its edge")
     hs = [s.height_m for s in terrain.surfaces]

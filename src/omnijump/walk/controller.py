@@ -89,41 +89,33 @@ class WalkController:
         self._foot_r = self.robot.foot_radius_m
         # Footholds under the shoulders, not the abad joints: each foot sits out by the
         # leg's lateral offsets (the stance the jump optimisation starts from). Aimed at the
-        # abad joint, the feet ended a trot 2-4 cm from the body's midline.
+        # abad joints, the feet ended a walk up to 4 cm inside that stance.
         lateral = self.robot.abad_offset_m + self.robot.knee_offset_y_m
         self._foot_offset_body = np.array([[0.0, side * lateral, 0.0] for side in LEG_SIDE_SIGN])
 
     # ------------------------------------------------------------------ gait
-    def _gait(self, gait: str) -> tuple[FloatArray, float, float]:
-        """Phase offsets, stance fraction and period of a stepping gait (the trot)."""
-        return TROT_OFFSETS, self.stance_fraction, self.gait_period_s
-
     def stance(self, t: float, cmd: Command) -> np.ndarray:
         if cmd.gait == "stand":
             return np.ones(4, dtype=bool)
-        offsets, fraction, period = self._gait(cmd.gait)
-        phase = ((t - self._phase_t0) / period + offsets) % 1.0
-        return phase < fraction
+        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        return phase < self.stance_fraction
 
-    def swing_progress(self, t: float, gait: str = "trot") -> FloatArray:
-        offsets, fraction, period = self._gait(gait)
-        phase = ((t - self._phase_t0) / period + offsets) % 1.0
-        return np.clip((phase - fraction) / (1 - fraction), 0.0, 1.0)
+    def swing_progress(self, t: float) -> FloatArray:
+        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        return np.clip((phase - self.stance_fraction) / (1 - self.stance_fraction), 0.0, 1.0)
 
     def _transition(self, t: float, cmd: Command) -> Command:
-        """The gait actually run: a stand asked for mid-swing waits, stepping in place, until
-        the swinging feet touch down (a stance on feet still in the air would drop it)."""
-        if cmd.gait != "stand":
-            if self._active != cmd.gait:
-                self._phase_t0 = t  # start the cycle cleanly: the first feet lift now
-            self._active = cmd.gait
+        """The gait actually run: a stand asked for mid-swing waits, trotting in place, until
+        the swinging pair touches down (a stance on feet still in the air would drop it)."""
+        if cmd.gait == "trot":
+            if self._active != "trot":
+                self._phase_t0 = t  # start the cycle cleanly: one pair lifts now
+            self._active = "trot"
             return cmd
-        if self._active != "stand":
-            stepping = Command(gait=self._active)
-            swinging = ~self.stance(t, stepping)
-            progress = self.swing_progress(t, self._active)
-            if swinging.any() and float(progress[swinging].max()) < 0.95:
-                return stepping
+        if self._active == "trot":
+            swinging = ~self.stance(t, Command())
+            if swinging.any() and float(self.swing_progress(t)[swinging].max()) < 0.95:
+                return Command(gait="trot")
             self._active = "stand"
         return cmd
 
@@ -170,10 +162,9 @@ class WalkController:
             contact = np.array([self.stance(t + k * dt, cmd) for k in range(n)])
             self._forces = self._mpc.solve(x0, ref, feet - com, contact)
         tau = np.zeros(12)
-        _, fraction, period = self._gait(cmd.gait)
-        progress = self.swing_progress(t, cmd.gait)
-        t_stance = period * fraction
-        t_swing = period - t_stance
+        progress = self.swing_progress(t)
+        t_stance = self.gait_period_s * self.stance_fraction
+        t_swing = self.gait_period_s - t_stance
         for i in range(4):
             mujoco.mj_jacSite(m, data, self._jacp, None, self._sites[i])
             cols = slice(NV_BASE + 3 * i, NV_BASE + 3 * i + 3)
