@@ -135,6 +135,37 @@ def test_zero_noise_is_the_nominal_simulation(
     np.testing.assert_array_equal(quiet.final_com_m, forward_sim.final_com_m)
 
 
+def test_an_executed_jump_runs_the_datasets_controller(
+    forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
+) -> None:
+    """A plan's jump (execute.run_jump) placed on the dataset's own scene with the identity
+    frame lands where the dataset's simulation landed, to the last digit: one controller."""
+    import mujoco
+
+    from omnijump.execute import JumpFrame
+    from omnijump.execute.jump_control import run_jump
+    from omnijump.sim.scene import build_scene
+
+    h = forward.params.h_obs_m
+    model = build_scene(robot, jump_scene_boxes(h))
+    data = mujoco.MjData(model)
+    data.qpos[:] = forward.qpos[0]
+    data.qvel[:] = forward.qvel[0]
+    mujoco.mj_forward(model, data)
+    landing = run_jump(
+        robot,
+        model,
+        data,
+        forward,
+        JumpFrame((0.0, 0.0, 0.0), 0.0),
+        lambda x, y: h if x > 0 else 0.0,
+    )
+    assert landing.landed
+    com = np.array(landing.com_world_m)
+    np.testing.assert_array_equal(com, forward_sim.final_com_m)
+    assert landing.touchdown_time_s == forward_sim.touchdown_time_s
+
+
 def test_start_offset_moves_the_landing(
     forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
 ) -> None:

@@ -36,7 +36,7 @@ from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import mujoco_to_euler
 from omnijump.robot.model import FloatArray
-from omnijump.sim.jump_sim import JumpSimConfig
+from omnijump.sim.jump_sim import JumpSimConfig, clipped_normal
 from omnijump.sim.scene import ContactParams, build_scene
 from omnijump.terrain.scene_file import Scene, wrap_angle_rad
 from omnijump.walk.controller import quat_to_rpy
@@ -78,7 +78,7 @@ class ExecutionNoise:
         rng = np.random.default_rng(self.seed)
 
         def gauss(sigma: float, n: int) -> FloatArray:
-            return sigma * np.clip(rng.standard_normal(n), -3.0, 3.0)
+            return clipped_normal(rng, sigma, n)
 
         offsets = [
             (float(dx), float(dy), float(dyaw))

@@ -1,12 +1,12 @@
 """A planned jump run on the robot of a running world simulation, and its landing judged.
 
-The control law is the jump simulator's (``omnijump.sim.jump_sim``: take-off feed-forward
-with base feedback through the contact forces, flight joint PD on the planned legs, landing
-joint PD to the landing posture), here applied to a trajectory of the canonical jump frame
-placed in the world: rotated by the edge normal's yaw and moved to the crossing point and
-the take-off surface's height. The references are computed from the canonical trajectory
-(``_schedule``, gravity is the same in both frames) and moved rigidly, so feed-forward
-torques need no change.
+The jump runs through the jump simulator's controller (``omnijump.sim.jump_sim.control_jump``:
+take-off feed-forward with base feedback through the contact forces, flight joint PD on the
+planned legs, landing joint PD to the landing posture), the very code the dataset's jumps ran
+through, here with the canonical jump frame placed in the world: rotated by the edge normal's
+yaw and moved to the crossing point and the take-off surface's height. The references are
+computed in the canonical frame (gravity is the same in both) and moved rigidly, so the
+feed-forward torques need no change.
 
 The landing is judged on the scene's true geometry: the criteria of the jump simulator (trunk
 never on the terrain, upright, CoM past the edge at the landing height) and, since the robot
@@ -26,16 +26,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import rpy_from_matrix
 from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
-from omnijump.sim.jump_sim import (
-    JumpSimConfig,
-    _foot_contacts,
-    _foot_jacobians,
-    _schedule,
-    _spread_wrench,
-    landing_posture,
-    push_end_time_s,
-)
-from omnijump.sim.scene import terrain_geom_ids
+from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture
 from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.walk.tracker import Trace
 
@@ -123,83 +114,39 @@ def run_jump(
     ``trace``, a `walk.tracker.Trace`, records the states.
     """
     cfg = config if config is not None else JumpSimConfig()
-    scale = np.ones(12) if motor_scale is None else np.asarray(motor_scale, dtype=float)
-    h = traj.params.h_obs_m
-    land_z = frame.origin_world_m[2] + h
-    dt = model.opt.timestep
-    t0 = float(data.time)
-    t_knots = traj.t_s
-    t_liftoff = float(t_knots[traj.liftoff_index])
-    t_end = float(t_knots[-1])
-    n_plan = int(np.ceil(t_end / dt))
-    t_push = push_end_time_s(traj)
-    qpos_c, qvel_c, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
-    qpos_ref, qvel_ref = frame.qpos_to_world(qpos_c, qvel_c)
-
-    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
-    jac = np.zeros((12, model.nv))
-    terrain = terrain_geom_ids(model)
-    feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
-    trunk_geom = model.geom("trunk_box").id
-    nominal_landing_q = landing_posture(cfg)
-    touchdown_q = np.array(traj.q[-1, 6:])
-    kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
-    kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
-    mass_matrix = np.zeros((model.nv, model.nv))
-    err = np.zeros(model.nv)
     nq = robot.model.nq
 
-    touchdown: float | None = None
-    trunk_hit_at: str | None = None
-    peak = 0.0
-    n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
-    for step in range(n_steps):
-        mujoco.mj_step1(model, data)
-        t = float(data.time) - t0
-        qj, vj = data.qpos[7:nq], data.qvel[6 : 6 + 12]
-        if touchdown is None and (
-            step >= n_plan
-            or (
-                t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_end - t_liftoff)
-                and _foot_contacts(data, feet, terrain, land_z - 0.01).any()
-            )
-        ):
-            touchdown = t
-        if touchdown is None and t < t_push:
-            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
-            mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, q_ref)
-            mujoco.mj_fullM(model, data, mass_matrix)
-            accel = kp_base * err[:6] + kd_base * (v_ref[:6] - data.qvel[:6])
-            _foot_jacobians(model, data, sites, jac)
-            df = _spread_wrench(jac, mass_matrix[:6, :6] @ accel, load_ref[step])
-            tau = tau_ff[step] - jac[:, 6:].T @ df
-        elif touchdown is None:
-            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
-            tau = (
-                cfg.flight_kp_nm_per_rad * (q_ref[7:] - qj)
-                + cfg.flight_kd_nms_per_rad * (v_ref[6:] - vj)
-                + tau_ff[step]
-            )
-        else:
-            blend = min(1.0, (t - touchdown) / cfg.landing_blend_s)
-            landing_q = touchdown_q + blend * (nominal_landing_q - touchdown_q)
-            tau = cfg.landing_kp_nm_per_rad * (landing_q - qj) - cfg.landing_kd_nms_per_rad * vj
-        tau = robot.motor.saturate(tau, vj) * scale
-        peak = max(peak, float(np.abs(tau).max()))
-        data.ctrl[:] = tau
-        mujoco.mj_step2(model, data)
-        hits = np.any(data.contact.geom[: data.ncon] == trunk_geom, axis=1)
-        if trunk_hit_at is None and hits.any():
-            x, y, z = data.contact.pos[int(np.flatnonzero(hits)[0])]
-            when = "before touchdown" if touchdown is None else "after touchdown"
-            trunk_hit_at = f"{when}, at ({x:+.2f}, {y:+.2f}, {z:.2f}) m"
+    def record(step: int, data: mujoco.MjData) -> None:
         if trace is not None and step % trace.every == 0:
             trace.record(data, robot.trunk_id, nq)
-        if touchdown is not None and t >= touchdown + cfg.settle_s:
-            break
+
+    run = control_jump(
+        robot,
+        model,
+        data,
+        traj,
+        frame.qpos_to_world,
+        land_z_m=frame.origin_world_m[2] + traj.params.h_obs_m,
+        config=cfg,
+        motor_scale=np.ones(12) if motor_scale is None else np.asarray(motor_scale, dtype=float),
+        on_step=record,
+    )
+    trunk_hit_at = None
+    if run.trunk_hit is not None:
+        x, y, z = run.trunk_hit.pos_m
+        when = "before touchdown" if run.trunk_hit.after_touchdown_s is None else "after touchdown"
+        trunk_hit_at = f"{when}, at ({x:+.2f}, {y:+.2f}, {z:.2f}) m"
     mujoco.mj_forward(model, data)
     return _judge(
-        robot, data, traj, frame, surface_height_world_m, cfg, touchdown, trunk_hit_at, peak
+        robot,
+        data,
+        traj,
+        frame,
+        surface_height_world_m,
+        cfg,
+        run.touchdown_time_s,
+        trunk_hit_at,
+        float(run.peak_torque_nm.max()),
     )
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -77,6 +78,12 @@ class JumpSimConfig:
     edge_margin_m: float = 0.05
     landing_height_tol_m: float = 0.08
     tilt_max_rad: float = 0.35
+
+
+def clipped_normal(rng: np.random.Generator, sigma: float, n: int = 1) -> FloatArray:
+    """``n`` Gaussian draws of standard deviation ``sigma`` clipped at 3 sigma: every noise
+    model of the library draws this way, so a 3-sigma bound holds for all of them."""
+    return np.asarray(sigma * np.clip(rng.standard_normal(n), -3.0, 3.0), dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -129,7 +136,7 @@ class ProcessNoise:
         rng = np.random.default_rng(self.seed)
 
         def gauss(sigma: float, n: int = 1) -> FloatArray:
-            return sigma * np.clip(rng.standard_normal(n), -3.0, 3.0)
+            return clipped_normal(rng, sigma, n)
 
         return NoiseDraw(
             pos_along_m=float(gauss(self.pos_along_m)[0]),
@@ -355,30 +362,52 @@ def _spread_wrench(jac: FloatArray, wrench: FloatArray, load_n: FloatArray) -> F
     return np.asarray(weight * g, dtype=np.float64)
 
 
-def simulate_jump(
-    robot: Robot,
-    traj: JumpTrajectory,
-    *,
-    noise: ProcessNoise | None = None,
-    contact: ContactParams | None = None,
-    config: JumpSimConfig | None = None,
-    trace_every: int = 10,
-) -> SimResult:
-    """Run ``traj`` (canonical jump frame) on the simulated robot and judge the outcome."""
-    started = time.perf_counter()
-    cfg = config if config is not None else JumpSimConfig()
-    if traj.n_knots == 0:
-        raise InvalidInputError("trajectory", traj.status, "a solved trajectory with knots")
-    if not (isinstance(trace_every, int) and trace_every >= 1):
-        raise InvalidInputError("trace_every", trace_every, "a positive integer")
-    draw = noise.draw() if noise is not None else NoiseDraw()
-    nominal = contact if contact is not None else ContactParams()
-    friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
-    ground = ContactParams(friction, nominal.timeconst_s, nominal.dampratio)
-    h = traj.params.h_obs_m
-    model = build_scene(robot, jump_scene_boxes(h), contact=ground)
-    data = mujoco.MjData(model)
+@dataclass(frozen=True)
+class TrunkHit:
+    """The first contact of the trunk with the terrain: where, and when after touchdown
+    (``None``: before it)."""
 
+    pos_m: tuple[float, float, float]
+    after_touchdown_s: float | None
+
+
+@dataclass(frozen=True)
+class ControlledJump:
+    """What ``control_jump`` saw: touchdown time (from the start of the plan), the trunk's
+    first terrain contact, each motor's peak torque and the CoM velocity at lift-off."""
+
+    touchdown_time_s: float | None
+    trunk_hit: TrunkHit | None
+    peak_torque_nm: FloatArray
+    liftoff_com_vel_mps: FloatArray
+
+
+PlaceRefs = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+
+
+def control_jump(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    traj: JumpTrajectory,
+    place: PlaceRefs,
+    *,
+    land_z_m: float,
+    config: JumpSimConfig,
+    motor_scale: FloatArray,
+    on_step: Callable[[int, mujoco.MjData], None] | None = None,
+) -> ControlledJump:
+    """Run the jump controller (module doc) on ``data`` from its present state until
+    ``settle_s`` after touchdown.
+
+    ``traj`` is in the canonical jump frame; ``place(qpos_rows, qvel_rows)`` moves its
+    references to where the robot runs them (the dataset's noise offset, or the world frame
+    of an executed plan). ``land_z_m``: the landing surface's height in ``data``'s frame (a
+    foot touching at or above it, 1 cm tolerance, is the touchdown). Every jump this library
+    simulates, in the dataset and when executing a plan, runs through here.
+    """
+    cfg = config
+    t0 = float(data.time)
     t_knots = traj.t_s
     t_liftoff = float(t_knots[traj.liftoff_index])
     t_end = float(t_knots[-1])
@@ -386,27 +415,10 @@ def simulate_jump(
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
     n_plan = int(np.ceil(t_end / dt))
     t_push = push_end_time_s(traj)
-    qpos_ref, qvel_ref, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
-    # The robot stands where it really is and runs the plan from where it believes it is: its
-    # references are moved with it.
-    pivot = traj.qpos[0, :2]
-    qpos_ref, qvel_ref = _perturbed(qpos_ref, qvel_ref, pivot, draw)
-    start_qpos, start_qvel = _perturbed(traj.qpos[:1], traj.qvel[:1], pivot, draw)
-    data.qpos[:] = start_qpos[0]
-    data.qvel[:] = start_qvel[0]
-    mujoco.mj_forward(model, data)
+    qpos_c, qvel_c, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
+    qpos_ref, qvel_ref = place(qpos_c, qvel_c)
     sites = [model.site(name).id for name in FOOT_SITE_NAMES]
     jac = np.zeros((12, model.nv))
-    if any(draw.vel_mps):
-        # The body sways with the feet planted: the joints move so that the feet stay put.
-        kick = np.zeros(model.nv)
-        kick[:3] = draw.vel_mps
-        _foot_jacobians(model, data, sites, jac)
-        kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
-        data.qvel[:] += kick
-        mujoco.mj_forward(model, data)
-    motor_scale = np.asarray(draw.motor_scale)
-
     terrain = terrain_geom_ids(model)
     feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
     trunk_geom = model.geom("trunk_box").id
@@ -416,22 +428,22 @@ def simulate_jump(
     kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
     mass_matrix = np.zeros((model.nv, model.nv))
     err = np.zeros(model.nv)
+    nq = robot.model.nq
+    scale = np.asarray(motor_scale, dtype=float)
 
     touchdown: float | None = None
-    trunk_hit = False
-    trunk_hit_at = ""
+    trunk_hit: TrunkHit | None = None
     peak = np.zeros(12)
     liftoff_vel = np.full(3, np.nan)
-    trace_t, trace_q, trace_com = [], [], []
     for step in range(n_steps):
         mujoco.mj_step1(model, data)  # kinematics and dynamics terms of the current state
-        t = data.time
-        qj, vj = data.qpos[7:], data.qvel[6:]
+        t = float(data.time) - t0
+        qj, vj = data.qpos[7:nq], data.qvel[6 : 6 + 12]
         if touchdown is None and (
             step >= n_plan
             or (
                 t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_end - t_liftoff)
-                and _foot_contacts(data, feet, terrain, h - 0.01).any()
+                and _foot_contacts(data, feet, terrain, land_z_m - 0.01).any()
             )
         ):
             touchdown = t  # first foot on the ground (or the plan ended: land now)
@@ -461,30 +473,97 @@ def simulate_jump(
             blend = min(1.0, (t - touchdown) / cfg.landing_blend_s)
             landing_q = touchdown_q + blend * (nominal_landing_q - touchdown_q)
             tau = cfg.landing_kp_nm_per_rad * (landing_q - qj) - cfg.landing_kd_nms_per_rad * vj
-        tau = robot.motor.saturate(tau, vj) * motor_scale
+        tau = robot.motor.saturate(tau, vj) * scale
         peak = np.maximum(peak, np.abs(tau))
         data.ctrl[:] = tau
         mujoco.mj_step2(model, data)
-        if np.isnan(liftoff_vel[0]) and data.time >= t_liftoff:
+        if np.isnan(liftoff_vel[0]) and float(data.time) - t0 >= t_liftoff:
             mujoco.mj_subtreeVel(model, data)
             liftoff_vel = data.subtree_linvel[robot.trunk_id].copy()
-        trunk_contacts = np.any(data.contact.geom[: data.ncon] == trunk_geom, axis=1)
-        if not trunk_hit and trunk_contacts.any():
-            trunk_hit = True
-            x, _, z = data.contact.pos[int(np.flatnonzero(trunk_contacts)[0])]
-            when = (
-                "before touchdown"
-                if touchdown is None
-                else f"{data.time - touchdown:.2f} s after touchdown"
-            )
-            trunk_hit_at = f" ({when}, at x {x:+.2f} m, z {z:.2f} m)"
+        hits = np.any(data.contact.geom[: data.ncon] == trunk_geom, axis=1)
+        if trunk_hit is None and hits.any():
+            x, y, z = data.contact.pos[int(np.flatnonzero(hits)[0])]
+            after = None if touchdown is None else float(data.time) - t0 - touchdown
+            trunk_hit = TrunkHit((float(x), float(y), float(z)), after)
+        if on_step is not None:
+            on_step(step, data)
+        if touchdown is not None and float(data.time) - t0 >= touchdown + cfg.settle_s:
+            break
+    return ControlledJump(touchdown, trunk_hit, peak, liftoff_vel)
+
+
+def simulate_jump(
+    robot: Robot,
+    traj: JumpTrajectory,
+    *,
+    noise: ProcessNoise | None = None,
+    contact: ContactParams | None = None,
+    config: JumpSimConfig | None = None,
+    trace_every: int = 10,
+) -> SimResult:
+    """Run ``traj`` (canonical jump frame) on the simulated robot and judge the outcome."""
+    started = time.perf_counter()
+    cfg = config if config is not None else JumpSimConfig()
+    if traj.n_knots == 0:
+        raise InvalidInputError("trajectory", traj.status, "a solved trajectory with knots")
+    if not (isinstance(trace_every, int) and trace_every >= 1):
+        raise InvalidInputError("trace_every", trace_every, "a positive integer")
+    draw = noise.draw() if noise is not None else NoiseDraw()
+    nominal = contact if contact is not None else ContactParams()
+    friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
+    ground = ContactParams(friction, nominal.timeconst_s, nominal.dampratio)
+    h = traj.params.h_obs_m
+    model = build_scene(robot, jump_scene_boxes(h), contact=ground)
+    data = mujoco.MjData(model)
+
+    # The robot stands where it really is and runs the plan from where it believes it is: its
+    # references are moved with it.
+    pivot = traj.qpos[0, :2]
+    start_qpos, start_qvel = _perturbed(traj.qpos[:1], traj.qvel[:1], pivot, draw)
+    data.qpos[:] = start_qpos[0]
+    data.qvel[:] = start_qvel[0]
+    mujoco.mj_forward(model, data)
+    if any(draw.vel_mps):
+        # The body sways with the feet planted: the joints move so that the feet stay put.
+        sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+        jac = np.zeros((12, model.nv))
+        kick = np.zeros(model.nv)
+        kick[:3] = draw.vel_mps
+        _foot_jacobians(model, data, sites, jac)
+        kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
+        data.qvel[:] += kick
+        mujoco.mj_forward(model, data)
+
+    trace_t, trace_q, trace_com = [], [], []
+
+    def record(step: int, data: mujoco.MjData) -> None:
         if step % trace_every == 0:
             trace_t.append(data.time)
             trace_q.append(data.qpos.copy())
             trace_com.append(data.subtree_com[robot.trunk_id].copy())
-        if touchdown is not None and data.time >= touchdown + cfg.settle_s:
-            break
 
+    run = control_jump(
+        robot,
+        model,
+        data,
+        traj,
+        lambda qpos, qvel: _perturbed(qpos, qvel, pivot, draw),
+        land_z_m=h,
+        config=cfg,
+        motor_scale=np.asarray(draw.motor_scale),
+        on_step=record,
+    )
+    touchdown, trunk_hit = run.touchdown_time_s, run.trunk_hit is not None
+    trunk_hit_at = ""
+    if run.trunk_hit is not None:
+        x, _, z = run.trunk_hit.pos_m
+        after = run.trunk_hit.after_touchdown_s
+        when = "before touchdown" if after is None else f"{after:.2f} s after touchdown"
+        trunk_hit_at = f" ({when}, at x {x:+.2f} m, z {z:.2f} m)"
+    peak, liftoff_vel = run.peak_torque_nm, run.liftoff_com_vel_mps
+    nominal_landing_q = landing_posture(cfg)
+    t_knots = traj.t_s
+    t_liftoff = float(t_knots[traj.liftoff_index])
     mujoco.mj_forward(model, data)
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
