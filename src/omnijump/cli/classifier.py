@@ -82,11 +82,13 @@ def register(commands: Any) -> None:
     )
     fld.add_argument("--out", type=Path, required=True, help="field file to write (.npz)")
     fld.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
+    # Defaults are the robust selection's (ProcessNoise()): a field in other sigmas is refused
+    # by JumpSelector, so a rounded default here made the regenerated field unusable.
     fld.add_argument(
-        "--sigma-d-m", type=float, default=0.03, help="one sigma of distance noise (m)"
+        "--sigma-d-m", type=float, default=None, help="one sigma of distance noise (m; 0.03)"
     )
     fld.add_argument(
-        "--sigma-yaw-rad", type=float, default=0.0872664626, help="one sigma of yaw noise (rad)"
+        "--sigma-yaw-rad", type=float, default=None, help="one sigma of yaw noise (rad; 5 deg)"
     )
     fld.add_argument("--json", action="store_true", help="end with one JSON object")
     fld.set_defaults(handler=run_field)
@@ -226,7 +228,11 @@ def run_field(args: argparse.Namespace) -> int:
 
     if args.out.suffix != ".npz":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
-    noise = ProcessNoise(args.sigma_d_m, args.sigma_yaw_rad)
+    default = ProcessNoise()
+    noise = ProcessNoise(
+        default.sigma_d_m if args.sigma_d_m is None else args.sigma_d_m,
+        default.sigma_yaw_rad if args.sigma_yaw_rad is None else args.sigma_yaw_rad,
+    )
     model = JFC.load(args.model)
     t0 = time.perf_counter()
 
