@@ -27,6 +27,7 @@ def plan_scene(name: str, selector: JumpSelector, **kw):
     sc = load_scene(SCENES / f"{name}.yaml")
     assert sc.goal is not None
     t = segment(rasterize_scene(sc))
+    kw.setdefault("goal_yaw", sc.goal.yaw_rad)  # as `omnijump plan` does with a scene's goal
     r = make_plan(
         t, (sc.start.x_m, sc.start.y_m, sc.start.yaw_rad), (sc.goal.x_m, sc.goal.y_m), selector,
         scene_name=name, **kw,

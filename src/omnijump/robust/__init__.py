@@ -22,6 +22,7 @@ from omnijump.robust.pia import (
 )
 from omnijump.robust.select import SELECTION_METHODS, JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import (
+    DEFAULT_LANDING_SLIDE_M,
     DEFAULT_MARGIN_M,
     Crossing,
     TerrainSet,
@@ -30,6 +31,7 @@ from omnijump.robust.terrain_set import (
 )
 
 __all__ = [
+    "DEFAULT_LANDING_SLIDE_M",
     "DEFAULT_MARGIN_M",
     "DEFAULT_TOLERANCE_SIGMA",
     "FREE_PARAMS",

@@ -26,6 +26,7 @@ from omnijump.robust.grid import Axis, FloatArray, ProcessNoise
 from omnijump.robust.physical import FeasibleField
 from omnijump.robust.pia import DEFAULT_TOLERANCE_SIGMA, FeasibleActionSet, PiaResult, pia_search
 from omnijump.robust.terrain_set import (
+    DEFAULT_LANDING_SLIDE_M,
     DEFAULT_MARGIN_M,
     Crossing,
     TerrainSet,
@@ -103,6 +104,7 @@ class JumpSelector:
         feasible_field: FeasibleField | None = None,
         noise: ProcessNoise | None = None,
         margin_m: float = DEFAULT_MARGIN_M,
+        landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
         tolerance_sigma: float = DEFAULT_TOLERANCE_SIGMA,
         warm: bool = True,
     ) -> None:
@@ -116,6 +118,7 @@ class JumpSelector:
                 "noise", self.noise.as_dict(), f"the field's noise {self.field.noise.as_dict()}"
             )
         self.margin_m = margin_m
+        self.landing_slide_m = landing_slide_m
         self.tolerance_sigma = tolerance_sigma
         axes = self.field.axes
         self.axes: tuple[Axis, Axis, Axis, Axis] = (axes[1], axes[2], axes[3], axes[4])
@@ -127,7 +130,9 @@ class JumpSelector:
         return (self.field.axes[0].lo, self.field.axes[0].hi)
 
     def terrain_set(self, terrain: Terrain, crossing: Crossing) -> TerrainSet:
-        return build_terrain_set(terrain, crossing, self.axes, self.noise, self.margin_m)
+        return build_terrain_set(
+            terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_slide_m
+        )
 
     def feasible_set(
         self, terrain: Terrain, crossing: Crossing, terrain_set: TerrainSet | None = None

@@ -8,7 +8,11 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
 - **take-off** (d_i, psi_i): the standing footprint (`ROBOT_FOOTPRINT_HALF_M`, the 0.44 m x
   0.27 m rectangle about the CoM that covers the trunk and the stance feet) grown by
   ``margin_m`` (default 2 cm) lies on cells of the take-off surface;
-- **landing** (d_f, psi_f): the grown footprint lies on cells of the landing surface;
+- **landing** (d_f, psi_f): the grown footprint lies on cells of the landing surface, at
+  d_f and everywhere up to ``landing_slide_m`` further along the jump: the landing
+  controller absorbs the impact but does not brake, so the robot comes to rest past d_f
+  (2 to 10 cm in the executed runs of docs/RESULTS.md; a wall closer than that behind the
+  landing spot was the commonest failure there);
 - **sweep** (psi_i, psi_f): when the CoM passes over the edge the body overhangs both sides,
   turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
   must be clear of everything taller than the landing surface (a wall beside the landing
@@ -40,6 +44,7 @@ from omnijump.terrain.sigmoid_fit import JumpFrame
 from omnijump.terrain.surfaces import Edge, Terrain
 
 DEFAULT_MARGIN_M = 0.02
+DEFAULT_LANDING_SLIDE_M = 0.075
 SAMPLE_SPACING_M = 0.03
 CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
 
@@ -238,6 +243,7 @@ class TerrainSet:
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
     margin_m: float
     noise: ProcessNoise
+    landing_slide_m: float = 0.0
 
     @property
     def terms(self) -> tuple[Grid, ...]:
@@ -250,16 +256,26 @@ def build_terrain_set(
     axes: tuple[Axis, Axis, Axis, Axis],
     noise: ProcessNoise | None = None,
     margin_m: float = DEFAULT_MARGIN_M,
+    landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
 ) -> TerrainSet:
     """J_T on ``axes`` (d_i, psi_i, d_f, psi_f), in the grids' parameter units."""
     noise = noise or ProcessNoise()
     if not (math.isfinite(margin_m) and 0.0 <= margin_m <= 0.2):
         raise InvalidInputError("margin_m", margin_m, "a footprint margin in [0, 0.2] m")
+    if not (math.isfinite(landing_slide_m) and 0.0 <= landing_slide_m <= 0.3):
+        raise InvalidInputError(
+            "landing_slide_m", landing_slide_m, "a landing slide allowance in [0, 0.3] m"
+        )
     ax_di, ax_pi, ax_df, ax_pf = axes
     hm = terrain.heightmap
     res = hm.resolution_m
     full, full_cover = footprint_samples(margin_m)
-    reach = max(ax_di.hi, ax_df.hi) + float(np.max(np.hypot(full[:, 0], full[:, 1]))) + 2 * res
+    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
+    reach = (
+        max(ax_di.hi, ax_df.hi + k * ax_df.step)
+        + float(np.max(np.hypot(full[:, 0], full[:, 1])))
+        + 2 * res
+    )
     rows, cols, on_map = _window(terrain, crossing, reach)
     labels = _crop(terrain.labels, rows, cols, on_map, -3)
     heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
@@ -282,15 +298,19 @@ def build_terrain_set(
     c, s = math.cos(fr.yaw_rad), math.sin(fr.yaw_rad)
     ox, oy = fr.origin_world_m
 
-    def side(d_axis: Axis, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
-        d, psi = np.meshgrid(d_axis.points(), yaw_axis.points(), indexing="ij")
+    def side(d_points: FloatArray, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
+        d, psi = np.meshgrid(d_points, yaw_axis.points(), indexing="ij")
         poses = np.column_stack(
             [ox + sign * d.ravel() * c, oy + sign * d.ravel() * s, fr.yaw_rad + psi.ravel()]
         )
         return maps[which].footprint_clearance(poses, *pts[which]).reshape(d.shape)
 
-    takeoff_c = side(ax_di, ax_pi, -1.0, "takeoff")
-    landing_c = side(ax_df, ax_pf, +1.0, "landing")
+    takeoff_c = side(ax_di.points(), ax_pi, -1.0, "takeoff")
+    # The landing slide: the axis continued by k steps past its end (k steps cover the slide,
+    # rounded up), then for each d_f the least clearance over it and the k points beyond.
+    d_slid = ax_df.lo + ax_df.step * np.arange(ax_df.n + k, dtype=np.float64)
+    landing_c = side(d_slid, ax_pf, +1.0, "landing")
+    landing_c = np.min([landing_c[j : j + ax_df.n] for j in range(k + 1)], axis=0)
     # The sweep: the clearance at the crossing point for each yaw on a grid holding both
     # yaw axes' points, then the least clearance over every yaw between psi_i and psi_f.
     step = min(ax_pi.step, ax_pf.step)
@@ -322,4 +342,5 @@ def build_terrain_set(
         sweep=grid(sweep_c, (ax_pi, ax_pf), (1, 3)),
         margin_m=margin_m,
         noise=noise,
+        landing_slide_m=landing_slide_m,
     )
