@@ -77,11 +77,17 @@ def test_forbidding_the_crossing_moves_the_jump(lateral) -> None:
     assert np.hypot(*np.subtract(other[1], crossing[1])) >= CoarseParams().forbid_radius_m
 
 
-@pytest.mark.parametrize(("name", "jumps"), [("rotational-jump", 1), ("staircase", 3)])
-def test_example_scenes(name: str, jumps: int) -> None:
+@pytest.mark.parametrize(
+    ("name", "jumps"),
+    # The staircase's top (0.36 m) needs two jumps of at most 0.30 m; three steps of 0.12 m
+    # or one of 0.12 and one of 0.24 are both valid. Which one RRT-Connect finds depends on
+    # OMPL's process-wide random state (seeded once per process), so on the tests before.
+    [("rotational-jump", {1}), ("staircase", {2, 3})],
+)
+def test_example_scenes(name: str, jumps: set[int]) -> None:
     t, start, goal = scene_terrain(name)
     path = plan_coarse(t, start, goal, time_limit_s=2.0, seed=0)
-    assert path is not None and path.jumps == jumps
+    assert path is not None and path.jumps in jumps
 
 
 def test_start_and_goal_must_be_on_a_surface(lateral) -> None:
