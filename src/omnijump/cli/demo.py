@@ -2,11 +2,12 @@
 
 The robot model and its symbolic kinematics (checked against MuJoCo); the paper's rotational
 jump optimised, simulated and animated; then the embedded course (data/demo_course.yaml, a
-lateral jump out of a corridor, then a side-on landing on a shallow ledge): scanned with the simulated depth camera from its start,
-segmented, planned with RRT-Connect and robust jumps (and shown impossible with sagittal
-jumps only), and executed in MuJoCo: walking, each jump re-optimised at its take-off from
-the robot's actual state, landing, walking on to the goal. Writes a folder with the plan,
-its plots, the feasible-set slices of each jump, a video of the run and a report.
+lateral jump out of a corridor, then a side-on landing on a shallow ledge): scanned with the
+simulated depth camera from its start, segmented, planned with RRT-Connect and robust jumps
+(and shown impossible with sagittal jumps only), and executed in MuJoCo: walking, each jump
+re-optimised at its take-off from the robot's actual state, landing, walking on to the goal.
+Writes a folder with the plan, its plots, the feasible-set slices of each jump, a video of
+the run and a report.
 """
 
 from __future__ import annotations
