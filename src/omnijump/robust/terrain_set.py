@@ -11,8 +11,9 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
 - **landing** (d_f, psi_f): the grown footprint lies on cells of the landing surface, at
   d_f and everywhere up to ``landing_slide_m`` further along the jump: the landing
   controller absorbs the impact but does not brake, so the robot comes to rest past d_f
-  (2 to 10 cm in the executed runs of docs/RESULTS.md; a wall closer than that behind the
-  landing spot was the commonest failure there);
+  (a median 13.5 cm in the seed-0 dataset, 2 to 13 cm in the executed runs of the demo
+  course; a wall behind the landing spot was the commonest failure there). The default is
+  smaller than the median, a compromise with landing spots only 0.46 m deep (docs/EXECUTION.md);
 - **sweep** (psi_i, psi_f): when the CoM passes over the edge the body overhangs both sides,
   turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
   must be clear of everything taller than the landing surface (a wall beside the landing
@@ -243,7 +244,7 @@ class TerrainSet:
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
     margin_m: float
     noise: ProcessNoise
-    landing_slide_m: float = 0.0
+    landing_slide_m: float
 
     @property
     def terms(self) -> tuple[Grid, ...]:
