@@ -28,7 +28,7 @@ def test_ci_runs_the_readme_test_command_verbatim() -> None:
 def test_progress_line_counts_this_run_and_never_prints_inf(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from omnijump.bench.common import Progress
+    from omnijump.progress import Progress
 
     bar = Progress(10, "jumps", initial=4)
     bar.step(4)  # resumed, nothing new done yet

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import Box
 from omnijump.robot import Robot
-from omnijump.sim import Box, ContactParams, build_scene, jump_scene_boxes
+from omnijump.sim import ContactParams, build_scene, jump_scene_boxes
 from omnijump.sim.scene import terrain_geom_ids
 
 

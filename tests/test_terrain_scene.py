@@ -10,15 +10,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from omnijump.errors import InvalidInputError, SceneFileError
+from omnijump.geometry import Pose2
 from omnijump.robot import Robot
 from omnijump.sim import build_scene
 from omnijump.terrain import load_scene, parse_scene
-from omnijump.terrain.scene_file import (
-    ROBOT_FOOTPRINT_HALF_M,
-    Pose2,
-    scene_from_dict,
-    scene_to_dict,
-)
+from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, scene_from_dict, scene_to_dict
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 EXAMPLES = sorted(SCENES.glob("*.yaml"))

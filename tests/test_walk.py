@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from tests.test_cli import assert_user_error, run_cli
 
+from omnijump.geometry import quat_to_rpy
 from omnijump.robot import Robot
-from omnijump.walk.controller import Command, WalkController, quat_to_rpy
+from omnijump.walk.controller import Command, WalkController
 from omnijump.walk.mpc import ConvexMpc, MpcConfig
 from omnijump.walk.tracker import walk_path
 

@@ -38,6 +38,7 @@ import pyarrow.parquet as pq
 
 from omnijump import __version__
 from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
 
 FORMAT = "omnijump_jump_dataset"
@@ -46,7 +47,6 @@ MANIFEST_NAME = "manifest.json"
 SHARD_DIR = "shards"
 SOLUTION_DIR = "solutions"
 LOCK_NAME = ".lock"
-TMP_PREFIX = ".tmp-"
 DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little work in flight
 # IPOPT iteration cap of the dataset's solves. A cold solve that reaches an optimum takes 35
 # iterations (median) and 60 (p95) on the benchmark; the samples that fail run to the cap
@@ -238,34 +238,6 @@ def run_chunk(
 # ---------------------------------------------------------------------------- files
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` then rename ``tmp`` to ``path``: readers see all of it or nothing."""
-    tmp = path.parent / f"{TMP_PREFIX}{uuid.uuid4().hex}-{path.name}"
-    try:
-        write(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    _fsync_dir(path.parent)
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    def write(tmp: Path) -> None:
-        tmp.write_bytes(data)
-
-    _atomic_write(path, write)
-
-
 def robot_sha256(mjcf_path: Path) -> str:
     return hashlib.sha256(mjcf_path.read_bytes()).hexdigest()
 
@@ -333,7 +305,7 @@ def read_rows(out: str | Path) -> pa.Table:
 
 def _write_shard(out: Path, name: str, rows: Sequence[dict[str, Any]]) -> None:
     table = pa.Table.from_pylist(list(rows), schema=SCHEMA)
-    _atomic_write(out / SHARD_DIR / name, lambda tmp: pq.write_table(table, tmp))
+    atomic_write(out / SHARD_DIR / name, lambda tmp: pq.write_table(table, tmp))
 
 
 @contextlib.contextmanager
@@ -432,7 +404,7 @@ def prepare(
     for sub in (SHARD_DIR, SOLUTION_DIR):
         (out / sub).mkdir(parents=True, exist_ok=True)
     if old != manifest:
-        _write_bytes(out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode())
+        atomic_write_bytes(out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode())
     return manifest
 
 
@@ -461,7 +433,7 @@ def generate(
     progress: bool = True,
 ) -> GenerateResult:
     """Compute every sample of ``range(samples)`` that ``out`` lacks; resumable (module doc)."""
-    from omnijump.bench.common import Progress
+    from omnijump.progress import Progress
 
     started = time.perf_counter()
     if workers is not None:
@@ -489,7 +461,7 @@ def generate(
             # a solution file that the rerun overwrites, never a row without its solution.
             for row, blob in results:
                 if blob is not None:
-                    _write_bytes(solution_path(out, int(row["index"])), blob)
+                    atomic_write_bytes(solution_path(out, int(row["index"])), blob)
             _write_shard(out, f"shard-{run_id}-{counter:06d}.parquet", [r for r, _ in results])
             computed += len(results)
             compute_s += sum(r["solve_time_s"] + r["sim_wall_time_s"] for r, _ in results)
@@ -534,12 +506,12 @@ def _compact(out: Path, table: pa.Table, run_id: str) -> None:
     shards = sorted((out / SHARD_DIR).glob("shard-*.parquet"))
     if len(shards) <= 1:
         return
-    _atomic_write(
+    atomic_write(
         out / SHARD_DIR / f"shard-{run_id}-compact.parquet", lambda tmp: pq.write_table(table, tmp)
     )
     for shard in shards:
         shard.unlink()
-    _fsync_dir(out / SHARD_DIR)
+    fsync_dir(out / SHARD_DIR)
 
 
 def _run_local(
@@ -623,7 +595,7 @@ def export_rows(out: str | Path, dest: str | Path) -> tuple[Path, int]:
     meta["rows"] = str(len(table))
     table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in meta.items()})
     target.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(target, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    atomic_write(target, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
     return target, len(table)
 
 

@@ -6,6 +6,8 @@ the CLI prints its message and exits non-zero instead of showing a traceback.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 
@@ -54,3 +56,10 @@ class SceneFileError(InputFileError):
 
 class ModelFileError(OmnijumpError):
     """A learned-model file (classifier, warm starts) is missing, malformed or for another robot."""
+
+
+def finite_numbers(field: str, values: Sequence[float], n: int) -> tuple[float, ...]:
+    """``values`` as ``n`` floats, or an `InvalidInputError` naming ``field``."""
+    if len(values) != n or not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+        raise InvalidInputError(field, values, f"{n} finite numbers")
+    return tuple(float(v) for v in values)

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import machine_info
+from omnijump.geometry import Box, Pose2
 from omnijump.robust import JumpSelector, crossing_on_edge, dense_grid_max, pia_search
-from omnijump.sim.scene import Box
 from omnijump.terrain.heightmap import rasterize_scene
-from omnijump.terrain.scene_file import Bounds, Pose2, Scene
+from omnijump.terrain.scene_file import Bounds, Scene
 from omnijump.terrain.segment import segment
 from omnijump.terrain.surfaces import Terrain
 

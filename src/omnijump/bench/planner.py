@@ -21,11 +21,11 @@ import numpy as np
 
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import Box, Pose2
 from omnijump.plan.refine import make_plan
 from omnijump.robust import JumpSelector
-from omnijump.sim.scene import Box
 from omnijump.terrain.heightmap import rasterize_scene
-from omnijump.terrain.scene_file import Bounds, Pose2, Scene
+from omnijump.terrain.scene_file import Bounds, Scene
 from omnijump.terrain.segment import segment
 
 

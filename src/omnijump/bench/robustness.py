@@ -29,8 +29,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from omnijump.bench.common import Progress, machine_info
+from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
+from omnijump.progress import Progress
 
 METHODS = ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")
 MODES = ("fast", "full")

@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import Progress, benchmark_jumps, machine_info
+from omnijump.bench.common import benchmark_jumps, machine_info
 from omnijump.jump import REFERENCE_JUMPS, JumpProblem
+from omnijump.progress import Progress
 from omnijump.sim.jump_sim import ProcessNoise, simulate_jump
 
 

@@ -17,10 +17,10 @@ from typing import Any
 
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
-from omnijump.sim.scene import Box
+from omnijump.geometry import Box, Pose2
 from omnijump.terrain.evaluate import match_edges, match_surfaces
 from omnijump.terrain.heightmap import check_resolution, rasterize_scene
-from omnijump.terrain.scene_file import Bounds, Pose2, Scene, load_scene
+from omnijump.terrain.scene_file import Bounds, Scene, load_scene
 from omnijump.terrain.segment import segment
 from omnijump.terrain.surfaces import Terrain
 

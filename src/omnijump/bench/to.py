@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import Progress, benchmark_jumps, machine_info
+from omnijump.bench.common import benchmark_jumps, machine_info
 from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
+from omnijump.progress import Progress
 
 WARM_STARTS = ("cold", "learned")
 

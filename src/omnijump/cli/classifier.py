@@ -203,7 +203,7 @@ def name_attr(flag: str) -> str:
 
 
 def run_report(args: argparse.Namespace) -> int:
-    from omnijump.learn.report import write_report
+    from omnijump.viz.jfc_report import write_report
 
     centre = _floats("--centre", args.centre, 5)
     summary = write_report(
@@ -259,10 +259,10 @@ def run_field(args: argparse.Namespace) -> int:
 
 
 def run_warm_train(args: argparse.Namespace) -> int:
-    from omnijump.bench.common import Progress
     from omnijump.dataset import read_manifest
     from omnijump.jump import JumpProblem
     from omnijump.learn.warmstart import load_solutions, train_warmstart
+    from omnijump.progress import Progress
 
     if args.out.suffix != ".npz":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")

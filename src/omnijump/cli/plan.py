@@ -116,7 +116,7 @@ def run_plan(args: argparse.Namespace) -> int:
         else:
             print(f"  walk on surface {d['surface']}: {len(d['waypoints'])} waypoints")
     if args.plot is not None:
-        from omnijump.plan.plot import plot_plan
+        from omnijump.viz.plan_plot import plot_plan
 
         print(f"plot: {plot_plan(terrain, plan, args.plot, result.coarse)}")
     if args.json:

@@ -30,16 +30,15 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError
 from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
+from omnijump.geometry import FloatArray, quat_to_rpy, wrap_angle_rad
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import mujoco_to_euler
-from omnijump.robot.model import FloatArray
 from omnijump.sim.jump_sim import JumpSimConfig, clipped_normal
 from omnijump.sim.scene import ContactParams, build_scene
-from omnijump.terrain.scene_file import Scene, wrap_angle_rad
-from omnijump.walk.controller import quat_to_rpy
+from omnijump.terrain.scene_file import Scene
 from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
 
 Pose = tuple[float, float, float]

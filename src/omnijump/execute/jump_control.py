@@ -22,12 +22,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from omnijump.geometry import FloatArray, rpy_from_matrix, wrap_angle_rad
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.robot.kinematics import rpy_from_matrix
-from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
+from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture
-from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.walk.tracker import Trace
 
 HeightAt = Callable[[float, float], float]

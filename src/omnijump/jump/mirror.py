@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from omnijump.robot.model import FloatArray
+from omnijump.geometry import FloatArray
 
 LEG_SWAP = np.array([1, 0, 3, 2])  # FR <-> FL, HR <-> HL
 _JOINT_SWAP = (3 * LEG_SWAP[:, None] + np.arange(3)).ravel()

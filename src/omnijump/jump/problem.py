@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
 from omnijump.jump.reference import JumpReference, build_reference
@@ -36,7 +37,7 @@ from omnijump.jump.stance import stance_state
 from omnijump.jump.terrain import SigmoidTerrain, sigmoid_height
 from omnijump.jump.trajectory import JumpTrajectory, SolveInfo
 from omnijump.robot import Robot, SymbolicKinematics, load_robot
-from omnijump.robot.model import N_JOINTS, FloatArray
+from omnijump.robot.model import N_JOINTS
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 NQ = 6 + N_JOINTS  # Euler layout

@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
 from omnijump.jump.terrain import SigmoidTerrain
-from omnijump.robot.model import FloatArray
 
 if TYPE_CHECKING:
     from omnijump.jump.problem import JumpProblem

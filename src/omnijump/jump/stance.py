@@ -8,9 +8,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from omnijump.errors import OmnijumpError
+from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.robot import LEG_SIDE_SIGN, SymbolicKinematics
-from omnijump.robot.model import FloatArray
 
 
 def stance_joints(kin: SymbolicKinematics, config: JumpConfig) -> FloatArray:

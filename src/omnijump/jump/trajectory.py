@@ -11,12 +11,12 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.robot import FOOT_SITE_NAMES, Robot, SymbolicKinematics
 from omnijump.robot.kinematics import euler_to_mujoco_rows
-from omnijump.robot.model import FloatArray
 
 FORMAT_VERSION = 1
 GRAVITY = np.array([0.0, 0.0, -9.81])

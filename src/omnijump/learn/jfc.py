@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.modelfile import (
     ModelFile,
@@ -39,7 +40,6 @@ from omnijump.learn.modelfile import (
     robot_sha256,
     save_model_file,
 )
-from omnijump.robot.model import FloatArray
 
 KIND = "omnijump_jfc"
 VERSION = 1

@@ -9,8 +9,6 @@ trained on one robot says nothing about another, and loading refuses the mismatc
 from __future__ import annotations
 
 import json
-import os
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import ModelFileError
-from omnijump.robot.model import FloatArray
+from omnijump.files import atomic_write
+from omnijump.geometry import FloatArray
 
 META_KEY = "metadata_json"
 
@@ -86,14 +85,7 @@ def save_model_file(
         if value.dtype == object:  # would need pickle to read back
             raise TypeError(f"array {name!r} is an object array")
     payload[META_KEY] = np.array(json.dumps(meta, sort_keys=True))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".tmp-{uuid.uuid4().hex}-{out.name}"
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **payload)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    atomic_write(out, lambda tmp: np.savez_compressed(tmp, **payload))
     return out
 
 

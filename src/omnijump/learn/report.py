@@ -1,23 +1,16 @@
-"""``omnijump classifier report``: the JFC's feasible-set slices, ROC and metrics in a folder."""
+"""Classifier quality figures beside its accuracy: query cost and mirror symmetry."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-from typing import Any
+import time
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError
-from omnijump.jump.params import JumpParams
-from omnijump.learn.jfc import JFC, evaluate, load_labelled, mirror_params
-from omnijump.learn.modelfile import shipped_path
+from omnijump.learn.jfc import JFC, mirror_params
 
 
 def query_time_us(model: JFC, batch: int = 10_000, repeats: int = 5, seed: int = 0) -> float:
     """Median time of one batched query, per point, in microseconds."""
-    import time
-
     lo = np.array([r[0] for r in model.param_ranges.values()])
     hi = np.array([r[1] for r in model.param_ranges.values()])
     x = np.random.default_rng(seed).uniform(lo, hi, size=(batch, len(lo)))
@@ -33,78 +26,3 @@ def query_time_us(model: JFC, batch: int = 10_000, repeats: int = 5, seed: int =
 def mirror_gap(model: JFC, params: np.ndarray) -> float:
     """Largest |decision(x) - decision(mirror(x))|: 0 for a classifier that respects symmetry."""
     return float(np.max(np.abs(model.decision(params) - model.decision(mirror_params(params)))))
-
-
-def write_report(
-    out: str | Path,
-    *,
-    model_path: str | Path | None = None,
-    train_data: str | Path | None = None,
-    test_data: str | Path | None = None,
-    centre: tuple[float, ...] = (0.2, 0.3, 0.0, 0.3, 0.0),
-) -> dict[str, Any]:
-    from omnijump.viz.jfc_plot import plot_roc, plot_slices
-
-    folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise InvalidInputError("--out", str(folder), "a folder (this is a file)")
-    folder.mkdir(parents=True, exist_ok=True)
-    model = JFC.load(model_path)
-    centre_params = JumpParams(*centre)
-    x_tr, y_tr, _ = load_labelled(train_data or shipped_path("train_rows"))
-    x_te, y_te, te_info = load_labelled(test_data or shipped_path("test_rows"))
-    test = evaluate(model, x_te, y_te)
-    train = evaluate(model, x_tr, y_tr)
-    slices = plot_slices(model, centre_params, folder / "slices.png", points=(x_tr, y_tr))
-    roc = plot_roc(
-        {"test": (model.decision(x_te), y_te), "training rows": (model.decision(x_tr), y_tr)},
-        folder / "roc.png",
-    )
-    summary: dict[str, Any] = {
-        "model": str(model_path or "shipped"),
-        "support_vectors": model.n_support,
-        "threshold": model.threshold,
-        "feature_mode": model.feature_mode,
-        "test_source": str(te_info.get("source")),
-        "test": test.as_dict(),
-        "training_rows": train.as_dict(),
-        "training_metrics": model.metadata.get("metrics"),
-        "mirror_gap_max": mirror_gap(model, x_te),
-        "query_us_per_point": query_time_us(model),
-        "slices": str(slices),
-        "roc": str(roc),
-    }
-    (folder / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
-    t = summary["test"]
-    md = [
-        "# Jump feasibility classifier report",
-        "",
-        f"Model: `{summary['model']}`, {model.n_support} support vectors, features "
-        f"`{model.feature_mode}`, threshold {model.threshold:.3f}.",
-        "",
-        "| set | rows | balanced accuracy | false-feasible | false-infeasible | ROC AUC |",
-        "|---|---|---|---|---|---|",
-    ]
-    for name, m in (("fresh test set", test.as_dict()), ("training rows", train.as_dict())):
-        md.append(
-            f"| {name} | {m['samples']} | {100 * m['balanced_accuracy']:.1f} % | "
-            f"{100 * m['false_feasible_rate']:.1f} % | {100 * m['false_infeasible_rate']:.1f} % "
-            f"| {m['roc_auc']:.3f} |"
-        )
-    md += [
-        "",
-        f"Mirror symmetry: largest |decision(x) - decision(mirror x)| over the test set "
-        f"{summary['mirror_gap_max']:.2e}. Query: {summary['query_us_per_point']:.2f} us per "
-        "point in batches of 10,000.",
-        "",
-        f"Of the test jumps called feasible, {100 * t['feasible_but_failed_share']:.1f} % failed.",
-        "",
-        "![slices](slices.png)",
-        "",
-        "![roc](roc.png)",
-        "",
-    ]
-    report = folder / "report.md"
-    report.write_text("\n".join(md))
-    summary["report"] = str(report)
-    return summary

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.learn.modelfile import open_model, robot_sha256, save_model_file
-from omnijump.robot.model import FloatArray
 
 KIND = "omnijump_warmstart"
 VERSION = 1

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError
-from omnijump.robot.model import FloatArray
+from omnijump.geometry import FloatArray
 from omnijump.robust.terrain_set import ClearanceMap
 from omnijump.terrain.surfaces import Terrain
 

@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.files import atomic_write_text
+from omnijump.geometry import FloatArray, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
-from omnijump.robot.model import FloatArray
 from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
-from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.terrain.surfaces import Terrain
 
 PLAN_FORMAT_VERSION = 1
@@ -142,11 +142,7 @@ class Plan:
         out = Path(path)
         if out.suffix != ".json":
             raise InvalidInputError("--out", str(out), "a file name ending in .json")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.name}.tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
-        tmp.replace(out)
-        return out
+        return atomic_write_text(out, json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:

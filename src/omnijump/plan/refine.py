@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import wrap_angle_rad
 from omnijump.jump.params import JumpParams
 from omnijump.plan.coarse import (
     CoarseParams,
@@ -42,7 +43,6 @@ from omnijump.plan.coarse import (
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
-from omnijump.terrain.scene_file import wrap_angle_rad
 from omnijump.terrain.surfaces import Terrain
 
 JUMP_MODES = ("omni", "sagittal", "frontal")

@@ -12,11 +12,10 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from omnijump.errors import InvalidInputError, RobotModelError
-
-FloatArray = NDArray[np.float64]
+from omnijump.geometry import FloatArray
 
 _NUMERICS = (
     "gear_ratio",

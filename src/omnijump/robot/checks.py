@@ -12,8 +12,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from omnijump.geometry import FloatArray
 from omnijump.robot.kinematics import BaseLayout, SymbolicKinematics, euler_to_mujoco
-from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
+from omnijump.robot.model import FOOT_SITE_NAMES
 
 
 @dataclass(frozen=True)

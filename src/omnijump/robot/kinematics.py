@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError, RobotModelError
+from omnijump.geometry import FloatArray, rpy_from_matrix
 from omnijump.robot.model import (
     FOOT_SITE_NAMES,
     LEG_NAMES,
@@ -34,7 +35,6 @@ from omnijump.robot.model import (
     NQ_BASE,
     NV_BASE,
     TRUNK_GEOM_NAME,
-    FloatArray,
     Robot,
 )
 
@@ -428,14 +428,6 @@ def euler_to_mujoco_rows(q: FloatArray, v: FloatArray) -> tuple[FloatArray, Floa
     qpos = np.column_stack([q[:, :3], quat, q[:, 6:]])
     qvel = np.column_stack([v[:, :3], omega_body, v[:, 6:]])
     return qpos, qvel
-
-
-def rpy_from_matrix(R: FloatArray) -> FloatArray:
-    """(roll, pitch, yaw) of a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(R[2, 1], R[2, 2]))
-    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-    return np.array([roll, pitch, yaw])
 
 
 def mujoco_to_euler(qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:

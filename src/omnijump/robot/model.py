@@ -14,9 +14,9 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError, RobotModelError
+from omnijump.geometry import FloatArray
 from omnijump.robot.actuator import MotorModel
 
 LEG_NAMES: tuple[str, ...] = ("FR", "FL", "HR", "HL")
@@ -36,8 +36,6 @@ TRUNK_GEOM_NAME = "trunk_box"
 NQ_BASE = 7  # free joint: position (3) + quaternion w x y z (4)
 NV_BASE = 6  # free joint: linear velocity (world) + angular velocity (trunk frame)
 N_JOINTS = len(JOINT_NAMES)
-
-FloatArray = NDArray[np.float64]
 
 
 def default_mjcf_path() -> Path:

@@ -25,8 +25,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from omnijump.errors import InvalidInputError
-
-FloatArray = NDArray[np.float64]
+from omnijump.geometry import FloatArray
 
 # The four parameters a jump location leaves free (h_obs_m is fixed by the terrain).
 FREE_PARAMS: tuple[str, ...] = ("d_i_m", "psi_i_rad", "d_f_m", "psi_f_rad")

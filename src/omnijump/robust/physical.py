@@ -40,12 +40,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES
 from omnijump.learn.jfc import JFC
 from omnijump.learn.modelfile import open_model, save_model_file
 from omnijump.robust.grid import (
     Axis,
-    FloatArray,
     Grid,
     ProcessNoise,
     cell_box_max_and_centre,

@@ -35,9 +35,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.robust.grid import (
     Axis,
-    FloatArray,
     Grid,
     ProcessNoise,
     cell_box_max_and_centre,

@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
-from omnijump.robust.grid import Axis, FloatArray, ProcessNoise
+from omnijump.robust.grid import Axis, ProcessNoise
 from omnijump.robust.physical import FeasibleField
 from omnijump.robust.pia import DEFAULT_TOLERANCE_SIGMA, FeasibleActionSet, PiaResult, pia_search
 from omnijump.robust.terrain_set import (

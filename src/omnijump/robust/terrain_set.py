@@ -39,7 +39,8 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
-from omnijump.robust.grid import Axis, FloatArray, Grid, ProcessNoise, signed_distance
+from omnijump.geometry import FloatArray
+from omnijump.robust.grid import Axis, Grid, ProcessNoise, signed_distance
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
 from omnijump.terrain.sigmoid_fit import JumpFrame
 from omnijump.terrain.surfaces import Edge, Terrain

@@ -1,7 +1,8 @@
 """The simulated robot: MuJoCo worlds of the Mini Cheetah on terrain made of boxes."""
 
+from omnijump.geometry import Box
 from omnijump.sim.jump_sim import JumpSimConfig, NoiseDraw, ProcessNoise, SimResult, simulate_jump
-from omnijump.sim.scene import Box, ContactParams, build_scene, jump_scene_boxes, scene_spec
+from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, scene_spec
 
 __all__ = [
     "Box",

@@ -41,10 +41,11 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray, rpy_from_matrix
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.robot.kinematics import euler_to_mujoco_rows, rpy_from_matrix
-from omnijump.robot.model import FOOT_SITE_NAMES, FloatArray
+from omnijump.robot.kinematics import euler_to_mujoco_rows
+from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
 
 

@@ -16,34 +16,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, finite_numbers
+from omnijump.geometry import Box
 from omnijump.robot.model import Robot
-
-
-def _finite(name: str, values: Sequence[float], n: int) -> tuple[float, ...]:
-    if len(values) != n or not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
-        raise InvalidInputError(name, values, f"{n} finite numbers")
-    return tuple(float(v) for v in values)
-
-
-@dataclass(frozen=True)
-class Box:
-    """A solid box: centre, full extents along its own axes, yaw about z (world frame)."""
-
-    center_m: tuple[float, float, float]
-    size_m: tuple[float, float, float]
-    yaw_rad: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "center_m", _finite("box.center_m", self.center_m, 3))
-        object.__setattr__(self, "size_m", _finite("box.size_m", self.size_m, 3))
-        if min(self.size_m) <= 0:
-            raise InvalidInputError("box.size_m", self.size_m, "three positive extents")
-        _finite("box.yaw_rad", (self.yaw_rad,), 1)
-
-    @property
-    def top_m(self) -> float:
-        return self.center_m[2] + 0.5 * self.size_m[2]
 
 
 @dataclass(frozen=True)
@@ -84,7 +59,7 @@ def scene_spec(
 ) -> mujoco.MjSpec:
     """The world as an editable MjSpec (add visuals or sensors, then ``compile()``)."""
     contact = contact if contact is not None else ContactParams()
-    _finite("ground_height_m", (ground_height_m,), 1)
+    finite_numbers("ground_height_m", (ground_height_m,), 1)
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
     friction = [contact.friction, 0.005, 0.0001]
     solref = [contact.timeconst_s, contact.dampratio]

@@ -12,10 +12,11 @@ The pipeline (Section V-A of the paper), each stage a function from one value to
 See docs/TERRAIN.md for the conventions, the algorithms and their measured accuracy.
 """
 
+from omnijump.geometry import Pose2
 from omnijump.terrain.cloud_files import load_cloud, save_cloud
 from omnijump.terrain.heightmap import HeightMap, rasterize_scene
 from omnijump.terrain.pointcloud import CloudGridding, PointCloud, heightmap_from_cloud
-from omnijump.terrain.scene_file import Bounds, Pose2, Scene, load_scene, parse_scene
+from omnijump.terrain.scene_file import Bounds, Scene, load_scene, parse_scene
 from omnijump.terrain.segment import MAX_JUMP_HEIGHT_M, SegmentParams, segment
 from omnijump.terrain.surfaces import Edge, Obstacle, Surface, Terrain, TerrainCheck
 

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.geometry import FloatArray
 
 if TYPE_CHECKING:
     from omnijump.terrain.scene_file import Bounds, Scene
@@ -25,7 +26,6 @@ if TYPE_CHECKING:
 DEFAULT_RESOLUTION_M = 0.02
 MAX_CELLS = 25_000_000  # 100 m x 100 m at 2 cm: 200 MB of float64, the most we allocate
 
-FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 

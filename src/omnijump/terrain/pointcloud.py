@@ -28,6 +28,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.terrain.heightmap import (
     DEFAULT_RESOLUTION_M,
     HeightMap,
@@ -37,8 +38,6 @@ from omnijump.terrain.heightmap import (
 
 MIN_POINTS = 10
 MAX_POINTS = 50_000_000
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

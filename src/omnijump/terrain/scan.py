@@ -29,17 +29,20 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray, Pose2
 from omnijump.robot.model import NQ_BASE, Robot, load_robot
 from omnijump.sim.scene import scene_spec, terrain_geom_ids
 from omnijump.terrain.pointcloud import PointCloud
-from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M, Pose2, Scene
+from omnijump.terrain.scene_file import (
+    ROBOT_FOOTPRINT_HALF_M,
+    STEP_TOLERANCE_M,
+    Scene,
+    footprint_world_m,
+)
 
 RAY_GROUP = 5  # the terrain's geom group while scanning: rays see terrain only
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -144,7 +147,7 @@ def _quat_yaw_pitch(yaw: float, pitch: float) -> FloatArray:
 
 def _has_room(scene: Scene, yaw_rad: float, under_m: float) -> bool:
     """Whether the robot, turned in place to ``yaw_rad``, stands clear of every taller box."""
-    foot = Pose2(scene.start.x_m, scene.start.y_m, yaw_rad).footprint_world_m()
+    foot = footprint_world_m(Pose2(scene.start.x_m, scene.start.y_m, yaw_rad))
     return not any(
         scene.ground_height_m + b.top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp)
         for b, fp in zip(scene.boxes, scene.box_footprints_world_m(), strict=True)

@@ -33,7 +33,7 @@ from shapely.geometry import box as shapely_box
 from shapely.prepared import prep
 
 from omnijump.errors import InvalidInputError, SceneFileError
-from omnijump.sim.scene import Box
+from omnijump.geometry import Box, Pose2
 
 SCENE_FORMAT_VERSION = 1
 SCENE_SUFFIXES = (".yaml", ".yml")
@@ -48,25 +48,12 @@ ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
 STEP_TOLERANCE_M = 0.01  # a box this much above the surface under a pose is "in the way"
 
 
-def wrap_angle_rad(a: float) -> float:
-    """An angle (rad) brought into [-pi, pi): the shorter way between two headings."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-@dataclass(frozen=True)
-class Pose2:
-    """A planar pose in the world frame: CoM position and heading (yaw about z)."""
-
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
-
-    def footprint_world_m(self) -> Polygon:
-        """The robot's standing footprint at this pose (see ``ROBOT_FOOTPRINT_HALF_M``)."""
-        hx, hy = ROBOT_FOOTPRINT_HALF_M
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        corners = [(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]
-        return Polygon([(self.x_m + c * u - s * v, self.y_m + s * u + c * v) for u, v in corners])
+def footprint_world_m(pose: Pose2) -> Polygon:
+    """The robot's standing footprint at ``pose`` (see ``ROBOT_FOOTPRINT_HALF_M``)."""
+    hx, hy = ROBOT_FOOTPRINT_HALF_M
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    corners = [(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]
+    return Polygon([(pose.x_m + c * u - s * v, pose.y_m + s * u + c * v) for u, v in corners])
 
 
 @dataclass(frozen=True)
@@ -137,7 +124,7 @@ class Scene:
                 f"a position inside bounds_m x {list(self.bounds.x_m)}, y {list(self.bounds.y_m)}",
             )
         under_m = self.surface_height_m(pose.x_m, pose.y_m)
-        foot = prep(pose.footprint_world_m())
+        foot = prep(footprint_world_m(pose))
         for i, (b, fp) in enumerate(zip(self.boxes, self._footprints, strict=True)):
             top_m = self.ground_height_m + b.top_m
             if top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp):

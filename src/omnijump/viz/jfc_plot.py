@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.learn.jfc import JFC
-from omnijump.robot.model import FloatArray
 
 # The four slices drawn: pairs of parameters, the other three held at the slice's centre.
 SLICES = (

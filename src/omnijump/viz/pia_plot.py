@@ -22,7 +22,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Ellipse, Patch
 
 from omnijump.errors import InvalidInputError
-from omnijump.robust.grid import FloatArray
+from omnijump.geometry import FloatArray
 from omnijump.robust.select import JumpSelection
 from omnijump.terrain.surfaces import Terrain
 from omnijump.viz.footprint import draw_pose

@@ -15,8 +15,9 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from omnijump.errors import InvalidInputError, RenderError
+from omnijump.geometry import Box
 from omnijump.robot.model import Robot
-from omnijump.sim.scene import Box, scene_spec
+from omnijump.sim.scene import scene_spec
 
 _MAX_SIDE_PX = 4096
 

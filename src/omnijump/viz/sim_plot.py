@@ -13,8 +13,8 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import rpy_from_matrix
 from omnijump.jump.trajectory import JumpTrajectory
-from omnijump.robot.kinematics import rpy_from_matrix
 from omnijump.robot.model import LEG_NAMES
 from omnijump.sim.jump_sim import SimResult
 

@@ -14,8 +14,8 @@ import numpy as np
 from PIL import Image
 
 from omnijump.errors import InvalidInputError
-from omnijump.robot.model import FloatArray, Robot
-from omnijump.sim.scene import Box
+from omnijump.geometry import Box, FloatArray
+from omnijump.robot.model import Robot
 from omnijump.viz.render import check_image_size, open_renderer, viewing_model
 
 VIDEO_SUFFIXES = (".gif", ".mp4")

@@ -18,22 +18,15 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from omnijump.geometry import FloatArray, quat_to_rpy
 from omnijump.robot import LEG_SIDE_SIGN
 from omnijump.robot.model import FOOT_SITE_NAMES, NV_BASE, Robot
-from omnijump.walk.mpc import ConvexMpc, FloatArray, MpcConfig
+from omnijump.walk.mpc import ConvexMpc, MpcConfig
 
 # Single-rigid-body inertia of the Mini Cheetah about its CoM (body frame), the values the
 # MIT controller uses for the whole robot with its legs.
 BODY_INERTIA = np.diag([0.07, 0.26, 0.242])
 TROT_OFFSETS = np.array([0.0, 0.5, 0.5, 0.0])  # FR, FL, HR, HL: diagonal pairs
-
-
-def quat_to_rpy(q: FloatArray) -> FloatArray:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
 
 
 @dataclass

@@ -17,7 +17,7 @@ import osqp
 from numpy.typing import NDArray
 from scipy import sparse
 
-FloatArray = NDArray[np.float64]
+from omnijump.geometry import FloatArray
 
 
 @dataclass(frozen=True)

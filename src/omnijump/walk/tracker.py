@@ -19,10 +19,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from omnijump.geometry import FloatArray, quat_to_rpy, wrap_angle_rad
 from omnijump.robot.model import Robot
-from omnijump.terrain.scene_file import wrap_angle_rad
-from omnijump.walk.controller import Command, WalkController, quat_to_rpy
-from omnijump.walk.mpc import FloatArray
+from omnijump.walk.controller import Command, WalkController
 
 Pose = tuple[float, float, float]
 MAX_SPEED_MPS = 0.6
