@@ -39,7 +39,12 @@ import pyarrow.parquet as pq
 from omnijump import __version__
 from omnijump.errors import InvalidInputError, OmnijumpError
 from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
+from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
+from omnijump.progress import Progress
+from omnijump.robot import default_mjcf_path, load_robot
+from omnijump.robot.model import mjcf_sha256
+from omnijump.sim.jump_sim import simulate_jump
 
 FORMAT = "omnijump_jump_dataset"
 FORMAT_VERSION = 1
@@ -105,10 +110,8 @@ class DatasetError(OmnijumpError):
 # ---------------------------------------------------------------------------- sampling
 
 
-def dataset_config() -> Any:
+def dataset_config() -> JumpConfig:
     """The jump optimisation settings every dataset sample is solved with."""
-    from omnijump.jump import JumpConfig
-
     return JumpConfig(max_iter=DATASET_MAX_ITER)
 
 
@@ -146,10 +149,8 @@ def solution_path(out: Path, index: int) -> Path:
 # ---------------------------------------------------------------------------- one sample
 
 
-def compute_sample(problem: Any, seed: int, index: int, ranges: Ranges) -> SampleResult:
+def compute_sample(problem: JumpProblem, seed: int, index: int, ranges: Ranges) -> SampleResult:
     """Optimise sample ``index`` cold, simulate it when optimal and label it."""
-    from omnijump.sim.jump_sim import simulate_jump
-
     params = sample_params(seed, index, ranges)
     traj = problem.solve(params)
     nan = float("nan")
@@ -215,9 +216,6 @@ _PROBLEM_MJCF: str | None = None
 def _problem(mjcf_path: str | None) -> Any:
     global _PROBLEM, _PROBLEM_MJCF
     if _PROBLEM is None or mjcf_path != _PROBLEM_MJCF:
-        from omnijump.jump import JumpProblem
-        from omnijump.robot import load_robot
-
         _PROBLEM = JumpProblem(load_robot(mjcf_path), config=dataset_config())
         _PROBLEM_MJCF = mjcf_path
     return _PROBLEM
@@ -239,12 +237,10 @@ def run_chunk(
 
 
 def robot_sha256(mjcf_path: Path) -> str:
-    return hashlib.sha256(mjcf_path.read_bytes()).hexdigest()
+    return mjcf_sha256(mjcf_path)
 
 
 def _mjcf(mjcf_path: str | Path | None) -> Path:
-    from omnijump.robot import default_mjcf_path
-
     path = default_mjcf_path() if mjcf_path is None else Path(mjcf_path).expanduser().resolve()
     if not path.is_file():
         raise InvalidInputError("--mjcf", str(path), "an existing MJCF file")
@@ -433,8 +429,6 @@ def generate(
     progress: bool = True,
 ) -> GenerateResult:
     """Compute every sample of ``range(samples)`` that ``out`` lacks; resumable (module doc)."""
-    from omnijump.progress import Progress
-
     started = time.perf_counter()
     if workers is not None:
         _check_int("--workers", workers, 1)

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from omnijump.dataset import DatasetError, read_manifest, read_rows
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
@@ -468,8 +469,6 @@ def _versions() -> dict[str, str]:
 def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str, Any]]:
     """Parameter rows, labels and a description of a dataset directory or rows file."""
     import pyarrow.parquet as pq
-
-    from omnijump.dataset import DatasetError, read_manifest, read_rows
 
     src = Path(source)
     if src.is_dir():

@@ -18,6 +18,7 @@ import numpy as np
 from omnijump.errors import ModelFileError
 from omnijump.files import atomic_write
 from omnijump.geometry import FloatArray
+from omnijump.robot.model import mjcf_sha256
 
 META_KEY = "metadata_json"
 
@@ -66,10 +67,7 @@ def shipped_path(name: str) -> Path:
 
 def robot_sha256(mjcf_path: str | Path | None = None) -> str:
     """SHA-256 of a robot MJCF (default: the shipped Mini Cheetah), as the dataset records it."""
-    from omnijump.dataset import robot_sha256 as file_sha256
-    from omnijump.robot.model import default_mjcf_path
-
-    return file_sha256(default_mjcf_path() if mjcf_path is None else Path(mjcf_path))
+    return mjcf_sha256(mjcf_path)
 
 
 def save_model_file(

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from omnijump.dataset import DatasetError, read_rows, solution_path
 from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
@@ -116,8 +117,6 @@ def load_solutions(
     source: str | Path, progress: Callable[[int, int], None] | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """Parameters ``(n, 5)`` and optimal decision vectors ``(n, nx)`` of a dataset directory."""
-    from omnijump.dataset import DatasetError, read_rows, solution_path
-
     src = Path(source)
     if not src.is_dir():
         raise InvalidInputError("dataset", str(src), "a dataset directory (with solutions/)")

@@ -6,6 +6,7 @@ and the optimiser always agree with the one MJCF file.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
@@ -285,3 +286,10 @@ def load_robot(mjcf_path: str | Path | None = None) -> Robot:
     except ValueError as exc:  # MuJoCo reports XML and compile errors as ValueError
         raise RobotModelError(f"{path}: MuJoCo could not load the model: {exc}") from exc
     return Robot(model, path)
+
+
+def mjcf_sha256(mjcf_path: str | Path | None = None) -> str:
+    """SHA-256 of a robot MJCF file (default: the shipped Mini Cheetah): what datasets and
+    model files record, so that nothing trained on one robot is used with another."""
+    path = default_mjcf_path() if mjcf_path is None else Path(mjcf_path)
+    return hashlib.sha256(path.read_bytes()).hexdigest()

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES
-from omnijump.learn.jfc import JFC
+from omnijump.learn.jfc import JFC, features
 from omnijump.learn.modelfile import open_model, save_model_file
 from omnijump.robust.grid import (
     Axis,
@@ -103,8 +103,6 @@ def _factor(jfc: JFC, cols: list[int], feats: FloatArray) -> FloatArray:
 
 def decision_grid(jfc: JFC, axes: tuple[Axis, ...], h_index: int) -> FloatArray:
     """The JFC decision on the grid of one h_obs slice: shape (d_i, psi_i, d_f, psi_f)."""
-    from omnijump.learn.jfc import features
-
     groups = _GROUPS[jfc.feature_mode]
     h_ax, di_ax, pi_ax, df_ax, pf_ax = axes
     h = h_ax.points()[h_index]

@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from omnijump.geometry import FloatArray, quat_to_rpy, wrap_angle_rad
+from omnijump.geometry import FloatArray, PoseTuple, quat_to_rpy, wrap_angle_rad
 from omnijump.robot.model import Robot
+from omnijump.sim.scene import build_scene
 from omnijump.walk.controller import Command, WalkController
 
-Pose = tuple[float, float, float]
 MAX_SPEED_MPS = 0.6
 MAX_YAW_RATE_RPS = 0.8
 STOP_SPEED_MPS = 0.04  # it stands only once it has (nearly) stopped: no momentum to drift
@@ -31,7 +31,7 @@ STOP_SPEED_MPS = 0.04  # it stands only once it has (nearly) stopped: no momentu
 
 @dataclass
 class PathTracker:
-    waypoints: list[Pose]
+    waypoints: list[PoseTuple]
     speed_mps: float = 0.25
     k_pos: float = 2.0  # 1/s
     k_yaw: float = 2.0  # 1/s
@@ -103,7 +103,7 @@ class PathTracker:
         )
 
 
-def distance_to_path(p: FloatArray, waypoints: list[Pose]) -> float:
+def distance_to_path(p: FloatArray, waypoints: list[PoseTuple]) -> float:
     pts = np.array([w[:2] for w in waypoints])
     best = float(np.linalg.norm(p - pts[0]))
     for a, b in itertools.pairwise(pts):
@@ -180,7 +180,7 @@ def _advance(
     return step + 1
 
 
-def walk_time_limit_s(waypoints: list[Pose], speed_mps: float) -> float:
+def walk_time_limit_s(waypoints: list[PoseTuple], speed_mps: float) -> float:
     """Simulated time a walk may take: twice the time at ``speed_mps`` plus turns and 3 s."""
     length = sum(math.dist(a[:2], b[:2]) for a, b in itertools.pairwise(waypoints))
     turns = sum(abs(wrap_angle_rad(b[2] - a[2])) for a, b in itertools.pairwise(waypoints))
@@ -191,7 +191,7 @@ def walk_on(
     robot: Robot,
     model: mujoco.MjModel,
     data: mujoco.MjData,
-    waypoints: list[Pose],
+    waypoints: list[PoseTuple],
     speed_mps: float = 0.25,
     *,
     ground_height_m: float = 0.0,
@@ -251,7 +251,7 @@ def square_up(
     robot: Robot,
     model: mujoco.MjModel,
     data: mujoco.MjData,
-    pose: Pose,
+    pose: PoseTuple,
     *,
     ground_height_m: float = 0.0,
     k_pos: float = 2.0,
@@ -285,7 +285,11 @@ def square_up(
 
 
 def place_standing(
-    robot: Robot, model: mujoco.MjModel, data: mujoco.MjData, pose: Pose, ground_height_m: float
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    pose: PoseTuple,
+    ground_height_m: float,
 ) -> None:
     """Put the robot in its stand keyframe with its CoM at ``pose`` on a surface at
     ``ground_height_m``, at rest."""
@@ -306,7 +310,7 @@ def place_standing(
 
 def walk_path(
     robot: Robot,
-    waypoints: list[Pose],
+    waypoints: list[PoseTuple],
     speed_mps: float = 0.25,
     *,
     model: mujoco.MjModel | None = None,
@@ -315,8 +319,6 @@ def walk_path(
     push: tuple[float, FloatArray] | None = None,  # (time, impulse N s on the trunk, world)
 ) -> WalkResult:
     """Walk the robot along ``waypoints`` (the first is where it starts) in MuJoCo."""
-    from omnijump.sim.scene import build_scene
-
     model = model if model is not None else build_scene(robot)
     data = mujoco.MjData(model)
     place_standing(robot, model, data, waypoints[0], 0.0)
