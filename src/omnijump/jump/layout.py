@@ -1,0 +1,137 @@
+"""Where each quantity sits in the jump optimisation's decision vector: its only owner.
+
+Per knot k, in this order: the kinematic state q_k, v_k (Euler layout), the CoM r_k, its
+velocity rd_k, the centroidal angular momentum h_k and the four feet c_k; after knot k of
+the take-off (k < n_takeoff - 1) that interval's ground reaction forces f_k (in body
+weights); after the last take-off knot the flight time T_FL. The order is the one IPOPT has
+always seen: changing it changes the iterates (the sparse factorisation's pivoting).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from omnijump.robot.model import N_JOINTS, FloatArray
+
+NQ = 6 + N_JOINTS  # Euler layout: base position, roll pitch yaw, joints
+NV = 6 + N_JOINTS
+
+# Size of each field of a knot, in vector order, and the symbol name CasADi prints for it.
+_KNOT_FIELDS: tuple[tuple[str, str, int], ...] = (
+    ("q", "q", NQ),
+    ("v", "v", NV),
+    ("com_pos_m", "r", 3),
+    ("com_vel_mps", "rd", 3),
+    ("ang_mom", "h", 3),
+    ("foot_pos_m", "c", 12),
+)
+N_FORCE = 12  # 4 feet x (f_x, f_y, f_z)
+
+
+@dataclass(frozen=True)
+class DecisionEntry:
+    """One block of the decision vector: a field of one knot (or interval), and its slice."""
+
+    field: str  # a DecisionValues field
+    knot: int  # the knot (the interval for forces; -1 for the flight time)
+    name: str  # the CasADi symbol's name
+    start: int
+    stop: int
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True)
+class DecisionValues:
+    """The physical quantities the decision vector holds, one row per knot (or interval).
+
+    Arrays from ``DecisionLayout.unpack`` are fresh copies: callers may change them in place.
+    """
+
+    q: FloatArray  # (N, NQ)
+    v: FloatArray  # (N, NV)
+    com_pos_m: FloatArray  # (N, 3)
+    com_vel_mps: FloatArray  # (N, 3)
+    ang_mom: FloatArray  # (N, 3)
+    foot_pos_m: FloatArray  # (N, 4, 3)
+    grf_bw: FloatArray  # (n_takeoff - 1, 4, 3), in body weights
+    flight_time_s: float
+
+
+@dataclass(frozen=True)
+class DecisionLayout:
+    """The decision vector's layout for ``n_takeoff`` + ``n_flight`` knots."""
+
+    n_takeoff: int
+    n_flight: int
+
+    @property
+    def n_knots(self) -> int:
+        return self.n_takeoff + self.n_flight
+
+    @property
+    def n_intervals_takeoff(self) -> int:
+        return self.n_takeoff - 1
+
+    @cached_property
+    def entries(self) -> tuple[DecisionEntry, ...]:
+        """Every block, in vector order."""
+        out: list[DecisionEntry] = []
+        start = 0
+
+        def add(field: str, knot: int, name: str, n: int) -> None:
+            nonlocal start
+            out.append(DecisionEntry(field, knot, name, start, start + n))
+            start += n
+
+        for k in range(self.n_knots):
+            for field, sym, n in _KNOT_FIELDS:
+                add(field, k, f"{sym}{k}", n)
+            if k < self.n_takeoff - 1:
+                add("grf_bw", k, f"f{k}", N_FORCE)
+            if k == self.n_takeoff - 1:
+                add("flight_time_s", -1, "T_FL", 1)
+        return tuple(out)
+
+    @property
+    def size(self) -> int:
+        return self.entries[-1].stop
+
+    def pack(self, values: DecisionValues) -> FloatArray:
+        """The decision vector holding ``values``."""
+        x = np.zeros(self.size)
+        for e in self.entries:
+            x[e.start : e.stop] = self._value(values, e)
+        return x
+
+    def unpack(self, x: FloatArray) -> DecisionValues:
+        """The named quantities of decision vector ``x`` (copies)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.size,):
+            raise ValueError(f"decision vector of shape {x.shape}, this layout has {self.size}")
+        rows: dict[str, list[FloatArray]] = {}
+        for e in self.entries:
+            rows.setdefault(e.field, []).append(x[e.start : e.stop])
+        N = self.n_knots
+        return DecisionValues(
+            q=np.array(rows["q"]),
+            v=np.array(rows["v"]),
+            com_pos_m=np.array(rows["com_pos_m"]),
+            com_vel_mps=np.array(rows["com_vel_mps"]),
+            ang_mom=np.array(rows["ang_mom"]),
+            foot_pos_m=np.array(rows["foot_pos_m"]).reshape(N, 4, 3),
+            grf_bw=np.array(rows["grf_bw"]).reshape(self.n_intervals_takeoff, 4, 3),
+            flight_time_s=float(rows["flight_time_s"][0][0]),
+        )
+
+    @staticmethod
+    def _value(values: DecisionValues, e: DecisionEntry) -> FloatArray:
+        if e.field == "flight_time_s":
+            return np.array([values.flight_time_s])
+        block = np.asarray(getattr(values, e.field)[e.knot], dtype=float)
+        return block.reshape(e.size)
