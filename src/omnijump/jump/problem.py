@@ -3,7 +3,8 @@
 Decision variables per knot k: the kinematic state (q_k, v_k) in the Euler layout (base
 position, roll pitch yaw, 12 joints, and their rates) and the centroidal state: CoM r_k, its
 velocity rd_k, the centroidal angular momentum h_k and the four contact positions c_k; ground
-reaction forces f_k (in body weights) on the take-off intervals; the flight time T_FL.
+reaction forces f_k (in body weights) on the take-off intervals; the flight time T_FL. Where
+each sits in the vector is ``DecisionLayout``'s (jump/layout.py) alone to say.
 
 Constraints: semi-implicit Euler integration with each phase's own dt (velocities and
 momentum step with the forces at the start of the interval, positions q and r with the
@@ -30,8 +31,9 @@ import numpy as np
 
 from omnijump.errors import InvalidInputError
 from omnijump.jump.config import JumpConfig
+from omnijump.jump.layout import NQ, NV, DecisionLayout
 from omnijump.jump.params import JumpParams
-from omnijump.jump.reference import JumpReference, build_reference
+from omnijump.jump.reference import JumpReference, build_reference, initial_guess
 from omnijump.jump.stance import stance_state
 from omnijump.jump.terrain import SigmoidTerrain, sigmoid_height
 from omnijump.jump.trajectory import JumpTrajectory, SolveInfo
@@ -39,8 +41,6 @@ from omnijump.robot import Robot, SymbolicKinematics, load_robot
 from omnijump.robot.model import N_JOINTS, FloatArray
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
-NQ = 6 + N_JOINTS  # Euler layout
-NV = 6 + N_JOINTS
 
 _IPOPT_STATUS = {
     "Solve_Succeeded": "optimal",
@@ -55,19 +55,6 @@ _IPOPT_STATUS = {
 }
 
 
-class _Block:
-    """Consecutive entries of a stacked vector: a symbol and where it sits."""
-
-    def __init__(self, sym: Any, start: int) -> None:
-        self.sym = sym
-        self.start = start
-        self.stop = start + int(sym.numel())
-
-    @property
-    def idx(self) -> slice:
-        return slice(self.start, self.stop)
-
-
 class _Stack:
     """Builds the decision vector (or the constraint vector) with its bounds."""
 
@@ -77,17 +64,17 @@ class _Stack:
         self.ub: list[FloatArray] = []
         self.size = 0
 
-    def var(self, name: str, n: int, lb: Any = -np.inf, ub: Any = np.inf) -> _Block:
-        return self.add(ca.SX.sym(name, n), lb, ub)
+    def var(self, name: str, n: int, lb: Any = -np.inf, ub: Any = np.inf) -> Any:
+        sym = ca.SX.sym(name, n)
+        self.add(sym, lb, ub)
+        return sym
 
-    def add(self, expr: Any, lb: Any, ub: Any) -> _Block:
+    def add(self, expr: Any, lb: Any, ub: Any) -> None:
         n = int(expr.numel())
-        block = _Block(expr, self.size)
         self.parts.append(ca.vec(expr))
         self.lb.append(np.broadcast_to(np.asarray(lb, dtype=float), (n,)).copy())
         self.ub.append(np.broadcast_to(np.asarray(ub, dtype=float), (n,)).copy())
         self.size += n
-        return block
 
     def vector(self) -> Any:
         return ca.vertcat(*self.parts)
@@ -98,12 +85,35 @@ class _Stack:
 
 @dataclass(frozen=True)
 class _Knot:
-    q: _Block
-    v: _Block
-    r: _Block
-    rd: _Block
-    h: _Block
-    c: _Block
+    """The symbols of one knot's state."""
+
+    q: Any
+    v: Any
+    r: Any
+    rd: Any
+    h: Any
+    c: Any
+
+
+@dataclass(frozen=True)
+class _Symbols:
+    """The problem's CasADi parameters and decision variables, and what is derived from them."""
+
+    terrain: Any  # a, b, d, gamma
+    mu: Any
+    com_ref: Any  # (3, N)
+    yaw_ref: Any  # (N,)
+    joint_ref: Any  # (12, N)
+    knots: list[_Knot]
+    forces_bw: list[Any]  # (12,) per take-off interval
+    t_fl: Any
+    dt_fl: Any
+    mu_pyr: Any  # the friction pyramid's slope
+    terrain_clear: Any  # the terrain clearance is checked against (edge moved)
+
+    @property
+    def parameters(self) -> list[Any]:
+        return [self.terrain, self.mu, self.com_ref, self.yaw_ref, self.joint_ref]
 
 
 class JumpProblem:
@@ -114,6 +124,7 @@ class JumpProblem:
         self.robot = robot if robot is not None else load_robot()
         self.config = config if config is not None else JumpConfig()
         self.kin = SymbolicKinematics(self.robot, "euler")
+        self.layout = DecisionLayout(self.config.n_takeoff, self.config.n_flight)
         self.mass_kg = self.robot.total_mass_kg
         self.weight_n = self.mass_kg * 9.81
         self.foot_radius_m = self.robot.foot_radius_m
@@ -122,18 +133,6 @@ class JumpProblem:
         )
         self._build()
         self.build_time_s = time.perf_counter() - t0
-
-    @property
-    def knots(self) -> list[_Knot]:
-        return self._knots
-
-    @property
-    def force_blocks(self) -> list[_Block]:
-        return self._forces
-
-    @property
-    def flight_time_block(self) -> _Block:
-        return self._t_fl
 
     @property
     def n_decision(self) -> int:
@@ -145,13 +144,37 @@ class JumpProblem:
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
-        cfg, kin, robot = self.config, self.kin, self.robot
-        N, n_to = cfg.n_knots, cfg.n_takeoff
-        dt_to = cfg.dt_takeoff_s
+        x, g = _Stack(), _Stack()
+        s = self._add_variables(x)
+        # Constraints knot by knot, in the order IPOPT has always seen them.
+        for k in range(self.config.n_knots):
+            self._add_agreement(g, s, k)
+            if k < self.config.n_knots - 1:
+                self._add_dynamics(g, s, k)
+            if k >= 1:
+                self._add_knot_clearance(g, s, k)
+            if self.config.clearance_midpoints and k < self.config.n_knots - 1:
+                self._add_midpoint_clearance(g, s, k)
+        self._add_landing(g, s)
 
-        x = _Stack()
-        g = _Stack()
+        self._x_lb, self._x_ub = x.bounds()
+        self._g_lb, self._g_ub = g.bounds()
+        self._nx, self._ng = x.size, g.size
+        assert self._nx == self.layout.size
+        nlp = {
+            "x": x.vector(),
+            "p": ca.vertcat(*[ca.vec(p) for p in s.parameters]),
+            "f": self._cost(s),
+            "g": g.vector(),
+        }
+        self._nlp = nlp
+        self._solver = ca.nlpsol("jump", "ipopt", nlp, self._ipopt_options(warm=False))
+        self._solver_warm: Any = None  # built on the first warm-started solve
 
+    def _add_variables(self, x: _Stack) -> _Symbols:
+        """Parameters and the decision vector (in the layout's order) with its fixed bounds."""
+        cfg, robot = self.config, self.robot
+        N = cfg.n_knots
         # Parameters: terrain, friction, references (the jump itself enters through the
         # references and the per-solve bounds of the initial state and the landing set).
         p_terrain = ca.SX.sym("terrain", 4)  # a, b, d, gamma
@@ -159,197 +182,105 @@ class JumpProblem:
         p_com_ref = ca.SX.sym("com_ref", 3, N)
         p_yaw_ref = ca.SX.sym("yaw_ref", N)
         p_joint_ref = ca.SX.sym("joint_ref", N_JOINTS, N)
-        params = [p_terrain, p_mu, p_com_ref, p_yaw_ref, p_joint_ref]
 
         joint_lo, joint_hi = robot.joint_range_rad.T
         speed_max = np.tile(robot.motor.no_load_speed_rad_s, 4) * cfg.joint_speed_fraction
         tilt = cfg.flight_tilt_max_rad
-        q_lo = np.concatenate([[-np.inf] * 3, [-tilt, -tilt, -np.inf], joint_lo])
-        q_hi = np.concatenate([[np.inf] * 3, [tilt, tilt, np.inf], joint_hi])
         v_lo = np.concatenate([[-10.0] * 3, [-20.0] * 3, -speed_max])
-        v_hi = -v_lo
-
-        knots: list[_Knot] = []
-        forces: list[_Block] = []
-        t_fl = None
-        for k in range(N):
-            knots.append(
-                _Knot(
-                    q=x.var(f"q{k}", NQ, q_lo, q_hi),
-                    v=x.var(f"v{k}", NV, v_lo, v_hi),
-                    r=x.var(f"r{k}", 3),
-                    rd=x.var(f"rd{k}", 3),
-                    h=x.var(f"h{k}", 3),
-                    c=x.var(f"c{k}", 12),
-                )
+        lim = cfg.max_normal_force_bw
+        bounds: dict[str, tuple[Any, Any]] = {
+            "q": (
+                np.concatenate([[-np.inf] * 3, [-tilt, -tilt, -np.inf], joint_lo]),
+                np.concatenate([[np.inf] * 3, [tilt, tilt, np.inf], joint_hi]),
+            ),
+            "v": (v_lo, -v_lo),
+            "grf_bw": (np.tile([-lim, -lim, 0.0], 4), lim),
+            "flight_time_s": (cfg.flight_time_min_s, cfg.flight_time_max_s),
+        }
+        syms: dict[str, list[Any]] = {}
+        for e in self.layout.entries:
+            lb, ub = bounds.get(e.field, (-np.inf, np.inf))
+            syms.setdefault(e.field, []).append(x.var(e.name, e.size, lb, ub))
+        knots = [
+            _Knot(*parts)
+            for parts in zip(
+                syms["q"],
+                syms["v"],
+                syms["com_pos_m"],
+                syms["com_vel_mps"],
+                syms["ang_mom"],
+                syms["foot_pos_m"],
+                strict=True,
             )
-            if k < n_to - 1:
-                lim = cfg.max_normal_force_bw
-                forces.append(x.var(f"f{k}", 12, np.tile([-lim, -lim, 0.0], 4), lim))
-            if k == n_to - 1:
-                t_fl = x.var("T_FL", 1, cfg.flight_time_min_s, cfg.flight_time_max_s)
-        assert t_fl is not None
-        self._knots, self._forces, self._t_fl = knots, forces, t_fl
-        dt_fl = t_fl.sym / cfg.n_flight
-
-        # Symbolic kinematics evaluated at every knot (inlined SX graphs).
-        com_fn, h_fn = kin.com_pos, kin.centroidal_momentum
-        feet_fn, coll_fn, legj_fn = kin.foot_pos, kin.collision_points, kin.leg_jacobian
-        coll_names = kin.collision_point_names
-        clearance = np.array(
-            [
-                cfg.trunk_clearance_m if n.startswith("trunk") else cfg.knee_clearance_m
-                for n in coll_names
-            ]
-        )
-
-        gear = np.tile(robot.motor.gear_ratio, 4)
-        clamp = robot.torque_limit_nm * cfg.torque_limit_fraction
-        kt, res, volt = (
-            robot.motor.kt_nm_per_a,
-            robot.motor.resistance_ohm,
-            robot.motor.battery_voltage_v * cfg.torque_limit_fraction,
-        )
-        mu_pyr = p_mu / math.sqrt(2.0)
-        foot_lift = self.foot_radius_m + cfg.foot_clearance_m  # a foot sphere's lowest point
+        ]
+        t_fl = syms["flight_time_s"][0]
         # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m.
         shift = cfg.clearance_edge_shift_m * ca.sqrt(1 + p_terrain[2] ** 2)
         p_clear = ca.vertcat(p_terrain[0], p_terrain[1] - shift, p_terrain[2], p_terrain[3])
+        return _Symbols(
+            terrain=p_terrain,
+            mu=p_mu,
+            com_ref=p_com_ref,
+            yaw_ref=p_yaw_ref,
+            joint_ref=p_joint_ref,
+            knots=knots,
+            forces_bw=syms["grf_bw"],
+            t_fl=t_fl,
+            dt_fl=t_fl / cfg.n_flight,
+            mu_pyr=p_mu / math.sqrt(2.0),
+            terrain_clear=p_clear,
+        )
 
-        cost = 0
-        for k, kn in enumerate(knots):
-            q, v = kn.q.sym, kn.v.sym
-            # Agreement between the centroidal and the kinematic state.
-            g.add(kn.r.sym - com_fn(q), 0, 0)
-            g.add(kn.h.sym - h_fn(q, v), 0, 0)
-            g.add(kn.c.sym - ca.vec(feet_fn(q)), 0, 0)
+    def _add_agreement(self, g: _Stack, s: _Symbols, k: int) -> None:
+        """The centroidal state agrees with the kinematic one."""
+        kn, kin = s.knots[k], self.kin
+        g.add(kn.r - kin.com_pos(kn.q), 0, 0)
+        g.add(kn.h - kin.centroidal_momentum(kn.q, kn.v), 0, 0)
+        g.add(kn.c - ca.vec(kin.foot_pos(kn.q)), 0, 0)
 
-            # Integration to the next knot with this phase's dt.
-            if k < N - 1:
-                nxt = knots[k + 1]
-                in_takeoff = k < n_to - 1
-                dt = dt_to if in_takeoff else dt_fl
-                # Semi-implicit Euler: positions move with the new velocities. With the explicit
-                # form the last take-off interval adds lift-off velocity that the CoM never
-                # travels (the optimiser "jumped" over a metre on that free energy), and the
-                # joint rates lag the CoM velocity by one knot (J(q_k) v_k = rd_{k+1}), so a
-                # controller tracking the joints lifts off 20 % too slow.
-                g.add(nxt.q.sym - q - nxt.v.sym * dt, 0, 0)
-                g.add(nxt.r.sym - kn.r.sym - nxt.rd.sym * dt, 0, 0)
-                if in_takeoff:
-                    # Velocities after a step are those of the interval's middle (leapfrog), so
-                    # the first step from the true initial velocity is a half kick. With a full
-                    # one (and rd_0 free) the plan started with the CoM falling 0.4 m/s that
-                    # the standing robot does not have, and a simulated robot lost contact.
-                    kick = 0.5 * dt if k == 0 else dt
-                    f = ca.reshape(forces[k].sym, 3, 4) * self.weight_n
-                    total = ca.sum2(f)
-                    c = ca.reshape(kn.c.sym, 3, 4)
-                    torque = sum(
-                        (ca.cross(c[:, j] - kn.r.sym, f[:, j]) for j in range(4)), ca.SX.zeros(3)
-                    )
-                    g.add(nxt.rd.sym - kn.rd.sym - (total / self.mass_kg + GRAVITY) * kick, 0, 0)
-                    g.add(nxt.h.sym - kn.h.sym - torque * kick, 0, 0)
-                    self._takeoff_limits(
-                        g,
-                        forces[k].sym,
-                        q,
-                        (v, nxt.v.sym),
-                        legj_fn,
-                        mu_pyr,
-                        gear,
-                        clamp,
-                        kt,
-                        res,
-                        volt,
-                    )
-                else:
-                    g.add(nxt.rd.sym - kn.rd.sym - GRAVITY * dt, 0, 0)
-                    g.add(nxt.h.sym - kn.h.sym, 0, 0)
+    def _add_dynamics(self, g: _Stack, s: _Symbols, k: int) -> None:
+        """Integration from knot k to the next with this phase's dt (and take-off limits)."""
+        kn, nxt = s.knots[k], s.knots[k + 1]
+        in_takeoff = k < self.config.n_takeoff - 1
+        dt = self.config.dt_takeoff_s if in_takeoff else s.dt_fl
+        # Semi-implicit Euler: positions move with the new velocities. With the explicit
+        # form the last take-off interval adds lift-off velocity that the CoM never
+        # travels (the optimiser "jumped" over a metre on that free energy), and the
+        # joint rates lag the CoM velocity by one knot (J(q_k) v_k = rd_{k+1}), so a
+        # controller tracking the joints lifts off 20 % too slow.
+        g.add(nxt.q - kn.q - nxt.v * dt, 0, 0)
+        g.add(nxt.r - kn.r - nxt.rd * dt, 0, 0)
+        if not in_takeoff:
+            g.add(nxt.rd - kn.rd - GRAVITY * dt, 0, 0)
+            g.add(nxt.h - kn.h, 0, 0)
+            return
+        # Velocities after a step are those of the interval's middle (leapfrog), so
+        # the first step from the true initial velocity is a half kick. With a full
+        # one (and rd_0 free) the plan started with the CoM falling 0.4 m/s that
+        # the standing robot does not have, and a simulated robot lost contact.
+        kick = 0.5 * dt if k == 0 else dt
+        f = ca.reshape(s.forces_bw[k], 3, 4) * self.weight_n
+        total = ca.sum2(f)
+        c = ca.reshape(kn.c, 3, 4)
+        torque = sum((ca.cross(c[:, j] - kn.r, f[:, j]) for j in range(4)), ca.SX.zeros(3))
+        g.add(nxt.rd - kn.rd - (total / self.mass_kg + GRAVITY) * kick, 0, 0)
+        g.add(nxt.h - kn.h - torque * kick, 0, 0)
+        self._add_takeoff_limits(g, s, k)
 
-            # Clear of the terrain (the touchdown knot included; the feet only in flight). In
-            # take-off this keeps the crouching body off the step's face.
-            if k >= 1:
-                pts = coll_fn(q)
-                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
-                g.add(ca.vec(pts[2, :] - zg) - clearance, 0, np.inf)
-                if n_to <= k < N - 1:
-                    c = ca.reshape(kn.c.sym, 3, 4)
-                    zg = sigmoid_height(p_clear, c[0, :], c[1, :])
-                    g.add(ca.vec(c[2, :] - zg), foot_lift, np.inf)
-
-            # And half-way through each interval (the feet in flight only): a foot moves ~5 cm
-            # per interval and otherwise sweeps through the step's corner between two clear
-            # knots.
-            if cfg.clearance_midpoints and k < N - 1:
-                q_next = knots[k + 1].q.sym
-                q_mid = 0.5 * (q + q_next)
-                in_flight = k >= n_to - 1
-                pts, lift = coll_fn(q_mid), clearance
-                if in_flight:
-                    pts = ca.horzcat(pts, feet_fn(q_mid))
-                    lift = np.concatenate([clearance, [foot_lift] * 4])
-                zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
-                g.add(ca.vec(pts[2, :] - zg) - lift, 0, np.inf)
-                # The feet also at a quarter and three quarters: a front foot next to the
-                # step's face leaves it at up to 5 m/s and, checked half-way only, swept
-                # through the face low down in simulation.
-                for part in (0.25, 0.75) if in_flight else ():
-                    feet = feet_fn(q + part * (q_next - q))
-                    zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
-                    g.add(ca.vec(feet[2, :] - zg), foot_lift, np.inf)
-
-            # Cost: CoM and yaw references, upright trunk, joint posture, small rates.
-            cost += cfg.w_com * ca.sumsqr(kn.r.sym - p_com_ref[:, k])
-            cost += cfg.w_yaw * (q[5] - p_yaw_ref[k]) ** 2
-            cost += cfg.w_tilt * (q[3] ** 2 + q[4] ** 2)
-            cost += cfg.w_joint * ca.sumsqr(q[6:] - p_joint_ref[:, k])
-            cost += cfg.w_joint_vel * ca.sumsqr(v[6:]) + cfg.w_base_vel * ca.sumsqr(v[:6])
-        for fk in forces:
-            share = ca.repmat(ca.DM([0.0, 0.0, 0.25]), 4, 1)
-            cost += cfg.w_force * ca.sumsqr(fk.sym - share)
-        cost += cfg.w_flight_time * t_fl.sym
-
-        # Landing set at touchdown: feet on the upper surface, beyond the edge.
-        last = knots[-1]
-        c = ca.reshape(last.c.sym, 3, 4)
-        edge_dist = c[0, :] - p_terrain[1] - p_terrain[2] * c[1, :]
-        g.add(ca.vec(edge_dist), cfg.edge_margin_m, np.inf)
-
-        self._x_lb, self._x_ub = x.bounds()
-        self._g_lb, self._g_ub = g.bounds()
-        self._nx, self._ng = x.size, g.size
-        nlp = {
-            "x": x.vector(),
-            "p": ca.vertcat(*[ca.vec(p) for p in params]),
-            "f": cost,
-            "g": g.vector(),
-        }
-        self._nlp = nlp
-        self._solver = ca.nlpsol("jump", "ipopt", nlp, self._ipopt_options(warm=False))
-        self._solver_warm: Any = None  # built on the first warm-started solve
-
-    def _takeoff_limits(
-        self,
-        g: _Stack,
-        f_bw: Any,
-        q: Any,
-        v_ends: tuple[Any, Any],
-        legj_fn: Any,
-        mu_pyr: Any,
-        gear: FloatArray,
-        clamp: FloatArray,
-        kt: float,
-        res: float,
-        volt: float,
-    ) -> None:
-        f = ca.reshape(f_bw, 3, 4)
+    def _add_takeoff_limits(self, g: _Stack, s: _Symbols, k: int) -> None:
+        """Friction, joint torque and torque-speed limits of take-off interval k."""
+        robot, cfg = self.robot, self.config
+        gear = np.tile(robot.motor.gear_ratio, 4)
+        clamp = robot.torque_limit_nm * cfg.torque_limit_fraction
+        kt, res = robot.motor.kt_nm_per_a, robot.motor.resistance_ohm
+        volt = robot.motor.battery_voltage_v * cfg.torque_limit_fraction
+        f = ca.reshape(s.forces_bw[k], 3, 4)
         # Friction pyramid inscribed in the cone: |f_x|, |f_y| <= mu / sqrt(2) f_z.
         for axis in (0, 1):
-            g.add(ca.vec(f[axis, :] - mu_pyr * f[2, :]), -np.inf, 0)
-            g.add(ca.vec(-f[axis, :] - mu_pyr * f[2, :]), -np.inf, 0)
+            g.add(ca.vec(f[axis, :] - s.mu_pyr * f[2, :]), -np.inf, 0)
+            g.add(ca.vec(-f[axis, :] - s.mu_pyr * f[2, :]), -np.inf, 0)
         # Joint torques of the stance legs, quasi-static: tau = -J^T f.
-        J = legj_fn(q)
+        J = self.kin.leg_jacobian(s.knots[k].q)
         tau = ca.vertcat(
             *[-(J[3 * j : 3 * j + 3, :].T @ f[:, j]) * self.weight_n for j in range(4)]
         )
@@ -357,9 +288,80 @@ class JumpProblem:
         # Torque-speed curve: the voltage the motor needs stays within the battery's, at both
         # ends of the interval (the legs move at v_{k+1} during it: checking v_k alone let the
         # last push run faster than the motors allow).
-        for v in v_ends:
+        for v in (s.knots[k].v, s.knots[k + 1].v):
             voltage = tau * (res / (1.5 * kt * gear)) + 2.0 * kt * gear * v[6:]
             g.add(voltage, -volt, volt)
+
+    def _collision_clearance_m(self) -> FloatArray:
+        """The clearance each collision point keeps from the terrain."""
+        cfg = self.config
+        return np.array(
+            [
+                cfg.trunk_clearance_m if n.startswith("trunk") else cfg.knee_clearance_m
+                for n in self.kin.collision_point_names
+            ]
+        )
+
+    @property
+    def _foot_lift_m(self) -> float:
+        return self.foot_radius_m + self.config.foot_clearance_m  # a foot sphere's lowest point
+
+    def _add_knot_clearance(self, g: _Stack, s: _Symbols, k: int) -> None:
+        """Clear of the terrain at knot k >= 1 (the touchdown knot included; the feet only in
+        flight). In take-off this keeps the crouching body off the step's face."""
+        kn, p_clear = s.knots[k], s.terrain_clear
+        pts = self.kin.collision_points(kn.q)
+        zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
+        g.add(ca.vec(pts[2, :] - zg) - self._collision_clearance_m(), 0, np.inf)
+        if self.config.n_takeoff <= k < self.config.n_knots - 1:
+            c = ca.reshape(kn.c, 3, 4)
+            zg = sigmoid_height(p_clear, c[0, :], c[1, :])
+            g.add(ca.vec(c[2, :] - zg), self._foot_lift_m, np.inf)
+
+    def _add_midpoint_clearance(self, g: _Stack, s: _Symbols, k: int) -> None:
+        """Clear of the terrain half-way through interval k (the feet in flight only): a foot
+        moves ~5 cm per interval and otherwise sweeps through the step's corner between two
+        clear knots."""
+        kin, p_clear, foot_lift = self.kin, s.terrain_clear, self._foot_lift_m
+        q, q_next = s.knots[k].q, s.knots[k + 1].q
+        q_mid = 0.5 * (q + q_next)
+        in_flight = k >= self.config.n_takeoff - 1
+        clearance = self._collision_clearance_m()
+        pts, lift = kin.collision_points(q_mid), clearance
+        if in_flight:
+            pts = ca.horzcat(pts, kin.foot_pos(q_mid))
+            lift = np.concatenate([clearance, [foot_lift] * 4])
+        zg = sigmoid_height(p_clear, pts[0, :], pts[1, :])
+        g.add(ca.vec(pts[2, :] - zg) - lift, 0, np.inf)
+        # The feet also at a quarter and three quarters: a front foot next to the
+        # step's face leaves it at up to 5 m/s and, checked half-way only, swept
+        # through the face low down in simulation.
+        for part in (0.25, 0.75) if in_flight else ():
+            feet = kin.foot_pos(q + part * (q_next - q))
+            zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
+            g.add(ca.vec(feet[2, :] - zg), foot_lift, np.inf)
+
+    def _add_landing(self, g: _Stack, s: _Symbols) -> None:
+        """Landing set at touchdown: feet beyond the edge (the rest are per-solve bounds)."""
+        c = ca.reshape(s.knots[-1].c, 3, 4)
+        edge_dist = c[0, :] - s.terrain[1] - s.terrain[2] * c[1, :]
+        g.add(ca.vec(edge_dist), self.config.edge_margin_m, np.inf)
+
+    def _cost(self, s: _Symbols) -> Any:
+        """CoM and yaw references, upright trunk, joint posture, small rates and forces."""
+        cfg = self.config
+        cost = 0
+        for k, kn in enumerate(s.knots):
+            q, v = kn.q, kn.v
+            cost += cfg.w_com * ca.sumsqr(kn.r - s.com_ref[:, k])
+            cost += cfg.w_yaw * (q[5] - s.yaw_ref[k]) ** 2
+            cost += cfg.w_tilt * (q[3] ** 2 + q[4] ** 2)
+            cost += cfg.w_joint * ca.sumsqr(q[6:] - s.joint_ref[:, k])
+            cost += cfg.w_joint_vel * ca.sumsqr(v[6:]) + cfg.w_base_vel * ca.sumsqr(v[:6])
+        for fk in s.forces_bw:
+            share = ca.repmat(ca.DM([0.0, 0.0, 0.25]), 4, 1)
+            cost += cfg.w_force * ca.sumsqr(fk - share)
+        return cost + cfg.w_flight_time * s.t_fl
 
     def _ipopt_options(self, warm: bool) -> dict[str, Any]:
         cfg = self.config
@@ -412,7 +414,7 @@ class JumpProblem:
         v0 = np.asarray(v0, dtype=float)
         if q0.shape != (NQ,) or v0.shape != (NV,):
             raise InvalidInputError("initial_state", (q0.shape, v0.shape), f"({NQ},), ({NV},)")
-        ref = build_reference(self, params, q0, v0, terrain)
+        ref = build_reference(cfg, self.kin, self.landing_com_height_m, params, q0, terrain)
         p = self._parameter_vector(terrain, ref)
         lbx, ubx = self._bounds(params, terrain, q0, v0)
 
@@ -445,7 +447,8 @@ class JumpProblem:
             args = {"x0": np.clip(guess, lbx, ubx)}
         else:
             solver = self._solver
-            args = {"x0": np.clip(ref.initial_guess, lbx, ubx)}
+            guess = self.layout.pack(initial_guess(cfg, self.kin, ref, q0, v0))
+            args = {"x0": np.clip(guess, lbx, ubx)}
         t0 = time.perf_counter()
         sol = solver(p=p, lbx=lbx, ubx=ubx, lbg=self._g_lb, ubg=self._g_ub, **args)
         solve_time = time.perf_counter() - t0
@@ -462,7 +465,7 @@ class JumpProblem:
             cost=float(sol["f"]),
             warm_started=solver is self._solver_warm,
         )
-        return self._unpack(params, terrain, np.array(sol["x"]).ravel(), sol, info)
+        return self._trajectory(params, terrain, np.array(sol["x"]).ravel(), sol, info)
 
     def _precheck(
         self, params: JumpParams, terrain: SigmoidTerrain, q0: FloatArray
@@ -497,44 +500,34 @@ class JumpProblem:
         self, params: JumpParams, terrain: SigmoidTerrain, q0: FloatArray, v0: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         cfg = self.config
-        lbx, ubx = self._x_lb.copy(), self._x_ub.copy()
-        first, last = self._knots[0], self._knots[-1]
-        lbx[first.q.idx] = ubx[first.q.idx] = q0
-        lbx[first.v.idx] = ubx[first.v.idx] = v0
-        lbx[first.rd.idx] = ubx[first.rd.idx] = np.array(self.kin.com_vel(q0, v0)).ravel()
-        feet0 = np.array(self.kin.foot_pos(q0)).T.ravel()
-        for kn in self._knots[: cfg.n_takeoff]:
-            lbx[kn.c.idx] = ubx[kn.c.idx] = feet0  # feet stay where they stand
-        # Landing set: CoM over (d_f, 0), yaw psi_f, upright, feet on the upper surface.
-        r = last.r.start
-        lbx[r] = ubx[r] = params.d_f_m
-        lbx[r + 1] = ubx[r + 1] = 0.0
-        lbx[r + 2] = terrain.a_m + cfg.landing_com_height_min_m
-        ubx[r + 2] = terrain.a_m + cfg.landing_com_height_max_m
-        q = last.q.start
-        lbx[q + 5] = ubx[q + 5] = params.psi_f_rad
-        lbx[q + 3 : q + 5] = -cfg.landing_tilt_max_rad
-        ubx[q + 3 : q + 5] = cfg.landing_tilt_max_rad
-        for j in range(4):
-            z = last.c.start + 3 * j + 2
-            lbx[z] = ubx[z] = terrain.a_m + self.foot_radius_m
-        return lbx, ubx
+        lo, hi = self.layout.unpack(self._x_lb), self.layout.unpack(self._x_ub)
+        rd0 = np.array(self.kin.com_vel(q0, v0)).ravel()
+        feet0 = np.array(self.kin.foot_pos(q0)).T
+        for b in (lo, hi):
+            b.q[0], b.v[0], b.com_vel_mps[0] = q0, v0, rd0
+            b.foot_pos_m[: cfg.n_takeoff] = feet0  # feet stay where they stand
+            # Landing set: CoM over (d_f, 0), yaw psi_f, feet on the upper surface.
+            b.com_pos_m[-1, :2] = (params.d_f_m, 0.0)
+            b.q[-1, 5] = params.psi_f_rad
+            b.foot_pos_m[-1, :, 2] = terrain.a_m + self.foot_radius_m
+        # ... at a standing height, upright.
+        lo.com_pos_m[-1, 2] = terrain.a_m + cfg.landing_com_height_min_m
+        hi.com_pos_m[-1, 2] = terrain.a_m + cfg.landing_com_height_max_m
+        lo.q[-1, 3:5] = -cfg.landing_tilt_max_rad
+        hi.q[-1, 3:5] = cfg.landing_tilt_max_rad
+        return self.layout.pack(lo), self.layout.pack(hi)
 
-    def _unpack(
+    def _trajectory(
         self, params: JumpParams, terrain: SigmoidTerrain, xs: FloatArray, sol: Any, info: SolveInfo
     ) -> JumpTrajectory:
         cfg = self.config
         N, n_to = cfg.n_knots, cfg.n_takeoff
-        t_fl = float(xs[self._t_fl.start])
+        vals = self.layout.unpack(xs)
+        t_fl = vals.flight_time_s
         dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
         t = np.concatenate([[0.0], np.cumsum(dt)])
-
-        def grab(name: str) -> FloatArray:
-            return np.array([xs[getattr(kn, name).idx] for kn in self._knots])
-
         grf = np.zeros((N, 4, 3))
-        for k, fk in enumerate(self._forces):
-            grf[k] = xs[fk.idx].reshape(4, 3) * self.weight_n
+        grf[: n_to - 1] = vals.grf_bw * self.weight_n
         return JumpTrajectory.from_solution(
             robot=self.robot,
             kin=self.kin,
@@ -543,12 +536,12 @@ class JumpProblem:
             mu=cfg.mu,
             t_s=t,
             n_takeoff=n_to,
-            q=grab("q"),
-            v=grab("v"),
-            com_pos_m=grab("r"),
-            com_vel_mps=grab("rd"),
-            ang_mom=grab("h"),
-            foot_pos_m=grab("c").reshape(N, 4, 3),
+            q=vals.q,
+            v=vals.v,
+            com_pos_m=vals.com_pos_m,
+            com_vel_mps=vals.com_vel_mps,
+            ang_mom=vals.ang_mom,
+            foot_pos_m=vals.foot_pos_m,
             grf_n=grf,
             flight_time_s=t_fl,
             info=info,

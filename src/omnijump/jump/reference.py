@@ -3,22 +3,24 @@
 As in the paper: a ballistic CoM trajectory and a yaw interpolated linearly from the initial
 to the final orientation. The take-off CoM reference is a cubic from rest to the lift-off
 state; joints go from the initial posture to the landing posture over the flight.
+
+Physics only: the guess comes back as named quantities (``DecisionValues``); where they sit
+in the decision vector is ``DecisionLayout``'s business.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from omnijump.jump.config import JumpConfig
+from omnijump.jump.layout import DecisionValues
 from omnijump.jump.params import JumpParams
 from omnijump.jump.terrain import SigmoidTerrain
+from omnijump.robot import SymbolicKinematics
 from omnijump.robot.model import FloatArray
-
-if TYPE_CHECKING:
-    from omnijump.jump.problem import JumpProblem
 
 G = 9.81
 LIFTOFF_RISE_M = 0.10  # CoM rise from the stance to lift-off (legs extending)
@@ -30,8 +32,8 @@ class JumpReference:
     com_m: FloatArray  # (N, 3)
     yaw_rad: FloatArray  # (N,)
     joints_rad: FloatArray  # (N, 12)
+    com_vel_mps: FloatArray  # (N, 3), the CoM path's velocity (for the initial guess)
     flight_time_s: float
-    initial_guess: FloatArray  # the stacked decision vector
 
 
 def _hermite(
@@ -52,17 +54,18 @@ def _hermite(
 
 
 def build_reference(
-    problem: JumpProblem,
+    cfg: JumpConfig,
+    kin: SymbolicKinematics,
+    landing_com_height_m: float,
     params: JumpParams,
     q0: FloatArray,
-    v0: FloatArray,
     terrain: SigmoidTerrain,
 ) -> JumpReference:
-    cfg, kin = problem.config, problem.kin
+    """CoM path, yaw and joint references from the stance ``q0`` to the landing set."""
     n_to = cfg.n_takeoff
     com0 = np.array(kin.com_pos(q0)).ravel()
     landing_joints = np.tile(cfg.landing_joints_rad, 4)
-    z_land = terrain.a_m + problem.landing_com_height_m
+    z_land = terrain.a_m + landing_com_height_m
 
     # Ballistic flight from lift-off to touchdown over an apex that clears the step.
     lift = np.array([com0[0] + 0.03, 0.0, com0[2] + LIFTOFF_RISE_M])
@@ -88,24 +91,22 @@ def build_reference(
     blend = np.concatenate([np.zeros(n_to), np.linspace(0.0, 1.0, cfg.n_flight + 1)[1:]])
     joints = (1 - blend)[:, None] * q0[6:] + blend[:, None] * landing_joints
 
-    guess = _initial_guess(problem, q0, v0, com, com_vel, yaw, joints, t_fl)
     return JumpReference(
-        com_m=com, yaw_rad=yaw, joints_rad=joints, flight_time_s=t_fl, initial_guess=guess
+        com_m=com, yaw_rad=yaw, joints_rad=joints, com_vel_mps=com_vel, flight_time_s=t_fl
     )
 
 
-def _initial_guess(
-    problem: JumpProblem,
+def initial_guess(
+    cfg: JumpConfig,
+    kin: SymbolicKinematics,
+    ref: JumpReference,
     q0: FloatArray,
     v0: FloatArray,
-    com: FloatArray,
-    com_vel: FloatArray,
-    yaw: FloatArray,
-    joints: FloatArray,
-    t_fl: float,
-) -> FloatArray:
-    cfg, kin = problem.config, problem.kin
+) -> DecisionValues:
+    """The optimiser's heuristic start: postures on the references, forces from the CoM path."""
     N, n_to = cfg.n_knots, cfg.n_takeoff
+    com, com_vel, yaw, joints = ref.com_m, ref.com_vel_mps, ref.yaw_rad, ref.joints_rad
+    t_fl = ref.flight_time_s
     dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
     q = np.zeros((N, q0.size))
     q[0] = q0
@@ -118,18 +119,19 @@ def _initial_guess(
     v = np.zeros_like(q)
     v[1:] = np.diff(q, axis=0) / dt[:, None]  # backward differences, as the integration
     v[0] = v0
-    x = np.zeros(problem.n_decision)
     weight_share = np.tile([0.0, 0.0, 0.25], 4)
-    for k, kn in enumerate(problem.knots):
-        x[kn.q.idx] = q[k]
-        x[kn.v.idx] = v[k]
-        x[kn.r.idx] = com[k]
-        x[kn.rd.idx] = com_vel[k]
-        x[kn.h.idx] = np.array(kin.centroidal_momentum(q[k], v[k])).ravel()
-        x[kn.c.idx] = np.array(kin.foot_pos(q[k])).T.ravel()
-    for k, fk in enumerate(problem.force_blocks):
+    grf_bw = np.zeros((n_to - 1, 12))
+    for k in range(n_to - 1):
         acc = (com_vel[k + 1] - com_vel[k]) / (0.5 * dt[k] if k == 0 else dt[k])  # half kick
         total_bw = (acc + np.array([0.0, 0.0, 9.81])) / 9.81
-        x[fk.idx] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
-    x[problem.flight_time_block.idx] = t_fl
-    return x
+        grf_bw[k] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
+    return DecisionValues(
+        q=q,
+        v=v,
+        com_pos_m=com,
+        com_vel_mps=com_vel,
+        ang_mom=np.array([np.array(kin.centroidal_momentum(q[k], v[k])).ravel() for k in range(N)]),
+        foot_pos_m=np.array([np.array(kin.foot_pos(q[k])).T for k in range(N)]),
+        grf_bw=grf_bw.reshape(n_to - 1, 4, 3),
+        flight_time_s=t_fl,
+    )
