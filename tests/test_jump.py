@@ -1,5 +1,6 @@
 """The jump optimisation: reference jumps, self-checks, files, failures and mirror symmetry."""
 
+import itertools
 from pathlib import Path
 
 import mujoco
@@ -191,3 +192,31 @@ def test_trajectory_file_errors(tmp_path: Path) -> None:
     np.savez(other, meta=np.array('{"format": "something"}'))
     with pytest.raises(TrajectoryFileError, match="not an omnijump"):
         JumpTrajectory.load(other)
+
+
+def test_decision_layout_unpacks_the_solution_it_packs(
+    solved: dict[str, JumpTrajectory], problem: JumpProblem
+) -> None:
+    traj = solved["forward"]
+    assert traj.solution_x is not None
+    layout = problem.layout
+    assert layout.size == problem.n_decision
+    vals = layout.unpack(traj.solution_x)
+    np.testing.assert_array_equal(layout.pack(vals), traj.solution_x)
+    np.testing.assert_array_equal(vals.q, traj.q)
+    np.testing.assert_array_equal(vals.foot_pos_m, traj.foot_pos_m)
+    n_to = problem.config.n_takeoff
+    np.testing.assert_array_equal(vals.grf_bw * problem.weight_n, traj.grf_n[: n_to - 1])
+    assert vals.flight_time_s == traj.flight_time_s
+    # The blocks tile the vector with no gap or overlap.
+    entries = layout.entries
+    assert entries[0].start == 0
+    assert all(a.stop == b.start for a, b in itertools.pairwise(entries))
+
+
+def test_reference_does_not_know_the_problem() -> None:
+    # The reference is physics; the problem (and its layout) packs it, never the other way.
+    import omnijump.jump.reference as reference
+
+    source = Path(reference.__file__).read_text()
+    assert "omnijump.jump.problem" not in source
