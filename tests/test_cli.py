@@ -239,7 +239,7 @@ def test_jump_command_simulates_with_noise_video_and_plot(tmp_path: Path) -> Non
     assert isinstance(summary["sim_success"], bool)
     assert (summary["failure_reason"] is None) == summary["sim_success"]
     assert result.returncode == (0 if summary["sim_success"] else 1)
-    assert summary["sim_noise"]["pos_along_m"] != 0.0
+    assert summary["sim_noise"]["pos_x_m"][0] != 0.0
     assert len(summary["sim_peak_torque_nm"]) == 12
     assert video.stat().st_size > 1000 and plot.stat().st_size > 1000
 

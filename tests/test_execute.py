@@ -13,11 +13,12 @@ from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
-from omnijump.execute import ExecutionNoise, JumpFrame, PlanExecutor
+from omnijump.execute import JumpFrame, PlanExecutor
 from omnijump.execute.executor import edge_frame
 from omnijump.plan import JumpSegment, Plan, make_plan
 from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
+from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.terrain import load_scene, rasterize_scene, segment
 
 SCENES = Path(__file__).parent.parent / "scenes"
@@ -71,19 +72,23 @@ def test_jump_frame_puts_the_canonical_take_off_on_the_plans_take_off(lateral_pl
 
 
 def test_noise_draws_are_seeded_clipped_and_checked() -> None:
-    a = ExecutionNoise(0.03, 0.087, seed=4).draw(50)
-    b = ExecutionNoise(0.03, 0.087, seed=4).draw(50)
-    assert a == b
-    offsets = np.array(a.takeoff_offsets)
+    run = Perturbation(pos_x_m=0.03, pos_y_m=0.03, yaw_rad=0.087, seed=4)
+    a = draw_perturbation(run, 50, velocity=False)
+    assert a == draw_perturbation(run, 50, velocity=False)
+    assert a.vel_mps == ()
+    offsets = np.array([a.takeoff_offset(k) for k in range(50)])
     assert offsets.shape == (50, 3)
     assert np.all(np.abs(offsets[:, :2]) <= 0.09 + 1e-12)
     assert np.all(np.abs(offsets[:, 2]) <= 3 * 0.087 + 1e-12)
     assert offsets[:, 0].std() == pytest.approx(0.03, rel=0.4)
-    assert ExecutionNoise().draw(2).takeoff_offsets == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(InvalidInputError, match="--noise-pos-m"):
-        ExecutionNoise(-0.01)
-    with pytest.raises(InvalidInputError, match="--noise-yaw-rad"):
-        ExecutionNoise(0.0, math.nan)
+    quiet = draw_perturbation(Perturbation(), 2, velocity=False)
+    assert [quiet.takeoff_offset(k) for k in range(2)] == [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
+    with pytest.raises(InvalidInputError, match=r"perturbation\.pos_x_m"):
+        Perturbation(pos_x_m=-0.01)
+    with pytest.raises(InvalidInputError, match=r"perturbation\.yaw_rad"):
+        Perturbation(yaw_rad=math.nan)
+    with pytest.raises(InvalidInputError, match=r"perturbation\.vel_mps"):
+        draw_perturbation(Perturbation(vel_mps=0.1), 2, velocity=False)
 
 
 def test_wilson_interval() -> None:

@@ -12,7 +12,7 @@ from PIL import Image
 from omnijump.errors import InvalidInputError
 from omnijump.jump import REFERENCE_JUMPS, JumpProblem, JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.sim.jump_sim import ProcessNoise, SimResult, simulate_jump
+from omnijump.sim import Perturbation, SimResult, draw_perturbation, simulate_jump
 from omnijump.sim.scene import jump_scene_boxes
 from omnijump.viz.sim_plot import plot_tracking
 from omnijump.viz.sim_video import render_video
@@ -118,20 +118,20 @@ def test_plan_made_infeasible_fails(forward: JumpTrajectory, robot: Robot) -> No
 def test_same_seed_same_outcome_other_seed_other_outcome(
     forward: JumpTrajectory, robot: Robot
 ) -> None:
-    noise = ProcessNoise.typical(seed=3)
-    a = simulate_jump(robot, forward, noise=noise)
-    b = simulate_jump(robot, forward, noise=noise)
-    c = simulate_jump(robot, forward, noise=ProcessNoise.typical(seed=4))
+    perturbation = Perturbation.typical(seed=3)
+    a = simulate_jump(robot, forward, perturbation=perturbation)
+    b = simulate_jump(robot, forward, perturbation=perturbation)
+    c = simulate_jump(robot, forward, perturbation=Perturbation.typical(seed=4))
     np.testing.assert_array_equal(a.final_com_m, b.final_com_m)
     np.testing.assert_array_equal(a.qpos, b.qpos)
-    assert a.noise == b.noise != c.noise
+    assert a.perturbation == b.perturbation != c.perturbation
     assert not np.allclose(a.final_com_m, c.final_com_m)
 
 
 def test_zero_noise_is_the_nominal_simulation(
     forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
 ) -> None:
-    quiet = simulate_jump(robot, forward, noise=ProcessNoise(seed=9))
+    quiet = simulate_jump(robot, forward, perturbation=Perturbation(seed=9))
     np.testing.assert_array_equal(quiet.final_com_m, forward_sim.final_com_m)
 
 
@@ -170,37 +170,38 @@ def test_start_offset_moves_the_landing(
     forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
 ) -> None:
     """The robot runs the plan from where it believes it stands: an offset carries through."""
-    noise = ProcessNoise(pos_across_m=0.02, seed=1)
-    draw = noise.draw()
-    assert draw.pos_across_m != 0.0
-    moved = simulate_jump(robot, forward, noise=noise)
-    assert moved.qpos[0, 1] == pytest.approx(forward.qpos[0, 1] + draw.pos_across_m, abs=2e-3)
+    perturbation = Perturbation(pos_y_m=0.02, seed=1)
+    across = draw_perturbation(perturbation).pos_y_m[0]
+    assert across != 0.0
+    moved = simulate_jump(robot, forward, perturbation=perturbation)
+    assert moved.perturbation.pos_y_m == (across,)
+    assert moved.qpos[0, 1] == pytest.approx(forward.qpos[0, 1] + across, abs=2e-3)
     shift = moved.final_com_m[1] - forward_sim.final_com_m[1]
-    assert shift == pytest.approx(draw.pos_across_m, abs=0.03)
+    assert shift == pytest.approx(across, abs=0.03)
 
 
 def test_noise_draws_are_clipped_and_scaled() -> None:
-    draws = [ProcessNoise.typical(seed=s).draw() for s in range(200)]
-    along = np.array([d.pos_along_m for d in draws])
+    draws = [draw_perturbation(Perturbation.typical(seed=s)) for s in range(200)]
+    along = np.array([d.pos_x_m[0] for d in draws])
     assert np.all(np.abs(along) <= 3 * 0.03 + 1e-12)
     assert 0.02 < along.std() < 0.04
-    assert all(len(d.motor_scale) == 12 and len(d.vel_mps) == 3 for d in draws)
-    yaw = np.array([d.yaw_rad for d in draws])
+    assert all(len(d.motor_scale) == 12 and len(d.vel_mps[0]) == 3 for d in draws)
+    yaw = np.array([d.yaw_rad[0] for d in draws])
     assert 0.5 * math.radians(5) < yaw.std() < 1.5 * math.radians(5)
 
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"pos_along_m": -0.1}, "noise.pos_along_m"),
-        ({"yaw_rad": float("nan")}, "noise.yaw_rad"),
-        ({"friction_frac": 0.5}, "noise"),
-        ({"seed": -1}, "noise.seed"),
+        ({"pos_x_m": -0.1}, "perturbation.pos_x_m"),
+        ({"yaw_rad": float("nan")}, "perturbation.yaw_rad"),
+        ({"friction_frac": 0.5}, "perturbation.friction_frac"),
+        ({"seed": -1}, "perturbation.seed"),
     ],
 )
-def test_bad_noise_is_refused(kwargs: dict[str, float], field: str) -> None:
+def test_bad_perturbation_is_refused(kwargs: dict[str, float], field: str) -> None:
     with pytest.raises(InvalidInputError, match=field):
-        ProcessNoise(**kwargs)  # type: ignore[arg-type]
+        Perturbation(**kwargs)  # type: ignore[arg-type]
 
 
 def test_summary_is_json_ready(forward_sim: SimResult) -> None:

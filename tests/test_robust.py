@@ -17,7 +17,7 @@ from omnijump.robust import (
     FeasibleField,
     Grid,
     JumpSelector,
-    ProcessNoise,
+    NoiseScale,
     build_field,
     crossing_on_edge,
     dense_grid_max,
@@ -33,7 +33,7 @@ from omnijump.terrain.segment import segment
 from omnijump.terrain.surfaces import Terrain
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
-NOISE = ProcessNoise()
+NOISE = NoiseScale()
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,7 @@ def test_field_rebuilt_from_a_small_grid_round_trips_and_refuses_other_models(
     with pytest.raises(ModelFileError, match="classifier"):
         back.check_for(other, NOISE)
     with pytest.raises(ModelFileError, match="sigmas"):
-        back.check_for(jfc, ProcessNoise(0.05, 0.1))
+        back.check_for(jfc, NoiseScale(0.05, 0.1))
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     with pytest.raises(ModelFileError):
         FeasibleField.load(tmp_path / "bad.npz")

@@ -32,6 +32,7 @@ from typing import Any
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
 from omnijump.progress import Progress
+from omnijump.sim import Perturbation, draw_perturbation
 
 METHODS = ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")
 MODES = ("fast", "full")
@@ -67,6 +68,14 @@ class RobustnessConfig:
                 raise InvalidInputError("--methods", m, f"one of {', '.join(METHODS)}")
         if not self.scenes:
             raise InvalidInputError("--scenes", self.scenes, "at least one scene")
+        self.perturbation(seed=0)  # checks noise_pos_m and noise_yaw_rad
+
+    def perturbation(self, seed: int) -> Perturbation:
+        """What a trial draws: the take-off displacement (x and y alike) and yaw."""
+        return Perturbation(
+            pos_x_m=self.noise_pos_m, pos_y_m=self.noise_pos_m, yaw_rad=self.noise_yaw_rad,
+            seed=seed,
+        )  # fmt: skip
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -166,7 +175,6 @@ def run_trial(
     no_plan_reason: str,
 ) -> dict[str, Any]:
     """One trial of a method's plan (made by `Planner`) under its noise draws."""
-    from omnijump.execute import ExecutionNoise
     from omnijump.plan import JumpSegment
     from omnijump.plan.plan import plan_from_dict
 
@@ -189,17 +197,18 @@ def run_trial(
             "wall_time_s": time.perf_counter() - t0,
         }
     plan = plan_from_dict(plan_dict)
-    noise = ExecutionNoise(cfg.noise_pos_m, cfg.noise_yaw_rad, seed=noise_seed)
+    perturbation = cfg.perturbation(noise_seed)
     executor = _executor(path)
     if cfg.mode == "full":
-        run = executor.execute(plan, noise)
+        run = executor.execute(plan, perturbation)
         ok, reason, jumps_ok = run.success, run.failure_reason, run.jumps_ok
         details = [j.to_dict() for j in run.jumps]
     else:
-        offsets = noise.draw(plan.jumps).takeoff_offsets
+        # The same stream as the full mode's, so both modes meet the same displacements.
+        draw = draw_perturbation(perturbation, plan.jumps, velocity=False)
         ok, reason, jumps_ok, details = True, None, 0, []
         for k, seg in enumerate(s for s in plan.segments if isinstance(s, JumpSegment)):
-            report = executor.execute_jump(seg, offsets[k], index=k)
+            report = executor.execute_jump(seg, draw.takeoff_offset(k), index=k)
             details.append(report.to_dict())
             if not report.ok:
                 ok, reason = False, report.failure_reason

@@ -16,7 +16,7 @@ import numpy as np
 from omnijump.bench.common import benchmark_jumps, machine_info
 from omnijump.jump import REFERENCE_JUMPS, JumpProblem
 from omnijump.progress import Progress
-from omnijump.sim.jump_sim import ProcessNoise, simulate_jump
+from omnijump.sim import Perturbation, simulate_jump
 
 
 def _reason_kind(reason: str | None) -> str:
@@ -27,7 +27,7 @@ def _reason_kind(reason: str | None) -> str:
 
 
 def bench_sim(
-    samples: int = 50, seed: int = 0, noise: ProcessNoise | None = None, progress: bool = True
+    samples: int = 50, seed: int = 0, noise: Perturbation | None = None, progress: bool = True
 ) -> dict[str, Any]:
     problem = JumpProblem()
     jumps = benchmark_jumps(samples, seed)
@@ -54,7 +54,7 @@ def bench_sim(
             )
             if noise is not None:
                 noisy = replace(noise, seed=noise.seed + done - 1)
-                perturbed = simulate_jump(problem.robot, traj, noise=noisy)
+                perturbed = simulate_jump(problem.robot, traj, perturbation=noisy)
                 row.update(noisy_success=perturbed.success, noisy_reason=perturbed.failure_reason)
         rows.append(row)
         bar.step(done)

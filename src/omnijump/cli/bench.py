@@ -61,8 +61,8 @@ def register(commands: Any) -> None:
         default=None,
         metavar="SPEC",
         help="also run each jump once with process noise: 'typical' or FIELD=SIGMA,... "
-        "(fields of ProcessNoise: pos_along_m, pos_across_m, yaw_rad, vel_mps, friction_frac, "
-        "motor_strength_frac)",
+        "(fields of Perturbation: pos_x_m (along the jump line), pos_y_m (across it), yaw_rad, "
+        "vel_mps, friction_frac, motor_strength_frac)",
     )
     sim.add_argument("--json", action="store_true", help="end with one JSON object of results")
     sim.set_defaults(handler=run_sim)
@@ -180,15 +180,15 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def parse_noise(spec: str) -> Any:
-    """'typical' or 'field=sigma,...' -> ProcessNoise (seed 0; jump i uses seed i)."""
+    """'typical' or 'field=sigma,...' -> Perturbation (seed 0; jump i uses seed i)."""
     from dataclasses import fields
 
     from omnijump.errors import InvalidInputError
-    from omnijump.sim.jump_sim import ProcessNoise
+    from omnijump.sim import Perturbation
 
     if spec.strip() == "typical":
-        return ProcessNoise.typical(seed=0)
-    names = {f.name for f in fields(ProcessNoise)} - {"seed"}
+        return Perturbation.typical(seed=0)
+    names = {f.name for f in fields(Perturbation)} - {"seed"}
     values: dict[str, float] = {}
     for item in spec.split(","):
         name, sep, text = item.partition("=")
@@ -201,7 +201,7 @@ def parse_noise(spec: str) -> Any:
             values[name] = float(text)
         except ValueError:
             raise InvalidInputError("--noise", item, "a number after '='") from None
-    return ProcessNoise(**values)  # type: ignore[arg-type]  # float fields only, no seed
+    return Perturbation(**values)  # type: ignore[arg-type]  # float fields only, no seed
 
 
 def run_terrain(args: argparse.Namespace) -> int:
@@ -283,22 +283,28 @@ def run_robustness(args: argparse.Namespace) -> int:
         plot_robustness,
     )
     from omnijump.errors import InvalidInputError
-    from omnijump.execute import ExecutionNoise
 
     scenes = args.scenes if args.scenes is not None else default_scenes()
     for path in scenes:
         if not path.is_file():
             raise InvalidInputError("--scenes", str(path), "existing scene files (.yaml)")
     methods = tuple(args.methods.split(",")) if args.methods else METHODS
-    ExecutionNoise(args.noise_pos_m, args.noise_yaw_rad)  # checks the two figures
     if args.workers is not None and args.workers < 1:
         raise InvalidInputError("--workers", args.workers, "an integer >= 1")
     if args.out.exists() and not args.out.is_dir():
         raise InvalidInputError("--out", str(args.out), "a folder (it exists as a file)")
-    cfg = RobustnessConfig(
-        tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
-        args.noise_pos_m, args.noise_yaw_rad, methods,
-    )  # fmt: skip
+    flags = {
+        "perturbation.pos_x_m": "--noise-pos-m",
+        "perturbation.pos_y_m": "--noise-pos-m",
+        "perturbation.yaw_rad": "--noise-yaw-rad",
+    }
+    try:
+        cfg = RobustnessConfig(
+            tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
+            args.noise_pos_m, args.noise_yaw_rad, methods,
+        )  # fmt: skip
+    except InvalidInputError as exc:
+        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
     results = bench_robustness(cfg, args.out, workers=args.workers)
     print(format_robustness(results))
     plot = plot_robustness(results, args.out / "robustness.png")

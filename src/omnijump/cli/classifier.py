@@ -82,7 +82,7 @@ def register(commands: Any) -> None:
     )
     fld.add_argument("--out", type=Path, required=True, help="field file to write (.npz)")
     fld.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
-    # Defaults are the robust selection's (ProcessNoise()): a field in other sigmas is refused
+    # Defaults are the robust selection's (NoiseScale()): a field in other sigmas is refused
     # by JumpSelector, so a rounded default here made the regenerated field unusable.
     fld.add_argument(
         "--sigma-d-m", type=float, default=None, help="one sigma of distance noise (m; 0.03)"
@@ -224,12 +224,12 @@ def run_field(args: argparse.Namespace) -> int:
     import time
 
     from omnijump.learn.jfc import JFC
-    from omnijump.robust import ProcessNoise, build_field
+    from omnijump.robust import NoiseScale, build_field
 
     if args.out.suffix != ".npz":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
-    default = ProcessNoise()
-    noise = ProcessNoise(
+    default = NoiseScale()
+    noise = NoiseScale(
         default.sigma_d_m if args.sigma_d_m is None else args.sigma_d_m,
         default.sigma_yaw_rad if args.sigma_yaw_rad is None else args.sigma_yaw_rad,
     )

@@ -253,10 +253,10 @@ def _plan_course(
     and each jump's feasible-set slices, and try it with sagittal jumps only."""
     from omnijump.plan import JumpSegment, make_plan
     from omnijump.plan.plan import jump_edge_index
-    from omnijump.viz.plan_plot import plot_plan
     from omnijump.robust import JumpSelector, crossing_on_edge
     from omnijump.terrain import load_scene, rasterize_scene, segment
     from omnijump.viz.pia_plot import plot_selection
+    from omnijump.viz.plan_plot import plot_plan
 
     scene = load_scene(_course_path())
     assert scene.goal is not None

@@ -38,17 +38,31 @@ def register(commands: Any) -> None:
 
 
 def run_execute(args: argparse.Namespace) -> int:
-    from omnijump.execute import ExecutionNoise, PlanExecutor
+    from omnijump.execute import PlanExecutor
     from omnijump.plan import Plan
     from omnijump.robot import load_robot
+    from omnijump.sim import Perturbation
     from omnijump.terrain import load_scene, rasterize_scene, segment
     from omnijump.viz.sim_video import check_video_path
     from omnijump.walk.tracker import MAX_SPEED_MPS
 
-    noise = ExecutionNoise(
-        args.noise_pos_m, args.noise_yaw_rad, args.noise_friction_frac, args.noise_motor_frac,
-        args.seed,
-    )  # fmt: skip
+    flags = {
+        "perturbation.pos_x_m": "--noise-pos-m",
+        "perturbation.pos_y_m": "--noise-pos-m",
+        "perturbation.yaw_rad": "--noise-yaw-rad",
+        "perturbation.friction_frac": "--noise-friction-frac",
+        "perturbation.motor_strength_frac": "--noise-motor-frac",
+        "perturbation.seed": "--seed",
+    }
+    try:
+        # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
+        perturbation = Perturbation(
+            pos_x_m=args.noise_pos_m, pos_y_m=args.noise_pos_m, yaw_rad=args.noise_yaw_rad,
+            friction_frac=args.noise_friction_frac, motor_strength_frac=args.noise_motor_frac,
+            seed=args.seed,
+        )  # fmt: skip
+    except InvalidInputError as exc:
+        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
     if not (math.isfinite(args.speed_mps) and 0.05 <= args.speed_mps <= MAX_SPEED_MPS):
         raise InvalidInputError(
             "--speed-mps", args.speed_mps, f"a speed in [0.05, {MAX_SPEED_MPS}]"
@@ -66,7 +80,7 @@ def run_execute(args: argparse.Namespace) -> int:
     robot = load_robot()
     executor = PlanExecutor(robot, scene, speed_mps=args.speed_mps)
     print(f"executing {args.plan}: {len(plan.segments)} segments, {plan.jumps} jumps")
-    result = executor.execute(plan, noise, log=lambda line: print(f"  {line}", flush=True))
+    result = executor.execute(plan, perturbation, log=lambda line: print(f"  {line}", flush=True))
     outcome = "reached the goal" if result.success else f"failed: {result.failure_reason}"
     print(
         f"{outcome}; {result.jumps_ok}/{result.n_jumps} jumps landed, "

@@ -6,9 +6,12 @@ import argparse
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from omnijump.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from omnijump.sim import Perturbation
 
 
 def register(commands: Any) -> None:
@@ -88,7 +91,7 @@ def run_jump(args: argparse.Namespace) -> int:
         check_video_path(args.video)
     if args.sim_plot is not None and args.sim_plot.suffix.lower() != ".png":
         raise InvalidInputError("--sim-plot", str(args.sim_plot), "a file name ending in .png")
-    noise = _noise(args)
+    perturbation = _perturbation(args)
 
     problem = JumpProblem(config=config)
     guess = None
@@ -127,7 +130,7 @@ def run_jump(args: argparse.Namespace) -> int:
             from omnijump.sim.jump_sim import simulate_jump
             from omnijump.sim.scene import jump_scene_boxes
 
-            sim = simulate_jump(problem.robot, traj, noise=noise)
+            sim = simulate_jump(problem.robot, traj, perturbation=perturbation)
             s |= sim.summary()
             outcome = "success" if sim.success else f"failure: {sim.failure_reason}"
             print(f"  simulation      {outcome} ({sim.wall_time_s:.2f} s)")
@@ -136,11 +139,11 @@ def run_jump(args: argparse.Namespace) -> int:
                 f"  landing error   d_f {err['d_f_m']:+.3f} m, y {err['y_m']:+.3f} m, "
                 f"psi_f {err['psi_f_rad']:+.3f} rad"
             )
-            if noise is not None:
-                d = sim.noise
+            if perturbation is not None:
+                d = sim.perturbation
                 print(
-                    f"  noise (seed {noise.seed})  along {d.pos_along_m:+.3f} m, across "
-                    f"{d.pos_across_m:+.3f} m, yaw {d.yaw_rad:+.3f} rad, friction x"
+                    f"  noise (seed {perturbation.seed})  along {d.pos_x_m[0]:+.3f} m, across "
+                    f"{d.pos_y_m[0]:+.3f} m, yaw {d.yaw_rad[0]:+.3f} rad, friction x"
                     f"{d.friction_scale:.2f}"
                 )
             if args.sim_plot is not None:
@@ -161,26 +164,26 @@ def run_jump(args: argparse.Namespace) -> int:
     return 0 if traj.optimal else 1
 
 
-def _noise(args: argparse.Namespace) -> Any:
-    """The ProcessNoise of the flags, or None when every scale is zero.
+def _perturbation(args: argparse.Namespace) -> Perturbation | None:
+    """The Perturbation of the flags, or None when every scale is zero.
 
-    ProcessNoise validates; its field names become the flags the user typed.
+    Perturbation validates; its field names become the flags the user typed.
     """
-    from omnijump.sim.jump_sim import ProcessNoise
+    from omnijump.sim import Perturbation  # lazily, like this module's other imports (MuJoCo)
 
     flags = {
-        "noise.pos_along_m": "--noise-pos-m",
-        "noise.pos_across_m": "--noise-pos-m",
-        "noise.yaw_rad": "--noise-yaw-rad",
-        "noise.vel_mps": "--noise-vel-mps",
-        "noise.friction_frac": "--noise-friction",
-        "noise.motor_strength_frac": "--noise-motor",
-        "noise.seed": "--seed",
+        "perturbation.pos_x_m": "--noise-pos-m",
+        "perturbation.pos_y_m": "--noise-pos-m",
+        "perturbation.yaw_rad": "--noise-yaw-rad",
+        "perturbation.vel_mps": "--noise-vel-mps",
+        "perturbation.friction_frac": "--noise-friction",
+        "perturbation.motor_strength_frac": "--noise-motor",
+        "perturbation.seed": "--seed",
     }
     try:
-        noise = ProcessNoise(
-            pos_along_m=args.noise_pos_m,
-            pos_across_m=args.noise_pos_m,
+        perturbation = Perturbation(
+            pos_x_m=args.noise_pos_m,
+            pos_y_m=args.noise_pos_m,
             yaw_rad=args.noise_yaw_rad,
             vel_mps=args.noise_vel_mps,
             friction_frac=args.noise_friction,
@@ -189,8 +192,7 @@ def _noise(args: argparse.Namespace) -> Any:
         )
     except InvalidInputError as exc:
         raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
-    scales = (noise.pos_along_m, noise.yaw_rad, noise.vel_mps, noise.friction_frac)
-    return noise if any((*scales, noise.motor_strength_frac)) else None
+    return None if perturbation.is_zero else perturbation
 
 
 EXIT_NO_JUMP = 3

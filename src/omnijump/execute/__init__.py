@@ -1,7 +1,6 @@
 """Plans executed on the simulated robot: walking, re-optimised jumps, judged landings."""
 
 from omnijump.execute.executor import (
-    ExecutionNoise,
     ExecutionResult,
     JumpReport,
     PlanExecutor,
@@ -9,7 +8,6 @@ from omnijump.execute.executor import (
 from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
 
 __all__ = [
-    "ExecutionNoise",
     "ExecutionResult",
     "JumpFrame",
     "JumpReport",

@@ -10,11 +10,12 @@ edge). That jump is re-optimised from the actual state, warm-started from the pl
 jump solved before the run (IPOPT's warm start, primal and dual), and executed by the jump
 controller; after the landing the robot stands and walks on.
 
-Process noise: the walking error (real, from the walking controller), plus ``ExecutionNoise``:
-before each take-off the standing robot is displaced by a draw of (x, y, yaw) offsets (a
-slip, or the error of a less precise tracker: the robot knows where it is, as a state
-estimator would tell it, but not where the plan wanted it), and for the whole run the
-ground's friction and each motor's strength are scaled. A seed fixes every draw.
+Process noise: the walking error (real, from the walking controller), plus a ``Perturbation``
+(omnijump.sim.perturbation): before each take-off the standing robot is displaced by a draw
+of world (x, y, yaw) offsets (a slip, or the error of a less precise tracker: the robot knows
+where it is, as a state estimator would tell it, but not where the plan wanted it), and for
+the whole run the ground's friction and each motor's strength are scaled. The robot stands
+before each take-off, so no initial velocity is drawn. A seed fixes every draw.
 """
 
 from __future__ import annotations
@@ -36,70 +37,14 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import mujoco_to_euler
-from omnijump.sim.jump_sim import JumpSimConfig, clipped_normal
+from omnijump.sim.jump_sim import JumpSimConfig
+from omnijump.sim.perturbation import Perturbation, draw_perturbation
 from omnijump.sim.scene import ContactParams, build_scene
 from omnijump.terrain.scene_file import Scene
 from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
 
 Pose = tuple[float, float, float]
 STAND_BEFORE_JUMP_S = 0.3  # the displaced robot settles on its feet before the take-off
-
-
-@dataclass(frozen=True)
-class ExecutionNoise:
-    """Perturbations of a run (standard deviations; Gaussian draws clipped at 3 sigma).
-
-    ``pos_m``, ``yaw_rad``: displacement of the standing robot before each take-off, each of
-    x and y, and its yaw. ``friction_frac``, ``motor_frac``: relative change of the ground's
-    friction coefficient and of each motor's torque, drawn once per run.
-    """
-
-    pos_m: float = 0.0
-    yaw_rad: float = 0.0
-    friction_frac: float = 0.0
-    motor_frac: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name, flag, limit in (
-            ("pos_m", "--noise-pos-m", 0.2),
-            ("yaw_rad", "--noise-yaw-rad", 0.5),
-            ("friction_frac", "--noise-friction-frac", 0.3),
-            ("motor_frac", "--noise-motor-frac", 0.3),
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and 0.0 <= v <= limit):
-                raise InvalidInputError(flag, v, f"a standard deviation in [0, {limit}]")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("--seed", self.seed, "a non-negative integer")
-
-    def draw(self, n_jumps: int) -> NoiseDraw:
-        rng = np.random.default_rng(self.seed)
-
-        def gauss(sigma: float, n: int) -> FloatArray:
-            return clipped_normal(rng, sigma, n)
-
-        offsets = [
-            (float(dx), float(dy), float(dyaw))
-            for dx, dy, dyaw in zip(
-                gauss(self.pos_m, n_jumps),
-                gauss(self.pos_m, n_jumps),
-                gauss(self.yaw_rad, n_jumps),
-                strict=True,
-            )
-        ]
-        return NoiseDraw(
-            tuple(offsets),
-            float(1.0 + gauss(self.friction_frac, 1)[0]),
-            tuple(float(1.0 + x) for x in gauss(self.motor_frac, 12)),
-        )
-
-
-@dataclass(frozen=True)
-class NoiseDraw:
-    takeoff_offsets: tuple[Pose, ...]  # (dx, dy, dyaw) world, one per jump
-    friction_scale: float = 1.0
-    motor_scale: tuple[float, ...] = (1.0,) * 12
 
 
 @dataclass(frozen=True)
@@ -322,7 +267,7 @@ class PlanExecutor:
     def execute(
         self,
         plan: Plan,
-        noise: ExecutionNoise | None = None,
+        perturbation: Perturbation | None = None,
         *,
         log: Callable[[str], None] | None = None,
     ) -> ExecutionResult:
@@ -330,8 +275,8 @@ class PlanExecutor:
         say = log if log is not None else (lambda _msg: None)
         started = time.perf_counter()
         times: dict[str, float] = {"optimise_planned_jumps": self.prepare(plan)}
-        noise = noise if noise is not None else ExecutionNoise()
-        draw = noise.draw(plan.jumps)
+        perturbation = perturbation if perturbation is not None else Perturbation()
+        draw = draw_perturbation(perturbation, plan.jumps, velocity=False)
         robot = self.robot
         model, data = self._world(draw.friction_scale)
         motor_scale = np.asarray(draw.motor_scale)
@@ -368,9 +313,7 @@ class PlanExecutor:
             else:
                 t0 = time.perf_counter()
                 t_sim = float(data.time)
-                report = self._jump(
-                    model, data, seg, k, draw.takeoff_offsets[k], motor_scale, trace
-                )
+                report = self._jump(model, data, seg, k, draw.takeoff_offset(k), motor_scale, trace)
                 jump_wall += time.perf_counter() - t0 - report.solve_time_s
                 windows.append((t_sim, float(data.time)))
                 reopt += report.solve_time_s

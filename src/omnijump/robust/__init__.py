@@ -8,10 +8,10 @@ Data flow, one value to the next::
     PhysicalSlice;  both --FeasibleActionSet--> J_FA --pia_search--> PiaResult
     JumpSelector.select(terrain, crossing, method) -> JumpSelection (params, gamma_sigma)
 
-Distances are in sigmas of process noise (`ProcessNoise`: 3 cm, 5 deg by default).
+Distances are in sigmas of process noise (`NoiseScale`: 3 cm, 5 deg by default).
 """
 
-from omnijump.robust.grid import FREE_PARAMS, Axis, Grid, ProcessNoise
+from omnijump.robust.grid import FREE_PARAMS, Axis, Grid, NoiseScale
 from omnijump.robust.physical import FeasibleField, PhysicalSlice, build_field, jfc_fingerprint
 from omnijump.robust.pia import (
     DEFAULT_TOLERANCE_SIGMA,
@@ -43,9 +43,9 @@ __all__ = [
     "Grid",
     "JumpSelection",
     "JumpSelector",
+    "NoiseScale",
     "PhysicalSlice",
     "PiaResult",
-    "ProcessNoise",
     "TerrainSet",
     "build_field",
     "build_terrain_set",

@@ -2,7 +2,7 @@
 
 The robust selection measures every distance in the jump-parameter space in **sigmas of
 process noise**: a take-off 3 cm off in d_i or 5 deg off in psi_i is one sigma (defaults of
-`ProcessNoise`, the tracking error the walking controller is expected to leave). A margin
+`NoiseScale`, the tracking error the walking controller is expected to leave). A margin
 gamma = 2 then reads "the jump still lies in the feasible set when the robot starts two
 sigmas away from where it was planned, in any combination of distance and yaw".
 
@@ -32,8 +32,12 @@ FREE_PARAMS: tuple[str, ...] = ("d_i_m", "psi_i_rad", "d_f_m", "psi_f_rad")
 
 
 @dataclass(frozen=True)
-class ProcessNoise:
-    """How far execution may stray from a planned jump: one sigma per kind of parameter."""
+class NoiseScale:
+    """The unit robust margins are measured in: one sigma per kind of jump parameter.
+
+    How far execution may stray from a planned jump (a metric, not something drawn: what a
+    simulation or a run draws is a `omnijump.sim.Perturbation`).
+    """
 
     sigma_d_m: float = 0.03
     sigma_yaw_rad: float = math.radians(5.0)
@@ -42,7 +46,7 @@ class ProcessNoise:
         for name in ("sigma_d_m", "sigma_yaw_rad"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise InvalidInputError(name, v, "a positive number")
+                raise InvalidInputError(f"noise.{name}", v, "a positive number")
 
     def sigma(self, param: str) -> float:
         """One sigma of ``param`` (any of the five jump parameters; h_obs is a distance)."""

@@ -47,7 +47,7 @@ from omnijump.learn.modelfile import open_model, save_model_file
 from omnijump.robust.grid import (
     Axis,
     Grid,
-    ProcessNoise,
+    NoiseScale,
     cell_box_max_and_centre,
     cell_max,
     max_pyramid,
@@ -168,7 +168,7 @@ class FeasibleField:
 
     axes: tuple[Axis, ...]  # PARAM_NAMES order
     sdf_q: NDArray[np.int8]  # (h, d_i, psi_i, d_f, psi_f), QUANTUM_SIGMA units
-    noise: ProcessNoise
+    noise: NoiseScale
     metadata: dict[str, Any]
     _pyramids: dict[int, list[NDArray[np.int8]]] = field(
         default_factory=dict, repr=False, compare=False
@@ -178,7 +178,7 @@ class FeasibleField:
     def jfc_sha256(self) -> str:
         return str(self.metadata["jfc_sha256"])
 
-    def check_for(self, jfc: JFC, noise: ProcessNoise) -> None:
+    def check_for(self, jfc: JFC, noise: NoiseScale) -> None:
         """Refuse to stand for a classifier or noise other than those it was built for."""
         if self.jfc_sha256 != jfc_fingerprint(jfc):
             raise ModelFileError(
@@ -248,7 +248,7 @@ class FeasibleField:
             raise ModelFileError(f"{mf.source}: quantum_sigma {mf.meta('quantum_sigma')}")
         noise_d = mf.meta("noise")
         try:
-            noise = ProcessNoise(float(noise_d["sigma_d_m"]), float(noise_d["sigma_yaw_rad"]))
+            noise = NoiseScale(float(noise_d["sigma_d_m"]), float(noise_d["sigma_yaw_rad"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{mf.source}: bad noise {noise_d!r}") from exc
         return cls(axes, sdf_q, noise, mf.metadata)
@@ -256,12 +256,12 @@ class FeasibleField:
 
 def build_field(
     jfc: JFC,
-    noise: ProcessNoise | None = None,
+    noise: NoiseScale | None = None,
     axes: tuple[Axis, ...] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> FeasibleField:
     """Sample the classifier on the grid and compute its signed distance slice by slice."""
-    noise = noise or ProcessNoise()
+    noise = noise or NoiseScale()
     axes = axes or default_axes(jfc)
     if [a.name for a in axes] != list(PARAM_NAMES):
         raise InvalidInputError("axes", [a.name for a in axes], f"axes named {PARAM_NAMES}")

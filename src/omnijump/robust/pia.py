@@ -39,7 +39,7 @@ from omnijump.geometry import FloatArray
 from omnijump.robust.grid import (
     Axis,
     Grid,
-    ProcessNoise,
+    NoiseScale,
     cell_box_max_and_centre,
     cell_max,
     max_pyramid,
@@ -72,7 +72,7 @@ class FeasibleActionSet:
     terrain: TerrainSet | None
     box_lo: FloatArray  # parameter ranges of the free parameters
     box_hi: FloatArray
-    noise: ProcessNoise
+    noise: NoiseScale
     _terrain_pyramids: list[tuple[Grid, int, list[NDArray[np.float64]]]] = field(
         default_factory=list, repr=False, compare=False
     )

@@ -23,7 +23,7 @@ import numpy as np
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
-from omnijump.robust.grid import Axis, ProcessNoise
+from omnijump.robust.grid import Axis, NoiseScale
 from omnijump.robust.physical import FeasibleField
 from omnijump.robust.pia import DEFAULT_TOLERANCE_SIGMA, FeasibleActionSet, PiaResult, pia_search
 from omnijump.robust.terrain_set import (
@@ -103,7 +103,7 @@ class JumpSelector:
     def __init__(
         self,
         feasible_field: FeasibleField | None = None,
-        noise: ProcessNoise | None = None,
+        noise: NoiseScale | None = None,
         margin_m: float = DEFAULT_MARGIN_M,
         landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
         tolerance_sigma: float = DEFAULT_TOLERANCE_SIGMA,

@@ -40,7 +40,7 @@ from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
-from omnijump.robust.grid import Axis, Grid, ProcessNoise, signed_distance
+from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
 from omnijump.terrain.sigmoid_fit import JumpFrame
 from omnijump.terrain.surfaces import Edge, Terrain
@@ -244,7 +244,7 @@ class TerrainSet:
     landing: Grid  # over (d_f, psi_f): dims (2, 3)
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
     margin_m: float
-    noise: ProcessNoise
+    noise: NoiseScale
     landing_slide_m: float
 
     @property
@@ -256,12 +256,12 @@ def build_terrain_set(
     terrain: Terrain,
     crossing: Crossing,
     axes: tuple[Axis, Axis, Axis, Axis],
-    noise: ProcessNoise | None = None,
+    noise: NoiseScale | None = None,
     margin_m: float = DEFAULT_MARGIN_M,
     landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
 ) -> TerrainSet:
     """J_T on ``axes`` (d_i, psi_i, d_f, psi_f), in the grids' parameter units."""
-    noise = noise or ProcessNoise()
+    noise = noise or NoiseScale()
     if not (math.isfinite(margin_m) and 0.0 <= margin_m <= 0.2):
         raise InvalidInputError("margin_m", margin_m, "a footprint margin in [0, 0.2] m")
     if not (math.isfinite(landing_slide_m) and 0.0 <= landing_slide_m <= 0.3):

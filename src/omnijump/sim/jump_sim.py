@@ -24,9 +24,10 @@ over the upper surface (past the edge by at least ``edge_margin_m``) at the land
 (``landing_height_tol_m`` around the landing posture's CoM height), the trunk is upright
 (roll and pitch below ``tilt_max_rad``), and the trunk never touched the terrain.
 
-Process noise (``ProcessNoise``) perturbs what the robot does not know: where it really stands
-(the plan runs from the pose the robot believes it has), its initial velocity, the ground's
-friction and each motor's strength. A seed fixes the draw, so a simulation is deterministic.
+A ``Perturbation`` (sim/perturbation.py) perturbs what the robot does not know: where it
+really stands (the plan runs from the pose the robot believes it has), its initial velocity,
+the ground's friction and each motor's strength. A seed fixes the draw, so a simulation is
+deterministic.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import euler_to_mujoco_rows
 from omnijump.robot.model import FOOT_SITE_NAMES
+from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
 from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
 
 
@@ -81,86 +83,6 @@ class JumpSimConfig:
     tilt_max_rad: float = 0.35
 
 
-def clipped_normal(rng: np.random.Generator, sigma: float, n: int = 1) -> FloatArray:
-    """``n`` Gaussian draws of standard deviation ``sigma`` clipped at 3 sigma: every noise
-    model of the library draws this way, so a 3-sigma bound holds for all of them."""
-    return np.asarray(sigma * np.clip(rng.standard_normal(n), -3.0, 3.0), dtype=np.float64)
-
-
-@dataclass(frozen=True)
-class ProcessNoise:
-    """Standard deviations of the perturbations of one simulated jump, and the seed.
-
-    ``pos_along_m`` / ``pos_across_m``: where the robot really stands, along and across the
-    jump line, against where it believes it stands (the plan is executed from the believed
-    pose); ``yaw_rad`` likewise for its heading. ``vel_mps``: each component of the initial
-    base velocity (the body swaying over planted feet). ``friction_frac``: relative change
-    of the ground's friction coefficient.
-    ``motor_strength_frac``: relative change of each motor's delivered torque. Draws are
-    Gaussian, clipped at 3 sigma, from ``numpy.random.default_rng(seed)``.
-    """
-
-    pos_along_m: float = 0.0
-    pos_across_m: float = 0.0
-    yaw_rad: float = 0.0
-    vel_mps: float = 0.0
-    friction_frac: float = 0.0
-    motor_strength_frac: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in (
-            "pos_along_m",
-            "pos_across_m",
-            "yaw_rad",
-            "vel_mps",
-            "friction_frac",
-            "motor_strength_frac",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise InvalidInputError(f"noise.{name}", value, "a finite standard deviation >= 0")
-        for name in ("friction_frac", "motor_strength_frac"):
-            if getattr(self, name) > 0.3:
-                raise InvalidInputError(
-                    f"noise.{name}", getattr(self, name), "a relative scale <= 0.3"
-                )
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise InvalidInputError("noise.seed", self.seed, "a non-negative integer")
-
-    @classmethod
-    def typical(cls, seed: int = 0) -> ProcessNoise:
-        """The scale the robustness studies use: 3 cm, 5 deg, 0.1 m/s, 10 % friction, 5 % motors."""
-        return cls(0.03, 0.03, math.radians(5.0), 0.1, 0.1, 0.05, seed)
-
-    def draw(self) -> NoiseDraw:
-        rng = np.random.default_rng(self.seed)
-
-        def gauss(sigma: float, n: int = 1) -> FloatArray:
-            return clipped_normal(rng, sigma, n)
-
-        return NoiseDraw(
-            pos_along_m=float(gauss(self.pos_along_m)[0]),
-            pos_across_m=float(gauss(self.pos_across_m)[0]),
-            yaw_rad=float(gauss(self.yaw_rad)[0]),
-            vel_mps=tuple(float(x) for x in gauss(self.vel_mps, 3)),
-            friction_scale=float(1.0 + gauss(self.friction_frac)[0]),
-            motor_scale=tuple(float(1.0 + x) for x in gauss(self.motor_strength_frac, 12)),
-        )
-
-
-@dataclass(frozen=True)
-class NoiseDraw:
-    """One draw of ``ProcessNoise``: the perturbations actually applied."""
-
-    pos_along_m: float = 0.0
-    pos_across_m: float = 0.0
-    yaw_rad: float = 0.0
-    vel_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
-    friction_scale: float = 1.0
-    motor_scale: tuple[float, ...] = (1.0,) * 12
-
-
 @dataclass
 class SimResult:
     """Outcome of one simulated jump, with the reason for any failure and the trace."""
@@ -175,7 +97,7 @@ class SimResult:
     trunk_touched_terrain: bool
     liftoff_com_vel_mps: FloatArray
     planned_liftoff_com_vel_mps: FloatArray
-    noise: NoiseDraw = field(default_factory=NoiseDraw)
+    perturbation: PerturbationDraw = field(default_factory=PerturbationDraw.none)
     wall_time_s: float = 0.0
     t_s: FloatArray = field(default_factory=lambda: np.zeros(0))
     qpos: FloatArray = field(default_factory=lambda: np.zeros((0, 19)))
@@ -190,7 +112,7 @@ class SimResult:
             "sim_peak_torque_nm": [float(x) for x in self.peak_torque_nm],
             "sim_liftoff_com_vel_mps": [float(x) for x in self.liftoff_com_vel_mps],
             "sim_planned_liftoff_com_vel_mps": [float(x) for x in self.planned_liftoff_com_vel_mps],
-            "sim_noise": asdict(self.noise),
+            "sim_noise": asdict(self.perturbation),
             "sim_wall_time_s": self.wall_time_s,
         }
 
@@ -308,19 +230,20 @@ def _interp_columns(
 
 
 def _perturbed(
-    qpos: FloatArray, qvel: FloatArray, pivot_xy: FloatArray, draw: NoiseDraw
+    qpos: FloatArray, qvel: FloatArray, pivot_xy: FloatArray, draw: PerturbationDraw
 ) -> tuple[FloatArray, FloatArray]:
     """Rows of (qpos, qvel) moved by the draw's rigid offset: yaw about the pivot, then shift.
 
     The shift is along (x) and across (y) the jump line of the canonical frame.
     """
-    c, s = math.cos(draw.yaw_rad), math.sin(draw.yaw_rad)
+    dx, dy, dyaw = draw.takeoff_offset(0)
+    c, s = math.cos(dyaw), math.sin(dyaw)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    turn = np.array([math.cos(0.5 * draw.yaw_rad), 0.0, 0.0, math.sin(0.5 * draw.yaw_rad)])
+    turn = np.array([math.cos(0.5 * dyaw), 0.0, 0.0, math.sin(0.5 * dyaw)])
     qpos, qvel = np.array(qpos, copy=True), np.array(qvel, copy=True)
     pivot = np.array([pivot_xy[0], pivot_xy[1], 0.0])
     qpos[:, :3] = (qpos[:, :3] - pivot) @ rot.T + pivot
-    qpos[:, :2] += [draw.pos_along_m, draw.pos_across_m]
+    qpos[:, :2] += [dx, dy]
     for row in qpos:
         mujoco.mju_mulQuat(row[3:7], turn, row[3:7].copy())
     qvel[:, :3] = qvel[:, :3] @ rot.T  # world-frame linear velocity; angular is body-frame
@@ -497,7 +420,7 @@ def simulate_jump(
     robot: Robot,
     traj: JumpTrajectory,
     *,
-    noise: ProcessNoise | None = None,
+    perturbation: Perturbation | None = None,
     contact: ContactParams | None = None,
     config: JumpSimConfig | None = None,
     trace_every: int = 10,
@@ -509,7 +432,9 @@ def simulate_jump(
         raise InvalidInputError("trajectory", traj.status, "a solved trajectory with knots")
     if not (isinstance(trace_every, int) and trace_every >= 1):
         raise InvalidInputError("trace_every", trace_every, "a positive integer")
-    draw = noise.draw() if noise is not None else NoiseDraw()
+    draw = PerturbationDraw.none()
+    if perturbation is not None:
+        draw = draw_perturbation(perturbation)
     nominal = contact if contact is not None else ContactParams()
     friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
     ground = ContactParams(friction, nominal.timeconst_s, nominal.dampratio)
@@ -524,12 +449,12 @@ def simulate_jump(
     data.qpos[:] = start_qpos[0]
     data.qvel[:] = start_qvel[0]
     mujoco.mj_forward(model, data)
-    if any(draw.vel_mps):
+    if any(draw.vel_mps[0]):
         # The body sways with the feet planted: the joints move so that the feet stay put.
         sites = [model.site(name).id for name in FOOT_SITE_NAMES]
         jac = np.zeros((12, model.nv))
         kick = np.zeros(model.nv)
-        kick[:3] = draw.vel_mps
+        kick[:3] = draw.vel_mps[0]
         _foot_jacobians(model, data, sites, jac)
         kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
         data.qvel[:] += kick
@@ -594,7 +519,7 @@ def simulate_jump(
         trunk_touched_terrain=trunk_hit,
         liftoff_com_vel_mps=liftoff_vel,
         planned_liftoff_com_vel_mps=planned_liftoff,
-        noise=draw,
+        perturbation=draw,
         wall_time_s=time.perf_counter() - started,
         t_s=np.array(trace_t),
         qpos=np.array(trace_q),
