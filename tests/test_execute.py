@@ -13,11 +13,12 @@ from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
-from omnijump.execute import ExecutionNoise, JumpFrame, PlanExecutor
-from omnijump.execute.executor import edge_frame
+from omnijump.execute import ExecutionNoise, PlanExecutor
+from omnijump.geometry import JumpFrame
 from omnijump.plan import JumpSegment, Plan, make_plan
 from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
+from omnijump.sim.frames import displace_states, states_from_world, states_to_world
 from omnijump.terrain import load_scene, rasterize_scene, segment
 
 SCENES = Path(__file__).parent.parent / "scenes"
@@ -39,35 +40,39 @@ def lateral_plan() -> Plan:
 
 
 def test_jump_frame_maps_states_both_ways() -> None:
-    frame = JumpFrame((1.2, -0.4, 0.2), 0.7)
+    frame = JumpFrame((1.2, -0.4), 0.7, 0.2, 0.4)
     rng = np.random.default_rng(0)
     qpos = rng.normal(size=(3, 19))
     qpos[:, 3:7] /= np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True)
     qvel = rng.normal(size=(3, 18))
-    world_q, world_v = frame.qpos_to_world(qpos, qvel)
+    world_q, world_v = states_to_world(frame, qpos, qvel)
     assert np.allclose(world_q[:, 7:], qpos[:, 7:]) and np.allclose(world_v[:, 3:], qvel[:, 3:])
     assert np.allclose(world_q[:, 2], qpos[:, 2] + 0.2)
+    assert np.allclose(world_q[:, :2], frame.to_world_xy(qpos[:, :2]))
     # Rotating a horizontal vector by the frame's yaw keeps its length and turns it by 0.7.
     assert np.allclose(np.linalg.norm(world_v[:, :2], axis=1), np.linalg.norm(qvel[:, :2], axis=1))
     for i in range(3):
-        back_q, back_v = frame.qpos_from_world(world_q[i], world_v[i])
+        back_q, back_v = states_from_world(frame, world_q[i], world_v[i])
         assert np.allclose(back_v, qvel[i])
         assert np.allclose(back_q[:3], qpos[i, :3])
         # The same orientation (a quaternion and its negative are one rotation).
         assert abs(abs(float(back_q[3:7] @ qpos[i, 3:7])) - 1.0) < 1e-9
+    # A displacement turns about the pivot: the pivot itself only shifts.
+    pivot = (float(qpos[0, 0]), float(qpos[0, 1]))
+    moved, _ = displace_states(qpos, qvel, pivot, (0.1, -0.2, 0.5))
+    assert np.allclose(moved[0, :2], np.add(pivot, (0.1, -0.2)))
 
 
 def test_jump_frame_puts_the_canonical_take_off_on_the_plans_take_off(lateral_plan: Plan) -> None:
     seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
-    point, n, yaw_n = edge_frame(seg)
-    takeoff = np.array(seg.takeoff[:2])
-    d_i = float((point - takeoff) @ n)
-    assert d_i == pytest.approx(seg.params.d_i_m, abs=1e-4)
-    crossing = takeoff + d_i * n
-    frame = JumpFrame((float(crossing[0]), float(crossing[1]), 0.0), yaw_n)
-    p = seg.params
-    assert np.allclose(frame.to_world_xy(np.array([-p.d_i_m, 0.0]))[0], takeoff, atol=1e-4)
-    assert np.allclose(frame.to_world_xy(np.array([p.d_f_m, 0.0]))[0], seg.landing[:2], atol=1e-3)
+    frame, p = seg.frame, seg.params
+    assert np.allclose(frame.to_world_xy(np.array([-p.d_i_m, 0.0]))[0], seg.takeoff[:2])
+    assert np.allclose(frame.to_world_xy(np.array([p.d_f_m, 0.0]))[0], seg.landing[:2])
+    # Slid through the take-off, the frame keeps its origin and gives back d_i and psi_i.
+    here = frame.through(seg.takeoff[0], seg.takeoff[1])
+    assert np.allclose(here.origin_world_m, frame.origin_world_m)
+    x_m, y_m, psi = here.from_world_pose(*seg.takeoff)
+    assert (x_m, y_m, psi) == pytest.approx((-p.d_i_m, 0.0, p.psi_i_rad), abs=1e-9)
 
 
 def test_noise_draws_are_seeded_clipped_and_checked() -> None:
@@ -108,9 +113,8 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
     assert report.realised.d_i_m == pytest.approx(seg.params.d_i_m, abs=0.01)
     # Landed on the platform (top 0.20 m), past the edge.
     assert report.landing.com_world_m[2] > 0.2 + 0.2 and report.realised.d_f_m > 0.05
-    _, n, _ = edge_frame(seg)
     # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin.
-    shift = 0.1 * n
+    shift = 0.1 * np.array(seg.frame.normal_world)
     near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
     assert not near.ok and near.landing is None
     assert "does not jump" in (near.failure_reason or "")

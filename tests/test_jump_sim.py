@@ -142,8 +142,8 @@ def test_an_executed_jump_runs_the_datasets_controller(
     frame lands where the dataset's simulation landed, to the last digit: one controller."""
     import mujoco
 
-    from omnijump.execute import JumpFrame
     from omnijump.execute.jump_control import run_jump
+    from omnijump.geometry import JumpFrame
     from omnijump.sim.scene import build_scene
 
     h = forward.params.h_obs_m
@@ -157,7 +157,7 @@ def test_an_executed_jump_runs_the_datasets_controller(
         model,
         data,
         forward,
-        JumpFrame((0.0, 0.0, 0.0), 0.0),
+        JumpFrame((0.0, 0.0), 0.0, 0.0, h),
         lambda x, y: h if x > 0 else 0.0,
     )
     assert landing.landed

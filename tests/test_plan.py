@@ -69,6 +69,14 @@ def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path)
     data["segments"][k]["params"]["d_f_m"] += 0.1  # the landing no longer matches
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
+    with pytest.raises(InputFileError, match=rf"segments\[{k}\]\.landing"):
+        Plan.load(bad)
+    data = json.loads(path.read_text())
+    for pose in ("takeoff", "landing"):  # the whole jump moved off its edge
+        data["segments"][k][pose][0] += 0.05
+        data["segments"][k][pose][1] += 0.05
+    bad.write_text(json.dumps(data))
+    assert "segment" in " ".join(Plan.load(bad).verify(t).problems)
     assert not Plan.load(bad).verify(t).ok
     data = json.loads(path.read_text())
     data["segments"][0]["waypoints"][-1][1] += 1.0  # walks off its surface
@@ -77,6 +85,29 @@ def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path)
     bad.write_text('{"omnijump_plan": 2}')
     with pytest.raises(InputFileError, match="omnijump_plan"):
         Plan.load(bad)
+
+
+def test_plan_file_without_surface_heights_loads_them_from_its_walks(
+    selector, tmp_path: Path
+) -> None:
+    """Plan files written before the jump frame carried its heights load with the same frame."""
+    t, r = plan_scene("lateral-jump", selector, seed=0)
+    assert r.plan is not None
+    data = r.plan.to_dict()
+    for s in data["segments"]:
+        s.pop("heights_m", None)
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(data))
+    back = Plan.load(old)
+    assert back.verify(t, selector).ok
+    before = [s for s in r.plan.segments if isinstance(s, JumpSegment)]
+    after = [s for s in back.segments if isinstance(s, JumpSegment)]
+    for a, b in zip(before, after, strict=True):
+        assert (b.frame.takeoff_height_m, b.frame.landing_height_m) == pytest.approx(
+            (a.frame.takeoff_height_m, a.frame.landing_height_m), abs=1e-5
+        )
+        assert b.frame.origin_world_m == pytest.approx(a.frame.origin_world_m, abs=1e-4)
+        assert b.takeoff == pytest.approx(a.takeoff, abs=1e-4)
 
 
 def test_plan_cli(tmp_path: Path) -> None:

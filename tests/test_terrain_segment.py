@@ -9,6 +9,7 @@ import pytest
 
 from omnijump.bench.terrain import bench_scene
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import JumpFrame
 from omnijump.jump.params import PARAM_RANGES
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.terrain import (
@@ -21,7 +22,7 @@ from omnijump.terrain import (
     segment,
 )
 from omnijump.terrain.evaluate import match_edges, match_surfaces, true_surfaces
-from omnijump.terrain.sigmoid_fit import JumpFrame, fit_edge_sigmoid, fit_sigmoid
+from omnijump.terrain.sigmoid_fit import fit_edge_sigmoid, fit_sigmoid
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 EXAMPLES = sorted(SCENES.glob("*.yaml"))
@@ -173,7 +174,7 @@ def test_sigmoid_fit_recovers_a_skewed_step() -> None:
     y = (np.arange(60) + 0.5) * res - 0.6
     X, Y = np.meshgrid(x, y)
     hm = HeightMap(np.where(X > 0.05 + 0.3 * Y, 0.32, 0.10), res, (-1.0, -0.6))
-    fit = fit_sigmoid(hm, JumpFrame((0.0, 0.0), 0.0, 0.10))
+    fit = fit_sigmoid(hm, JumpFrame((0.0, 0.0), 0.0, 0.10, 0.32))
     assert isinstance(fit.terrain, SigmoidTerrain) and fit.converged
     assert fit.terrain.a_m == pytest.approx(0.22, abs=0.01)
     assert fit.terrain.b_m == pytest.approx(0.05, abs=0.01)
@@ -193,7 +194,7 @@ def test_sigmoid_fit_on_edges_is_the_canonical_frame(segmented: dict) -> None:  
         f = fit.frame
         turned = fit_sigmoid(
             terrain.heightmap,
-            JumpFrame(f.origin_world_m, f.yaw_rad + 0.2, f.ground_height_m),
+            replace(f, yaw_rad=f.yaw_rad + 0.2),
             half_length_m=0.3,
             half_width_m=0.2,
         )

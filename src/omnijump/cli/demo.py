@@ -253,10 +253,10 @@ def _plan_course(
     and each jump's feasible-set slices, and try it with sagittal jumps only."""
     from omnijump.plan import JumpSegment, make_plan
     from omnijump.plan.plan import jump_edge_index
-    from omnijump.viz.plan_plot import plot_plan
     from omnijump.robust import JumpSelector, crossing_on_edge
     from omnijump.terrain import load_scene, rasterize_scene, segment
     from omnijump.viz.pia_plot import plot_selection
+    from omnijump.viz.plan_plot import plot_plan
 
     scene = load_scene(_course_path())
     assert scene.goal is not None
@@ -290,13 +290,8 @@ def _plan_course(
             )
             edge = jump_edge_index(terrain, seg)
             if edge is not None:
-                # The crossing lies d_i along the flight from the take-off.
-                f = p.d_i_m / (p.d_i_m + p.d_f_m)
-                mid = (
-                    seg.takeoff[0] + f * (seg.landing[0] - seg.takeoff[0]),
-                    seg.takeoff[1] + f * (seg.landing[1] - seg.takeoff[1]),
-                )
-                sel = selector.select(terrain, crossing_on_edge(terrain, edge, mid))
+                crossing = crossing_on_edge(terrain, edge, seg.frame.origin_world_m)
+                sel = selector.select(terrain, crossing)
                 name = f"course_jump_{k + 1}_slices"
                 images[name] = plot_selection(sel, terrain, out / f"{name}.png").name
         report |= {"jumps": plan.jumps, "verified": check.ok, "path_length_m": plan.path_length_m}

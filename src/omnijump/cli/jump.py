@@ -292,8 +292,8 @@ def run_select(args: argparse.Namespace) -> int:
     sel = selector.select(terrain, crossing, args.method, seed=args.seed)
     e = crossing.edge
     print(
-        f"edge {args.edge}: surface {e.from_surface} ({crossing.takeoff_height_m:+.3f} m) -> "
-        f"surface {e.to_surface} ({crossing.landing_height_m:+.3f} m), h_obs "
+        f"edge {args.edge}: surface {e.from_surface} ({crossing.frame.takeoff_height_m:+.3f} m) -> "
+        f"surface {e.to_surface} ({crossing.frame.landing_height_m:+.3f} m), h_obs "
         f"{crossing.h_obs_m:.3f} m, crossing at ({crossing.point_world_m[0]:.3f}, "
         f"{crossing.point_world_m[1]:.3f})"
     )

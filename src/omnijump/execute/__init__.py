@@ -6,12 +6,11 @@ from omnijump.execute.executor import (
     JumpReport,
     PlanExecutor,
 )
-from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
+from omnijump.execute.jump_control import Landing, run_jump
 
 __all__ = [
     "ExecutionNoise",
     "ExecutionResult",
-    "JumpFrame",
     "JumpReport",
     "Landing",
     "PlanExecutor",

@@ -22,20 +22,21 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError
-from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
-from omnijump.geometry import FloatArray, quat_to_rpy, wrap_angle_rad
+from omnijump.execute.jump_control import Landing, run_jump
+from omnijump.geometry import FloatArray, quat_to_rpy
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import mujoco_to_euler
+from omnijump.sim.frames import displace_states, states_from_world
 from omnijump.sim.jump_sim import JumpSimConfig, clipped_normal
 from omnijump.sim.scene import ContactParams, build_scene
 from omnijump.terrain.scene_file import Scene
@@ -173,14 +174,6 @@ class ExecutionResult:
         }
 
 
-def edge_frame(seg: JumpSegment) -> tuple[FloatArray, FloatArray, float]:
-    """`JumpSegment.edge_normal`, refusing a degenerate edge."""
-    normal = seg.edge_normal()
-    if normal is None:
-        raise InvalidInputError("edge", seg.edge, "two distinct points")
-    return normal
-
-
 def _yaw(data: mujoco.MjData) -> float:
     return float(quat_to_rpy(data.qpos[3:7])[2])
 
@@ -260,15 +253,14 @@ class PlanExecutor:
         if any(offset):
             _displace(model, data, robot, offset)
             _stand(robot, model, data, z_s, STAND_BEFORE_JUMP_S, trace, motor_scale)
-        com = data.subtree_com[robot.trunk_id][:2].copy()
-        yaw = _yaw(data)
-        point, n, yaw_n = edge_frame(seg)
-        d_i = float((point - com) @ n)
-        crossing = com + d_i * n
-        frame = JumpFrame((float(crossing[0]), float(crossing[1]), z_s), yaw_n)
-        psi_i = wrap_angle_rad(yaw - yaw_n)
-        params = JumpParams(planned.h_obs_m, d_i, psi_i, planned.d_f_m, planned.psi_f_rad)
-        qpos_c, qvel_c = frame.qpos_from_world(data.qpos.copy(), data.qvel.copy())
+        com_x, com_y = (float(v) for v in data.subtree_com[robot.trunk_id][:2])
+        # The plan's frame slid along the edge to the crossing of a jump from where the robot
+        # stands (the jumps are perpendicular to the edge), on the scene's true take-off height.
+        here = seg.frame.through(com_x, com_y)
+        frame = replace(here, takeoff_height_m=z_s, landing_height_m=z_s + planned.h_obs_m)
+        x_m, _, psi_i = frame.from_world_pose(com_x, com_y, _yaw(data))
+        params = replace(planned, d_i_m=-x_m, psi_i_rad=psi_i)
+        qpos_c, qvel_c = states_from_world(frame, data.qpos.copy(), data.qvel.copy())
         # The simulator's feet sink a millimetre into the ground; the optimisation's stand
         # on it.
         feet_z = data.site_xpos[list(robot.foot_site_ids), 2] - z_s - robot.foot_radius_m
@@ -297,7 +289,7 @@ class PlanExecutor:
             robot, model, data, traj, frame, self.scene.surface_height_m,
             config=self.sim_config, motor_scale=motor_scale, trace=trace,
         )  # fmt: skip
-        realised = JumpParams(planned.h_obs_m, d_i, psi_i, landing.d_f_m, landing.psi_f_rad)
+        realised = replace(params, d_f_m=landing.d_f_m, psi_f_rad=landing.psi_f_rad)
         reason = None if landing.landed else f"jump {index + 1}: {landing.failure_reason}"
         return JumpReport(
             index, planned, realised, offset, traj.status, solve_time, iters, warm, landing, reason
@@ -398,15 +390,9 @@ class PlanExecutor:
 
 
 def _displace(model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, offset: Pose) -> None:
-    """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y).
-
-    The motion p -> com + R (p - com) + d is the frame R p + (com - R com + d).
-    """
-    dx, dy, dyaw = offset
+    """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y)."""
     cx, cy = data.subtree_com[robot.trunk_id][:2]
-    c, s = math.cos(dyaw), math.sin(dyaw)
-    origin = (cx - (c * cx - s * cy) + dx, cy - (s * cx + c * cy) + dy, 0.0)
-    qpos, qvel = JumpFrame(origin, dyaw).qpos_to_world(data.qpos, data.qvel)
+    qpos, qvel = displace_states(data.qpos, data.qvel, (cx, cy), offset)
     data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
     mujoco.mj_forward(model, data)
 

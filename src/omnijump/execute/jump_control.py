@@ -15,65 +15,24 @@ walks on afterwards, every foot on the landing surface.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import mujoco
 import numpy as np
 
-from omnijump.geometry import FloatArray, rpy_from_matrix, wrap_angle_rad
+from omnijump.geometry import FloatArray, JumpFrame, rpy_from_matrix, wrap_angle_rad
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.model import FOOT_SITE_NAMES
+from omnijump.sim.frames import states_to_world
 from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture
 from omnijump.walk.tracker import Trace
 
 HeightAt = Callable[[float, float], float]
 
 FOOT_ON_SURFACE_TOL_M = 0.03
-
-
-@dataclass(frozen=True)
-class JumpFrame:
-    """Where the canonical jump frame lies in the world: its origin (the crossing point on
-    the edge, at the take-off surface's height) and the yaw of its x axis (the edge normal,
-    towards the landing surface)."""
-
-    origin_world_m: tuple[float, float, float]
-    yaw_rad: float
-
-    def to_world_xy(self, xy: FloatArray) -> FloatArray:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        p = np.atleast_2d(xy)
-        out = np.column_stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]])
-        return np.asarray(out + np.asarray(self.origin_world_m[:2]), dtype=np.float64)
-
-    def from_world_xy(self, xy: FloatArray) -> FloatArray:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        p = np.atleast_2d(xy) - np.asarray(self.origin_world_m[:2])
-        return np.column_stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]])
-
-    def qpos_to_world(self, qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Rows of MuJoCo (qpos, qvel) of the canonical frame moved into the world."""
-        qpos, qvel = np.array(qpos, dtype=float, ndmin=2), np.array(qvel, dtype=float, ndmin=2)
-        qpos[:, :2] = self.to_world_xy(qpos[:, :2])
-        qpos[:, 2] += self.origin_world_m[2]
-        turn = np.array([math.cos(0.5 * self.yaw_rad), 0.0, 0.0, math.sin(0.5 * self.yaw_rad)])
-        for row in qpos:
-            mujoco.mju_mulQuat(row[3:7], turn, row[3:7].copy())
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        vx, vy = qvel[:, 0].copy(), qvel[:, 1].copy()
-        qvel[:, 0], qvel[:, 1] = c * vx - s * vy, s * vx + c * vy  # angular: body frame
-        return qpos, qvel
-
-    def qpos_from_world(self, qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """One MuJoCo state of the world expressed in the canonical frame (the inverse)."""
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        ox, oy, oz = self.origin_world_m
-        back = JumpFrame((-(c * ox + s * oy), s * ox - c * oy, -oz), -self.yaw_rad)
-        q, v = back.qpos_to_world(qpos, qvel)
-        return q[0], v[0]
 
 
 @dataclass(frozen=True)
@@ -124,8 +83,8 @@ def run_jump(
         model,
         data,
         traj,
-        frame.qpos_to_world,
-        land_z_m=frame.origin_world_m[2] + traj.params.h_obs_m,
+        partial(states_to_world, frame),
+        land_z_m=frame.takeoff_height_m + traj.params.h_obs_m,
         config=cfg,
         motor_scale=np.ones(12) if motor_scale is None else np.asarray(motor_scale, dtype=float),
         on_step=record,
@@ -161,7 +120,7 @@ def _judge(
     peak: float,
 ) -> Landing:
     h = traj.params.h_obs_m
-    land_z = frame.origin_world_m[2] + h
+    land_z = frame.takeoff_height_m + h
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
     along = float(frame.from_world_xy(com[:2])[0, 0])

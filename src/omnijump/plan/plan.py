@@ -6,13 +6,15 @@
    {"type": "walk", "surface": 0, "height_m": 0.0, "waypoints": [[0.0, -0.03, 0.0], ...]},
    {"type": "jump", "from_surface": 0, "to_surface": 1, "edge": [[-0.5, 0.14], [3.5, 0.14]],
     "params": {"h_obs_m": 0.2, "d_i_m": 0.17, ...}, "takeoff": [x, y, yaw],
-    "landing": [x, y, yaw], "gamma_sigma": 2.1}],
+    "landing": [x, y, yaw], "heights_m": [0.0, 0.2], "gamma_sigma": 2.1}],
  "stats": {"planning_time_s": 0.02, "attempts": 1}}
 ```
 
 Poses are CoM (x, y, yaw) in the world frame. A walk moves from waypoint to waypoint with
-the yaw turning linearly (the shorter way) along each leg. `Plan.verify` recomputes what a
-plan promises from the terrain alone.
+the yaw turning linearly (the shorter way) along each leg. A jump carries its `JumpFrame`
+(the crossing, the edge normal, the two surface heights ``heights_m``); its take-off and
+landing follow from the frame and the parameters, and are written to the file for readers.
+`Plan.verify` recomputes what a plan promises from the terrain alone.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +32,7 @@ import numpy as np
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.files import atomic_write_text
-from omnijump.geometry import FloatArray, wrap_angle_rad
+from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
 from omnijump.terrain.surfaces import Terrain
@@ -39,8 +43,10 @@ GOAL_TOLERANCE_M = 0.05
 VERIFY_STEP_M = 0.02
 VERIFY_STEP_RAD = 0.05
 JUMP_POSE_TOLERANCE_M = 0.005
+JUMP_YAW_TOLERANCE_RAD = 1e-3
+HEIGHT_TOLERANCE_M = 0.01  # surfaces' heights as two segmentations of one scene may differ
 
-Pose = tuple[float, float, float]
+Pose = PoseTuple
 
 
 @dataclass(frozen=True)
@@ -65,13 +71,24 @@ class WalkSegment:
 
 @dataclass(frozen=True)
 class JumpSegment:
+    """A jump: the edge it crosses, its jump frame there (the crossing point, the edge
+    normal's yaw, both surface heights) and its parameters in that frame, from which the
+    take-off and landing poses follow."""
+
     from_surface: int
     to_surface: int
     edge: tuple[tuple[float, float], tuple[float, float]]
+    frame: JumpFrame
     params: JumpParams
-    takeoff: Pose
-    landing: Pose
     gamma_sigma: float
+
+    @property
+    def takeoff(self) -> Pose:
+        return self.frame.takeoff_pose(self.params.d_i_m, self.params.psi_i_rad)
+
+    @property
+    def landing(self) -> Pose:
+        return self.frame.landing_pose(self.params.d_f_m, self.params.psi_f_rad)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -82,19 +99,12 @@ class JumpSegment:
             "params": {k: round(v, 5) for k, v in self.params.as_dict().items()},
             "takeoff": [round(v, 5) for v in self.takeoff],
             "landing": [round(v, 5) for v in self.landing],
+            "heights_m": [
+                round(self.frame.takeoff_height_m, 5),
+                round(self.frame.landing_height_m, 5),
+            ],
             "gamma_sigma": round(self.gamma_sigma, 4),
         }
-
-    def edge_normal(self) -> tuple[FloatArray, FloatArray, float] | None:
-        """A point of the edge, its unit normal towards the landing side and that normal's
-        yaw (the jump frame's x axis); None for a degenerate edge."""
-        (x0, y0), (x1, y1) = self.edge
-        d = np.array([x1 - x0, y1 - y0])
-        length = float(np.linalg.norm(d))
-        if length < 1e-9:
-            return None
-        n = np.array([d[1], -d[0]]) / length
-        return np.array([x0, y0]), n, math.atan2(n[1], n[0])
 
 
 Segment = WalkSegment | JumpSegment
@@ -167,8 +177,8 @@ class Plan:
 
         Walks: every waypoint and every point along the legs (2 cm, 0.05 rad apart) keeps the
         standing footprint on the walk's surface (or surfaces within a walk step of it) and
-        clear of everything else. Jumps: the take-off and landing poses are where the
-        parameters put them across the edge, and, with a selector, the parameters lie in
+        clear of everything else. Jumps: the frame lies on the named edge, turned to its
+        normal, at the two surfaces' heights, and, with a selector, the parameters lie in
         J_FA. Start and goal: the first pose is the start, the last within 5 cm of the goal.
         ``cache`` keeps the clearance maps between calls on the same terrain. Without a
         ``selector`` the shipped classifier's is used for the J_FA check; ``check_jfa=False``
@@ -285,25 +295,17 @@ def _check_walk(
 
 def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> list[str]:
     out: list[str] = []
-    p = seg.params
-    normal = seg.edge_normal()
-    if normal is None:
+    p, frame = seg.params, seg.frame
+    if math.dist(*seg.edge) < 1e-9:
         return ["degenerate edge"]
-    start, n, yaw_n = normal
+    # The frame against the edge it names: turned to its normal (the right-hand normal of
+    # start -> end, the terrain's convention), its origin on it.
+    on_edge = JumpFrame.on_edge(*seg.edge, 0.0, frame.takeoff_height_m, frame.landing_height_m)
+    if abs(wrap_angle_rad(frame.yaw_rad - on_edge.yaw_rad)) > 1e-3:
+        out.append("the jump frame is not turned to the edge normal")
+    start = np.asarray(seg.edge[0], dtype=float)
     d = np.asarray(seg.edge[1], dtype=float) - start
-    # The crossing: where the take-off-to-landing line meets the edge.
-    to = np.array(seg.takeoff[:2])
-    la = np.array(seg.landing[:2])
-    c = to + p.d_i_m * n
-    want_to = (c[0] - p.d_i_m * n[0], c[1] - p.d_i_m * n[1], yaw_n + p.psi_i_rad)
-    want_la = (c[0] + p.d_f_m * n[0], c[1] + p.d_f_m * n[1], yaw_n + p.psi_f_rad)
-    if math.dist(want_la[:2], la) > JUMP_POSE_TOLERANCE_M:
-        out.append("landing pose does not match d_i, d_f across the edge normal")
-    if (
-        abs(wrap_angle_rad(want_to[2] - seg.takeoff[2])) > 1e-3
-        or abs(wrap_angle_rad(want_la[2] - seg.landing[2])) > 1e-3
-    ):
-        out.append("take-off or landing yaw does not match psi_i, psi_f")
+    c = np.asarray(frame.origin_world_m)
     t = float((c - start) @ d / float(d @ d))
     off = float(np.linalg.norm(start + t * d - c))
     if not (-1e-6 <= t <= 1 + 1e-6) or off > JUMP_POSE_TOLERANCE_M:
@@ -311,17 +313,21 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
     hs = [s.height_m for s in terrain.surfaces]
     if not (0 <= seg.from_surface < len(hs) and 0 <= seg.to_surface < len(hs)):
         return [*out, "jump names a surface that does not exist"]
-    if abs(hs[seg.to_surface] - hs[seg.from_surface] - p.h_obs_m) > 0.01:
+    h_from, h_to = hs[seg.from_surface], hs[seg.to_surface]
+    if abs(h_to - h_from - p.h_obs_m) > HEIGHT_TOLERANCE_M:
         out.append("h_obs does not match the two surfaces")
+    if (
+        abs(frame.takeoff_height_m - h_from) > HEIGHT_TOLERANCE_M
+        or abs(frame.landing_height_m - h_to) > HEIGHT_TOLERANCE_M
+    ):
+        out.append("the jump frame's heights are not the two surfaces' heights")
     if selector is not None and not out:
         from omnijump.robust.terrain_set import crossing_on_edge
 
         k = jump_edge_index(terrain, seg)
         if k is None:
             return [*out, "no edge of the terrain between these surfaces matches"]
-        fa = selector.feasible_set(
-            terrain, crossing_on_edge(terrain, k, (float(c[0]), float(c[1])))
-        )
+        fa = selector.feasible_set(terrain, crossing_on_edge(terrain, k, frame.origin_world_m))
         x = np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
         if fa is None or float(fa.value(x)[0]) < -1e-6:
             out.append("the jump's parameters are not in J_FA")
@@ -358,59 +364,128 @@ def plan_from_dict(data: Any, src: str = "<plan>") -> Plan:
         raise InputFileError(
             src, "omnijump_plan", data.get("omnijump_plan"), f"version {PLAN_FORMAT_VERSION}"
         )
-    segs: list[Segment] = []
     raw = data.get("segments")
     if not isinstance(raw, list):
         raise InputFileError(src, "segments", raw, "a list")
     for i, s in enumerate(raw):
-        f = f"segments[{i}]"
         if not isinstance(s, dict) or s.get("type") not in ("walk", "jump"):
             raise InputFileError(
-                src, f"{f}.type", s.get("type") if isinstance(s, dict) else s, "walk or jump"
+                src,
+                f"segments[{i}].type",
+                s.get("type") if isinstance(s, dict) else s,
+                "walk or jump",
             )
-        try:
-            if s["type"] == "walk":
-                wps = s["waypoints"]
-                if not isinstance(wps, list) or not wps:
-                    raise InputFileError(src, f"{f}.waypoints", wps, "a non-empty list of poses")
-                segs.append(
-                    WalkSegment(
-                        int(s["surface"]),
-                        float(s["height_m"]),
-                        tuple(_pose(w, f"{f}.waypoints[{j}]", src) for j, w in enumerate(wps)),
-                    )
-                )
-            else:
-                params = s["params"]
-                if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
-                    raise InputFileError(
-                        src, f"{f}.params", params, f"an object with {', '.join(PARAM_NAMES)}"
-                    )
-                edge = s["edge"]
-                if not isinstance(edge, list) or len(edge) != 2:
-                    raise InputFileError(src, f"{f}.edge", edge, "two points")
-                segs.append(
-                    JumpSegment(
-                        int(s["from_surface"]),
-                        int(s["to_surface"]),
-                        (
-                            _pose(edge[0], f"{f}.edge[0]", src, 2),
-                            _pose(edge[1], f"{f}.edge[1]", src, 2),
-                        ),
-                        JumpParams(**{k: float(params[k]) for k in PARAM_NAMES}),
-                        _pose(s["takeoff"], f"{f}.takeoff", src),
-                        _pose(s["landing"], f"{f}.landing", src),
-                        float(s["gamma_sigma"]),
-                    )
-                )
-        except KeyError as exc:
-            raise InputFileError(src, f"{f}.{exc.args[0]}", None, "a value") from None
-        except (TypeError, ValueError) as exc:
-            raise InputFileError(src, f, str(exc), "numbers where numbers belong") from None
+    # Walks first: a jump of an older file takes its surface heights from the walks beside it.
+    walks: dict[int, WalkSegment] = {}
+    for i, s in enumerate(raw):
+        if s["type"] == "walk":
+            with _reading(src, f"segments[{i}]"):
+                walks[i] = _walk_from_dict(s, f"segments[{i}]", src)
+    segs: list[Segment] = []
+    for i, s in enumerate(raw):
+        if i in walks:
+            segs.append(walks[i])
+            continue
+        with _reading(src, f"segments[{i}]"):
+            segs.append(
+                _jump_from_dict(s, f"segments[{i}]", src, walks.get(i - 1), walks.get(i + 1))
+            )
     return Plan(
         scene=str(data.get("scene", "")),
         start=_pose(data.get("start"), "start", src),
         goal=_pose(data.get("goal"), "goal", src, 2),
         segments=tuple(segs),
         stats=dict(data.get("stats") or {}),
+    )
+
+
+@contextmanager
+def _reading(src: str, f: str) -> Iterator[None]:
+    """A missing key or a wrong type in segment ``f`` as the file's error."""
+    try:
+        yield
+    except InputFileError:
+        raise
+    except KeyError as exc:
+        raise InputFileError(src, f"{f}.{exc.args[0]}", None, "a value") from None
+    except (TypeError, ValueError) as exc:
+        raise InputFileError(src, f, str(exc), "numbers where numbers belong") from None
+
+
+def _walk_from_dict(s: dict[str, Any], f: str, src: str) -> WalkSegment:
+    wps = s["waypoints"]
+    if not isinstance(wps, list) or not wps:
+        raise InputFileError(src, f"{f}.waypoints", wps, "a non-empty list of poses")
+    return WalkSegment(
+        int(s["surface"]),
+        float(s["height_m"]),
+        tuple(_pose(w, f"{f}.waypoints[{j}]", src) for j, w in enumerate(wps)),
+    )
+
+
+def _jump_from_dict(
+    s: dict[str, Any], f: str, src: str, before: WalkSegment | None, after: WalkSegment | None
+) -> JumpSegment:
+    """A jump segment; its frame crosses the edge d_i along the normal from the stored
+    take-off, and the stored poses must be where the parameters put them."""
+    params = s["params"]
+    if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
+        raise InputFileError(src, f"{f}.params", params, f"an object with {', '.join(PARAM_NAMES)}")
+    edge = s["edge"]
+    if not isinstance(edge, list) or len(edge) != 2:
+        raise InputFileError(src, f"{f}.edge", edge, "two points")
+    ends = (_pose(edge[0], f"{f}.edge[0]", src, 2), _pose(edge[1], f"{f}.edge[1]", src, 2))
+    if math.dist(*ends) < 1e-9:
+        raise InputFileError(src, f"{f}.edge", edge, "two distinct points")
+    jump = JumpParams(**{k: float(params[k]) for k in PARAM_NAMES})
+    stored = {k: _pose(s[k], f"{f}.{k}", src) for k in ("takeoff", "landing")}
+    heights = _jump_heights(s, f, src, jump.h_obs_m, before, after)
+    on_edge = JumpFrame.on_edge(*ends, 0.0, *heights)
+    nx, ny = on_edge.normal_world
+    x0, y0, _ = stored["takeoff"]
+    frame = replace(on_edge, origin_world_m=(x0 + jump.d_i_m * nx, y0 + jump.d_i_m * ny))
+    seg = JumpSegment(
+        int(s["from_surface"]), int(s["to_surface"]), ends, frame, jump, float(s["gamma_sigma"])
+    )
+    for k, want in (("takeoff", seg.takeoff), ("landing", seg.landing)):
+        got = stored[k]
+        if (
+            math.dist(got[:2], want[:2]) > JUMP_POSE_TOLERANCE_M
+            or abs(wrap_angle_rad(got[2] - want[2])) > JUMP_YAW_TOLERANCE_RAD
+        ):
+            raise InputFileError(
+                src,
+                f"{f}.{k}",
+                list(got),
+                f"the pose the parameters put across the edge normal, "
+                f"[{want[0]:.5f}, {want[1]:.5f}, {want[2]:.5f}]",
+            )
+    return seg
+
+
+def _jump_heights(
+    s: dict[str, Any],
+    f: str,
+    src: str,
+    h_obs_m: float,
+    before: WalkSegment | None,
+    after: WalkSegment | None,
+) -> tuple[float, float]:
+    """The take-off and landing surface heights of a jump: stored, or (files written before
+    they were) those of the walks beside it, the other one h_obs away where one is missing."""
+    if "heights_m" in s:
+        h0, h1 = _pose(s["heights_m"], f"{f}.heights_m", src, 2)
+        if abs(h1 - h0 - h_obs_m) > HEIGHT_TOLERANCE_M:
+            raise InputFileError(
+                src, f"{f}.heights_m", [h0, h1], f"heights h_obs = {h_obs_m} apart"
+            )
+        return h0, h1
+    h_before = before.height_m if before is not None else math.nan
+    h_after = after.height_m if after is not None else math.nan
+    if math.isfinite(h_before):
+        return h_before, h_after if math.isfinite(h_after) else h_before + h_obs_m
+    if math.isfinite(h_after):
+        return h_after - h_obs_m, h_after
+    raise InputFileError(
+        src, f"{f}.heights_m", None, "the two surface heights (no walk beside the jump has them)"
     )

@@ -211,26 +211,21 @@ def make_plan(
                 failed = True
                 break
             params, gamma = chosen
-            x = np.array([[params.d_i_m, params.psi_i_rad, params.d_f_m, params.psi_f_rad]])
-            to, la = crossing.poses_world(x)
-            takeoff: Pose = (float(to[0, 0]), float(to[0, 1]), float(to[0, 2]))
-            landing: Pose = (float(la[0, 0]), float(la[0, 1]), float(la[0, 2]))
+            e = crossing.edge
+            assert e.to_surface is not None  # crossings are between surfaces
+            jump = JumpSegment(
+                e.from_surface,
+                e.to_surface,
+                (e.start_world_m, e.end_world_m),
+                crossing.frame,
+                params,
+                gamma,
+            )
+            takeoff, landing = jump.takeoff, jump.landing
             if math.dist(walk_xy[-1], takeoff[:2]) > 1e-9:
                 walk_xy.append(takeoff[:2])
             segments.append(_walk(index, walk_xy, first_yaw, takeoff[2], terrain, verify_cache))
-            e = crossing.edge
-            assert e.to_surface is not None  # crossings are between surfaces
-            segments.append(
-                JumpSegment(
-                    e.from_surface,
-                    e.to_surface,
-                    (e.start_world_m, e.end_world_m),
-                    params,
-                    takeoff,
-                    landing,
-                    gamma,
-                )
-            )
+            segments.append(jump)
             walk_xy = [landing[:2]]
             first_yaw = landing[2]
         if failed:

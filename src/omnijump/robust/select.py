@@ -68,11 +68,8 @@ class JumpSelection:
         """(x, y, yaw) of the CoM at take-off and at landing, world frame."""
         if self.params is None:
             return None
-        p = self.params
-        takeoff, landing = self.crossing.poses_world(
-            np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
-        )
-        return tuple(float(v) for v in takeoff[0]), tuple(float(v) for v in landing[0])  # type: ignore[return-value]
+        p, frame = self.params, self.crossing.frame
+        return frame.takeoff_pose(p.d_i_m, p.psi_i_rad), frame.landing_pose(p.d_f_m, p.psi_f_rad)
 
     def to_dict(self) -> dict[str, Any]:
         poses = self.poses_world()

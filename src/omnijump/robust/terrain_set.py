@@ -39,10 +39,9 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
-from omnijump.geometry import FloatArray
+from omnijump.geometry import FloatArray, JumpFrame
 from omnijump.robust.grid import Axis, Grid, ProcessNoise, signed_distance
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
-from omnijump.terrain.sigmoid_fit import JumpFrame
 from omnijump.terrain.surfaces import Edge, Terrain
 
 DEFAULT_MARGIN_M = 0.02
@@ -53,32 +52,21 @@ CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point m
 
 @dataclass(frozen=True)
 class Crossing:
-    """Where a jump crosses an edge: the edge, the point, its frame and the two heights."""
+    """Where a jump crosses an edge: the edge, the fraction along it and the jump frame there
+    (which holds the crossing point and both surface heights)."""
 
     edge_index: int
     edge: Edge
     at: float  # fraction along the edge, 0 at its start
     frame: JumpFrame
-    takeoff_height_m: float
-    landing_height_m: float
 
     @property
     def h_obs_m(self) -> float:
-        return self.landing_height_m - self.takeoff_height_m
+        return self.frame.h_obs_m
 
     @property
     def point_world_m(self) -> tuple[float, float]:
         return self.frame.origin_world_m
-
-    def poses_world(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Take-off and landing CoM poses (n, 3: x, y, yaw) of parameter rows (n, 4)."""
-        x = np.atleast_2d(x)
-        cx, cy = self.frame.origin_world_m
-        c, s = math.cos(self.frame.yaw_rad), math.sin(self.frame.yaw_rad)
-        d_i, psi_i, d_f, psi_f = x.T
-        takeoff = np.column_stack([cx - d_i * c, cy - d_i * s, self.frame.yaw_rad + psi_i])
-        landing = np.column_stack([cx + d_f * c, cy + d_f * s, self.frame.yaw_rad + psi_f])
-        return takeoff, landing
 
 
 def crossing_on_edge(
@@ -111,9 +99,7 @@ def crossing_on_edge(
                 f"({_fmt(edge.start_world_m)} to {_fmt(edge.end_world_m)}); it is {off:.2f} m off",
             )
         at = t
-    h0 = terrain.surface(edge.from_surface).height_m
-    h1 = terrain.surface(edge.to_surface).height_m
-    return Crossing(edge_index, edge, at, JumpFrame.from_edge(edge, h0, at), h0, h1)
+    return Crossing(edge_index, edge, at, terrain.jump_frame(edge, at))
 
 
 def _fmt(p: tuple[float, float]) -> str:
@@ -289,7 +275,7 @@ def build_terrain_set(
         "takeoff": labels == edge.from_surface,
         "landing": labels == edge.to_surface,
         # Over the edge the body is above the landing surface: anything taller is in the way.
-        "sweep": heights <= crossing.landing_height_m + STEP_TOLERANCE_M,
+        "sweep": heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M,
     }
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
     pts = {
@@ -297,7 +283,7 @@ def build_terrain_set(
         for k, m in masks.items()
     }
     fr = crossing.frame
-    c, s = math.cos(fr.yaw_rad), math.sin(fr.yaw_rad)
+    c, s = fr.normal_world
     ox, oy = fr.origin_world_m
 
     def side(d_points: FloatArray, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:

@@ -23,41 +23,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import JumpFrame
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.terrain.heightmap import HeightMap
 from omnijump.terrain.surfaces import Edge, Terrain
 
 DEFAULT_GAMMA_PER_M = 80.0  # = SigmoidTerrain's default: the optimiser's own steepness
-
-
-@dataclass(frozen=True)
-class JumpFrame:
-    """Origin (world x, y) on the edge, heading of +x (world yaw), z of the take-off surface."""
-
-    origin_world_m: tuple[float, float]
-    yaw_rad: float
-    ground_height_m: float
-
-    def to_frame(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        dx, dy = x_m - self.origin_world_m[0], y_m - self.origin_world_m[1]
-        return c * dx + s * dy, -s * dx + c * dy
-
-    def to_world(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        return self.origin_world_m[0] + c * x_m - s * y_m, self.origin_world_m[
-            1
-        ] + s * x_m + c * y_m
-
-    @classmethod
-    def from_edge(cls, edge: Edge, takeoff_height_m: float, at: float = 0.5) -> JumpFrame:
-        """The frame of a crossing at fraction ``at`` along the edge (0 start, 1 end)."""
-        if not (math.isfinite(at) and 0.0 <= at <= 1.0):
-            raise InvalidInputError("at", at, "a fraction of the edge in [0, 1]")
-        (x0, y0), (x1, y1) = edge.start_world_m, edge.end_world_m
-        origin = (x0 + at * (x1 - x0), y0 + at * (y1 - y0))
-        yaw = math.atan2(edge.normal_world[1], edge.normal_world[0])
-        return cls(origin, yaw, takeoff_height_m)
 
 
 @dataclass(frozen=True)
@@ -75,8 +46,8 @@ class SigmoidFit:
         """Two world points on the fitted edge line x = b + d y (at y = -w and +w)."""
         y = np.array([-half_width_m, half_width_m])
         x = self.terrain.b_m + self.terrain.d * y
-        wx, wy = self.frame.to_world(x, y)
-        return ((float(wx[0]), float(wy[0])), (float(wx[1]), float(wy[1])))
+        (x0, y0), (x1, y1) = self.frame.to_world_xy(np.column_stack([x, y]))
+        return ((float(x0), float(y0)), (float(x1), float(y1)))
 
     def to_dict(self) -> dict[str, object]:
         t = self.terrain
@@ -89,7 +60,7 @@ class SigmoidFit:
             "frame": {
                 "origin_m": [round(v, 5) for v in self.frame.origin_world_m],
                 "yaw_rad": round(self.frame.yaw_rad, 6),
-                "ground_height_m": round(self.frame.ground_height_m, 5),
+                "ground_height_m": round(self.frame.takeoff_height_m, 5),
             },
         }
 
@@ -116,8 +87,8 @@ def fit_sigmoid(
     jx = np.flatnonzero(np.abs(xs - ox) <= r)
     iy = np.flatnonzero(np.abs(ys - oy) <= r)
     X, Y = np.meshgrid(xs[jx], ys[iy])
-    Z = heightmap.heights_m[np.ix_(iy, jx)] - frame.ground_height_m
-    u, v = frame.to_frame(X, Y)
+    Z = heightmap.heights_m[np.ix_(iy, jx)] - frame.takeoff_height_m
+    u, v = frame.from_world_xy(np.column_stack([X.ravel(), Y.ravel()])).T.reshape(2, *X.shape)
     win = (np.abs(u) <= half_length_m) & (np.abs(v) <= half_width_m)
     u, v, z = u[win], v[win], Z[win]
     if u.size < 10:
@@ -167,11 +138,10 @@ def fit_edge_sigmoid(
     The window along the edge is clipped to the edge: a jump's sigmoid models one straight
     edge, and the map past the edge's ends holds other edges.
     """
-    takeoff = terrain.surface(edge.from_surface)
     along = min(
         half_width_m, max(min(at, 1.0 - at) * edge.length_m, terrain.heightmap.resolution_m)
     )
-    frame = JumpFrame.from_edge(edge, takeoff.height_m, at)
+    frame = terrain.jump_frame(edge, at)
     return fit_sigmoid(
         terrain.heightmap,
         frame,

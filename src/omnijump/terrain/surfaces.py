@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon
 
+from omnijump.geometry import JumpFrame
 from omnijump.terrain.heightmap import HeightMap
 
 
@@ -152,6 +153,24 @@ class Terrain:
             return None
         sid = int(self.labels[int(i), int(j)])
         return self.surfaces[sid] if sid >= 0 else None
+
+    def jump_frame(self, edge: Edge, at: float = 0.5) -> JumpFrame:
+        """The jump frame of a crossing of ``edge`` at fraction ``at`` (0 its start, 1 its
+        end), across its normal; a wall's landing height is the take-off height plus the
+        edge's height difference."""
+        takeoff_m = self.surface(edge.from_surface).height_m
+        if edge.to_surface is None:
+            landing_m = takeoff_m + edge.height_diff_m
+        else:
+            landing_m = self.surface(edge.to_surface).height_m
+        return JumpFrame.on_edge(
+            edge.start_world_m,
+            edge.end_world_m,
+            at,
+            takeoff_m,
+            landing_m,
+            normal_world=edge.normal_world,
+        )
 
     def edges_from(self, surface_id: int) -> list[Edge]:
         return [e for e in self.edges if e.from_surface == surface_id]
