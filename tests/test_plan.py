@@ -62,7 +62,15 @@ def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path)
     assert r.plan is not None
     path = r.plan.save(tmp_path / "plan.json")
     back = Plan.load(path)
-    assert back.to_dict() == json.loads(path.read_text())
+    saved = json.loads(path.read_text())
+    # A jump's poses are derived again from the rounded frame and parameters: equal to the
+    # file's to its rounding; everything else is read back as written.
+    again = back.to_dict()
+    for a, b in zip(again.pop("segments"), saved.pop("segments"), strict=True):
+        for pose in ("takeoff", "landing") if a["type"] == "jump" else ():
+            assert a.pop(pose) == pytest.approx(b.pop(pose), abs=5e-5)
+        assert a == b
+    assert again == saved
     assert back.verify(t, selector).ok
     data = json.loads(path.read_text())
     k = next(i for i, s in enumerate(data["segments"]) if s["type"] == "jump")

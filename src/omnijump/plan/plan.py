@@ -44,6 +44,10 @@ VERIFY_STEP_M = 0.02
 VERIFY_STEP_RAD = 0.05
 JUMP_POSE_TOLERANCE_M = 0.005
 JUMP_YAW_TOLERANCE_RAD = 1e-3
+# Where a jump meets the walks beside it. A read plan's jump poses are derived again from the
+# file's rounded frame and parameters and meet its walks only to a few 1e-5 m; a looser
+# tolerance (1e-4) changes which refined paths make_plan accepts, so it stays exact for now.
+JUMP_END_TOLERANCE_M = POSE_TOLERANCE_M
 HEIGHT_TOLERANCE_M = 0.01  # surfaces' heights as two segmentations of one scene may differ
 
 Pose = PoseTuple
@@ -198,17 +202,16 @@ class Plan:
         pose: Pose | None = None
         for i, seg in enumerate(self.segments):
             if isinstance(seg, WalkSegment):
-                if (
-                    pose is not None
-                    and math.dist(pose[:2], seg.waypoints[0][:2]) > POSE_TOLERANCE_M
-                ):
+                after_jump = i > 0 and isinstance(self.segments[i - 1], JumpSegment)
+                tol = JUMP_END_TOLERANCE_M if after_jump else POSE_TOLERANCE_M
+                if pose is not None and math.dist(pose[:2], seg.waypoints[0][:2]) > tol:
                     problems.append(f"segment {i}: walk does not start where the last ended")
                 problems += [
                     f"segment {i}: {p}" for p in _check_walk(terrain, seg, samples, cover, cache)
                 ]
                 pose = seg.waypoints[-1]
             else:
-                if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > POSE_TOLERANCE_M:
+                if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > JUMP_END_TOLERANCE_M:
                     problems.append(f"segment {i}: jump does not take off where the walk ended")
                 problems += [f"segment {i}: {p}" for p in _check_jump(terrain, seg, selector)]
                 pose = seg.landing
