@@ -5,11 +5,10 @@ from omnijump.execute.executor import (
     JumpReport,
     PlanExecutor,
 )
-from omnijump.execute.jump_control import JumpFrame, Landing, run_jump
+from omnijump.execute.jump_control import Landing, run_jump
 
 __all__ = [
     "ExecutionResult",
-    "JumpFrame",
     "JumpReport",
     "Landing",
     "PlanExecutor",
