@@ -176,7 +176,9 @@ def test_cli_refuses_a_mismatched_manifest(tmp_path: Path) -> None:
     out = tmp_path / "ds"
     prepare(out, 3, 0, CORE_REGION)
     base = ("dataset", "generate", "--samples", "3", "--out", str(out))
-    assert_user_error(run_cli(*base, "--seed", "1", "--region", "core"), "seed=0", "--out")
+    assert_user_error(
+        run_cli(*base, "--seed", "1", "--region", "core"), "seed=0", "another directory"
+    )
     assert_user_error(run_cli(*base, "--region", "full"), "param_ranges")
 
 

@@ -15,10 +15,9 @@ from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
 from omnijump.execute import ExecutionNoise, JumpFrame, PlanExecutor
 from omnijump.execute.executor import edge_frame
-from omnijump.plan import JumpSegment, Plan, make_plan
+from omnijump.plan import JumpSegment, Plan, PlanOptions, plan_scene
 from omnijump.robot import Robot
-from omnijump.robust import JumpSelector
-from omnijump.terrain import load_scene, rasterize_scene, segment
+from omnijump.terrain import load_scene
 
 SCENES = Path(__file__).parent.parent / "scenes"
 
@@ -27,13 +26,8 @@ SCENES = Path(__file__).parent.parent / "scenes"
 def lateral_plan() -> Plan:
     scene = load_scene(SCENES / "lateral-jump.yaml")
     assert scene.goal is not None
-    result = make_plan(
-        segment(rasterize_scene(scene)),
-        (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
-        (scene.goal.x_m, scene.goal.y_m),
-        JumpSelector(),
-        scene_name=scene.name,
-    )
+    # The goal's point without its yaw, as this plan has always been made.
+    result = plan_scene(scene, PlanOptions(goal_xy=(scene.goal.x_m, scene.goal.y_m)))
     assert result.plan is not None and result.plan.jumps == 1
     return result.plan
 
@@ -80,9 +74,9 @@ def test_noise_draws_are_seeded_clipped_and_checked() -> None:
     assert np.all(np.abs(offsets[:, 2]) <= 3 * 0.087 + 1e-12)
     assert offsets[:, 0].std() == pytest.approx(0.03, rel=0.4)
     assert ExecutionNoise().draw(2).takeoff_offsets == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(InvalidInputError, match="--noise-pos-m"):
+    with pytest.raises(InvalidInputError, match=r"noise\.pos_m"):
         ExecutionNoise(-0.01)
-    with pytest.raises(InvalidInputError, match="--noise-yaw-rad"):
+    with pytest.raises(InvalidInputError, match=r"noise\.yaw_rad"):
         ExecutionNoise(0.0, math.nan)
 
 

@@ -234,5 +234,5 @@ def test_tracking_plot_and_animations(
     mp4 = render_video(*args, tmp_path / "jump.mp4", boxes=boxes, fps=10, width=96, height=64)
     frames = imageio.mimread(mp4)
     assert len(frames) == pytest.approx(10 * forward_sim.t_s[-1], abs=2)
-    with pytest.raises(InvalidInputError, match="--video"):
+    with pytest.raises(InvalidInputError, match="video"):
         render_video(*args, tmp_path / "jump.avi")

@@ -9,11 +9,18 @@ from pathlib import Path
 import pytest
 from tests.test_cli import assert_user_error, run_cli
 
-from omnijump.errors import InputFileError
+from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.plan import (
+    PlanOptions,
+    PlanSettings,
+    SelectionMethod,
+    plan_scene,
+    selection_method,
+    terrain_of,
+)
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
-from omnijump.plan.refine import make_plan
 from omnijump.robust import JumpSelector
-from omnijump.terrain import load_scene, rasterize_scene, segment
+from omnijump.terrain import load_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -23,20 +30,15 @@ def selector() -> JumpSelector:
     return JumpSelector()
 
 
-def plan_scene(name: str, selector: JumpSelector, **kw):
+def plan_named(name: str, selector: JumpSelector, **settings):
     sc = load_scene(SCENES / f"{name}.yaml")
-    assert sc.goal is not None
-    t = segment(rasterize_scene(sc))
-    kw.setdefault("goal_yaw", sc.goal.yaw_rad)  # as `omnijump plan` does with a scene's goal
-    r = make_plan(
-        t, (sc.start.x_m, sc.start.y_m, sc.start.yaw_rad), (sc.goal.x_m, sc.goal.y_m), selector,
-        scene_name=name, **kw,
-    )  # fmt: skip
-    return t, r
+    t = terrain_of(sc)
+    options = PlanOptions(PlanSettings(**settings))  # the scene's start, goal and goal yaw
+    return t, plan_scene(sc, options, terrain=t, selector=selector, scene_name=name)
 
 
 def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector) -> None:
-    t, r = plan_scene("lateral-jump", selector, seed=0)
+    t, r = plan_named("lateral-jump", selector, seed=0)
     assert r.found and r.plan is not None
     plan = r.plan
     assert plan.jumps == 1
@@ -53,12 +55,12 @@ def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector)
 
 def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:
     for name in ("lateral-jump", "rotational-jump"):
-        _, r = plan_scene(name, selector, jumps="sagittal", time_limit_s=1.0)
+        _, r = plan_named(name, selector, method=SelectionMethod.SAGITTAL, time_limit_s=1.0)
         assert not r.found and "J_FA" in r.reason
 
 
 def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path) -> None:
-    t, r = plan_scene("rotational-jump", selector, seed=1)
+    t, r = plan_named("rotational-jump", selector, seed=1)
     assert r.plan is not None
     path = r.plan.save(tmp_path / "plan.json")
     back = Plan.load(path)
@@ -121,3 +123,17 @@ def test_bench_planner_json() -> None:
     assert last["scenes"] == 2
     assert last["verified"] == last["found"]
     assert_user_error(run_cli("bench", "planner", "--scenes", "0"), "--scenes")
+
+
+def test_jump_directions_and_selection_fold_into_one_method() -> None:
+    assert selection_method("omni", "random-feasible") is SelectionMethod.RANDOM_FEASIBLE
+    assert selection_method("sagittal", "pia") is SelectionMethod.SAGITTAL
+    assert PlanSettings(method="frontal").method is SelectionMethod.FRONTAL  # type: ignore[arg-type]
+    for bad in (
+        lambda: selection_method("diagonal"),
+        lambda: PlanSettings(method="best"),  # type: ignore[arg-type]
+        lambda: PlanSettings(time_limit_s=0.0),
+        lambda: PlanOptions().task(None),  # a terrain without a start of its own
+    ):
+        with pytest.raises(InvalidInputError):
+            bad()

@@ -247,7 +247,7 @@ def _mjcf(mjcf_path: str | Path | None) -> Path:
 
     path = default_mjcf_path() if mjcf_path is None else Path(mjcf_path).expanduser().resolve()
     if not path.is_file():
-        raise InvalidInputError("--mjcf", str(path), "an existing MJCF file")
+        raise InvalidInputError("mjcf", str(path), "an existing MJCF file")
     return path
 
 
@@ -278,12 +278,12 @@ def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None
         if old.get(key) != new[key]:
             raise DatasetError(
                 f"{out} holds a dataset with {key}={old.get(key)!r}, this run asks for "
-                f"{new[key]!r}; use another --out directory or the same settings"
+                f"{new[key]!r}; use another directory or the same settings"
             )
     if int(old["samples"]) > int(new["samples"]):
         raise DatasetError(
-            f"{out} holds a dataset of {old['samples']} samples; --samples {new['samples']} "
-            "would shrink it (a larger --samples extends it)"
+            f"{out} holds a dataset of {old['samples']} samples; asking for {new['samples']} "
+            "would shrink it (asking for more extends it)"
         )
 
 
@@ -370,11 +370,11 @@ def prepare(
     mjcf_path: str | Path | None = None,
 ) -> dict[str, Any]:
     """Create or check ``out`` and its manifest; return the manifest (written atomically)."""
-    _check_int("--samples", samples, 1)
-    _check_int("--seed", seed, 0)
+    _check_int("samples", samples, 1)
+    _check_int("seed", seed, 0)
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise InvalidInputError("--out", str(out), "a directory (this is a file)")
+        raise InvalidInputError("out", str(out), "a directory (this is a file)")
     if set(ranges) != set(PARAM_NAMES) or any(
         not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi) for lo, hi in ranges.values()
     ):
@@ -437,7 +437,7 @@ def generate(
 
     started = time.perf_counter()
     if workers is not None:
-        _check_int("--workers", workers, 1)
+        _check_int("workers", workers, 1)
     if chunk is not None:
         _check_int("chunk", chunk, 1)
     out = Path(out)
@@ -589,7 +589,7 @@ def export_rows(out: str | Path, dest: str | Path) -> tuple[Path, int]:
     if manifest is None:
         raise InvalidInputError("DIR", str(src), "a dataset directory (with manifest.json)")
     if target.suffix != ".parquet":
-        raise InvalidInputError("--out", str(target), "a file name ending in .parquet")
+        raise InvalidInputError("out", str(target), "a file name ending in .parquet")
     table = read_rows(src)
     meta = {k: json.dumps(v) for k, v in manifest.items() if k not in ("robot_mjcf", "columns")}
     meta["rows"] = str(len(table))

@@ -54,6 +54,6 @@ def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
     from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
 
     if not isinstance(samples, int) or samples < 0:
-        raise InvalidInputError("--samples", samples, "a non-negative integer")
+        raise InvalidInputError("samples", samples, "a non-negative integer")
     core = sample_uniform(np.random.default_rng(seed), samples, CORE_REGION)
     return [*REFERENCE_JUMPS.items(), *((f"core_{i}", p) for i, p in enumerate(core))]

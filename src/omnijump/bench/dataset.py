@@ -35,7 +35,7 @@ def _figures(result: Any) -> dict[str, Any]:
 
 def bench_dataset(samples: int = 100, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise InvalidInputError("--samples", samples, "an integer >= 1")
+        raise InvalidInputError("samples", samples, "an integer >= 1")
     from distributed import LocalCluster
 
     cores = os.cpu_count() or 1

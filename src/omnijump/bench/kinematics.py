@@ -21,7 +21,7 @@ from omnijump.robot.checks import random_state
 def bench_kinematics(repeats: int = 2000, seed: int = 0) -> dict[str, Any]:
     """Median times (microseconds) of each CasADi function, numeric inputs, one state."""
     if repeats < 10:
-        raise InvalidInputError("--repeats", repeats, "an integer of at least 10")
+        raise InvalidInputError("repeats", repeats, "an integer of at least 10")
     robot = load_robot()
     results: dict[str, Any] = {"machine": machine_info(), "repeats": repeats, "layouts": {}}
     for layout in ("quaternion", "euler"):

@@ -22,11 +22,9 @@ import numpy as np
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box, Pose2
-from omnijump.plan.refine import make_plan
+from omnijump.plan import PlanOptions, PlanSettings, plan_scene, terrain_of
 from omnijump.robust import JumpSelector
-from omnijump.terrain.heightmap import rasterize_scene
 from omnijump.terrain.scene_file import Bounds, Scene
-from omnijump.terrain.segment import segment
 
 
 def random_scene(rng: np.random.Generator, index: int) -> Scene:
@@ -63,19 +61,21 @@ def random_scene(rng: np.random.Generator, index: int) -> Scene:
 
 def bench_planner(scenes: int = 50, seed: int = 0, time_limit_s: float = 2.0) -> dict[str, Any]:
     if scenes < 1:
-        raise InvalidInputError("--scenes", scenes, "an integer >= 1")
+        raise InvalidInputError("scenes", scenes, "an integer >= 1")
     rng = np.random.default_rng(seed)
     selector = JumpSelector()
     rows: list[dict[str, Any]] = []
     for i in range(scenes):
         scene = random_scene(rng, i)
-        terrain = segment(rasterize_scene(scene))
+        terrain = terrain_of(scene)
         assert scene.goal is not None
+        # The goal's point only: these scenes' goals have no yaw the robot must end at.
+        options = PlanOptions(
+            PlanSettings(seed=seed + i, time_limit_s=time_limit_s),
+            goal_xy=(scene.goal.x_m, scene.goal.y_m),
+        )
         t0 = time.perf_counter()
-        r = make_plan(
-            terrain, (0.0, 0.0, 0.0), (scene.goal.x_m, scene.goal.y_m), selector, seed=seed + i,
-            time_limit_s=time_limit_s, scene_name=scene.name,
-        )  # fmt: skip
+        r = plan_scene(scene, options, terrain=terrain, selector=selector)
         wall = time.perf_counter() - t0
         row: dict[str, Any] = {"scene": i, "found": r.found, "time_s": wall, "attempts": r.attempts}
         if r.plan is not None:

@@ -31,7 +31,10 @@ from typing import Any
 
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
+from omnijump.plan import PlanOptions, PlanSettings, SelectionMethod, plan_scene, terrain_of
 from omnijump.progress import Progress
+from omnijump.robust import JumpSelector
+from omnijump.terrain import Scene, Terrain, load_scene
 
 METHODS = ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")
 MODES = ("fast", "full")
@@ -57,16 +60,16 @@ class RobustnessConfig:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.trials, int) and self.trials >= 1):
-            raise InvalidInputError("--trials", self.trials, "an integer >= 1")
+            raise InvalidInputError("trials", self.trials, "an integer >= 1")
         if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("--seed", self.seed, "a non-negative integer")
+            raise InvalidInputError("seed", self.seed, "a non-negative integer")
         if self.mode not in MODES:
-            raise InvalidInputError("--mode", self.mode, " or ".join(MODES))
+            raise InvalidInputError("mode", self.mode, " or ".join(MODES))
         for m in self.methods:
             if m not in METHODS:
-                raise InvalidInputError("--methods", m, f"one of {', '.join(METHODS)}")
+                raise InvalidInputError("methods", m, f"one of {', '.join(METHODS)}")
         if not self.scenes:
-            raise InvalidInputError("--scenes", self.scenes, "at least one scene")
+            raise InvalidInputError("scenes", self.scenes, "at least one scene")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -108,16 +111,13 @@ class Planner:
 
     def __init__(self, cfg: RobustnessConfig) -> None:
         self.cfg = cfg
-        self._states: dict[int, tuple[Any, Any, Any]] = {}
+        self._states: dict[int, tuple[Scene, Terrain, JumpSelector]] = {}
         self._plans: dict[tuple[int, str, int], tuple[dict[str, Any] | None, str]] = {}
 
-    def _state(self, scene_index: int) -> tuple[Any, Any, Any]:
-        from omnijump.robust import JumpSelector
-        from omnijump.terrain import load_scene, rasterize_scene, segment
-
+    def _state(self, scene_index: int) -> tuple[Scene, Terrain, JumpSelector]:
         if scene_index not in self._states:
             scene = load_scene(self.cfg.scenes[scene_index])
-            self._states[scene_index] = (scene, segment(rasterize_scene(scene)), JumpSelector())
+            self._states[scene_index] = (scene, terrain_of(scene), JumpSelector())
         return self._states[scene_index]
 
     def scene_name(self, scene_index: int) -> str:
@@ -127,25 +127,14 @@ class Planner:
         self, scene_index: int, method: str, plan_seed: int
     ) -> tuple[dict[str, Any] | None, str]:
         """(the plan as a dict, or None, and why there is none)."""
-        from omnijump.plan import make_plan
-
         key = (scene_index, method, plan_seed)
         if key not in self._plans:
             scene, terrain, selector = self._state(scene_index)
-            assert scene.goal is not None
-            jumps = method if method in ("sagittal", "frontal") else "omni"
-            result = make_plan(
-                terrain,
-                (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
-                (scene.goal.x_m, scene.goal.y_m),
-                selector,
-                jumps=jumps,
-                selection=method if jumps == "omni" else "pia",
-                seed=plan_seed,
-                time_limit_s=self.TIME_LIMIT_S,
-                goal_yaw=scene.goal.yaw_rad,
-                scene_name=scene.name,
+            # The benchmark's methods are the planner's selection methods, one for one.
+            settings = PlanSettings(
+                SelectionMethod(method), seed=plan_seed, time_limit_s=self.TIME_LIMIT_S
             )
+            result = plan_scene(scene, PlanOptions(settings), terrain=terrain, selector=selector)
             plan = None if result.plan is None else result.plan.to_dict()
             self._plans[key] = (plan, result.reason)
         return self._plans[key]
@@ -230,7 +219,7 @@ def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
         header = None
     if not isinstance(header, dict) or header.get("config") != _config_dict(cfg):
         raise InvalidInputError(
-            "--out", str(out), "a new folder, or the settings of the run it holds (to resume)"
+            "out", str(out), "a new folder, or the settings of the run it holds (to resume)"
         )
     rows = []
     for line in lines[1:]:

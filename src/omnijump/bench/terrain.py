@@ -92,8 +92,8 @@ def bench_terrain(
     scan: bool = False,
 ) -> dict[str, Any]:
     if repeats < 3:
-        raise InvalidInputError("--repeats", repeats, "an integer of at least 3")
-    res = check_resolution(resolution_m, "--resolution")
+        raise InvalidInputError("repeats", repeats, "an integer of at least 3")
+    res = check_resolution(resolution_m)
     scene = load_scene(scene_path) if scene_path is not None else bench_scene()
     t0 = time.perf_counter()
     hm = rasterize_scene(scene, res)

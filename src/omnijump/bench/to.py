@@ -32,7 +32,7 @@ def bench_to(
     from omnijump.errors import InvalidInputError
 
     if warm_start not in WARM_STARTS:
-        raise InvalidInputError("--warm-start", warm_start, f"one of {WARM_STARTS}")
+        raise InvalidInputError("warm_start", warm_start, f"one of {WARM_STARTS}")
     config = config if config is not None else JumpConfig()
     problem = JumpProblem(config=config)
     model = None

@@ -11,10 +11,26 @@ from typing import Any
 def register(commands: Any) -> None:
     group = commands.add_parser("bench", help="run a benchmark and print its figures")
     sub = group.add_subparsers(title="benchmarks", metavar="BENCHMARK", required=True)
+    _add_kinematics(sub)
+    _add_to(sub)
+    _add_sim(sub)
+    _add_terrain(sub)
+    _add_dataset(sub)
+    _add_jfc(sub)
+    _add_pia(sub)
+    _add_planner(sub)
+    _add_robustness(sub)
+    _add_walk(sub)
+
+
+def _add_kinematics(sub: Any) -> None:
     kin = sub.add_parser("kinematics", help="build and evaluation time of the symbolic model")
     kin.add_argument("--repeats", type=int, default=2000, help="timed calls per function")
     kin.add_argument("--json", action="store_true", help="end with one JSON object of results")
     kin.set_defaults(handler=run_kinematics)
+
+
+def _add_to(sub: Any) -> None:
     to = sub.add_parser("to", help="solve time and success rate of the jump optimisation")
     to.add_argument(
         "--samples", type=int, default=50, help="core-region jumps besides the 5 references"
@@ -51,6 +67,9 @@ def register(commands: Any) -> None:
     )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
+
+
+def _add_sim(sub: Any) -> None:
     sim = sub.add_parser("sim", help="how many optimal jumps the simulated robot lands")
     sim.add_argument(
         "--samples", type=int, default=50, help="core-region jumps besides the 5 references"
@@ -66,6 +85,9 @@ def register(commands: Any) -> None:
     )
     sim.add_argument("--json", action="store_true", help="end with one JSON object of results")
     sim.set_defaults(handler=run_sim)
+
+
+def _add_terrain(sub: Any) -> None:
     ter = sub.add_parser("terrain", help="time and accuracy of terrain segmentation (6 m x 6 m)")
     ter.add_argument("--repeats", type=int, default=20, help="timed segmentations")
     ter.add_argument("--resolution", type=float, default=0.02, help="cell size (m)")
@@ -73,6 +95,9 @@ def register(commands: Any) -> None:
     ter.add_argument("--scan", action="store_true", help="also scan, grid and segment the scene")
     ter.add_argument("--json", action="store_true", help="end with one JSON object of results")
     ter.set_defaults(handler=run_terrain)
+
+
+def _add_dataset(sub: Any) -> None:
     ds = sub.add_parser(
         "dataset", help="dataset generation rate: local processes and a Dask LocalCluster"
     )
@@ -80,6 +105,9 @@ def register(commands: Any) -> None:
     ds.add_argument("--seed", type=int, default=0, help="seed of the samples")
     ds.add_argument("--json", action="store_true", help="end with one JSON object of results")
     ds.set_defaults(handler=run_dataset)
+
+
+def _add_jfc(sub: Any) -> None:
     jfc = sub.add_parser("jfc", help="classifier accuracy on fresh samples and query cost")
     jfc.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
     jfc.add_argument(
@@ -88,6 +116,9 @@ def register(commands: Any) -> None:
     jfc.add_argument("--batch", type=int, default=10_000, help="points per timed query")
     jfc.add_argument("--json", action="store_true", help="end with one JSON object of results")
     jfc.set_defaults(handler=run_jfc)
+
+
+def _add_pia(sub: Any) -> None:
     pia = sub.add_parser("pia", help="robust jump selection: PIA time and optimality gap")
     pia.add_argument("--trials", type=int, default=20, help="random crossings")
     pia.add_argument("--seed", type=int, default=0, help="seed of the crossings")
@@ -97,12 +128,18 @@ def register(commands: Any) -> None:
     )
     pia.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pia.set_defaults(handler=run_pia)
+
+
+def _add_planner(sub: Any) -> None:
     pl = sub.add_parser("planner", help="planning time and success on random terrains")
     pl.add_argument("--scenes", type=int, default=50, help="random scenes")
     pl.add_argument("--seed", type=int, default=0, help="seed of the scenes")
     pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
     pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pl.set_defaults(handler=run_planner)
+
+
+def _add_robustness(sub: Any) -> None:
     rb = sub.add_parser(
         "robustness",
         help="success under process noise of PIA, random-feasible, terrain-centre jumps and "
@@ -126,6 +163,9 @@ def register(commands: Any) -> None:
     )
     rb.add_argument("--json", action="store_true", help="end with one JSON object of results")
     rb.set_defaults(handler=run_robustness)
+
+
+def _add_walk(sub: Any) -> None:
     wk = sub.add_parser("walk", help="path tracking of the trot in MuJoCo, real-time factor")
     wk.add_argument("--json", action="store_true", help="end with one JSON object of results")
     wk.set_defaults(handler=run_walk)

@@ -1,4 +1,4 @@
-"""``omnijump classifier`` and ``omnijump warmstart``: train, query and picture the models."""
+"""``omnijump classifier``: train, query and picture the jump feasibility classifier."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from omnijump.cli.args import float_list
 from omnijump.errors import InvalidInputError
 
 PARAM_FLAGS = (
@@ -16,16 +17,6 @@ PARAM_FLAGS = (
     ("--d-f", "d_f_m", "final CoM distance past the edge d_f (m)"),
     ("--psi-f", "psi_f_rad", "final yaw psi_f (rad)"),
 )
-
-
-def _floats(flag: str, text: str, count: int | None = None) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InvalidInputError(flag, text, "comma-separated numbers") from None
-    if count is not None and len(values) != count:
-        raise InvalidInputError(flag, text, f"{count} comma-separated numbers")
-    return values
 
 
 def register(commands: Any) -> None:
@@ -93,19 +84,6 @@ def register(commands: Any) -> None:
     fld.add_argument("--json", action="store_true", help="end with one JSON object")
     fld.set_defaults(handler=run_field)
 
-    ws = commands.add_parser("warmstart", help="learned warm starts of the jump optimisation")
-    wsub = ws.add_subparsers(title="actions", metavar="ACTION", required=True)
-    wtrain = wsub.add_parser(
-        "train", help="fit the warm-start regressor on a dataset's optimal solutions"
-    )
-    wtrain.add_argument("data", type=Path, metavar="DIR", help="dataset directory")
-    wtrain.add_argument("--out", type=Path, required=True, help="model file to write (.npz)")
-    wtrain.add_argument("--components", type=int, default=40, help="PCA components")
-    wtrain.add_argument("--hidden", default="128,128", help="MLP hidden layer sizes")
-    wtrain.add_argument("--seed", type=int, default=0)
-    wtrain.add_argument("--json", action="store_true", help="end with one JSON object")
-    wtrain.set_defaults(handler=run_warm_train)
-
 
 def run_train(args: argparse.Namespace) -> int:
     from omnijump.learn.jfc import DEFAULT_C_GRID, DEFAULT_GAMMA_GRID, load_labelled, train_jfc
@@ -118,9 +96,11 @@ def run_train(args: argparse.Namespace) -> int:
     ):
         if not 0.0 <= value < 1.0:
             raise InvalidInputError(flag, value, "a share in [0, 1)")
-    c_grid = DEFAULT_C_GRID if args.c_grid is None else _floats("--c-grid", args.c_grid)
+    c_grid = DEFAULT_C_GRID if args.c_grid is None else float_list("--c-grid", args.c_grid)
     g_grid = (
-        DEFAULT_GAMMA_GRID if args.gamma_grid is None else _floats("--gamma-grid", args.gamma_grid)
+        DEFAULT_GAMMA_GRID
+        if args.gamma_grid is None
+        else float_list("--gamma-grid", args.gamma_grid)
     )
     if min(c_grid) <= 0 or min(g_grid) <= 0:
         raise InvalidInputError("--c-grid/--gamma-grid", (c_grid, g_grid), "positive numbers")
@@ -205,7 +185,7 @@ def name_attr(flag: str) -> str:
 def run_report(args: argparse.Namespace) -> int:
     from omnijump.viz.jfc_report import write_report
 
-    centre = _floats("--centre", args.centre, 5)
+    centre = float_list("--centre", args.centre, 5)
     summary = write_report(
         args.out,
         model_path=args.model,
@@ -255,61 +235,4 @@ def run_field(args: argparse.Namespace) -> int:
     )
     if args.json:
         print(json.dumps({"out": str(path), "shape": [a.n for a in field.axes], **field.metadata}))
-    return 0
-
-
-def run_warm_train(args: argparse.Namespace) -> int:
-    from omnijump.dataset import read_manifest
-    from omnijump.jump import JumpProblem
-    from omnijump.learn.warmstart import load_solutions, train_warmstart
-    from omnijump.progress import Progress
-
-    if args.out.suffix != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
-    hidden = tuple(int(v) for v in _floats("--hidden", args.hidden))
-    if not hidden or min(hidden) < 1 or args.components < 1:
-        raise InvalidInputError("--hidden/--components", (hidden, args.components), "positive")
-    bar = Progress(1, "solutions")
-
-    def step(done: int, total: int) -> None:
-        bar.total = total
-        if done % 200 == 0 or done == total:
-            bar.step(done)
-
-    params, xs = load_solutions(args.data, step)
-    bar.close()
-    from omnijump.dataset import dataset_config
-
-    cfg = dataset_config()
-    problem_nx = JumpProblem(config=cfg).n_decision
-    if xs.shape[1] != problem_nx:
-        raise InvalidInputError(
-            "DIR", str(args.data), f"solutions of {problem_nx} entries (this optimiser's)"
-        )
-    manifest = read_manifest(args.data) or {}
-    report = train_warmstart(
-        params,
-        xs,
-        n_takeoff=cfg.n_takeoff,
-        n_flight=cfg.n_flight,
-        components=args.components,
-        hidden=hidden,
-        seed=args.seed,
-        metadata={"dataset": {"seed": manifest.get("seed"), "solutions": len(xs)}},
-    )
-    path = report.model.save(args.out)
-    summary = {
-        "model": str(path),
-        "solutions": len(xs),
-        "validation_rmse": report.validation_rmse,
-        "mean_guess_rmse": report.mean_guess_rmse,
-        "train_time_s": report.train_time_s,
-    }
-    print(
-        f"warm start: {path} from {len(xs)} solutions; validation RMSE "
-        f"{report.validation_rmse:.3f} (mean solution: {report.mean_guess_rmse:.3f}, "
-        f"standardised units), {report.train_time_s:.1f} s"
-    )
-    if args.json:
-        print(json.dumps(summary))
     return 0

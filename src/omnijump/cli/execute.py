@@ -38,10 +38,12 @@ def register(commands: Any) -> None:
 
 
 def run_execute(args: argparse.Namespace) -> int:
+    # MuJoCo, CasADi and the planner load here, not at ``omnijump --help``.
     from omnijump.execute import ExecutionNoise, PlanExecutor
     from omnijump.plan import Plan
     from omnijump.robot import load_robot
     from omnijump.terrain import load_scene, rasterize_scene, segment
+    from omnijump.viz.run_video import render_run
     from omnijump.viz.sim_video import check_video_path
     from omnijump.walk.tracker import MAX_SPEED_MPS
 
@@ -80,33 +82,3 @@ def run_execute(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     return 0 if result.success else EXIT_FAILED
-
-
-def render_run(
-    robot: Any,
-    result: Any,
-    scene: Any,
-    path: Path,
-    fps: int = 15,
-    walk_speedup: float = 3.0,
-    azimuth_deg: float = -110.0,
-) -> Path:
-    """An animation of an execution: jumps in real time, walks ``walk_speedup`` times faster
-    (a plan is mostly walking; rendering costs a frame at a time). The camera looks down
-    30 deg from ``azimuth_deg`` (-110: from the +y side, over walls along x)."""
-    import numpy as np
-
-    from omnijump.viz.sim_video import render_video
-
-    t = np.array(result.trace.t_s)
-    qpos = np.array(result.trace.qpos)
-    # Video time: the simulated time with the walks compressed.
-    rate = np.full(t.size, 1.0 / walk_speedup)
-    for t0, t1 in result.jump_windows_s:
-        rate[(t >= t0) & (t <= t1)] = 1.0
-    video_t = np.concatenate([[0.0], np.cumsum(rate[1:] * np.diff(t))]) if t.size else t
-    return render_video(
-        robot, video_t, qpos, path,
-        boxes=scene.boxes, fps=fps, width=416, height=312, distance_m=2.6,
-        azimuth_deg=azimuth_deg, elevation_deg=-30.0,
-    )  # fmt: skip

@@ -23,7 +23,9 @@ from omnijump.cli import (
     robot,
     terrain,
     walk,
+    warmstart,
 )
+from omnijump.cli.args import user_message
 from omnijump.errors import OmnijumpError
 
 EXIT_USER_ERROR = 2
@@ -46,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     terrain.register(commands)
     dataset.register(commands)
     classifier.register(commands)
+    warmstart.register(commands)
     plan.register(commands)
     walk.register(commands)
     execute.register(commands)
@@ -63,7 +66,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     try:
         code = int(args.handler(args))
     except OmnijumpError as exc:
-        print(f"omnijump: error: {exc}", file=sys.stderr)
+        print(f"omnijump: error: {user_message(exc)}", file=sys.stderr)
         sys.exit(EXIT_USER_ERROR)
     except KeyboardInterrupt:
         print("omnijump: interrupted", file=sys.stderr)

@@ -10,13 +10,12 @@ from typing import Any
 
 from omnijump.cli.args import parse_numbers
 from omnijump.errors import InvalidInputError
+from omnijump.plan.options import JUMP_MODES, OMNI_SELECTIONS
 
 EXIT_NO_PLAN = 3
 
 
 def register(commands: Any) -> None:
-    from omnijump.plan.refine import JUMP_MODES
-
     p = commands.add_parser(
         "plan",
         help="plan walks and jumps from start to goal (RRT-Connect, robust jumps)",
@@ -29,7 +28,7 @@ def register(commands: Any) -> None:
     p.add_argument("--jumps", choices=JUMP_MODES, default="omni", help="which jumps to allow")
     p.add_argument(
         "--selection",
-        choices=("pia", "random-feasible", "terrain-centre"),
+        choices=OMNI_SELECTIONS,
         default="pia",
         help="how each jump is chosen in J_FA (with --jumps omni)",
     )
@@ -46,9 +45,17 @@ def _numbers(text: str, flag: str, n: int) -> tuple[float, ...]:
     return parse_numbers(flag, text, n, f"{n} comma-separated numbers")
 
 
+def _pose3(v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (v[0], v[1], v[2])
+
+
+def _point(v: tuple[float, ...]) -> tuple[float, float]:
+    return (v[0], v[1])
+
+
 def run_plan(args: argparse.Namespace) -> int:
-    from omnijump.plan.refine import make_plan
-    from omnijump.robust import JumpSelector
+    # Planning loads OMPL, the classifier and shapely: not at ``omnijump --help``.
+    from omnijump.plan import PlanOptions, PlanSettings, plan_scene, selection_method
     from omnijump.terrain.heightmap import check_resolution
     from omnijump.terrain.segment import segment
     from omnijump.terrain.sources import load_source
@@ -61,28 +68,19 @@ def run_plan(args: argparse.Namespace) -> int:
         raise InvalidInputError("--time-limit-s", args.time_limit_s, "seconds in (0, 600]")
     source = load_source(args.input, check_resolution(args.resolution, "--resolution"))
     scene = source.scene
-    if args.start is not None:
-        start = _numbers(args.start, "--start", 3)
-    elif scene is not None:
-        start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
-    else:
+    start = None if args.start is None else _pose3(_numbers(args.start, "--start", 3))
+    if start is None and scene is None:
         raise InvalidInputError("--start", None, "x,y,yaw (this input has no start of its own)")
-    goal_yaw = None
-    if args.goal is not None:
-        goal = _numbers(args.goal, "--goal", 2)
-    elif scene is not None and scene.goal is not None:
-        goal = (scene.goal.x_m, scene.goal.y_m)
-        goal_yaw = scene.goal.yaw_rad
-    else:
+    goal = None if args.goal is None else _point(_numbers(args.goal, "--goal", 2))
+    if goal is None and (scene is None or scene.goal is None):
         raise InvalidInputError("--goal", None, "x,y (this input has no goal of its own)")
+    method = selection_method(args.jumps, args.selection)
+    options = PlanOptions(
+        PlanSettings(method, args.seed, args.time_limit_s), start=start, goal_xy=goal
+    )
     terrain = segment(source.heightmap)
-    selector = JumpSelector()
     name = scene.name if scene is not None else args.input.stem
-    result = make_plan(
-        terrain, (start[0], start[1], start[2]), (goal[0], goal[1]), selector,
-        jumps=args.jumps, selection=args.selection, seed=args.seed,
-        time_limit_s=args.time_limit_s, goal_yaw=goal_yaw, scene_name=name,
-    )  # fmt: skip
+    result = plan_scene(scene, options, terrain=terrain, scene_name=name)
     summary: dict[str, Any] = {
         "found": result.found,
         "planning_time_s": round(result.planning_time_s, 5),
@@ -116,7 +114,7 @@ def run_plan(args: argparse.Namespace) -> int:
         else:
             print(f"  walk on surface {d['surface']}: {len(d['waypoints'])} waypoints")
     if args.plot is not None:
-        from omnijump.viz.plan_plot import plot_plan
+        from omnijump.viz.plan_plot import plot_plan  # matplotlib: only when drawing
 
         print(f"plot: {plot_plan(terrain, plan, args.plot, result.coarse)}")
     if args.json:

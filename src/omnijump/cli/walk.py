@@ -58,17 +58,13 @@ def run_walk(args: argparse.Namespace) -> int:
     else:
         if args.start is not None:
             raise InvalidInputError("--from", args.start, "no --from with a scene (it has a start)")
-        from omnijump.plan import WalkSegment, make_plan
-        from omnijump.robust import JumpSelector
-        from omnijump.terrain import load_scene, rasterize_scene, segment
+        # The planner (OMPL, the classifier) only for a walk across a scene.
+        from omnijump.plan import PlanOptions, WalkSegment, plan_scene
+        from omnijump.terrain import load_scene
 
         scene = load_scene(args.scene)
         boxes = scene.boxes
-        terrain = segment(rasterize_scene(scene))
-        start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
-        result = make_plan(
-            terrain, start, target[:2], JumpSelector(), goal_yaw=target[2], scene_name=scene.name
-        )
+        result = plan_scene(scene, PlanOptions(goal_xy=target[:2], goal_yaw_rad=target[2]))
         if result.plan is None:
             print(f"no walk to the target: {result.reason}")
             return EXIT_NEEDS_JUMPS

@@ -62,16 +62,16 @@ class ExecutionNoise:
 
     def __post_init__(self) -> None:
         for name, flag, limit in (
-            ("pos_m", "--noise-pos-m", 0.2),
-            ("yaw_rad", "--noise-yaw-rad", 0.5),
-            ("friction_frac", "--noise-friction-frac", 0.3),
-            ("motor_frac", "--noise-motor-frac", 0.3),
+            ("pos_m", "noise.pos_m", 0.2),
+            ("yaw_rad", "noise.yaw_rad", 0.5),
+            ("friction_frac", "noise.friction_frac", 0.3),
+            ("motor_frac", "noise.motor_frac", 0.3),
         ):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0.0 <= v <= limit):
                 raise InvalidInputError(flag, v, f"a standard deviation in [0, {limit}]")
         if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("--seed", self.seed, "a non-negative integer")
+            raise InvalidInputError("noise.seed", self.seed, "a non-negative integer")
 
     def draw(self, n_jumps: int) -> NoiseDraw:
         rng = np.random.default_rng(self.seed)

@@ -141,7 +141,7 @@ class Plan:
     def save(self, path: str | Path) -> Path:
         out = Path(path)
         if out.suffix != ".json":
-            raise InvalidInputError("--out", str(out), "a file name ending in .json")
+            raise InvalidInputError("out", str(out), "a file name ending in .json")
         return atomic_write_text(out, json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod

@@ -22,40 +22,54 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError
 from omnijump.geometry import wrap_angle_rad
 from omnijump.jump.params import JumpParams
-from omnijump.plan.coarse import (
-    CoarseParams,
-    CoarsePath,
-    Forbidden,
-    TerrainIndex,
-    _Checker,
-    plan_coarse,
-)
+from omnijump.plan.coarse import CoarsePath, Forbidden, TerrainIndex, _Checker
+from omnijump.plan.options import PlanSettings, PlanTask
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
 from omnijump.terrain.surfaces import Terrain
 
-JUMP_MODES = ("omni", "sagittal", "frontal")
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What stays fixed while one plan is searched for: the terrain (and its index), the
+    task, the settings and the clearance maps `Plan.verify` builds on the way."""
+
+    terrain: Terrain
+    index: TerrainIndex
+    task: PlanTask
+    settings: PlanSettings
+    verify_cache: dict[tuple[int, ...], ClearanceMap]
 
 
 @dataclass(frozen=True)
-class PlanResult:
-    found: bool
+class Rejection:
+    """A crossing of the coarse path with no jump in J_FA (at it and the points tried
+    towards its edge's middle): the next coarse path must avoid it."""
+
+    crossing: Forbidden
+    reason: str
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One coarse path refined: a plan that passed `Plan.verify`'s geometric checks, or
+    why there is none (a crossing with an empty J_FA, or the check's first problem)."""
+
     plan: Plan | None
-    reason: str  # "" when found; else "unreachable", "too high", "time-out" with detail
-    attempts: int
-    planning_time_s: float
-    coarse: tuple[CoarsePath, ...]
+    rejected: Rejection | None = None
+    problem: str = ""
+
+    @property
+    def verified(self) -> bool:
+        return self.plan is not None
 
 
 def _heading(a: np.ndarray, b: np.ndarray, default: float) -> float:
@@ -122,170 +136,109 @@ def _choose(
     return min(options, key=turns)
 
 
-def make_plan(
-    terrain: Terrain,
-    start: Pose,
-    goal_xy: tuple[float, float],
+def refine(
+    coarse: CoarsePath,
     selector: JumpSelector,
-    *,
-    jumps: str = "omni",
-    selection: str = "pia",
-    seed: int = 0,
-    time_limit_s: float = 2.0,
-    max_attempts: int = 24,
-    goal_yaw: float | None = None,
-    scene_name: str = "",
-    coarse_params: CoarseParams | None = None,
-    push_target_m: float = 0.25,
-) -> PlanResult:
-    if jumps not in JUMP_MODES:
-        raise InvalidInputError("jumps", jumps, f"one of {', '.join(JUMP_MODES)}")
-    if not (math.isfinite(time_limit_s) and time_limit_s > 0):
-        raise InvalidInputError("time_limit_s", time_limit_s, "a positive number of seconds")
-    method = selection if jumps == "omni" else jumps
-    pr = coarse_params or CoarseParams()
-    index = TerrainIndex(terrain)
-    t0 = time.perf_counter()
-    if not index.valid(np.array([start[0]]), np.array([start[1]]), pr.relaxed_radius_m)[0]:
-        raise InvalidInputError(
-            "start",
-            tuple(round(v, 3) for v in start),
-            f"a pose on a flat surface with {pr.relaxed_radius_m} m of room around it",
-        )
-    if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
-        reason = _why_unreachable(terrain, index, goal_xy, pr)
-        return PlanResult(False, None, reason, 0, time.perf_counter() - t0, ())
-    s_start = int(index.surface_at(np.array([start[0]]), np.array([start[1]]))[0])
-    s_goal = int(index.surface_at(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[0])
-    if s_goal not in reachable_surfaces(terrain, s_start, pr):
-        reason = _why_unreachable(terrain, index, goal_xy, pr)
-        return PlanResult(False, None, reason, 0, time.perf_counter() - t0, ())
-    forbidden: list[Forbidden] = []
-    coarse_paths: list[CoarsePath] = []
-    rejected: list[str] = []
-    rejected_geometry: list[str] = []
-    verify_cache: dict[tuple[int, ...], ClearanceMap] = {}
-    attempt = 0
-    while attempt < max_attempts:
-        attempt += 1
-        left = time_limit_s - (time.perf_counter() - t0)
-        if left <= 0:
-            break
-        coarse = plan_coarse(
-            terrain, start[:2], goal_xy, pr, tuple(forbidden), left, seed + attempt - 1, index
-        )
-        if coarse is None:
-            break
-        coarse_paths.append(coarse)
-        checker = _Checker(index, pr, tuple(forbidden))
-        pts = _push(index, checker, coarse.points_world_m, push_target_m)
-        segments: list[WalkSegment | JumpSegment] = []
-        walk_xy: list[tuple[float, float]] = [(start[0], start[1])]
-        first_yaw = start[2]
-        failed = False
-        for k, kind in enumerate(coarse.kinds):
-            b = (float(pts[k + 1][0]), float(pts[k + 1][1]))
-            if kind == "walk":
-                walk_xy.append(b)
-                continue
-            crossing_k = coarse.crossings[k]
-            assert crossing_k is not None
-            edge_k, point = crossing_k
-            arrival = first_yaw
-            if len(walk_xy) > 1:
-                arrival = _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
-            # The coarse crossing, else points of the same edge towards its middle (a
-            # crossing near an edge's end often leaves no room to land).
-            for at in _slides(terrain, edge_k, point):
-                crossing = crossing_on_edge(terrain, edge_k, at)
-                sel = selector.select(terrain, crossing, method, seed=seed)
-                last_jump = all(kd == "walk" for kd in coarse.kinds[k + 1 :])
-                chosen = _choose(
-                    sel, arrival, selector.tolerance_sigma, goal_yaw if last_jump else None
-                )
-                if chosen is not None:
-                    break
-            if chosen is None:
-                forbidden.append(Forbidden(edge_k, point))
-                rejected.append(f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}")
-                failed = True
-                break
-            params, gamma = chosen
-            x = np.array([[params.d_i_m, params.psi_i_rad, params.d_f_m, params.psi_f_rad]])
-            to, la = crossing.poses_world(x)
-            takeoff: Pose = (float(to[0, 0]), float(to[0, 1]), float(to[0, 2]))
-            landing: Pose = (float(la[0, 0]), float(la[0, 1]), float(la[0, 2]))
-            if math.dist(walk_xy[-1], takeoff[:2]) > 1e-9:
-                walk_xy.append(takeoff[:2])
-            segments.append(_walk(index, walk_xy, first_yaw, takeoff[2], terrain, verify_cache))
-            e = crossing.edge
-            assert e.to_surface is not None  # crossings are between surfaces
-            segments.append(
-                JumpSegment(
-                    e.from_surface,
-                    e.to_surface,
-                    (e.start_world_m, e.end_world_m),
-                    params,
-                    takeoff,
-                    landing,
-                    gamma,
-                )
-            )
-            walk_xy = [landing[:2]]
-            first_yaw = landing[2]
-        if failed:
+    ctx: PlanContext,
+    forbidden: tuple[Forbidden, ...],
+) -> Candidate:
+    """The coarse path as walks and jumps (the module docstring says how), checked."""
+    task = ctx.task
+    checker = _Checker(ctx.index, ctx.settings.coarse, forbidden)
+    pts = _push(ctx.index, checker, coarse.points_world_m, ctx.settings.push_target_m)
+    segments: list[WalkSegment | JumpSegment] = []
+    walk_xy: list[tuple[float, float]] = [(task.start[0], task.start[1])]
+    first_yaw = task.start[2]
+    for k, kind in enumerate(coarse.kinds):
+        if kind == "walk":
+            walk_xy.append((float(pts[k + 1][0]), float(pts[k + 1][1])))
             continue
-        if math.dist(walk_xy[-1], goal_xy) > 1e-9:
-            walk_xy.append((float(goal_xy[0]), float(goal_xy[1])))
-        last_yaw = goal_yaw
-        if last_yaw is None:
-            last_yaw = (
-                _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
-                if len(walk_xy) > 1
-                else first_yaw
-            )
-        segments.append(_walk(index, walk_xy, first_yaw, last_yaw, terrain, verify_cache))
-        # A walk of one waypoint that does not turn is no walk (a jump right at the start).
-        segments = [
-            sg
-            for sg in segments
-            if not (
-                isinstance(sg, WalkSegment) and len(sg.waypoints) == 1 and sg is not segments[-1]
-            )
-        ]
-        candidate = Plan(scene_name, start, goal_xy, tuple(segments))
-        check = candidate.verify(terrain, cache=verify_cache, check_jfa=False)
-        if not check.ok:  # the relaxed coarse path left too little room: try another one
-            rejected_geometry.append(check.problems[0])
-            continue
-        elapsed = time.perf_counter() - t0
-        plan = dataclasses.replace(
-            candidate,
-            stats={
-                "planning_time_s": round(elapsed, 5),
-                "attempts": attempt,
-                "coarse_time_s": round(sum(c.time_s for c in coarse_paths), 5),
-                "jump_method": method,
-                "seed": seed,
-            },
+        crossing_k = coarse.crossings[k]
+        assert crossing_k is not None  # a jump of the coarse path names its crossing
+        arrival = first_yaw
+        if len(walk_xy) > 1:
+            arrival = _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
+        last_jump = all(kd == "walk" for kd in coarse.kinds[k + 1 :])
+        jump = _jump_at(ctx, selector, crossing_k, arrival, last_jump)
+        if isinstance(jump, Rejection):
+            return Candidate(None, jump)
+        if math.dist(walk_xy[-1], jump.takeoff[:2]) > 1e-9:
+            walk_xy.append(jump.takeoff[:2])
+        segments.append(_walk(ctx, walk_xy, first_yaw, jump.takeoff[2]))
+        segments.append(jump)
+        walk_xy = [jump.landing[:2]]
+        first_yaw = jump.landing[2]
+    segments.append(_last_walk(ctx, walk_xy, first_yaw))
+    # A walk of one waypoint that does not turn is no walk (a jump right at the start).
+    segments = [
+        sg
+        for sg in segments
+        if not (isinstance(sg, WalkSegment) and len(sg.waypoints) == 1 and sg is not segments[-1])
+    ]
+    candidate = Plan(task.scene_name, task.start, task.goal_xy, tuple(segments))
+    check = candidate.verify(ctx.terrain, cache=ctx.verify_cache, check_jfa=False)
+    if not check.ok:  # the relaxed coarse path left too little room
+        return Candidate(None, problem=check.problems[0])
+    return Candidate(candidate)
+
+
+def _jump_at(
+    ctx: PlanContext,
+    selector: JumpSelector,
+    crossing_k: tuple[int, tuple[float, float]],
+    arrival_yaw: float,
+    last_jump: bool,
+) -> JumpSegment | Rejection:
+    """The selected jump at a coarse crossing, else at points of the same edge towards its
+    middle (a crossing near an edge's end often leaves no room to land)."""
+    terrain, settings = ctx.terrain, ctx.settings
+    edge_k, point = crossing_k
+    departure_yaw = ctx.task.goal_yaw_rad if last_jump else None
+    for at in _slides(terrain, edge_k, point):
+        crossing = crossing_on_edge(terrain, edge_k, at)
+        sel = selector.select(terrain, crossing, settings.method.value, seed=settings.seed)
+        chosen = _choose(sel, arrival_yaw, selector.tolerance_sigma, departure_yaw)
+        if chosen is not None:
+            break
+    if chosen is None:
+        return Rejection(
+            Forbidden(edge_k, point),
+            f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}",
         )
-        return PlanResult(True, plan, "", attempt, elapsed, tuple(coarse_paths))
-    elapsed = time.perf_counter() - t0
-    if rejected_geometry and not rejected:
-        reason = (
-            "unreachable: no coarse path left the robot room to walk it ("
-            + rejected_geometry[0]
-            + ")"
+    params, gamma = chosen
+    x = np.array([[params.d_i_m, params.psi_i_rad, params.d_f_m, params.psi_f_rad]])
+    to, la = crossing.poses_world(x)
+    takeoff: Pose = (float(to[0, 0]), float(to[0, 1]), float(to[0, 2]))
+    landing: Pose = (float(la[0, 0]), float(la[0, 1]), float(la[0, 2]))
+    e = crossing.edge
+    assert e.to_surface is not None  # crossings are between surfaces
+    return JumpSegment(
+        e.from_surface,
+        e.to_surface,
+        (e.start_world_m, e.end_world_m),
+        params,
+        takeoff,
+        landing,
+        gamma,
+    )
+
+
+def _last_walk(
+    ctx: PlanContext, walk_xy: list[tuple[float, float]], first_yaw: float
+) -> WalkSegment:
+    """The walk from the last landing (or the start) to the goal, ending at the goal's yaw
+    or, where it has none, facing along the last leg."""
+    goal_xy = ctx.task.goal_xy
+    if math.dist(walk_xy[-1], goal_xy) > 1e-9:
+        walk_xy = [*walk_xy, (float(goal_xy[0]), float(goal_xy[1]))]
+    last_yaw = ctx.task.goal_yaw_rad
+    if last_yaw is None:
+        last_yaw = (
+            _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
+            if len(walk_xy) > 1
+            else first_yaw
         )
-    elif rejected:
-        reason = (
-            "unreachable: every crossing tried had an empty J_FA (" + "; ".join(rejected[:3]) + ")"
-        )
-    elif elapsed >= time_limit_s:
-        reason = f"time-out: no coarse path within {time_limit_s:g} s"
-    else:
-        reason = _why_unreachable(terrain, index, goal_xy, pr)
-    return PlanResult(False, None, reason, attempt, elapsed, tuple(coarse_paths))
+    return _walk(ctx, walk_xy, first_yaw, last_yaw)
 
 
 def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[tuple[float, float]]:
@@ -302,12 +255,7 @@ def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[t
 
 
 def _walk(
-    index: TerrainIndex,
-    xy: list[tuple[float, float]],
-    first_yaw: float,
-    last_yaw: float,
-    terrain: Terrain,
-    cache: dict[tuple[int, ...], ClearanceMap],
+    ctx: PlanContext, xy: list[tuple[float, float]], first_yaw: float, last_yaw: float
 ) -> WalkSegment:
     """Waypoints (x, y, yaw) through ``xy``, from ``first_yaw`` to ``last_yaw``.
 
@@ -316,8 +264,9 @@ def _walk(
     the yaw it has (a side-step, where there is no room to turn), else already at the walk's
     final yaw; the first of these whose footprint stays clear along the leg is taken.
     """
+    index = ctx.index
     sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
-    cmap = walk_map(terrain, sid, cache) if sid >= 0 else None
+    cmap = walk_map(ctx.terrain, sid, ctx.verify_cache) if sid >= 0 else None
     poses: list[Pose] = [(float(xy[0][0]), float(xy[0][1]), float(first_yaw))]
     for i in range(len(xy) - 1):
         a, b = np.array(xy[i]), np.array(xy[i + 1])
@@ -339,37 +288,3 @@ def _walk(
     if abs(wrap_angle_rad(last_yaw - poses[-1][2])) > 1e-9:
         poses.append((poses[-1][0], poses[-1][1], float(last_yaw)))
     return WalkSegment(sid, float(index.heights[sid]) if sid >= 0 else math.nan, tuple(poses))
-
-
-def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseParams) -> set[int]:
-    """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
-    step either way, or a jump up of at most ``max_jump_height_m`` (a necessary condition:
-    room on the surfaces is checked by the planner)."""
-    seen = {start_surface}
-    todo = [start_surface]
-    while todo:
-        a = todo.pop()
-        for e in terrain.edges:
-            if e.from_surface != a or e.to_surface is None or e.to_surface in seen:
-                continue
-            dh = e.height_diff_m
-            if abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m:
-                seen.add(e.to_surface)
-                todo.append(e.to_surface)
-    return seen
-
-
-def _why_unreachable(
-    terrain: Terrain, index: TerrainIndex, goal_xy: tuple[float, float], pr: CoarseParams
-) -> str:
-    sid = int(index.surface_at(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[0])
-    if sid < 0:
-        return "too high: the goal is not on a surface the robot can stand on (an obstacle)"
-    if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
-        return f"unreachable: the goal has less than {pr.relaxed_radius_m} m of room on its surface"
-    ups = [e for e in terrain.edges if e.to_surface == sid]
-    if ups and all(e.height_diff_m > pr.max_jump_height_m for e in ups):
-        return (
-            f"too high: every way onto the goal's surface climbs more than {pr.max_jump_height_m} m"
-        )
-    return "unreachable: no coarse path connects start and goal (drops are not jumped)"

@@ -71,6 +71,37 @@ class RobotSummary:
         return dict(self.__dict__)
 
 
+def format_summary(s: RobotSummary) -> str:
+    """The summary as the CLI and the demo report print it."""
+
+    def triple(values: list[float], fmt: str) -> str:
+        return " / ".join(format(v, fmt) for v in values)
+
+    ranges = ", ".join(
+        f"{kind} [{lo:+.2f}, {hi:+.2f}]"
+        for kind, (lo, hi) in zip(("abad", "hip", "knee"), s.joint_range_rad, strict=True)
+    )
+    hips = ", ".join(f"({x:+.3f}, {y:+.3f}, {z:+.3f})" for x, y, z in s.hip_pos_trunk_m)
+    lines = [
+        "Mini Cheetah",
+        f"  model file          {s.mjcf_path}",
+        f"  total mass          {s.total_mass_kg:.3f} kg (trunk {s.trunk_mass_kg:.3f} kg)",
+        f"  abad offset         {s.abad_offset_m:.3f} m",
+        f"  thigh / shank       {s.thigh_length_m:.3f} m / {s.shank_length_m:.3f} m "
+        f"(foot {s.knee_offset_y_m:.3f} m outward, radius {s.foot_radius_m:.3f} m)",
+        f"  abad joints (trunk) {hips}  [FR, FL, HR, HL]",
+        f"  joint limits        {ranges} rad",
+        f"  torque limits       {triple(s.torque_limit_nm, '.1f')} N m (abad / hip / knee)",
+        f"  gear ratios         {triple(s.gear_ratio, '.2f')}",
+        f"  no-load speed       {triple(s.no_load_speed_rad_s, '.1f')} rad/s",
+        f"  rotor armature      {triple(s.armature_kgm2, '.6f')} kg m^2",
+        f"  stand               trunk at {s.stand_height_m:.4f} m, "
+        f"feet {s.stand_foot_below_hip_m:.3f} m below the hips",
+        f"  poses               {', '.join(s.keyframes)}",
+    ]
+    return "\n".join(lines)
+
+
 class Robot:
     """The Mini Cheetah as MuJoCo compiles it from one MJCF file.
 

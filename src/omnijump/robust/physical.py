@@ -184,7 +184,7 @@ class FeasibleField:
             raise ModelFileError(
                 f"distance field was built from classifier {self.jfc_sha256[:12]}, not from "
                 f"the one in use ({jfc_fingerprint(jfc)[:12]}); rebuild it with "
-                "`omnijump classifier field --out FILE`"
+                "`omnijump classifier field`"
             )
         if self.noise != noise:
             raise ModelFileError(

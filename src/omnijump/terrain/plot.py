@@ -24,7 +24,7 @@ def plot_terrain(
     obstacles hatched, the scene's start and goal when given."""
     out = Path(out_path)
     if out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(out), "a file name ending in .png")
+        raise InvalidInputError("out", str(out), "a file name ending in .png")
     hm = terrain.heightmap
     x0, x1, y0, y1 = hm.extent_m
     width = 11.0

@@ -34,7 +34,7 @@ _LABELS = {
 def _check_png(path: str | Path) -> Path:
     out = Path(path)
     if out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(out), "a file name ending in .png")
+        raise InvalidInputError("out", str(out), "a file name ending in .png")
     out.parent.mkdir(parents=True, exist_ok=True)
     return out
 

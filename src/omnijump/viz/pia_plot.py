@@ -46,7 +46,7 @@ def plot_selection(
     """Draw the slices through the selected jump (or ``centre`` when there is none)."""
     out = Path(out_path)
     if out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(out), "a file name ending in .png")
+        raise InvalidInputError("out", str(out), "a file name ending in .png")
     out.parent.mkdir(parents=True, exist_ok=True)
     fa = selection.feasible_set
     fig, axes = plt.subplots(2, 2, figsize=(12, 10), constrained_layout=True)

@@ -22,7 +22,7 @@ def plot_plan(
 ) -> Path:
     out = Path(out_path)
     if out.suffix.lower() != ".png":
-        raise InvalidInputError("--plot", str(out), "a file name ending in .png")
+        raise InvalidInputError("out", str(out), "a file name ending in .png")
     out.parent.mkdir(parents=True, exist_ok=True)
     hm = terrain.heightmap
     x0, x1, y0, y1 = hm.extent_m

@@ -24,7 +24,7 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 def check_video_path(path: str | Path) -> Path:
     out = Path(path)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise InvalidInputError("--video", str(out), "a file name ending in .gif or .mp4")
+        raise InvalidInputError("video", str(out), "a file name ending in .gif or .mp4")
     return out
 
 

@@ -1,0 +1,89 @@
+"""``run_demo``: the main job, end to end, as a short sequence of named parts.
+
+The robot model and its symbolic kinematics (checked against MuJoCo); the paper's rotational
+jump optimised, simulated and animated; then the embedded course (data/demo_course.yaml, a
+lateral jump out of a corridor, then a side-on landing on a shallow ledge): scanned with the
+simulated depth camera from its start, segmented, planned with RRT-Connect and robust jumps
+(and shown impossible with sagittal jumps only), and executed in MuJoCo: walking, each jump
+re-optimised at its take-off from the robot's actual state, landing, walking on to the goal.
+Writes a folder with the plan, its plots, the feasible-set slices of each jump, a video of
+the run and a report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omnijump.demo.course import execute_course, load_course, plan_course, scan_course
+from omnijump.demo.record import DemoRecord
+from omnijump.demo.report import write_report
+from omnijump.demo.rotational import robot_part, rotational_jump_part
+from omnijump.errors import InvalidInputError
+from omnijump.robot.model import format_summary
+
+MAX_KINEMATICS_ERROR = 1e-8
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What the demo found: its report (report.json's content), the path of report.md and
+    the self-checks that failed (empty: every part passed)."""
+
+    report: dict[str, Any]
+    report_path: Path
+    stand_image: Path
+    failures: tuple[str, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) -> DemoResult:
+    """Run every part, writing into the folder ``out``; ``log`` gets each part's lines as
+    that part ends."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError("out", str(out), "a folder (it exists as a file)")
+    out.mkdir(parents=True, exist_ok=True)
+    rec = DemoRecord(out)
+
+    robot = robot_part(rec)
+    log(format_summary(robot.summary))
+    log(robot.check_line)
+    jump = rotational_jump_part(robot.robot, rec)
+    log("\n".join(jump.lines))
+
+    course = load_course()
+    scan_lines, scan_report = scan_course(course, rec)
+    log("\n".join(scan_lines))
+    plan_lines, plan_report = plan_course(course, rec)
+    log("\n".join(plan_lines))
+    run_lines, run_report = execute_course(robot.robot, jump.problem, course, rec)
+    log("\n".join(run_lines))
+
+    report = {
+        "robot": robot.summary.to_dict(),
+        "symbolic_check": robot.check.to_dict(),
+        **jump.report,
+        "course_scan": scan_report,
+        "course_plan": plan_report,
+        "course_run": run_report,
+        "timings_s": rec.timings_s,
+        "images": rec.images,
+    }
+    sections = {"scan": scan_lines, "plan": plan_lines, "run": run_lines, "jump": jump.lines}
+    report_path = write_report(out, report, sections, format_summary(robot.summary))
+    failures = []
+    if not robot.check.max_error < MAX_KINEMATICS_ERROR:  # also catches NaN
+        failures.append(f"symbolic model disagrees with MuJoCo beyond {MAX_KINEMATICS_ERROR}")
+    if not jump.ok:
+        failures.append(
+            "the rotational jump did not solve to a checked optimum or failed in simulation"
+        )
+    if not run_report.get("success"):
+        failures.append(f"the course run failed: {run_report.get('failure_reason')}")
+    return DemoResult(report, report_path, out / rec.images["stand"], tuple(failures))

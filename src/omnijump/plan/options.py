@@ -1,0 +1,117 @@
+"""What a plan is asked for: the task (start, goal) and the search's settings.
+
+`SelectionMethod` is the one choice of how jumps are picked (and which directions they may
+take); `PlanSettings` bounds the search; `PlanTask` is a start and a goal; `PlanOptions`
+is what `plan_scene` takes: the settings and, where the scene's own are not wanted, the
+start and goal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from omnijump.errors import InvalidInputError
+from omnijump.plan.coarse import CoarseParams
+from omnijump.plan.plan import Pose
+from omnijump.terrain.scene_file import Scene
+
+
+class SelectionMethod(StrEnum):
+    """How each jump is chosen in J_FA (`omnijump.robust.select`); the last two also
+    restrict the jump's direction."""
+
+    PIA = "pia"  # the pole of inaccessibility of J_FA, any direction (the paper's method)
+    RANDOM_FEASIBLE = "random-feasible"  # any point of J_FA, seeded
+    TERRAIN_CENTRE = "terrain-centre"  # the centre of the collision-free set alone
+    SAGITTAL = "sagittal"  # the PIA facing the edge (psi_i = psi_f = 0)
+    FRONTAL = "frontal"  # the PIA side-on to the edge (psi_i = psi_f = +-90 deg)
+
+
+# Jump directions, and the selections that apply to omnidirectional jumps.
+JUMP_MODES = ("omni", "sagittal", "frontal")
+OMNI_SELECTIONS = ("pia", "random-feasible", "terrain-centre")
+
+
+def selection_method(jumps: str = "omni", selection: str = "pia") -> SelectionMethod:
+    """The method for jumps in directions ``jumps`` chosen by ``selection`` (which applies
+    to omnidirectional jumps only: restricted ones take the PIA of their restriction)."""
+    if jumps not in JUMP_MODES:
+        raise InvalidInputError("jumps", jumps, f"one of {', '.join(JUMP_MODES)}")
+    if selection not in OMNI_SELECTIONS:
+        raise InvalidInputError("selection", selection, f"one of {', '.join(OMNI_SELECTIONS)}")
+    return SelectionMethod(selection if jumps == "omni" else jumps)
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Bounds and choices of one search (see `omnijump.plan.search.make_plan`)."""
+
+    method: SelectionMethod = SelectionMethod.PIA
+    seed: int = 0  # the coarse planner's seed at the first attempt (then +1 per attempt)
+    time_limit_s: float = 2.0
+    max_attempts: int = 24
+    coarse: CoarseParams = field(default_factory=CoarseParams)
+    # Walking vertices are pushed until they have this much room (or cannot move).
+    push_target_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "method", SelectionMethod(self.method))
+        except ValueError:
+            raise InvalidInputError(
+                "method", self.method, f"one of {', '.join(m.value for m in SelectionMethod)}"
+            ) from None
+        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise InvalidInputError(
+                "time_limit_s", self.time_limit_s, "a positive number of seconds"
+            )
+        if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
+            raise InvalidInputError("max_attempts", self.max_attempts, "an integer >= 1")
+
+
+@dataclass(frozen=True)
+class PlanTask:
+    """From where to where: the start pose, the goal point and, when the robot must end
+    facing one way, the goal's yaw (None: it ends facing along its last leg)."""
+
+    start: Pose
+    goal_xy: tuple[float, float]
+    goal_yaw_rad: float | None = None
+    scene_name: str = ""
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """`plan_scene`'s settings. ``start`` and ``goal_xy`` default to the scene's; a goal
+    given here ends at ``goal_yaw_rad`` (None: free), the scene's goal at its own yaw."""
+
+    settings: PlanSettings = field(default_factory=PlanSettings)
+    start: Pose | None = None
+    goal_xy: tuple[float, float] | None = None
+    goal_yaw_rad: float | None = None
+
+    def task(self, scene: Scene | None, scene_name: str | None = None) -> PlanTask:
+        """The task on ``scene`` (None: a terrain without a start or goal of its own)."""
+        if self.start is not None:
+            start = self.start
+        elif scene is not None:
+            start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
+        else:
+            raise InvalidInputError("start", None, "x,y,yaw (this input has no start of its own)")
+        goal_yaw = self.goal_yaw_rad
+        if self.goal_xy is not None:
+            goal = self.goal_xy
+        elif scene is not None and scene.goal is not None:
+            goal = (scene.goal.x_m, scene.goal.y_m)
+            goal_yaw = scene.goal.yaw_rad
+        else:
+            raise InvalidInputError("goal", None, "x,y (this input has no goal of its own)")
+        name = scene_name if scene_name is not None else (scene.name if scene is not None else "")
+        return PlanTask(
+            (float(start[0]), float(start[1]), float(start[2])),
+            (float(goal[0]), float(goal[1])),
+            goal_yaw,
+            name,
+        )
