@@ -15,12 +15,11 @@ from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
 from omnijump.geometry import JumpFrame
-from omnijump.plan import JumpSegment, Plan, make_plan
+from omnijump.plan import JumpSegment, Plan, PlanOptions, plan_scene
 from omnijump.robot import Robot
-from omnijump.robust import JumpSelector
 from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.sim.frames import displace_states, states_from_world, states_to_world
-from omnijump.terrain import load_scene, rasterize_scene, segment
+from omnijump.terrain import load_scene
 
 SCENES = Path(__file__).parent.parent / "scenes"
 
@@ -29,13 +28,8 @@ SCENES = Path(__file__).parent.parent / "scenes"
 def lateral_plan() -> Plan:
     scene = load_scene(SCENES / "lateral-jump.yaml")
     assert scene.goal is not None
-    result = make_plan(
-        segment(rasterize_scene(scene)),
-        (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad),
-        (scene.goal.x_m, scene.goal.y_m),
-        JumpSelector(),
-        scene_name=scene.name,
-    )
+    # The goal's point without its yaw, as this plan has always been made.
+    result = plan_scene(scene, PlanOptions(goal_xy=(scene.goal.x_m, scene.goal.y_m)))
     assert result.plan is not None and result.plan.jumps == 1
     return result.plan
 
