@@ -54,8 +54,13 @@ def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector)
 
 
 def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:
+    # Bounded by attempts, not by time: after some twenty forbidden crossings the sagittal
+    # planner finds a 5.5 m detour on the lateral scene, and a time limit decided whether it
+    # got there by the machine's load. The omnidirectional planner needs one attempt.
     for name in ("lateral-jump", "rotational-jump"):
-        _, r = plan_named(name, selector, method=SelectionMethod.SAGITTAL, time_limit_s=1.0)
+        _, r = plan_named(
+            name, selector, method=SelectionMethod.SAGITTAL, time_limit_s=3.0, max_attempts=6
+        )
         assert not r.found and "J_FA" in r.reason
 
 
@@ -101,7 +106,7 @@ def test_plan_file_without_surface_heights_loads_them_from_its_walks(
     selector, tmp_path: Path
 ) -> None:
     """Plan files written before the jump frame carried its heights load with the same frame."""
-    t, r = plan_scene("lateral-jump", selector, seed=0)
+    t, r = plan_named("lateral-jump", selector, seed=0)
     assert r.plan is not None
     data = r.plan.to_dict()
     for s in data["segments"]:
@@ -134,7 +139,8 @@ def test_plan_cli(tmp_path: Path) -> None:
     none = run_cli("plan", str(SCENES / "unreachable-goal.yaml"), "--out", str(out), "--json")
     assert none.returncode == 3, none.stderr
     assert "too high" in json.loads(none.stdout.strip().splitlines()[-1])["reason"]
-    sag = run_cli("plan", scene, "--jumps", "sagittal", "--time-limit-s", "1", "--out", str(out))
+    # 0.3 s: a few coarse attempts, far from the ~20 after which a sagittal detour exists.
+    sag = run_cli("plan", scene, "--jumps", "sagittal", "--time-limit-s", "0.3", "--out", str(out))
     assert sag.returncode == 3
 
 

@@ -45,8 +45,9 @@ VERIFY_STEP_RAD = 0.05
 JUMP_POSE_TOLERANCE_M = 0.005
 JUMP_YAW_TOLERANCE_RAD = 1e-3
 # A file keeps poses to 1e-5 m; a read jump's take-off and landing, derived again from the
-# rounded frame and parameters, meet the rounded walks beside it to a few times that.
-FILE_ROUNDING_M = 1e-4
+# rounded frame and parameters, meet the rounded walks beside it to a few times that, so
+# the walks beside a jump are held to it within this.
+JUMP_END_TOLERANCE_M = 1e-4
 HEIGHT_TOLERANCE_M = 0.01  # surfaces' heights as two segmentations of one scene may differ
 
 Pose = PoseTuple
@@ -201,17 +202,16 @@ class Plan:
         pose: Pose | None = None
         for i, seg in enumerate(self.segments):
             if isinstance(seg, WalkSegment):
-                if (
-                    pose is not None
-                    and math.dist(pose[:2], seg.waypoints[0][:2]) > POSE_TOLERANCE_M
-                ):
+                after_jump = i > 0 and isinstance(self.segments[i - 1], JumpSegment)
+                tol = JUMP_END_TOLERANCE_M if after_jump else POSE_TOLERANCE_M
+                if pose is not None and math.dist(pose[:2], seg.waypoints[0][:2]) > tol:
                     problems.append(f"segment {i}: walk does not start where the last ended")
                 problems += [
                     f"segment {i}: {p}" for p in _check_walk(terrain, seg, samples, cover, cache)
                 ]
                 pose = seg.waypoints[-1]
             else:
-                if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > POSE_TOLERANCE_M:
+                if pose is not None and math.dist(pose[:2], seg.takeoff[:2]) > JUMP_END_TOLERANCE_M:
                     problems.append(f"segment {i}: jump does not take off where the walk ended")
                 problems += [f"segment {i}: {p}" for p in _check_jump(terrain, seg, selector)]
                 pose = seg.landing
@@ -393,7 +393,6 @@ def plan_from_dict(data: Any, src: str = "<plan>") -> Plan:
             segs.append(
                 _jump_from_dict(s, f"segments[{i}]", src, walks.get(i - 1), walks.get(i + 1))
             )
-    _join_walks_to_jumps(segs)
     return Plan(
         scene=str(data.get("scene", "")),
         start=_pose(data.get("start"), "start", src),
@@ -401,27 +400,6 @@ def plan_from_dict(data: Any, src: str = "<plan>") -> Plan:
         segments=tuple(segs),
         stats=dict(data.get("stats") or {}),
     )
-
-
-def _join_walks_to_jumps(segs: list[Segment]) -> None:
-    """Where a walk of the file ends at a jump's take-off or starts at its landing (to the
-    file's rounding), it ends or starts exactly there: the jump's poses are derived from its
-    frame, and the plan's continuity is checked to 1e-6 m. Headings stay the file's."""
-    for i, seg in enumerate(segs):
-        if not isinstance(seg, JumpSegment):
-            continue
-        before = segs[i - 1] if i > 0 else None
-        after = segs[i + 1] if i + 1 < len(segs) else None
-        if isinstance(before, WalkSegment):
-            *rest, last = before.waypoints
-            if math.dist(last[:2], seg.takeoff[:2]) <= FILE_ROUNDING_M:
-                end = (seg.takeoff[0], seg.takeoff[1], last[2])
-                segs[i - 1] = replace(before, waypoints=(*rest, end))
-        if isinstance(after, WalkSegment):
-            first, *rest = after.waypoints
-            if math.dist(first[:2], seg.landing[:2]) <= FILE_ROUNDING_M:
-                begin = (seg.landing[0], seg.landing[1], first[2])
-                segs[i + 1] = replace(after, waypoints=(begin, *rest))
 
 
 @contextmanager
