@@ -155,7 +155,7 @@ def test_warm_start_from_a_neighbour_converges_faster(
 
 def test_reference_jumps_lie_inside_the_documented_space() -> None:
     for params in REFERENCE_JUMPS.values():
-        for name, value in params.as_dict().items():
+        for name, value in params.to_dict().items():
             lo, hi = PARAM_RANGES[name]
             assert lo < value < hi or (name == "psi_i_rad" and value == 0.0)
 

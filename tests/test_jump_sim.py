@@ -205,7 +205,7 @@ def test_bad_perturbation_is_refused(kwargs: dict[str, float], field: str) -> No
 
 
 def test_summary_is_json_ready(forward_sim: SimResult) -> None:
-    summary = forward_sim.summary()
+    summary = forward_sim.to_dict()
     assert summary["sim_success"] is True and summary["failure_reason"] is None
     assert len(summary["sim_peak_torque_nm"]) == 12
     assert summary["sim_wall_time_s"] > 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from omnijump.errors import InvalidInputError
-from omnijump.plan.coarse import CoarseParams, Forbidden, TerrainIndex, _Checker, plan_coarse
+from omnijump.plan.coarse import CoarseConfig, Forbidden, TerrainIndex, _Checker, plan_coarse
 from omnijump.terrain import load_scene, rasterize_scene, segment
 from omnijump.terrain.surfaces import Terrain
 
@@ -43,12 +43,12 @@ def test_lateral_path_walks_the_corridor_and_jumps_once(lateral) -> None:
     # Every vertex has room for the relaxed footprint on its surface.
     idx = TerrainIndex(t)
     p = path.points_world_m
-    assert idx.valid(p[:, 0], p[:, 1], CoarseParams().relaxed_radius_m).all()
+    assert idx.valid(p[:, 0], p[:, 1], CoarseConfig().relaxed_radius_m).all()
 
 
 def test_motion_rules(lateral) -> None:
     t, _, _ = lateral
-    c = _Checker(TerrainIndex(t), CoarseParams(), ())
+    c = _Checker(TerrainIndex(t), CoarseConfig(), ())
     walk = c.classify(np.array([0.0, -0.03]), np.array([2.0, -0.03]))
     assert walk == ("walk", None)
     jump = c.classify(np.array([1.1, -0.05]), np.array([1.1, 0.40]))
@@ -57,7 +57,7 @@ def test_motion_rules(lateral) -> None:
     assert c.classify(np.array([1.1, -0.05]), np.array([1.1, 0.85])) is None  # lands too far
     assert c.classify(np.array([0.0, -0.03]), np.array([0.0, -0.6])) is None  # into the wall
     assert jump[1] is not None
-    banned = _Checker(TerrainIndex(t), CoarseParams(), (Forbidden(jump[1][0], jump[1][1]),))
+    banned = _Checker(TerrainIndex(t), CoarseConfig(), (Forbidden(jump[1][0], jump[1][1]),))
     assert banned.classify(np.array([1.1, -0.05]), np.array([1.1, 0.40])) is None
     assert banned.classify(np.array([2.0, -0.05]), np.array([2.0, 0.40])) is not None
 
@@ -74,7 +74,7 @@ def test_forbidding_the_crossing_moves_the_jump(lateral) -> None:
     k2 = again.kinds.index("jump")
     other = again.crossings[k2]
     assert other is not None
-    assert np.hypot(*np.subtract(other[1], crossing[1])) >= CoarseParams().forbid_radius_m
+    assert np.hypot(*np.subtract(other[1], crossing[1])) >= CoarseConfig().forbid_radius_m
 
 
 @pytest.mark.parametrize(

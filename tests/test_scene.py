@@ -9,7 +9,7 @@ import pytest
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box
 from omnijump.robot import Robot
-from omnijump.sim import ContactParams, build_scene, jump_scene_boxes
+from omnijump.sim import ContactConfig, build_scene, jump_scene_boxes
 from omnijump.sim.scene import terrain_geom_ids
 
 
@@ -40,7 +40,7 @@ def test_rotated_box_and_ground_height(robot: Robot) -> None:
 
 
 def test_contact_parameters_reach_the_terrain(robot: Robot) -> None:
-    model = build_scene(robot, jump_scene_boxes(0.2), contact=ContactParams(friction=0.7))
+    model = build_scene(robot, jump_scene_boxes(0.2), contact=ContactConfig(friction=0.7))
     for gid in terrain_geom_ids(model):
         assert model.geom_friction[gid, 0] == pytest.approx(0.7)
         np.testing.assert_allclose(model.geom_solref[gid], [0.005, 1.0])
@@ -69,8 +69,8 @@ def test_robot_stands_on_the_upper_surface(robot: Robot) -> None:
         (lambda: Box((0, 0, 0), (1, 0, 1)), "box.size_m"),
         (lambda: Box((0, float("nan"), 0), (1, 1, 1)), "box.center_m"),
         (lambda: Box((0, 0), (1, 1, 1)), "box.center_m"),  # type: ignore[arg-type]
-        (lambda: ContactParams(friction=3.0), "contact.friction"),
-        (lambda: ContactParams(timeconst_s=0.0005), "contact.timeconst_s"),
+        (lambda: ContactConfig(friction=3.0), "contact.friction"),
+        (lambda: ContactConfig(timeconst_s=0.0005), "contact.timeconst_s"),
         (lambda: jump_scene_boxes(-0.1), "h_obs_m"),
     ],
 )

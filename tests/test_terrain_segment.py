@@ -15,7 +15,7 @@ from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.terrain import (
     MAX_JUMP_HEIGHT_M,
     HeightMap,
-    SegmentParams,
+    SegmentConfig,
     Terrain,
     load_scene,
     rasterize_scene,
@@ -114,7 +114,7 @@ def _pt(x: float, y: float):  # type: ignore[no-untyped-def]
 
 def test_the_jump_threshold_is_the_optimisers() -> None:
     assert PARAM_RANGES["h_obs_m"][1] == MAX_JUMP_HEIGHT_M
-    assert SegmentParams().max_jump_height_m == MAX_JUMP_HEIGHT_M
+    assert SegmentConfig().max_jump_height_m == MAX_JUMP_HEIGHT_M
 
 
 def test_a_large_map_segments_correctly() -> None:
@@ -154,9 +154,9 @@ def test_the_self_check_can_fail(segmented: dict) -> None:  # type: ignore[type-
 
 def test_segment_params_are_checked() -> None:
     with pytest.raises(InvalidInputError, match=r"segment\.max_slope"):
-        SegmentParams(max_slope=-1.0)
+        SegmentConfig(max_slope=-1.0)
     with pytest.raises(InvalidInputError, match="dbscan_eps_blocks"):
-        SegmentParams(dbscan_eps_blocks=5.0)
+        SegmentConfig(dbscan_eps_blocks=5.0)
 
 
 def test_true_surfaces_split_a_top_crossed_by_a_wall() -> None:

@@ -62,7 +62,7 @@ def test_walks_and_stops_at_the_target(
     robot: Robot, name: str, target: tuple[float, float, float]
 ) -> None:
     res = walk_path(robot, [(0.0, 0.0, 0.0), target], 0.25)
-    assert res.reached, (name, res.summary())
+    assert res.reached, (name, res.to_dict())
     assert res.final_pose_error_m <= 0.03
     assert res.final_yaw_error_rad <= math.radians(5)
     assert res.tracking_rms_m <= 0.03
@@ -73,7 +73,7 @@ def test_survives_a_push_while_trotting(robot: Robot) -> None:
     res = walk_path(
         robot, [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)], 0.25, push=(2.0, np.array([0.0, 4.0, 0.0]))
     )
-    assert res.reached, res.summary()
+    assert res.reached, res.to_dict()
     assert res.qpos[:, 2].min() > 0.2  # never fell
 
 

@@ -156,7 +156,7 @@ def compute_sample(problem: JumpProblem, seed: int, index: int, ranges: Ranges) 
     nan = float("nan")
     row: dict[str, Any] = {
         "index": index,
-        **params.as_dict(),
+        **params.to_dict(),
         "solve_status": traj.status,
         "solve_reason": traj.info.reason,
         "iterations": int(traj.info.iterations),
@@ -335,7 +335,7 @@ class GenerateResult:
     def samples_per_s(self) -> float:
         return self.computed / self.wall_time_s if self.wall_time_s > 0 else float("nan")
 
-    def summary(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "out": str(self.out),
             "samples": self.samples,
@@ -594,7 +594,7 @@ def export_rows(out: str | Path, dest: str | Path) -> tuple[Path, int]:
 
 
 def format_result(result: GenerateResult) -> str:
-    s = result.summary()
+    s = result.to_dict()
     return (
         f"dataset: {s['samples']} samples in {s['out']} ({s['done_before']} found, "
         f"{s['computed']} computed in {s['wall_time_s']:.1f} s, {s['samples_per_s']:.2f}/s, "

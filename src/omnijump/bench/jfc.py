@@ -26,7 +26,7 @@ def bench_jfc(
     at_zero = metrics(model.decision(x), y, 0.0)
     train_seed = (model.metadata.get("dataset") or {}).get("seed")
     return {
-        **m.as_dict(),
+        **m.to_dict(),
         "test_samples": m.samples,
         "test_source": str(info.get("source")),
         "test_seed": info.get("seed"),
@@ -36,7 +36,7 @@ def bench_jfc(
         "query_batch": batch,
         "mirror_gap_max": mirror_gap(model, x),
         "threshold": model.threshold,
-        "at_threshold_0": at_zero.as_dict(),
+        "at_threshold_0": at_zero.to_dict(),
         "machine": machine_info(),
     }
 

@@ -37,7 +37,7 @@ def bench_sim(
         traj = problem.solve(params)
         row: dict[str, Any] = {
             "name": name,
-            "params": params.as_dict(),
+            "params": params.to_dict(),
             "status": traj.status,
             "solve_time_s": traj.info.solve_time_s,
         }

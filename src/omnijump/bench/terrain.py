@@ -132,7 +132,7 @@ def bench_terrain(
         t2 = time.perf_counter()
         terrain = segment(g.heightmap)
         result["scan"] = {
-            **s.summary(),
+            **s.to_dict(),
             "scan_s": t1 - t0,
             "grid_s": t2 - t1,
             "segment_s": terrain.timings_s["total"],

@@ -51,7 +51,7 @@ def bench_to(
             "status": traj.status,
             "solve_time_s": traj.info.solve_time_s,
             "iterations": traj.info.iterations,
-            "params": params.as_dict(),
+            "params": params.to_dict(),
         }
         if model is not None:
             t0 = time.perf_counter()

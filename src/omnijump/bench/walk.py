@@ -31,7 +31,7 @@ def bench_walk(speeds: tuple[float, ...] = (0.25, 0.5)) -> dict[str, Any]:
     robot = load_robot()
     runs = {}
     for v in speeds:
-        runs[f"{v:g}"] = walk_path(robot, PATH_3M, v).summary()
+        runs[f"{v:g}"] = walk_path(robot, PATH_3M, v).to_dict()
     push = walk_path(robot, PATH_3M[:2], 0.25, push=(2.0, np.array([0.0, 4.0, 0.0])))
     first = runs[f"{speeds[0]:g}"]
     return {
@@ -41,7 +41,7 @@ def bench_walk(speeds: tuple[float, ...] = (0.25, 0.5)) -> dict[str, Any]:
         "real_time_factor": min(r["real_time_factor"] for r in runs.values()),
         "reached": all(r["reached"] for r in runs.values()),
         "runs": runs,
-        "push_4ns": push.summary(),
+        "push_4ns": push.to_dict(),
         "machine": machine_info(),
     }
 

@@ -127,8 +127,8 @@ def run_train(args: argparse.Namespace) -> int:
         "gamma": report.model.gamma,
         "threshold": report.model.threshold,
         "train_time_s": report.train_time_s,
-        "cv": report.cv_metrics.as_dict(),
-        "holdout": None if report.holdout_metrics is None else report.holdout_metrics.as_dict(),
+        "cv": report.cv_metrics.to_dict(),
+        "holdout": None if report.holdout_metrics is None else report.holdout_metrics.to_dict(),
     }
     hold = report.holdout_metrics
     print(
@@ -162,13 +162,13 @@ def run_predict(args: argparse.Namespace) -> int:
     feasible = bool(model.feasible(x)[0])
     in_range = params.in_range(model.param_ranges)
     print(
-        f"jump {params.as_dict()}: {'feasible' if feasible else 'infeasible'} "
+        f"jump {params.to_dict()}: {'feasible' if feasible else 'infeasible'} "
         f"(decision {decision:.3f}, threshold {model.threshold:.3f}"
         f"{'' if in_range else ', outside the trained parameter ranges'})"
     )
     if args.json:
         out = {
-            "params": params.as_dict(),
+            "params": params.to_dict(),
             "in_range": bool(in_range),
             "threshold": model.threshold,
             "feasible": feasible,
@@ -230,7 +230,7 @@ def run_field(args: argparse.Namespace) -> int:
     path = field.save(args.out)
     shape = " x ".join(str(a.n) for a in field.axes)
     print(
-        f"distance field {shape} ({noise.as_dict()}) "
+        f"distance field {shape} ({noise.to_dict()}) "
         f"in {field.metadata['build_time_s']:.1f} s: {path}"
     )
     if args.json:

@@ -75,7 +75,7 @@ def run_generate(args: argparse.Namespace) -> int:
     )
     print(format_result(result))
     if args.json:
-        print(json.dumps(result.summary()))
+        print(json.dumps(result.to_dict()))
     return 0
 
 

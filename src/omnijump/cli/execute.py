@@ -88,7 +88,7 @@ def run_execute(args: argparse.Namespace) -> int:
         f"{outcome}; {result.jumps_ok}/{result.n_jumps} jumps landed, "
         f"{result.sim_time_s:.1f} s simulated in {result.wall_time_s:.1f} s"
     )
-    summary = result.summary()
+    summary = result.to_dict()
     if args.video is not None:
         video = render_run(robot, result, scene, args.video)
         print(f"video: {video}")

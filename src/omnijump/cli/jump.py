@@ -102,9 +102,9 @@ def run_jump(args: argparse.Namespace) -> int:
         warm.check_problem(problem)
         guess = warm.guess(params)
     traj = problem.solve(params, initial_guess_x=guess)
-    s = traj.summary()
+    s = traj.to_dict()
     s["warm_start"] = args.warm_start
-    print(f"jump {params.as_dict()}")
+    print(f"jump {params.to_dict()}")
     print(f"  status          {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
     print(
         f"  solve time      {s['solve_time_s']:.3f} s ({s['iterations']} iterations, "
@@ -131,7 +131,7 @@ def run_jump(args: argparse.Namespace) -> int:
             from omnijump.sim.scene import jump_scene_boxes
 
             sim = simulate_jump(problem.robot, traj, perturbation=perturbation)
-            s |= sim.summary()
+            s |= sim.to_dict()
             outcome = "success" if sim.success else f"failure: {sim.failure_reason}"
             print(f"  simulation      {outcome} ({sim.wall_time_s:.2f} s)")
             err = sim.landing_pose_error

@@ -146,7 +146,7 @@ def run_scan(args: argparse.Namespace) -> int:
     scan = scan_scene(scene, seed=args.seed)
     path = save_cloud(scan.cloud, args.out, ascii=args.ascii)
     summary = {
-        **scan.summary(),
+        **scan.to_dict(),
         "out": str(path),
         "viewpoint_world_m": scan.cloud.viewpoint_world_m,
     }

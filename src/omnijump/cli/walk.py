@@ -98,5 +98,5 @@ def run_walk(args: argparse.Namespace) -> int:
         )
         print(f"video: {video}")
     if args.json:
-        print(json.dumps(res.summary()))
+        print(json.dumps(res.to_dict()))
     return 0 if res.reached else EXIT_NOT_REACHED

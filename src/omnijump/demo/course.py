@@ -58,7 +58,7 @@ def scan_course(scene: Scene, rec: DemoRecord) -> Part:
         plot_terrain(terrain, rec.out / "scan.png", scene, "segmented depth scan from the start"),
     )
     heights = sorted(round(s.height_m, 2) for s in terrain.surfaces)
-    info = scan.summary()
+    info = scan.to_dict()
     lines = [
         f"depth scan from the start: {info['points']} points from {info['poses']} poses, "
         f"surfaces at {heights} m (the ledge's top, 0.42 m, is above the camera's view: the "
@@ -157,4 +157,4 @@ def execute_course(robot: Robot, problem: JumpProblem, scene: Scene, rec: DemoRe
                 f"{j.planned.psi_f_rad:+.2f} rad; landed d_f {j.realised.d_f_m:.3f} m, psi_f "
                 f"{j.realised.psi_f_rad:+.2f} rad (re-optimised in {j.solve_time_s:.2f} s)"
             )
-    return lines, result.summary()
+    return lines, result.to_dict()

@@ -87,7 +87,7 @@ def rotational_jump_part(robot: Robot, rec: DemoRecord) -> JumpPart:
     warm.check_problem(problem)
     warm_jump = problem.solve(rotational, initial_guess_x=warm.guess(rotational))
     rec.timings_s["solve_rotational_jump_warm_start"] = warm_jump.info.solve_time_s
-    lines.append(f"rotational jump {jump.params.as_dict()}: {jump.status}")
+    lines.append(f"rotational jump {jump.params.to_dict()}: {jump.status}")
     warm_line = (
         f"  from the learned warm start: {warm_jump.status} in "
         f"{warm_jump.info.solve_time_s:.3f} s ({warm_jump.info.iterations} iterations)"
@@ -99,7 +99,7 @@ def rotational_jump_part(robot: Robot, rec: DemoRecord) -> JumpPart:
         ok = ok and sim_ok
         lines += [sim_lines[0], warm_line, *sim_lines[1:]]
     report = {
-        "rotational_jump": jump.summary() | sim_report,
+        "rotational_jump": jump.to_dict() | sim_report,
         "classifier": {"feasible": bool(jfc.feasible(row)[0]), "decision": decision},
         "warm_start": {
             "status": warm_jump.status,
@@ -146,4 +146,4 @@ def _check_and_simulate(
             height=360,
         )
         rec.image("rotational_jump_animation", video)
-    return jump_check.ok() and sim.success, lines, sim.summary()
+    return jump_check.ok() and sim.success, lines, sim.to_dict()

@@ -39,7 +39,7 @@ from omnijump.robot.kinematics import mujoco_to_euler
 from omnijump.sim.frames import displace_states, states_from_world
 from omnijump.sim.jump_sim import JumpSimConfig
 from omnijump.sim.perturbation import Perturbation, draw_perturbation
-from omnijump.sim.scene import ContactParams, build_scene
+from omnijump.sim.scene import ContactConfig, build_scene
 from omnijump.terrain.scene_file import Scene
 from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
 
@@ -70,7 +70,7 @@ class JumpReport:
         out: dict[str, Any] = {
             "index": self.index,
             "ok": self.ok,
-            "planned": {k: round(v, 4) for k, v in self.planned.as_dict().items()},
+            "planned": {k: round(v, 4) for k, v in self.planned.to_dict().items()},
             "takeoff_offset": [round(v, 4) for v in self.offset],
             "reoptimisation": {
                 "status": self.status,
@@ -81,7 +81,7 @@ class JumpReport:
             "failure_reason": self.failure_reason,
         }
         if self.realised is not None:
-            out["realised"] = {k: round(v, 4) for k, v in self.realised.as_dict().items()}
+            out["realised"] = {k: round(v, 4) for k, v in self.realised.to_dict().items()}
         if self.landing is not None:
             out["landing_com_world_m"] = [round(v, 4) for v in self.landing.com_world_m]
         return out
@@ -104,7 +104,7 @@ class ExecutionResult:
     def jumps_ok(self) -> int:
         return sum(j.ok for j in self.jumps)
 
-    def summary(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "success": self.success,
             "jumps_ok": self.jumps_ok,
@@ -168,8 +168,8 @@ class PlanExecutor:
         return self._nominal[params]
 
     def _world(self, friction_scale: float) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        friction = float(np.clip(ContactParams().friction * friction_scale, 0.1, 1.5))
-        model = build_scene(self.robot, self.scene.boxes, contact=ContactParams(friction))
+        friction = float(np.clip(ContactConfig().friction * friction_scale, 0.1, 1.5))
+        model = build_scene(self.robot, self.scene.boxes, contact=ContactConfig(friction))
         return model, mujoco.MjData(model)
 
     def _jump(

@@ -80,7 +80,7 @@ class JumpParams:
             if not lo <= value <= hi:
                 raise InvalidInputError(name, value, f"a value in [{lo}, {hi}]")
 
-    def as_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, float]:
         return dict(zip(PARAM_NAMES, astuple(self), strict=True))
 
 

@@ -194,7 +194,7 @@ class JumpTrajectory:
             np.abs(self.joint_torque_nm).reshape(-1, 4, 3).max(axis=(0, 1)), dtype=float
         )
 
-    def summary(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "status": self.info.status,
             "reason": self.info.reason,
@@ -206,7 +206,7 @@ class JumpTrajectory:
             "flight_time_s": self.flight_time_s,
             "peak_torque_nm": [float(x) for x in self.peak_torque_nm],
             "peak_torque_per_joint_nm": [float(x) for x in self.peak_torque_per_joint_nm],
-            "params": self.params.as_dict(),
+            "params": self.params.to_dict(),
         }
 
     # ------------------------------------------------------------------ self-check

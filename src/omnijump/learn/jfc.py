@@ -253,7 +253,7 @@ class Metrics:
         called = self.true_feasible + self.false_feasible
         return self.false_feasible / called if called else float("nan")
 
-    def as_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "samples": self.samples,
             "positives": self.positives,
@@ -427,8 +427,8 @@ def train_jfc(
     cv_metrics = metrics(cv_dec, y_tr, threshold)
     hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
     meta["metrics"] = {
-        "cv": cv_metrics.as_dict(),
-        "holdout": None if hold is None else hold.as_dict(),
+        "cv": cv_metrics.to_dict(),
+        "holdout": None if hold is None else hold.to_dict(),
         "cv_grid": scores,
     }
     return TrainReport(

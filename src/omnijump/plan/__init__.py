@@ -7,7 +7,7 @@ Plan.save(path) / Plan.load(path), Plan.verify(terrain, selector) -> Verificatio
 """
 
 from omnijump.plan.api import plan_scene, terrain_of
-from omnijump.plan.coarse import CoarseParams, CoarsePath, Forbidden, plan_coarse
+from omnijump.plan.coarse import CoarseConfig, CoarsePath, Forbidden, plan_coarse
 from omnijump.plan.options import (
     JUMP_MODES,
     OMNI_SELECTIONS,
@@ -23,7 +23,7 @@ from omnijump.plan.search import PlanResult, make_plan
 __all__ = [
     "JUMP_MODES",
     "OMNI_SELECTIONS",
-    "CoarseParams",
+    "CoarseConfig",
     "CoarsePath",
     "Forbidden",
     "JumpSegment",

@@ -56,7 +56,7 @@ def _ompl() -> tuple[Any, Any, Any]:
 
 
 @dataclass(frozen=True)
-class CoarseParams:
+class CoarseConfig:
     relaxed_radius_m: float = 0.135
     max_walk_step_m: float = 0.04
     max_jump_height_m: float = 0.25
@@ -164,7 +164,7 @@ class TerrainIndex:
 @dataclass
 class _Checker:
     index: TerrainIndex
-    params: CoarseParams
+    params: CoarseConfig
     forbidden: tuple[Forbidden, ...]
     _edges: dict[tuple[int, int], list[int]] = field(default_factory=dict)
 
@@ -257,7 +257,7 @@ def plan_coarse(
     terrain: Terrain,
     start_xy: tuple[float, float],
     goal_xy: tuple[float, float],
-    params: CoarseParams | None = None,
+    params: CoarseConfig | None = None,
     forbidden: tuple[Forbidden, ...] = (),
     time_limit_s: float = 1.0,
     seed: int = 0,
@@ -265,7 +265,7 @@ def plan_coarse(
 ) -> CoarsePath | None:
     """An RRT-Connect path from start to goal, simplified; None when none was found in time."""
     ob, og, ou = _ompl()
-    pr = params or CoarseParams()
+    pr = params or CoarseConfig()
     if index is None or index.terrain is not terrain:
         index = TerrainIndex(terrain)  # a caller planning again passes its own: fields kept
     checker = _Checker(index, pr, forbidden)

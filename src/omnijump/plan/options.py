@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from omnijump.errors import InvalidInputError
-from omnijump.plan.coarse import CoarseParams
+from omnijump.plan.coarse import CoarseConfig
 from omnijump.plan.plan import Pose
 from omnijump.terrain.scene_file import Scene
 
@@ -52,7 +52,7 @@ class PlanSettings:
     seed: int = 0  # the coarse planner's seed at the first attempt (then +1 per attempt)
     time_limit_s: float = 2.0
     max_attempts: int = 24
-    coarse: CoarseParams = field(default_factory=CoarseParams)
+    coarse: CoarseConfig = field(default_factory=CoarseConfig)
     # Walking vertices are pushed until they have this much room (or cannot move).
     push_target_m: float = 0.25
 

@@ -100,7 +100,7 @@ class JumpSegment:
             "from_surface": self.from_surface,
             "to_surface": self.to_surface,
             "edge": [[round(v, 5) for v in p] for p in self.edge],
-            "params": {k: round(v, 5) for k, v in self.params.as_dict().items()},
+            "params": {k: round(v, 5) for k, v in self.params.to_dict().items()},
             "takeoff": [round(v, 5) for v in self.takeoff],
             "landing": [round(v, 5) for v in self.landing],
             "heights_m": [
@@ -249,10 +249,10 @@ def walk_map(
 ) -> ClearanceMap:
     """Clearance of the cells a walk on ``surface`` may use: that surface and those within
     a walk step of its height (kept in ``cache``)."""
-    from omnijump.plan.coarse import CoarseParams
+    from omnijump.plan.coarse import CoarseConfig
 
     h0 = terrain.surfaces[surface].height_m
-    step = CoarseParams().max_walk_step_m
+    step = CoarseConfig().max_walk_step_m
     allowed_ids = tuple(s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step)
     if allowed_ids not in cache:
         hm = terrain.heightmap

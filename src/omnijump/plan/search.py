@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnijump.errors import InvalidInputError
-from omnijump.plan.coarse import CoarseParams, CoarsePath, Forbidden, TerrainIndex, plan_coarse
+from omnijump.plan.coarse import CoarseConfig, CoarsePath, Forbidden, TerrainIndex, plan_coarse
 from omnijump.plan.options import PlanSettings, PlanTask
 from omnijump.plan.plan import Plan
 from omnijump.plan.refine import Candidate, PlanContext, refine
@@ -165,7 +165,7 @@ class _Search:
         return PlanResult(False, None, reason, self.attempt, elapsed, tuple(self.coarse))
 
 
-def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseParams) -> set[int]:
+def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseConfig) -> set[int]:
     """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
     step either way, or a jump up of at most ``max_jump_height_m`` (a necessary condition:
     room on the surfaces is checked by the planner)."""
@@ -184,7 +184,7 @@ def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseParams) -
 
 
 def _why_unreachable(
-    terrain: Terrain, index: TerrainIndex, goal_xy: tuple[float, float], pr: CoarseParams
+    terrain: Terrain, index: TerrainIndex, goal_xy: tuple[float, float], pr: CoarseConfig
 ) -> str:
     sid = int(index.surface_at(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[0])
     if sid < 0:

@@ -55,7 +55,7 @@ class NoiseScale:
     def sigmas(self, params: tuple[str, ...] = FREE_PARAMS) -> FloatArray:
         return np.array([self.sigma(p) for p in params])
 
-    def as_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, float]:
         return {"sigma_d_m": self.sigma_d_m, "sigma_yaw_rad": self.sigma_yaw_rad}
 
 

@@ -186,7 +186,7 @@ class FeasibleField:
             )
         if self.noise != noise:
             raise ModelFileError(
-                f"distance field is in sigmas of {self.noise.as_dict()}, not {noise.as_dict()};"
+                f"distance field is in sigmas of {self.noise.to_dict()}, not {noise.to_dict()};"
                 " rebuild it for this noise"
             )
 
@@ -224,7 +224,7 @@ class FeasibleField:
             KIND,
             VERSION,
             {"sdf_q": q, "axes": axes},
-            {**self.metadata, "noise": self.noise.as_dict(), "quantum_sigma": QUANTUM_SIGMA},
+            {**self.metadata, "noise": self.noise.to_dict(), "quantum_sigma": QUANTUM_SIGMA},
         )
 
     @classmethod

@@ -216,7 +216,7 @@ class PiaResult:
     def gap_sigma(self) -> float:
         return self.upper_bound_sigma - self.gamma_sigma
 
-    def as_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "x": None if self.x is None else [round(float(v), 6) for v in self.x],
             "gamma_sigma": round(self.gamma_sigma, 4),

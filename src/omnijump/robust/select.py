@@ -78,7 +78,7 @@ class JumpSelection:
             "method": self.method,
             "params": None
             if self.params is None
-            else {k: round(v, 5) for k, v in self.params.as_dict().items()},
+            else {k: round(v, 5) for k, v in self.params.to_dict().items()},
             "gamma_sigma": None
             if not math.isfinite(self.gamma_sigma)
             else round(self.gamma_sigma, 4),
@@ -89,7 +89,7 @@ class JumpSelection:
             "h_obs_m": round(c.h_obs_m, 5),
             "takeoff": None if poses is None else [round(v, 5) for v in poses[0]],
             "landing": None if poses is None else [round(v, 5) for v in poses[1]],
-            "search": None if self.search is None else self.search.as_dict(),
+            "search": None if self.search is None else self.search.to_dict(),
             "timings_s": {k: round(v, 6) for k, v in self.timings_s.items()},
         }
 
@@ -113,7 +113,7 @@ class JumpSelector:
         self.noise = noise or self.field.noise
         if self.noise != self.field.noise:
             raise InvalidInputError(
-                "noise", self.noise.as_dict(), f"the field's noise {self.field.noise.as_dict()}"
+                "noise", self.noise.to_dict(), f"the field's noise {self.field.noise.to_dict()}"
             )
         self.margin_m = margin_m
         self.landing_slide_m = landing_slide_m

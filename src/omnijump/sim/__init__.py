@@ -3,11 +3,11 @@
 from omnijump.geometry import Box
 from omnijump.sim.jump_sim import JumpSimConfig, SimResult, simulate_jump
 from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
-from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, scene_spec
+from omnijump.sim.scene import ContactConfig, build_scene, jump_scene_boxes, scene_spec
 
 __all__ = [
     "Box",
-    "ContactParams",
+    "ContactConfig",
     "JumpSimConfig",
     "Perturbation",
     "PerturbationDraw",

@@ -48,7 +48,7 @@ from omnijump.robot import Robot
 from omnijump.robot.kinematics import euler_to_mujoco_rows
 from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
-from omnijump.sim.scene import ContactParams, build_scene, jump_scene_boxes, terrain_geom_ids
+from omnijump.sim.scene import ContactConfig, build_scene, jump_scene_boxes, terrain_geom_ids
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ class SimResult:
     qpos: FloatArray = field(default_factory=lambda: np.zeros((0, 19)))
     com_m: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
-    def summary(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "sim_success": self.success,
             "failure_reason": self.failure_reason,
@@ -421,7 +421,7 @@ def simulate_jump(
     traj: JumpTrajectory,
     *,
     perturbation: Perturbation | None = None,
-    contact: ContactParams | None = None,
+    contact: ContactConfig | None = None,
     config: JumpSimConfig | None = None,
     trace_every: int = 10,
 ) -> SimResult:
@@ -435,9 +435,9 @@ def simulate_jump(
     draw = PerturbationDraw.none()
     if perturbation is not None:
         draw = draw_perturbation(perturbation)
-    nominal = contact if contact is not None else ContactParams()
+    nominal = contact if contact is not None else ContactConfig()
     friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
-    ground = ContactParams(friction, nominal.timeconst_s, nominal.dampratio)
+    ground = ContactConfig(friction, nominal.timeconst_s, nominal.dampratio)
     h = traj.params.h_obs_m
     model = build_scene(robot, jump_scene_boxes(h), contact=ground)
     data = mujoco.MjData(model)

@@ -2,7 +2,7 @@
 
 Terrain geoms are named ``floor`` and ``box_<i>``. Contact: the robot's geoms carry the low
 end of the friction range (0.5) and MuJoCo takes the larger of two geoms' values, so the
-terrain's friction (``ContactParams.friction``, nominal 0.5 to 0.7) is the one that acts.
+terrain's friction (``ContactConfig.friction``, nominal 0.5 to 0.7) is the one that acts.
 The ground is stiff: a contact time constant of 5 ms (MuJoCo's default is 20 ms) at the
 MJCF's 1 ms time step, critically damped.
 """
@@ -22,7 +22,7 @@ from omnijump.robot.model import Robot
 
 
 @dataclass(frozen=True)
-class ContactParams:
+class ContactConfig:
     """Terrain contact: friction coefficient and MuJoCo's solref (time constant, damping)."""
 
     friction: float = 0.6
@@ -55,10 +55,10 @@ def scene_spec(
     boxes: Sequence[Box] = (),
     *,
     ground_height_m: float = 0.0,
-    contact: ContactParams | None = None,
+    contact: ContactConfig | None = None,
 ) -> mujoco.MjSpec:
     """The world as an editable MjSpec (add visuals or sensors, then ``compile()``)."""
-    contact = contact if contact is not None else ContactParams()
+    contact = contact if contact is not None else ContactConfig()
     finite_numbers("ground_height_m", (ground_height_m,), 1)
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
     friction = [contact.friction, 0.005, 0.0001]
@@ -90,7 +90,7 @@ def build_scene(
     boxes: Sequence[Box] = (),
     *,
     ground_height_m: float = 0.0,
-    contact: ContactParams | None = None,
+    contact: ContactConfig | None = None,
 ) -> mujoco.MjModel:
     """Compile the robot with a ground plane and ``boxes`` into a MuJoCo model."""
     return scene_spec(robot, boxes, ground_height_m=ground_height_m, contact=contact).compile()

@@ -17,7 +17,7 @@ from omnijump.terrain.cloud_files import load_cloud, save_cloud
 from omnijump.terrain.heightmap import HeightMap, rasterize_scene
 from omnijump.terrain.pointcloud import CloudGridding, PointCloud, heightmap_from_cloud
 from omnijump.terrain.scene_file import Bounds, Scene, load_scene, parse_scene
-from omnijump.terrain.segment import MAX_JUMP_HEIGHT_M, SegmentParams, segment
+from omnijump.terrain.segment import MAX_JUMP_HEIGHT_M, SegmentConfig, segment
 from omnijump.terrain.surfaces import Edge, Obstacle, Surface, Terrain, TerrainCheck
 
 __all__ = [
@@ -30,7 +30,7 @@ __all__ = [
     "PointCloud",
     "Pose2",
     "Scene",
-    "SegmentParams",
+    "SegmentConfig",
     "Surface",
     "Terrain",
     "TerrainCheck",

@@ -126,7 +126,7 @@ class Scan:
     footprint_points: int
     camera_positions_world_m: FloatArray
 
-    def summary(self) -> dict[str, float | int]:
+    def to_dict(self) -> dict[str, float | int]:
         return {
             "points": len(self.cloud),
             "rays": self.rays,

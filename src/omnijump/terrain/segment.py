@@ -52,7 +52,7 @@ MAX_JUMP_HEIGHT_M = 0.30
 
 
 @dataclass(frozen=True)
-class SegmentParams:
+class SegmentConfig:
     """Thresholds of the segmentation (module docstring); validated when built."""
 
     max_slope: float = 0.30
@@ -111,7 +111,7 @@ def flat_cells(
 
 
 def _cluster_blocks(
-    h: NDArray[np.float64], flat: NDArray[np.bool_], res: float, p: SegmentParams
+    h: NDArray[np.float64], flat: NDArray[np.bool_], res: float, p: SegmentConfig
 ) -> tuple[NDArray[np.int32], int]:
     """Cell labels from DBSCAN on uniform flat blocks (-1 where no block cluster)."""
     ny, nx = h.shape
@@ -150,7 +150,7 @@ def _grow(
     labels: NDArray[np.int32],
     h: NDArray[np.float64],
     surface_h: NDArray[np.float64],
-    p: SegmentParams,
+    p: SegmentConfig,
 ) -> NDArray[np.int32]:
     """Breadth-first growth of the surfaces into unlabelled cells (module docstring, stage 3)."""
     _ny, _nx = labels.shape
@@ -213,9 +213,9 @@ def _neighbours(labels: NDArray[np.int32], lab: int, reach: int) -> set[int]:
     return {int(v) for v in found if v >= 0 and v != lab}
 
 
-def segment(heightmap: HeightMap, params: SegmentParams | None = None) -> Terrain:
+def segment(heightmap: HeightMap, params: SegmentConfig | None = None) -> Terrain:
     """Segment a height map into flat surfaces, edges and obstacles (module docstring)."""
-    p = params if params is not None else SegmentParams()
+    p = params if params is not None else SegmentConfig()
     t = {"start": time.perf_counter()}
     h = np.asarray(heightmap.heights_m)
     res = heightmap.resolution_m
@@ -291,7 +291,7 @@ def _obstacles(
     reach: int,
     res: float,
     origin: tuple[float, float],
-    p: SegmentParams,
+    p: SegmentConfig,
 ) -> tuple[list[Obstacle], NDArray[np.int32]]:
     """Cells off every surface that stand more than a jump above all surfaces around them."""
     off = labels < 0

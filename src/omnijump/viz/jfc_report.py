@@ -44,8 +44,8 @@ def write_report(
         "threshold": model.threshold,
         "feature_mode": model.feature_mode,
         "test_source": str(te_info.get("source")),
-        "test": test.as_dict(),
-        "training_rows": train.as_dict(),
+        "test": test.to_dict(),
+        "training_rows": train.to_dict(),
         "training_metrics": model.metadata.get("metrics"),
         "mirror_gap_max": mirror_gap(model, x_te),
         "query_us_per_point": query_time_us(model),
@@ -63,7 +63,7 @@ def write_report(
         "| set | rows | balanced accuracy | false-feasible | false-infeasible | ROC AUC |",
         "|---|---|---|---|---|---|",
     ]
-    for name, m in (("fresh test set", test.as_dict()), ("training rows", train.as_dict())):
+    for name, m in (("fresh test set", test.to_dict()), ("training rows", train.to_dict())):
         md.append(
             f"| {name} | {m['samples']} | {100 * m['balanced_accuracy']:.1f} % | "
             f"{100 * m['false_feasible_rate']:.1f} % | {100 * m['false_infeasible_rate']:.1f} % "

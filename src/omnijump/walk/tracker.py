@@ -127,7 +127,7 @@ class WalkResult:
     com_xy: FloatArray
     qpos: FloatArray
 
-    def summary(self) -> dict[str, float | bool]:
+    def to_dict(self) -> dict[str, float | bool]:
         return {
             "reached": bool(self.reached),
             "final_pose_error_m": round(float(self.final_pose_error_m), 5),
