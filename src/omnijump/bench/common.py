@@ -10,6 +10,11 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
+import numpy as np
+
+from omnijump.errors import InvalidInputError
+from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
+
 
 def machine_info() -> dict[str, Any]:
     """What a benchmark figure needs beside it to be comparable."""
@@ -48,11 +53,6 @@ def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
 
     The same list for ``bench to`` and ``bench sim``: sample i depends on (seed, i) only.
     """
-    import numpy as np
-
-    from omnijump.errors import InvalidInputError
-    from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
-
     if not isinstance(samples, int) or samples < 0:
         raise InvalidInputError("samples", samples, "a non-negative integer")
     core = sample_uniform(np.random.default_rng(seed), samples, CORE_REGION)

@@ -19,6 +19,7 @@ resumes where it stopped; trials run in parallel processes.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -31,8 +32,18 @@ from typing import Any
 
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
-from omnijump.plan import PlanOptions, PlanSettings, SelectionMethod, plan_scene, terrain_of
+from omnijump.execute import PlanExecutor
+from omnijump.plan import (
+    JumpSegment,
+    PlanOptions,
+    PlanSettings,
+    SelectionMethod,
+    plan_scene,
+    terrain_of,
+)
+from omnijump.plan.plan import plan_from_dict
 from omnijump.progress import Progress
+from omnijump.robot import Robot, load_robot
 from omnijump.robust import JumpSelector
 from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.terrain import Scene, Terrain, load_scene
@@ -93,19 +104,15 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 
 # ---------------------------------------------------------------------- one trial (worker)
-_CACHE: dict[str, Any] = {}
+@functools.cache
+def _robot() -> Robot:
+    return load_robot()
 
 
-def _executor(path: str) -> Any:
+@functools.cache
+def _executor(path: str) -> PlanExecutor:
     """Per process and scene: the scene's executor (its jump optimisation built once)."""
-    if path not in _CACHE:
-        from omnijump.execute import PlanExecutor
-        from omnijump.robot import load_robot
-        from omnijump.terrain import load_scene
-
-        robot = _CACHE.setdefault("__robot__", load_robot())
-        _CACHE[path] = PlanExecutor(robot, load_scene(path))
-    return _CACHE[path]
+    return PlanExecutor(_robot(), load_scene(path))
 
 
 class Planner:
@@ -164,8 +171,6 @@ def run_trial(
     no_plan_reason: str,
 ) -> dict[str, Any]:
     """One trial of a method's plan (made by `Planner`) under its noise draws."""
-    from omnijump.plan import JumpSegment
-    from omnijump.plan.plan import plan_from_dict
 
     t0 = time.perf_counter()
     path = cfg.scenes[scene_index]

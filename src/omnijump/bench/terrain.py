@@ -20,6 +20,8 @@ from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box, Pose2
 from omnijump.terrain.evaluate import match_edges, match_surfaces
 from omnijump.terrain.heightmap import check_resolution, rasterize_scene
+from omnijump.terrain.pointcloud import heightmap_from_cloud
+from omnijump.terrain.scan import scan_scene
 from omnijump.terrain.scene_file import Bounds, Scene, load_scene
 from omnijump.terrain.segment import segment
 from omnijump.terrain.surfaces import Terrain
@@ -122,9 +124,6 @@ def bench_terrain(
         "accuracy": _accuracy(median_run, scene),
     }
     if scan:
-        from omnijump.terrain.pointcloud import heightmap_from_cloud
-        from omnijump.terrain.scan import scan_scene
-
         t0 = time.perf_counter()
         s = scan_scene(scene, seed=0)
         t1 = time.perf_counter()

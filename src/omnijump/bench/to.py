@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import benchmark_jumps, machine_info
+from omnijump.errors import InvalidInputError
 from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
+from omnijump.learn.warmstart import WarmStartModel
 from omnijump.progress import Progress
 
 WARM_STARTS = ("cold", "learned")
@@ -29,7 +31,6 @@ def bench_to(
     warm_start: str = "cold",
     warm_model_path: str | None = None,
 ) -> dict[str, Any]:
-    from omnijump.errors import InvalidInputError
 
     if warm_start not in WARM_STARTS:
         raise InvalidInputError("warm_start", warm_start, f"one of {WARM_STARTS}")
@@ -37,8 +38,6 @@ def bench_to(
     problem = JumpProblem(config=config)
     model = None
     if warm_start == "learned":
-        from omnijump.learn.warmstart import WarmStartModel
-
         model = WarmStartModel.load(warm_model_path)
         model.check_problem(problem)
     jumps = benchmark_jumps(samples, seed)

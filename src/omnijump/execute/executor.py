@@ -31,8 +31,10 @@ import numpy as np
 
 from omnijump.execute.jump_control import Landing, run_jump
 from omnijump.geometry import FloatArray, quat_to_rpy
+from omnijump.jump import JumpProblem
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
+from omnijump.learn import WarmStartModel
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import mujoco_to_euler
@@ -134,11 +136,9 @@ class PlanExecutor:
         speed_mps: float = 0.25,
         trace_every: int = 10,
         sim_config: JumpSimConfig | None = None,
-        problem: Any | None = None,
+        problem: JumpProblem | None = None,
     ) -> None:
         """``problem``: a `JumpProblem` of this robot to reuse (building one takes seconds)."""
-        from omnijump.jump import JumpProblem
-        from omnijump.learn import WarmStartModel
 
         self.robot = robot
         self.scene = scene

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from omnijump import __version__
 from omnijump.dataset import DatasetError, read_manifest, read_rows
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
@@ -457,8 +458,6 @@ def conservative_threshold(
 
 def _versions() -> dict[str, str]:
     import sklearn
-
-    from omnijump import __version__
 
     return {"omnijump": __version__, "scikit-learn": sklearn.__version__, "numpy": np.__version__}
 

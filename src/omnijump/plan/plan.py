@@ -34,7 +34,9 @@ from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.files import atomic_write_text
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
-from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
+from omnijump.plan.coarse import CoarseConfig
+from omnijump.robust.select import JumpSelector
+from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge, footprint_samples
 from omnijump.terrain.surfaces import Terrain
 
 PLAN_FORMAT_VERSION = 1
@@ -194,8 +196,6 @@ class Plan:
             and check_jfa
             and any(isinstance(s, JumpSegment) for s in self.segments)
         ):
-            from omnijump.robust.select import JumpSelector
-
             selector = JumpSelector(warm=False)  # values only: no pyramids up front
         problems: list[str] = []
         samples, cover = footprint_samples(0.0)
@@ -249,7 +249,6 @@ def walk_map(
 ) -> ClearanceMap:
     """Clearance of the cells a walk on ``surface`` may use: that surface and those within
     a walk step of its height (kept in ``cache``)."""
-    from omnijump.plan.coarse import CoarseConfig
 
     h0 = terrain.surfaces[surface].height_m
     step = CoarseConfig().max_walk_step_m
@@ -325,8 +324,6 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
     ):
         out.append("the jump frame's heights are not the two surfaces' heights")
     if selector is not None and not out:
-        from omnijump.robust.terrain_set import crossing_on_edge
-
         k = jump_edge_index(terrain, seg)
         if k is None:
             return [*out, "no edge of the terrain between these surfaces matches"]

@@ -12,16 +12,13 @@ import math
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.geometry import FloatArray
-
-if TYPE_CHECKING:
-    from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.terrain.scene_file import Bounds, Scene
 
 DEFAULT_RESOLUTION_M = 0.02
 MAX_CELLS = 25_000_000  # 100 m x 100 m at 2 cm: 200 MB of float64, the most we allocate
