@@ -1,7 +1,7 @@
 """The library speaks its own words: no error raised outside omnijump.cli names a --flag.
 
-The library names the field (``out``, ``noise.pos_m``); cli.args.FIELD_FLAGS shows it to
-the user as the flag they typed.
+The library names the field (``out``, ``perturbation.pos_x_m``); cli.args shows it to the
+user as the flag they typed, in the command they typed it in.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import ast
 import re
 from pathlib import Path
 
-from omnijump.cli.args import FIELD_FLAGS, user_message
+from omnijump.cli.args import COMMAND_FIELD_FLAGS, FIELD_FLAGS, user_message
 from omnijump.errors import InputFileError, InvalidInputError
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "omnijump"
@@ -51,9 +51,14 @@ def test_no_library_error_names_a_command_line_flag() -> None:
 
 
 def test_the_cli_shows_library_fields_as_their_flags() -> None:
-    assert all(flag.startswith("--") for flag in FIELD_FLAGS.values())
-    msg = user_message(InvalidInputError("noise.pos_m", 0.5, "a standard deviation in [0, 0.2]"))
+    flags = [*FIELD_FLAGS.values(), *(f for c in COMMAND_FIELD_FLAGS.values() for f in c.values())]
+    assert all(flag.startswith("--") for flag in flags)
+    msg = user_message(InvalidInputError("perturbation.pos_x_m", 0.5, "a standard deviation"))
     assert msg.startswith("--noise-pos-m: expected a standard deviation")
+    # One field, spelled by each command's own flag.
+    friction = InvalidInputError("perturbation.friction_frac", 2.0, "a fraction")
+    assert user_message(friction, "jump").startswith("--noise-friction:")
+    assert user_message(friction, "execute").startswith("--noise-friction-frac:")
     # An entry of a file keeps its own name, and unknown fields pass through unchanged.
     assert user_message(InputFileError("a.yaml", "out", 1, "x")).startswith("a.yaml: out:")
     assert user_message(InvalidInputError("edge", 3, "an edge index")).startswith("edge:")

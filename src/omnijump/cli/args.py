@@ -26,19 +26,38 @@ FIELD_FLAGS: dict[str, str] = {
     "selection": "--selection",
     "time_limit_s": "--time-limit-s",
     "resolution_m": "--resolution",
-    "noise.pos_m": "--noise-pos-m",
-    "noise.yaw_rad": "--noise-yaw-rad",
-    "noise.friction_frac": "--noise-friction-frac",
-    "noise.motor_frac": "--noise-motor-frac",
-    "noise.seed": "--seed",
+    # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
+    "perturbation.pos_x_m": "--noise-pos-m",
+    "perturbation.pos_y_m": "--noise-pos-m",
+    "perturbation.yaw_rad": "--noise-yaw-rad",
+    "perturbation.vel_mps": "--noise-vel-mps",
+    "perturbation.seed": "--seed",
 }
 
 
-def user_message(exc: OmnijumpError) -> str:
-    """The error as the CLI prints it: a library field named by its flag (an entry of an
-    input file keeps its own name)."""
+# Where a command spells a field's flag its own way (the table above otherwise).
+COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
+    "jump": {
+        "perturbation.friction_frac": "--noise-friction",
+        "perturbation.motor_strength_frac": "--noise-motor",
+    },
+    "execute": {
+        "perturbation.friction_frac": "--noise-friction-frac",
+        "perturbation.motor_strength_frac": "--noise-motor-frac",
+    },
+}
+
+
+def flag_for(field: str, command: str | None = None) -> str | None:
+    """The flag that sets library field ``field`` in ``command`` (None: no flag does)."""
+    return COMMAND_FIELD_FLAGS.get(command or "", {}).get(field, FIELD_FLAGS.get(field))
+
+
+def user_message(exc: OmnijumpError, command: str | None = None) -> str:
+    """The error as the CLI prints it: a library field named by the flag that sets it in
+    ``command`` (an entry of an input file keeps its own name)."""
     if isinstance(exc, InvalidInputError) and not isinstance(exc, InputFileError):
-        flag = FIELD_FLAGS.get(exc.field)
+        flag = flag_for(exc.field, command)
         if flag is not None:
             return str(InvalidInputError(flag, exc.value, exc.expected))
     return str(exc)

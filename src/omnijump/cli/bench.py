@@ -333,18 +333,10 @@ def run_robustness(args: argparse.Namespace) -> int:
         raise InvalidInputError("--workers", args.workers, "an integer >= 1")
     if args.out.exists() and not args.out.is_dir():
         raise InvalidInputError("--out", str(args.out), "a folder (it exists as a file)")
-    flags = {
-        "perturbation.pos_x_m": "--noise-pos-m",
-        "perturbation.pos_y_m": "--noise-pos-m",
-        "perturbation.yaw_rad": "--noise-yaw-rad",
-    }
-    try:
-        cfg = RobustnessConfig(
-            tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
-            args.noise_pos_m, args.noise_yaw_rad, methods,
-        )  # fmt: skip
-    except InvalidInputError as exc:
-        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
+    cfg = RobustnessConfig(
+        tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
+        args.noise_pos_m, args.noise_yaw_rad, methods,
+    )  # fmt: skip
     results = bench_robustness(cfg, args.out, workers=args.workers)
     print(format_robustness(results))
     plot = plot_robustness(results, args.out / "robustness.png")

@@ -48,23 +48,12 @@ def run_execute(args: argparse.Namespace) -> int:
     from omnijump.viz.sim_video import check_video_path
     from omnijump.walk.tracker import MAX_SPEED_MPS
 
-    flags = {
-        "perturbation.pos_x_m": "--noise-pos-m",
-        "perturbation.pos_y_m": "--noise-pos-m",
-        "perturbation.yaw_rad": "--noise-yaw-rad",
-        "perturbation.friction_frac": "--noise-friction-frac",
-        "perturbation.motor_strength_frac": "--noise-motor-frac",
-        "perturbation.seed": "--seed",
-    }
-    try:
-        # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
-        perturbation = Perturbation(
-            pos_x_m=args.noise_pos_m, pos_y_m=args.noise_pos_m, yaw_rad=args.noise_yaw_rad,
-            friction_frac=args.noise_friction_frac, motor_strength_frac=args.noise_motor_frac,
-            seed=args.seed,
-        )  # fmt: skip
-    except InvalidInputError as exc:
-        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
+    # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
+    perturbation = Perturbation(
+        pos_x_m=args.noise_pos_m, pos_y_m=args.noise_pos_m, yaw_rad=args.noise_yaw_rad,
+        friction_frac=args.noise_friction_frac, motor_strength_frac=args.noise_motor_frac,
+        seed=args.seed,
+    )  # fmt: skip
     if not (math.isfinite(args.speed_mps) and 0.05 <= args.speed_mps <= MAX_SPEED_MPS):
         raise InvalidInputError(
             "--speed-mps", args.speed_mps, f"a speed in [0.05, {MAX_SPEED_MPS}]"

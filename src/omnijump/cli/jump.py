@@ -167,31 +167,19 @@ def run_jump(args: argparse.Namespace) -> int:
 def _perturbation(args: argparse.Namespace) -> Perturbation | None:
     """The Perturbation of the flags, or None when every scale is zero.
 
-    Perturbation validates; its field names become the flags the user typed.
+    Perturbation validates; cli.args shows its field names as the flags the user typed.
     """
     from omnijump.sim import Perturbation  # lazily, like this module's other imports (MuJoCo)
 
-    flags = {
-        "perturbation.pos_x_m": "--noise-pos-m",
-        "perturbation.pos_y_m": "--noise-pos-m",
-        "perturbation.yaw_rad": "--noise-yaw-rad",
-        "perturbation.vel_mps": "--noise-vel-mps",
-        "perturbation.friction_frac": "--noise-friction",
-        "perturbation.motor_strength_frac": "--noise-motor",
-        "perturbation.seed": "--seed",
-    }
-    try:
-        perturbation = Perturbation(
-            pos_x_m=args.noise_pos_m,
-            pos_y_m=args.noise_pos_m,
-            yaw_rad=args.noise_yaw_rad,
-            vel_mps=args.noise_vel_mps,
-            friction_frac=args.noise_friction,
-            motor_strength_frac=args.noise_motor,
-            seed=args.seed,
-        )
-    except InvalidInputError as exc:
-        raise InvalidInputError(flags.get(exc.field, exc.field), exc.value, exc.expected) from None
+    perturbation = Perturbation(
+        pos_x_m=args.noise_pos_m,
+        pos_y_m=args.noise_pos_m,
+        yaw_rad=args.noise_yaw_rad,
+        vel_mps=args.noise_vel_mps,
+        friction_frac=args.noise_friction,
+        motor_strength_frac=args.noise_motor,
+        seed=args.seed,
+    )
     return None if perturbation.is_zero else perturbation
 
 

@@ -66,7 +66,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     try:
         code = int(args.handler(args))
     except OmnijumpError as exc:
-        print(f"omnijump: error: {user_message(exc)}", file=sys.stderr)
+        print(f"omnijump: error: {user_message(exc, argv[0])}", file=sys.stderr)
         sys.exit(EXIT_USER_ERROR)
     except KeyboardInterrupt:
         print("omnijump: interrupted", file=sys.stderr)
