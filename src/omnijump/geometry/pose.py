@@ -15,6 +15,3 @@ class Pose2:
     x_m: float
     y_m: float
     yaw_rad: float = 0.0
-
-    def as_tuple(self) -> PoseTuple:
-        return (self.x_m, self.y_m, self.yaw_rad)
