@@ -7,8 +7,20 @@ the CLI prints its message and exits non-zero instead of showing a traceback.
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Sequence
 from typing import Any
+
+# Values in messages are shown shortened: a hostile file can hold a value (a YAML alias
+# bomb, a huge list) whose full repr would take gigabytes and minutes to build.
+_SHORT = reprlib.Repr()  # keyword arguments only from Python 3.12
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlong = 3, 300, 120, 40
+_SHORT.maxlist = _SHORT.maxtuple = _SHORT.maxdict = _SHORT.maxset = 6
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)``, bounded in size and depth whatever the value holds."""
+    return _SHORT.repr(value)
 
 
 class OmnijumpError(Exception):
@@ -26,7 +38,7 @@ class InvalidInputError(OmnijumpError, ValueError):
         self.field = field
         self.value = value
         self.expected = expected
-        super().__init__(f"{field}: expected {expected}, got {value!r}")
+        super().__init__(f"{field}: expected {expected}, got {short_repr(value)}")
 
 
 class RobotModelError(OmnijumpError):
