@@ -1,6 +1,8 @@
 """Scene files: the examples load, every mistake names its field, no input crashes the loader."""
 
 import math
+import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -313,3 +315,74 @@ def test_fuzz_one_field_of_a_good_scene(key: str, value: object) -> None:
         scene_from_dict(data, source="fuzz.yaml")
     except SceneFileError as exc:
         assert str(exc).startswith("fuzz.yaml: ")
+
+
+def _alias_bomb(levels: int, field: str) -> str:
+    """The issue's "billion laughs" scene: 9**levels values from a few hundred bytes."""
+    lists = ["&a0 [lol,lol,lol,lol,lol,lol,lol,lol,lol]"] + [
+        f"&a{i} [" + ",".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)
+    ]
+    bomb = "[" + ", ".join(lists) + "]"
+    if field == "name":
+        return f"omnijump_scene: 1\nname: {bomb}\nboxes: []\nstart: {{x_m: 0, y_m: 0}}\n"
+    if field == "center_m":
+        box = f"{{center_m: {bomb}, size_m: [1, 1, 1]}}"
+        return f"omnijump_scene: 1\nboxes: [{box}]\nstart: {{x_m: 0, y_m: 0}}\n"
+    # merge keys: each mapping merges nine copies of the one before
+    maps = ["&m0 {a: [lol,lol,lol,lol,lol,lol,lol,lol,lol]}"] + [
+        f"&m{i} {{" + ", ".join(f"k{j}: *m{i - 1}" for j in range(9)) + "}"
+        for i in range(1, levels)
+    ]
+    return (
+        "omnijump_scene: 1\nboxes: []\nstart: {x_m: 0, y_m: 0}\n"
+        f"goal: {{<<: [{', '.join(maps)}], x_m: 0, y_m: 0}}\n"
+    )
+
+
+@pytest.mark.parametrize("field", ["name", "center_m", "merge"])
+def test_an_alias_bomb_is_refused_before_it_is_expanded(field: str) -> None:
+    text = _alias_bomb(9, field)  # 387 million values: 55 s and 6 GB before the fix
+    assert len(text) < 1000
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(SceneFileError) as info:
+            parse_scene(text, source="bomb.yaml")
+        elapsed = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert elapsed < 0.5 and peak < 10_000_000, (elapsed, peak)
+    message = str(info.value)
+    assert message.startswith("bomb.yaml: line ") and "aliases expanded" in message, message
+    assert len(message) < 300
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[" * 10_000 + "]" * 10_000, ("line 1", "33 levels of nesting", "at most 32")),
+        ("a: &a [1, *a]\n", ("line 1", "*a", "no alias inside its own anchor")),
+        (
+            "x: &x 1\ny: [" + ", ".join(["*x"] * 10_001) + "]\n",
+            ("line 2", "10001 aliases", "at most 10000"),
+        ),
+        ("x: " + "0," * 600_000, ("file", "at most 1 MB")),
+    ],
+)
+def test_yaml_nesting_self_reference_and_alias_count_are_bounded(
+    text: str, words: tuple[str, ...]
+) -> None:
+    t0 = time.perf_counter()
+    with pytest.raises(SceneFileError) as info:
+        parse_scene(text, source="big.yaml")
+    assert time.perf_counter() - t0 < 2.0
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+def test_a_scene_may_share_values_through_aliases() -> None:
+    text = _edit(GOOD, "size_m: [4.0, 0.80, 0.20]", "size_m: &slab [4.0, 0.80, 0.20]")
+    text = _edit(text, "start:", "  - {center_m: [1.5, -0.9, 0.1], size_m: *slab}\nstart:")
+    scene = parse_scene(text)
+    assert [b.size_m for b in scene.boxes] == [(4.0, 0.8, 0.2)] * 2

@@ -32,7 +32,7 @@ from shapely.geometry import Polygon
 from shapely.geometry import box as shapely_box
 from shapely.prepared import prep
 
-from omnijump.errors import InvalidInputError, SceneFileError
+from omnijump.errors import InvalidInputError, SceneFileError, short_repr
 from omnijump.geometry import Box, Pose2
 
 SCENE_FORMAT_VERSION = 1
@@ -172,8 +172,72 @@ class Scene:
 
 
 # ---------------------------------------------------------------------- YAML reading
+# What one scene may expand to, checked while PyYAML composes the node graph, before any
+# value is built or read. An alias is a reference: nine aliases of a list of nine aliases
+# of ... (a "billion laughs" bomb) is a few hundred bytes that expands to billions of values
+# when anything walks it. A scene of 1 MB without aliases holds at most 500 000 values (each
+# takes two bytes, "0,"), nests 4 deep (boxes, a box, its centre) and needs no alias at all.
+MAX_YAML_VALUES = MAX_FILE_BYTES // 2  # counting each alias as the values it stands for
+MAX_YAML_ALIASES = 10_000
+MAX_YAML_DEPTH = 32
+
+
+class _YamlTooLargeError(Exception):
+    """The YAML expands beyond the limits above; carries the parts of a `SceneFileError`."""
+
+    def __init__(self, line: int, value: str, expected: str) -> None:
+        super().__init__(value)
+        self.field, self.value, self.expected = f"line {line}", value, expected
+
+
 class _SceneLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2 numbers, no timestamps and no duplicate keys."""
+    """PyYAML's safe loader with YAML 1.2 numbers, no timestamps, no duplicate keys, and
+    bounds on what its aliases expand to (``MAX_YAML_*``)."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._values = 0  # values composed so far, each alias counted as what it stands for
+        self._aliases = 0
+        self._depth = 0
+        self._sizes: dict[str, int | None] = {}  # anchor -> values under it (None: still open)
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
+        event = self.peek_event()
+        line, anchor = event.start_mark.line + 1, event.anchor
+        if isinstance(event, yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise _YamlTooLargeError(
+                    line, f"{self._aliases} aliases", f"at most {MAX_YAML_ALIASES} aliases"
+                )
+            size = self._sizes.get(anchor, 1)  # an undefined one: PyYAML's own error
+            if size is None:
+                raise _YamlTooLargeError(line, f"*{anchor}", "no alias inside its own anchor")
+            self._count(line, size)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            raise _YamlTooLargeError(
+                line, f"{self._depth} levels of nesting", f"at most {MAX_YAML_DEPTH} levels"
+            )
+        before = self._values
+        self._count(line, 1)
+        if anchor is not None and anchor not in self._sizes:  # a duplicate: PyYAML's error
+            self._sizes[anchor] = None
+        node: yaml.Node = super().compose_node(parent, index)
+        if anchor is not None:
+            self._sizes[anchor] = self._values - before
+        self._depth -= 1
+        return node
+
+    def _count(self, line: int, values: int) -> None:
+        self._values += values
+        if self._values > MAX_YAML_VALUES:
+            raise _YamlTooLargeError(
+                line,
+                f"more than {MAX_YAML_VALUES} values with its aliases expanded",
+                f"at most {MAX_YAML_VALUES} values (an alias stands for all it refers to)",
+            )
 
 
 # YAML 1.1 (PyYAML) reads 1e-3 as a string; users mean the number, as YAML 1.2 does.
@@ -208,10 +272,11 @@ _SceneLoader.add_constructor(
 
 
 class _Short:
-    """A value's repr cut to a readable length for an error message."""
+    """A value's repr cut to a readable length for an error message (bounded first: a value
+    may be a huge or self-referencing structure)."""
 
     def __init__(self, value: Any) -> None:
-        text = repr(value)
+        text = short_repr(value)
         self.text = text if len(text) <= 80 else text[:77] + "..."
 
     def __repr__(self) -> str:
@@ -338,8 +403,12 @@ def scene_from_dict(data: Any, source: str = "<scene>", default_name: str = "sce
 
 def parse_scene(text: str, source: str = "<scene>", default_name: str = "scene") -> Scene:
     """Parse the text of a scene file; any problem is a `SceneFileError`."""
+    if len(text) > MAX_FILE_BYTES:
+        raise SceneFileError(source, "file", f"{len(text)} characters", "at most 1 MB")
     try:
         data = yaml.load(text, Loader=_SceneLoader)
+    except _YamlTooLargeError as exc:
+        raise SceneFileError(source, exc.field, exc.value, exc.expected) from None
     except yaml.MarkedYAMLError as exc:
         where = f"line {exc.problem_mark.line + 1}" if exc.problem_mark else "YAML"
         raise SceneFileError(source, where, _Short(exc.problem), "valid YAML") from None
