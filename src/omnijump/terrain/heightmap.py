@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,10 +19,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.geometry import FloatArray
-from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.terrain.npy_files import read_npy
+from omnijump.terrain.scene_file import MAX_COORD_M, Bounds, Scene
 
 DEFAULT_RESOLUTION_M = 0.02
 MAX_CELLS = 25_000_000  # 100 m x 100 m at 2 cm: 200 MB of float64, the most we allocate
+# Positions keep their precision: a map lies where scene coordinates may (MAX_COORD_M), with
+# a margin for the cell a grid adds past its bounds; heights are bounded as scenes bound them
+# (ground and box tops within a kilometre each).
+MAX_MAP_M = MAX_COORD_M + 2.0
+MAX_HEIGHT_M = 3 * MAX_COORD_M
+_KEYS = ("heights_m", "resolution_m", "origin_m", "observed")
 
 BoolArray = NDArray[np.bool_]
 
@@ -80,10 +88,22 @@ class HeightMap:
             )
         object.__setattr__(self, "heights_m", _readonly(h))
         object.__setattr__(self, "resolution_m", check_resolution(self.resolution_m))
+        if np.abs(h).max() > MAX_HEIGHT_M:
+            raise InvalidInputError(
+                "heights_m", float(np.abs(h).max()), f"heights within +-{MAX_HEIGHT_M:g} m"
+            )
         origin = tuple(np.asarray(self.origin_m, dtype=float).ravel())
         if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
             raise InvalidInputError("origin_m", self.origin_m, "two finite numbers (x, y)")
         object.__setattr__(self, "origin_m", (float(origin[0]), float(origin[1])))
+        x0, x1, y0, y1 = self.extent_m
+        if max(abs(x0), abs(x1), abs(y0), abs(y1)) > MAX_MAP_M:
+            raise InvalidInputError(
+                "origin_m",
+                self.origin_m,
+                f"a map within +-{MAX_MAP_M:g} m, as scene coordinates are (this one spans x "
+                f"{x0:.6g}..{x1:.6g}, y {y0:.6g}..{y1:.6g})",
+            )
         if self.observed is not None:
             obs = np.asarray(self.observed)
             if obs.shape != h.shape or obs.dtype != bool:
@@ -165,22 +185,10 @@ class HeightMap:
             raise InputFileError(src, "file name", p.name, "a height map ending in .npz")
         if not p.is_file():
             raise InputFileError(src, "file", src, "an existing height map file (not found)")
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise InputFileError(src, "file", str(exc)[:80], "an .npz archive of arrays") from None
+        arrays = _read_npz(src, p)
         for key in ("heights_m", "resolution_m", "origin_m"):
             if key not in arrays:
                 raise InputFileError(src, key, None, f"an array named {key!r} in the archive")
-        unknown = set(arrays) - {"heights_m", "resolution_m", "origin_m", "observed"}
-        if unknown:
-            raise InputFileError(
-                src,
-                sorted(unknown)[0],
-                "unknown key",
-                "heights_m, resolution_m, origin_m, observed",
-            )
         res = arrays["resolution_m"]
         if res.shape != () or not np.issubdtype(res.dtype, np.number):
             raise InputFileError(src, "resolution_m", res.shape, "one number (a 0-d array)")
@@ -196,6 +204,32 @@ class HeightMap:
             expected = exc.expected if isinstance(exc, InvalidInputError) else "numeric arrays"
             value = exc.value if isinstance(exc, InvalidInputError) else str(exc)[:60]
             raise InputFileError(src, field, value, expected) from None
+
+
+def _read_npz(src: str, p: Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` height map, each checked from its header before it is read
+    (no pickles; no member may declare more cells than a map may hold)."""
+    limits = {"heights_m": MAX_CELLS, "observed": MAX_CELLS, "resolution_m": 16, "origin_m": 16}
+    arrays: dict[str, np.ndarray] = {}
+    try:
+        with zipfile.ZipFile(p) as z:
+            for info in z.infolist():
+                key = info.filename.removesuffix(".npy")
+                if key not in _KEYS or key in arrays:
+                    raise InputFileError(
+                        src, info.filename[:80], "unknown key", ", ".join(_KEYS) + " (each once)"
+                    )
+                with z.open(info) as f:
+                    kinds = "b" if key == "observed" else "fiu"
+                    arrays[key] = read_npy(src, key, f, info.file_size, limits[key], kinds)
+    except InputFileError:
+        raise
+    except (
+        OSError, EOFError, ValueError, RuntimeError, NotImplementedError, zlib.error,
+        zipfile.BadZipFile, zipfile.LargeZipFile,
+    ) as exc:  # fmt: skip
+        raise InputFileError(src, "file", str(exc)[:80], "an .npz archive of arrays") from None
+    return arrays
 
 
 def grid_for_bounds(
