@@ -35,6 +35,7 @@ from omnijump.terrain.heightmap import (
     check_resolution,
     grid_shape,
 )
+from omnijump.terrain.scene_file import MAX_COORD_M
 
 MIN_POINTS = 10
 MAX_POINTS = 50_000_000
@@ -58,13 +59,22 @@ class PointCloud:
         p = np.array(p, dtype=float)
         if not np.all(np.isfinite(p)):
             raise InvalidInputError("points_world_m", "non-finite values", "finite points only")
+        far = np.flatnonzero(np.any(np.abs(p) > MAX_COORD_M, axis=1))
+        if far.size:  # beyond a kilometre a position keeps too few digits below the cell size
+            raise InvalidInputError(
+                "points_world_m",
+                f"row {far[0]}: {tuple(float(c) for c in p[far[0]])}",
+                f"coordinates within +-{MAX_COORD_M:g} m (as in scene files)",
+            )
         p.setflags(write=False)
         object.__setattr__(self, "points_world_m", p)
         if self.viewpoint_world_m is not None:
             v = tuple(float(c) for c in self.viewpoint_world_m)
-            if len(v) != 3 or not all(math.isfinite(c) for c in v):
+            if len(v) != 3 or not all(math.isfinite(c) and abs(c) <= MAX_COORD_M for c in v):
                 raise InvalidInputError(
-                    "viewpoint_world_m", self.viewpoint_world_m, "3 finite numbers"
+                    "viewpoint_world_m",
+                    self.viewpoint_world_m,
+                    f"3 finite numbers within +-{MAX_COORD_M:g} m",
                 )
             object.__setattr__(self, "viewpoint_world_m", v)
 
@@ -86,7 +96,13 @@ def remove_outliers(
     # k-d tree to the number of occupied voxels, not of points (10x fewer in a scan here).
     v = np.floor((points - points.min(axis=0)) / voxel_m).astype(np.int64)
     if v.max() >= 1 << 21:  # 21 bits a coordinate: one int64 key, a 1-D sort
-        raise InvalidInputError("cloud", "extent", f"at most {(1 << 21) * voxel_m:.0f} m across")
+        across = float(np.max(points.max(axis=0) - points.min(axis=0)))
+        raise InvalidInputError(
+            "cloud",
+            f"{across:.0f} m across",
+            f"at most {(1 << 21) * voxel_m:.0f} m across (the outlier filter's "
+            f"{voxel_m:g} m voxels)",
+        )
     keys = (v[:, 0] << 42) | (v[:, 1] << 21) | v[:, 2]
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     reps = points[first]

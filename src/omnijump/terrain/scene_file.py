@@ -201,8 +201,8 @@ class _SceneLoader(yaml.SafeLoader):
         self._depth = 0
         self._sizes: dict[str, int | None] = {}  # anchor -> values under it (None: still open)
 
-    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
-        event = self.peek_event()
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        event = self.peek_event()  # type: ignore[no-untyped-call]
         line, anchor = event.start_mark.line + 1, event.anchor
         if isinstance(event, yaml.AliasEvent):
             self._aliases += 1
@@ -224,7 +224,7 @@ class _SceneLoader(yaml.SafeLoader):
         self._count(line, 1)
         if anchor is not None and anchor not in self._sizes:  # a duplicate: PyYAML's error
             self._sizes[anchor] = None
-        node: yaml.Node = super().compose_node(parent, index)
+        node = super().compose_node(parent, index)
         if anchor is not None:
             self._sizes[anchor] = self._values - before
         self._depth -= 1

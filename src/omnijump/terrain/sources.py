@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from omnijump.errors import InputFileError
+from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.terrain.cloud_files import CLOUD_SUFFIXES, load_cloud
 from omnijump.terrain.heightmap import DEFAULT_RESOLUTION_M, HeightMap, rasterize_scene
 from omnijump.terrain.pointcloud import CloudGridding, heightmap_from_cloud
@@ -38,7 +38,15 @@ def load_source(path: str | Path, resolution_m: float = DEFAULT_RESOLUTION_M) ->
     if suffix == ".npz":
         return TerrainSource(HeightMap.load(p), "heightmap")
     if suffix in CLOUD_SUFFIXES:
-        gridding = heightmap_from_cloud(load_cloud(p), resolution_m)
+        cloud = load_cloud(p)
+        try:
+            gridding = heightmap_from_cloud(cloud, resolution_m)
+        except InputFileError:
+            raise
+        except InvalidInputError as exc:  # the cloud's fault, but for the cell size asked for
+            if exc.field == "resolution_m":
+                raise
+            raise InputFileError(str(p), exc.field, exc.value, exc.expected) from None
         return TerrainSource(gridding.heightmap, "cloud", gridding=gridding)
     raise InputFileError(
         str(p), "file name", p.name, f"a terrain file ending in {', '.join(SOURCE_SUFFIXES)}"
