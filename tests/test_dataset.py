@@ -6,6 +6,7 @@ infeasible and IPOPT runs to its 150-iteration cap (about 5 s) on each, too slow
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -13,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -22,6 +24,7 @@ from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.dataset import (
     DETERMINISTIC_COLUMNS,
+    MAX_SAMPLES,
     SCHEMA,
     DatasetError,
     generate,
@@ -31,6 +34,7 @@ from omnijump.dataset import (
     solution_path,
 )
 from omnijump.errors import InvalidInputError
+from omnijump.jobs import FolderBusyError, lock_folder
 from omnijump.jump import CORE_REGION, PARAM_NAMES, PARAM_RANGES, JumpTrajectory
 
 N = 3
@@ -243,3 +247,92 @@ def test_export_writes_the_rows_and_the_manifest(reference: Path, tmp_path: Path
         run_cli("dataset", "export", str(tmp_path), "--out", str(tmp_path / "r.parquet")),
         "dataset directory",
     )
+
+
+def test_samples_beyond_the_maximum_are_refused_before_anything_exists(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    result = run_cli("dataset", "generate", "--samples", "10000000000000", "--out", str(out))
+    assert_user_error(result, "--samples", f"{MAX_SAMPLES:,}")
+    assert not out.exists()
+    with pytest.raises(InvalidInputError, match="samples"):
+        prepare(out, MAX_SAMPLES + 1, 0)
+
+
+def test_the_largest_run_is_scheduled_lazily(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """MAX_SAMPLES costs no memory up front: tasks are drawn as the workers take them."""
+    import tracemalloc
+
+    import omnijump.dataset as dataset
+
+    taken: list[list[int]] = []
+
+    def run_local(tasks: Any, workers: int, *_: Any) -> None:
+        taken.extend(itertools.islice(tasks, 3))
+        raise KeyboardInterrupt  # Ctrl-C after three tasks
+
+    monkeypatch.setattr(dataset, "_run_local", run_local)
+    tracemalloc.start()
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        generate(tmp_path / "ds", MAX_SAMPLES, 0, workers=2, progress=False)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert taken == [list(range(k * 8, k * 8 + 8)) for k in range(3)]
+    assert peak < 20e6 and time.perf_counter() - started < 20
+    assert not list((tmp_path / "ds" / "shards").iterdir())
+
+
+def test_a_second_run_on_a_busy_directory_changes_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    prepare(out, 3, 0, CORE_REGION)
+    before = (out / "manifest.json").read_text()
+    with lock_folder(out):  # another generate writing it
+        with pytest.raises(FolderBusyError, match="another process"):
+            generate(out, 5, 0, workers=1, ranges=CORE_REGION, progress=False)
+        busy = run_cli(
+            "dataset", "generate", "--samples", "5", "--out", str(out), "--region", "core"
+        )
+        assert_user_error(busy, "being written by another process")
+    assert (out / "manifest.json").read_text() == before  # not extended by the refused run
+
+
+def _session(sid: int) -> list[int]:
+    """Live processes of session ``sid`` (zombies, already dead, left out)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[3]) == sid and fields[0] != "Z":
+                pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_kill_9_of_generate_ends_its_workers(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "omnijump", "dataset", "generate", "--samples", "6"]
+    cmd += ["--out", str(out), "--workers", "2", "--region", "core", "--no-progress"]
+    # Own session: every process it starts (workers, resource tracker) is found by its id.
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        # Workers started and computing: a first shard written, more tasks in flight.
+        while not list((out / "shards").glob("shard-*.parquet")):
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.1)
+        assert len(_session(proc.pid)) >= 3  # the command, its workers, the resource tracker
+    finally:
+        proc.kill()  # the command only, not its group
+        proc.wait()
+    deadline = time.monotonic() + 10
+    while _session(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = _session(proc.pid)
+    for pid in left:  # do not leave them running if the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not left

@@ -6,19 +6,21 @@ Layout of a dataset directory (see docs/DATASET.md)::
     DIR/shards/shard-*.parquet   the rows, append-only; each file complete or absent
     DIR/solutions/<index>.npz    the optimal trajectory of every optimal sample (warm starts)
     DIR/.lock                    held (flock) by the one ``generate`` writing the directory
+                                 (`omnijump.jobs.lock_folder`)
 
 Every file is written under a temporary name and renamed into place, so a process killed at
 any moment (kill -9 included) leaves only complete files plus ``.tmp-*`` debris, which the next
 start removes. A sample's parameters depend only on ``(seed, index)``, so the rows do not
 depend on how many workers computed them or in what order, and a restart schedules exactly
-the indices that no shard holds.
+the indices that no shard holds. The indices are scheduled lazily, a few tasks per worker in
+flight, so a run asks for memory in proportion to its workers, not to its samples; one run
+asks for at most `MAX_SAMPLES`. Local workers end with the process that started them.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -26,7 +28,6 @@ import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,6 +40,7 @@ import pyarrow.parquet as pq
 from omnijump import __version__
 from omnijump.errors import InvalidInputError, OmnijumpError
 from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
+from omnijump.jobs import completed, lock_folder, worker_pool
 from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
 from omnijump.progress import Progress
@@ -51,8 +53,12 @@ FORMAT_VERSION = 1
 MANIFEST_NAME = "manifest.json"
 SHARD_DIR = "shards"
 SOLUTION_DIR = "solutions"
-LOCK_NAME = ".lock"
 DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little work in flight
+# The most samples one dataset may ask for: 800 times the paper's 12,000 (years of compute
+# at today's rate), and a bound on what the rows, the solutions' names and the done-index
+# array may grow to.
+MAX_SAMPLES = 10_000_000
+IN_FLIGHT_PER_WORKER = 2  # tasks submitted ahead per worker: busy workers, bounded memory
 # IPOPT iteration cap of the dataset's solves. A cold solve that reaches an optimum takes 35
 # iterations (median) and 60 (p95) on the benchmark; the samples that fail run to the cap
 # (300 by default, 10-12 s each) and, being half of the full parameter space, dominated the
@@ -304,17 +310,6 @@ def _write_shard(out: Path, name: str, rows: Sequence[dict[str, Any]]) -> None:
     atomic_write(out / SHARD_DIR / name, lambda tmp: pq.write_table(table, tmp))
 
 
-@contextlib.contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """One writer per directory; the kernel drops the lock when the holder dies (kill -9)."""
-    with open(out / LOCK_NAME, "a+") as f:
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise DatasetError(f"{out} is being written by another process") from None
-        yield
-
-
 # ---------------------------------------------------------------------------- generate
 
 
@@ -352,9 +347,11 @@ class GenerateResult:
         }
 
 
-def _check_int(name: str, value: Any, minimum: int) -> int:
+def _check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise InvalidInputError(name, value, f"an integer >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise InvalidInputError(name, value, f"an integer from {minimum} to {maximum:,}")
     return value
 
 
@@ -366,7 +363,14 @@ def prepare(
     mjcf_path: str | Path | None = None,
 ) -> dict[str, Any]:
     """Create or check ``out`` and its manifest; return the manifest (written atomically)."""
-    _check_int("samples", samples, 1)
+    return _write_manifest(Path(out), _manifest(out, samples, seed, ranges, mjcf_path))
+
+
+def _manifest(
+    out: str | Path, samples: int, seed: int, ranges: Ranges, mjcf_path: str | Path | None
+) -> dict[str, Any]:
+    """The manifest of a run asking for this, every input checked; creates nothing."""
+    _check_int("samples", samples, 1, MAX_SAMPLES)
     _check_int("seed", seed, 0)
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -393,10 +397,15 @@ def prepare(
         "solutions": f"{SOLUTION_DIR}/<index:06d>.npz (JumpTrajectory.save) when has_solution",
         "created_utc": now,
     }
+    return manifest
+
+
+def _write_manifest(out: Path, manifest: dict[str, Any]) -> dict[str, Any]:
+    """Check ``manifest`` against the one ``out`` holds, then create ``out`` and write it."""
     old = read_manifest(out) if out.is_dir() else None
     if old is not None:
         _check_manifest(old, manifest, out)
-        manifest["created_utc"] = old.get("created_utc", now)
+        manifest["created_utc"] = old.get("created_utc", manifest["created_utc"])
     for sub in (SHARD_DIR, SOLUTION_DIR):
         (out / sub).mkdir(parents=True, exist_ok=True)
     if old != manifest:
@@ -411,8 +420,23 @@ def _remove_debris(out: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
-    return [list(indices[i : i + size]) for i in range(0, len(indices), size)]
+def _missing_chunks(done: np.ndarray, samples: int, size: int) -> Iterator[list[int]]:
+    """The indices of ``range(samples)`` not in ``done`` (sorted), ``size`` at a time, lazily."""
+    block = max(size, 4096)
+    chunk: list[int] = []
+    for start in range(0, samples, block):
+        idx = np.arange(start, min(start + block, samples), dtype=np.int64)
+        pos = np.searchsorted(done, idx)
+        present = np.zeros(len(idx), dtype=bool)
+        inside = pos < len(done)
+        present[inside] = done[pos[inside]] == idx[inside]
+        for i in idx[~present].tolist():
+            chunk.append(i)
+            if len(chunk) == size:
+                yield chunk
+                chunk = []
+    if chunk:
+        yield chunk
 
 
 def generate(
@@ -435,16 +459,23 @@ def generate(
     if chunk is not None:
         _check_int("chunk", chunk, 1)
     out = Path(out)
-    manifest = prepare(out, samples, seed, ranges, mjcf_path)
+    # Every input is checked before anything is created; the manifest is written only under
+    # the lock, so a refused second run leaves the directory as the running one has it.
+    manifest = _manifest(out, samples, seed, ranges, mjcf_path)
     mjcf = manifest["robot_mjcf"]
-    with _locked(out):
+    out.mkdir(parents=True, exist_ok=True)
+    with lock_folder(out):
+        _write_manifest(out, manifest)
         _remove_debris(out)
-        done = set(read_rows(out)["index"].to_pylist())
-        missing = [i for i in range(samples) if i not in done]
+        found = read_rows(out)["index"].to_numpy()  # sorted, unique
+        found = found[found < samples]
+        n_missing = samples - len(found)
         n_workers = workers if workers is not None else (os.cpu_count() or 1)
-        size = chunk or max(1, min(DEFAULT_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
-        tasks = _chunks(missing, size)
-        bar = Progress(samples, "samples", progress, initial=len(done))
+        size = chunk or max(1, min(DEFAULT_CHUNK, math.ceil(n_missing / (4 * n_workers))))
+        n_tasks = math.ceil(n_missing / size)
+        tasks = _missing_chunks(found, samples, size)
+        n_found = len(found)
+        bar = Progress(samples, "samples", progress, initial=n_found)
         run_id = uuid.uuid4().hex[:12]
         computed = 0
         compute_s = 0.0
@@ -459,13 +490,13 @@ def generate(
             _write_shard(out, f"shard-{run_id}-{counter:06d}.parquet", [r for r, _ in results])
             computed += len(results)
             compute_s += sum(r["solve_time_s"] + r["sim_wall_time_s"] for r, _ in results)
-            bar.step(len(done) + computed)
+            bar.step(n_found + computed)
 
-        bar.step(len(done))
-        if tasks:
+        bar.step(n_found)
+        if n_tasks:
             if scheduler is None:
                 backend = "processes"
-                _run_local(tasks, n_workers, mjcf, seed, ranges, commit)
+                _run_local(tasks, min(n_workers, n_tasks), mjcf, seed, ranges, commit)
             else:
                 backend = "dask"
                 n_workers = _run_dask(
@@ -481,7 +512,7 @@ def generate(
     return GenerateResult(
         out=out,
         samples=samples,
-        done_before=len(done),
+        done_before=n_found,
         computed=computed,
         wall_time_s=time.perf_counter() - started,
         compute_time_s=compute_s,
@@ -509,38 +540,23 @@ def _compact(out: Path, table: pa.Table, run_id: str) -> None:
 
 
 def _run_local(
-    tasks: list[list[int]],
+    tasks: Iterator[list[int]],
     workers: int,
     mjcf: str,
     seed: int,
     ranges: Ranges,
     commit: Callable[[list[SampleResult], int], None],
 ) -> None:
-    import multiprocessing
-
-    # spawn, not fork: the parent has pyarrow's threads running, and children build their own
-    # CasADi problem anyway.
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=min(workers, len(tasks)),
-        mp_context=ctx,
-        initializer=_init_worker,
-        initargs=(mjcf,),
-    ) as pool:
-        futures: list[Future[list[SampleResult]]] = [
-            pool.submit(run_chunk, mjcf, seed, t, ranges) for t in tasks
-        ]
-        try:
-            for counter, fut in enumerate(as_completed(futures)):
-                commit(fut.result(), counter)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    """Workers that end with this process (kill -9 included), a few tasks each in flight."""
+    jobs = ((mjcf, seed, t, ranges) for t in tasks)
+    with worker_pool(workers, _init_worker, (mjcf,)) as pool:
+        results = completed(pool, run_chunk, jobs, IN_FLIGHT_PER_WORKER * workers)
+        for counter, result in enumerate(results):
+            commit(result, counter)
 
 
 def _run_dask(
-    tasks: list[list[int]],
+    tasks: Iterator[list[int]],
     address: str,
     timeout_s: float,
     mjcf: str,
@@ -559,13 +575,21 @@ def _run_dask(
         ) from None
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+
         # pure=False: the same chunk submitted twice (a rerun) must be computed, not cached.
-        futures = [client.submit(run_chunk, mjcf, seed, t, ranges, pure=False) for t in tasks]
+        def submit(t: list[int]) -> Any:
+            return client.submit(run_chunk, mjcf, seed, t, ranges, pure=False)
+
+        # A few tasks per worker in flight, the next submitted as one finishes.
+        first = [submit(t) for t in itertools.islice(tasks, IN_FLIGHT_PER_WORKER * n_workers)]
+        running = dask_completed(first)
         try:
-            for counter, fut in enumerate(dask_completed(futures)):
+            for counter, fut in enumerate(running):
+                for t in itertools.islice(tasks, 1):
+                    running.add(submit(t))
                 commit(fut.result(), counter)
         except BaseException:
-            client.cancel(futures)
+            client.cancel(list(running.futures))
             raise
     finally:
         client.close()
