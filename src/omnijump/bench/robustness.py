@@ -14,7 +14,10 @@ and succeeds when the robot reaches the goal. A method without a plan on a scene
 its trials there ("no plan").
 
 Results go to ``OUT/results.jsonl`` one trial per line as they finish, so an interrupted run
-resumes where it stopped; trials run in parallel processes.
+resumes where it stopped; trials run in parallel processes, which end with the run. One run
+at a time writes a folder (``OUT/.lock``); a resumed run counts each (scene, method, trial)
+once, whatever duplicate, cut or foreign lines the file holds. Every input (the scenes
+included) is checked before the folder is created.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
@@ -33,6 +36,8 @@ from typing import Any
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
+from omnijump.files import atomic_write_text
+from omnijump.jobs import completed, lock_folder, worker_pool
 from omnijump.plan import (
     JumpSegment,
     PlanOptions,
@@ -51,6 +56,10 @@ from omnijump.terrain import Scene, Terrain, load_scene
 METHODS = ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")
 MODES = ("fast", "full")
 RESULTS_FILE = "results.jsonl"
+# The most trials per scene and method one run may ask for (1,000 times the default): each
+# is a line of the results file and a row held in memory while summarising.
+MAX_TRIALS = 100_000
+IN_FLIGHT_PER_WORKER = 2  # trials submitted ahead per worker
 
 
 def default_scenes() -> list[Path]:
@@ -73,6 +82,8 @@ class RobustnessConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.trials, int) and self.trials >= 1):
             raise InvalidInputError("trials", self.trials, "an integer >= 1")
+        if self.trials > MAX_TRIALS:
+            raise InvalidInputError("trials", self.trials, f"an integer from 1 to {MAX_TRIALS:,}")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise InvalidInputError("seed", self.seed, "a non-negative integer")
         if self.mode not in MODES:
@@ -220,13 +231,40 @@ def run_trial(
 
 
 # ---------------------------------------------------------------------- the run
+Key = tuple[int, str, int]  # (scene index, method, trial): what identifies a trial
+
+
+def _trial_key(row: Any, cfg: RobustnessConfig) -> Key | None:
+    """The key of a well-formed trial line of this run's settings, else None."""
+    if not isinstance(row, dict):
+        return None
+    s, m, t = row.get("scene_index"), row.get("method"), row.get("trial")
+    if not (type(s) is int and 0 <= s < len(cfg.scenes) and m in cfg.methods):
+        return None
+    if not (type(t) is int and 0 <= t < cfg.trials):
+        return None
+    reason = row.get("failure_reason")
+    if not (isinstance(row.get("success"), bool) and isinstance(row.get("scene"), str)):
+        return None
+    return (s, str(m), t) if reason is None or isinstance(reason, str) else None
+
+
 def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
+    """The trials ``out`` holds for these settings, each (scene, method, trial) once.
+
+    A duplicate line (two runs that wrote one file before the lock, a copy pasted twice)
+    counts once, the first; a cut line (a kill in mid-write) or any other line that is not
+    a trial of these settings is dropped, and that trial runs again.
+    """
     path = out / RESULTS_FILE
     if not path.exists():
         return []
-    lines = path.read_text().splitlines()
-    if not lines:
-        return []
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError("out", str(path), f"a readable results file ({exc})") from None
+    if not any(line.strip() for line in lines[1:]):
+        return []  # no trial yet (a run stopped while planning): nothing to resume or keep
     try:
         header = json.loads(lines[0])
     except json.JSONDecodeError:
@@ -235,13 +273,16 @@ def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
         raise InvalidInputError(
             "out", str(out), "a new folder, or the settings of the run it holds (to resume)"
         )
-    rows = []
+    rows: dict[Key, dict[str, Any]] = {}
     for line in lines[1:]:
         try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            break  # a line cut by an interruption: that trial runs again
-    return rows
+            row = json.loads(line)
+        except (json.JSONDecodeError, RecursionError):
+            continue
+        key = _trial_key(row, cfg)
+        if key is not None and key not in rows:
+            rows[key] = row
+    return list(rows.values())
 
 
 def _config_dict(cfg: RobustnessConfig) -> dict[str, Any]:
@@ -257,59 +298,77 @@ def bench_robustness(
     workers: int | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Run (or resume) every (scene, method, trial) and summarise the success rates."""
+    """Run (or resume) every (scene, method, trial) and summarise the success rates.
+
+    Every input is checked (every scene loaded) before ``out`` is created, and ``out`` is
+    locked for the run: a second run on it is refused (`omnijump.jobs.FolderBusyError`).
+    """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise InvalidInputError("workers", workers, "an integer >= 1")
+    if workers is not None and workers < 1:
+        raise InvalidInputError("workers", workers, "an integer >= 1")
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError("out", str(out), "a folder (it exists as a file)")
+    planner = Planner(cfg)
+    for s in range(len(cfg.scenes)):
+        planner.scene_name(s)  # loads the scene: a bad one is refused here
     out.mkdir(parents=True, exist_ok=True)
+    with lock_folder(out):
+        return _run(cfg, out, planner, workers, progress)
+
+
+def _run(
+    cfg: RobustnessConfig, out: Path, planner: Planner, workers: int | None, progress: bool
+) -> dict[str, Any]:
     done = _load_done(out, cfg)
     path = out / RESULTS_FILE
-    if not done:
-        path.write_text(json.dumps({"config": _config_dict(cfg)}) + "\n")
-    else:  # rewrite without a cut last line
-        path.write_text(
-            json.dumps({"config": _config_dict(cfg)})
-            + "\n"
-            + "".join(json.dumps(r) + "\n" for r in done)
-        )
+    # The settings, then the trials kept (no cut, duplicate or foreign line), replaced whole.
+    atomic_write_text(
+        path,
+        json.dumps({"config": _config_dict(cfg)})
+        + "\n"
+        + "".join(json.dumps(r) + "\n" for r in done),
+    )
     have = {(r["scene_index"], r["method"], r["trial"]) for r in done}
-    todo = [
-        (s, m, t)
-        for s in range(len(cfg.scenes))
-        for m in cfg.methods
-        for t in range(cfg.trials)
-        if (s, m, t) not in have
-    ]
+
+    def todo() -> Iterator[Key]:
+        for s in range(len(cfg.scenes)):
+            for m in cfg.methods:
+                for t in range(cfg.trials):
+                    if (s, m, t) not in have:
+                        yield (s, m, t)
+
     total = len(cfg.scenes) * len(cfg.methods) * cfg.trials
+    n_todo = total - len(done)
     bar = Progress(total, "trials", progress, initial=len(done))
     rows = list(done)
-    n_workers = workers if workers is not None else max(1, min(len(todo), os.cpu_count() or 1))
+    n_workers = workers if workers is not None else max(1, min(n_todo, os.cpu_count() or 1))
     started = time.perf_counter()
-    planner = Planner(cfg)
-    needed = sorted({(s, m, plan_seed_of(m, t)) for s, m, t in todo})
+    needed = sorted({(s, m, plan_seed_of(m, t)) for s, m, t in todo()})
     plan_bar = Progress(len(needed), "plans", progress)
     for k, (s, m, ps) in enumerate(needed):
         planner.plan(s, m, ps)
         plan_bar.step(k + 1)
     plan_bar.close()
-    jobs = [
-        (s, m, t, planner.scene_name(s), *planner.plan(s, m, plan_seed_of(m, t)))
-        for s, m, t in todo
-    ]
+    jobs = (
+        (cfg, s, m, t, planner.scene_name(s), *planner.plan(s, m, plan_seed_of(m, t)))
+        for s, m, t in todo()
+    )
+
+    def record(row: dict[str, Any]) -> None:
+        rows.append(row)
+        sink.write(json.dumps(row) + "\n")
+        sink.flush()
+        bar.step(len(rows))
+
     with path.open("a") as sink:
         if n_workers <= 1:
             for job in jobs:
-                row = run_trial(cfg, *job)
-                rows.append(row)
-                sink.write(json.dumps(row) + "\n")
-                sink.flush()
-                bar.step(len(rows))
+                record(run_trial(*job))
         else:
-            with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                futures = [pool.submit(run_trial, cfg, *job) for job in jobs]
-                for fut in as_completed(futures):
-                    row = fut.result()
-                    rows.append(row)
-                    sink.write(json.dumps(row) + "\n")
-                    sink.flush()
-                    bar.step(len(rows))
+            with worker_pool(min(n_workers, n_todo)) as pool:
+                for row in completed(pool, run_trial, jobs, IN_FLIGHT_PER_WORKER * n_workers):
+                    record(row)
     bar.close()
     return summarise(cfg, rows) | {
         "wall_time_s": round(time.perf_counter() - started, 1),
