@@ -22,13 +22,13 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Iterator
-from contextlib import contextmanager
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.files import atomic_write_text
@@ -44,6 +44,8 @@ POSE_TOLERANCE_M = 1e-6
 GOAL_TOLERANCE_M = 0.05
 VERIFY_STEP_M = 0.02
 VERIFY_STEP_RAD = 0.05
+VERIFY_CHUNK = 4096  # poses whose footprints are checked at once
+MAX_VERIFY_POSES = 2_000_000  # 40 km of walking at 2 cm: far beyond any plan
 JUMP_POSE_TOLERANCE_M = 0.005
 JUMP_YAW_TOLERANCE_RAD = 1e-3
 # A file keeps poses to 1e-5 m; a read jump's take-off and landing, derived again from the
@@ -51,6 +53,18 @@ JUMP_YAW_TOLERANCE_RAD = 1e-3
 # the walks beside a jump are held to it within this.
 JUMP_END_TOLERANCE_M = 1e-4
 HEIGHT_TOLERANCE_M = 0.01  # surfaces' heights as two segmentations of one scene may differ
+# What a plan file may hold: far more than any plan needs, little enough to read and check
+# in seconds (a walk of a million waypoints would take minutes and gigabytes to verify).
+MAX_PLAN_BYTES = 10_000_000
+MAX_JSON_DEPTH = 16  # a plan nests 5 deep
+MAX_SEGMENTS = 1_000
+MAX_WAYPOINTS = 10_000  # all walks together
+MAX_COORD_M = 1e7  # beyond any map's coordinates, projected ones included
+MAX_YAW_RAD = 1e4
+MAX_PARAM = 100.0  # jump parameters and margins: any beyond this is nonsense
+MAX_SURFACE_ID = 1_000_000
+MAX_STATS = 100
+MAX_TEXT = 200
 
 Pose = PoseTuple
 
@@ -162,14 +176,25 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:
+        """Read and check a plan file (at most 10 MB of UTF-8 JSON)."""
         src = Path(path)
+        name = str(src)
+        if not src.is_file():
+            raise InputFileError(name, "file", name, "an existing plan file (not found)")
         try:
-            data = json.loads(src.read_text())
-        except FileNotFoundError:
-            raise InputFileError(str(src), "file", str(src), "an existing plan file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputFileError(str(src), "file", type(exc).__name__, "a JSON plan") from None
-        return plan_from_dict(data, str(src))
+            with src.open("rb") as fh:  # at most one byte more than allowed, whatever it is
+                raw = fh.read(MAX_PLAN_BYTES + 1)
+        except OSError as exc:
+            raise InputFileError(name, "file", exc.strerror, "a readable file") from None
+        if len(raw) > MAX_PLAN_BYTES:
+            raise InputFileError(
+                name, "file", f"more than {MAX_PLAN_BYTES} bytes", "a plan file of at most 10 MB"
+            )
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputFileError(name, "file", "undecodable bytes", "UTF-8 JSON") from None
+        return parse_plan(text, name)
 
     # ------------------------------------------------------------------ checks
     def verify(
@@ -197,7 +222,12 @@ class Plan:
             and any(isinstance(s, JumpSegment) for s in self.segments)
         ):
             selector = JumpSelector(warm=False)  # values only: no pyramids up front
-        problems: list[str] = []
+        problems = _off_the_map(terrain, self)
+        n_poses = sum(_walk_pose_count(terrain, s) for s in self.segments)
+        if n_poses > MAX_VERIFY_POSES:
+            # Walks across a vast map and back, thousands of times.
+            problems.append(f"walks of {n_poses} poses, more than the {MAX_VERIFY_POSES} checked")
+            return Verification(False, tuple(problems))
         samples, cover = footprint_samples(0.0)
         pose: Pose | None = None
         for i, seg in enumerate(self.segments):
@@ -250,9 +280,7 @@ def walk_map(
     """Clearance of the cells a walk on ``surface`` may use: that surface and those within
     a walk step of its height (kept in ``cache``)."""
 
-    h0 = terrain.surfaces[surface].height_m
-    step = CoarseConfig().max_walk_step_m
-    allowed_ids = tuple(s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step)
+    allowed_ids = walk_surfaces(terrain, surface)
     if allowed_ids not in cache:
         hm = terrain.heightmap
         res = hm.resolution_m
@@ -263,6 +291,65 @@ def walk_map(
             res,
         )
     return cache[allowed_ids]
+
+
+def walk_surfaces(terrain: Terrain, surface: int) -> tuple[int, ...]:
+    """The surfaces a walk on ``surface`` may step on: those within a walk step of it."""
+    h0 = terrain.surfaces[surface].height_m
+    step = CoarseConfig().max_walk_step_m
+    return tuple(s.id for s in terrain.surfaces if abs(s.height_m - h0) <= step)
+
+
+def _on_map(terrain: Terrain, xy: FloatArray) -> NDArray[np.bool_]:
+    """Whether each point (n, 2) lies on the height map (not beyond its outer cells)."""
+    x0, x1, y0, y1 = terrain.heightmap.extent_m
+    inside: NDArray[np.bool_] = (
+        (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    )
+    return inside
+
+
+def _label_at(terrain: Terrain, pose: Pose) -> int:
+    i, j, _ = terrain.heightmap.cell_index(pose[0], pose[1])
+    return int(terrain.labels[i, j])
+
+
+def _off_the_map(terrain: Terrain, plan: Plan) -> list[str]:
+    """Every position the plan names that is not on the map (where the terrain's look-ups
+    would clamp to its edge and call anything fine)."""
+    out = []
+    for name, xy in (("the start", plan.start[:2]), ("the goal", plan.goal)):
+        if not _on_map(terrain, np.array([xy]))[0]:
+            out.append(f"{name} ({xy[0]:.6g}, {xy[1]:.6g}) is off the map")
+    for i, seg in enumerate(plan.segments):
+        if isinstance(seg, WalkSegment):
+            named = [(f"waypoint {j}", w[:2]) for j, w in enumerate(seg.waypoints)]
+        else:
+            named = [("the take-off", seg.takeoff[:2]), ("the landing", seg.landing[:2])]
+            named += [(f"edge point {j}", p) for j, p in enumerate(seg.edge)]
+        off = [(n, p) for n, p in named if not _on_map(terrain, np.array([p]))[0]]
+        if off:
+            n, p = off[0]
+            out.append(
+                f"segment {i}: {n} ({p[0]:.6g}, {p[1]:.6g}) is off the map "
+                f"({len(off)} of {len(named)} positions)"
+            )
+    return out
+
+
+def _walk_pose_count(terrain: Terrain, seg: Segment) -> int:
+    """How many poses `interpolate_walk` makes of a walk on the map (without making them)."""
+    if not isinstance(seg, WalkSegment):
+        return 0
+    w = np.array(seg.waypoints)
+    if not np.all(_on_map(terrain, w[:, :2])):
+        return 0  # not interpolated
+    if len(w) < 2:
+        return len(w)
+    d = np.hypot(np.diff(w[:, 0]), np.diff(w[:, 1]))
+    dyaw = np.abs(np.mod(np.diff(w[:, 2]) + math.pi, 2 * math.pi) - math.pi)
+    n = np.ceil(np.maximum(d / VERIFY_STEP_M, dyaw / VERIFY_STEP_RAD))
+    return 1 + int(np.sum(np.maximum(n, 1.0)))
 
 
 def walk_is_clear(cmap: ClearanceMap, waypoints: tuple[Pose, ...]) -> bool:
@@ -282,9 +369,23 @@ def _check_walk(
         return [f"surface {seg.surface} does not exist"]
     if len(seg.waypoints) < 1:
         return ["no waypoints"]
+    h = terrain.surfaces[seg.surface].height_m
+    if abs(seg.height_m - h) > HEIGHT_TOLERANCE_M:
+        return [f"the walk's height {seg.height_m:.3f} m is not its surface's, {h:.3f} m"]
+    # Every pose between waypoints on the map is on it too (the map is convex); a footprint
+    # may reach beyond it (the planner's paths along a map's border do).
+    if not np.all(_on_map(terrain, np.array(seg.waypoints)[:, :2])):
+        return []  # named by _off_the_map; the clearance there means nothing
     cmap = walk_map(terrain, seg.surface, cache)
     poses = interpolate_walk(seg.waypoints)
-    clear = cmap.footprint_clearance(poses, samples, cover)
+    # In slices: the clearance of every footprint sample of every pose at once would take
+    # gigabytes on a long walk.
+    clear = np.concatenate(
+        [
+            cmap.footprint_clearance(poses[k : k + VERIFY_CHUNK], samples, cover)
+            for k in range(0, len(poses), VERIFY_CHUNK)
+        ]
+    )
     bad = np.nonzero(clear < 0)[0]
     if len(bad):
         p = poses[bad[0]]
@@ -323,10 +424,20 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
         or abs(frame.landing_height_m - h_to) > HEIGHT_TOLERANCE_M
     ):
         out.append("the jump frame's heights are not the two surfaces' heights")
+    if out:
+        return out
+    k = jump_edge_index(terrain, seg)
+    if k is None:
+        return ["no edge of the terrain between these surfaces matches"]
+    for name, surface, at in (
+        ("take-off", seg.from_surface, seg.takeoff),
+        ("landing", seg.to_surface, seg.landing),
+    ):
+        if _on_map(terrain, np.array([at[:2]]))[0] and _label_at(terrain, at) not in (
+            walk_surfaces(terrain, surface)
+        ):
+            out.append(f"the {name} ({at[0]:.3f}, {at[1]:.3f}) is not on surface {surface}")
     if selector is not None and not out:
-        k = jump_edge_index(terrain, seg)
-        if k is None:
-            return [*out, "no edge of the terrain between these surfaces matches"]
         fa = selector.feasible_set(terrain, crossing_on_edge(terrain, k, frame.origin_world_m))
         x = np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
         if fa is None or float(fa.value(x)[0]) < -1e-6:
@@ -347,105 +458,215 @@ def jump_edge_index(terrain: Terrain, seg: JumpSegment) -> int | None:
     return None
 
 
-def _pose(value: Any, field_name: str, src: str, n: int = 3) -> Any:
-    if not (
-        isinstance(value, list)
-        and len(value) == n
-        and all(isinstance(v, int | float) and math.isfinite(v) for v in value)
-    ):
-        raise InputFileError(src, field_name, value, f"{n} finite numbers")
-    return tuple(float(v) for v in value)
+class _PlanReader:
+    """Walks the parsed JSON, converting values and naming the field of every mistake (the
+    scene loader's rules: numbers are numbers, no unknown keys, bounded sizes)."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, field_name: str, value: Any, expected: str) -> InputFileError:
+        return InputFileError(self.source, field_name, value, expected)
+
+    def mapping(
+        self, value: Any, f: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+    ) -> dict[str, Any]:
+        allowed = required + optional
+        if not isinstance(value, dict):
+            raise self.fail(f or "plan", value, f"a JSON object with keys {', '.join(allowed)}")
+        for key in value:
+            if key not in allowed:
+                raise self.fail(
+                    f"{f}.{key}" if f else key,
+                    key,
+                    f"no unknown key (allowed here: {', '.join(allowed)})",
+                )
+        for key in required:
+            if key not in value:
+                raise self.fail(f"{f}.{key}" if f else key, None, "a value (required)")
+        return value
+
+    def number(self, value: Any, f: str, limit: float = MAX_COORD_M) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(f, value, "a number")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not (math.isfinite(number) and abs(number) <= limit):
+            raise self.fail(f, value, f"a finite number within +-{limit:g}")
+        return number
+
+    def index(self, value: Any, f: str) -> int:
+        if type(value) is not int or not 0 <= value <= MAX_SURFACE_ID:
+            raise self.fail(f, value, f"a surface index (an integer in [0, {MAX_SURFACE_ID}])")
+        return value
+
+    def numbers(self, value: Any, f: str, limits: tuple[float, ...]) -> tuple[float, ...]:
+        n = len(limits)
+        if not isinstance(value, list) or len(value) != n:
+            raise self.fail(f, value, f"a list of {n} numbers")
+        pairs = enumerate(zip(value, limits, strict=True))
+        return tuple(self.number(v, f"{f}[{i}]", lim) for i, (v, lim) in pairs)
+
+    def pose(self, value: Any, f: str) -> Pose:
+        x, y, yaw = self.numbers(value, f, (MAX_COORD_M, MAX_COORD_M, MAX_YAW_RAD))
+        return (x, y, yaw)
+
+    def point(self, value: Any, f: str) -> tuple[float, float]:
+        x, y = self.numbers(value, f, (MAX_COORD_M, MAX_COORD_M))
+        return (x, y)
+
+    def stats(self, value: Any) -> dict[str, Any]:
+        if not isinstance(value, dict) or len(value) > MAX_STATS:
+            raise self.fail("stats", value, f"a JSON object of at most {MAX_STATS} entries")
+        for key, v in value.items():
+            scalar = v is None or isinstance(v, bool | str | int | float)
+            if not scalar or (isinstance(v, str) and len(v) > MAX_TEXT):
+                raise self.fail(f"stats.{key}", v, "a number, a short text, true, false or null")
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                self.number(v, f"stats.{key}", math.inf)
+        return dict(value)
+
+
+def parse_plan(text: str, src: str = "<plan>") -> Plan:
+    """Parse the text of a plan file; any problem is an `InputFileError` naming ``src``.
+
+    The nesting is bounded before the parser sees the text (a plan is five levels deep;
+    a file of ten thousand brackets would exhaust the parser's stack); duplicate keys and
+    JSON's non-standard NaN and Infinity are refused while parsing."""
+    depth = _json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise InputFileError(
+            src, "JSON", f"nesting {depth} levels deep", f"at most {MAX_JSON_DEPTH} levels"
+        )
+    try:
+        data = json.loads(text, object_pairs_hook=_unique_keys, parse_constant=_no_constant)
+    except _PlanValueError as exc:
+        raise InputFileError(src, exc.field, exc.value, exc.expected) from None
+    except json.JSONDecodeError as exc:
+        raise InputFileError(src, f"line {exc.lineno}", exc.msg, "valid JSON") from None
+    # Whatever else the parser of untrusted text raises (an integer of 5000 digits, a
+    # nesting the depth scan missed) is the file's fault.
+    except (ValueError, RecursionError) as exc:
+        raise InputFileError(src, "JSON", str(exc), "valid JSON") from None
+    return plan_from_dict(data, src)
+
+
+class _PlanValueError(ValueError):
+    def __init__(self, field_name: str, value: Any, expected: str) -> None:
+        super().__init__(field_name)
+        self.field, self.value, self.expected = field_name, value, expected
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _PlanValueError(key, key, "no duplicate key")
+        out[key] = value
+    return out
+
+
+def _no_constant(name: str) -> Any:
+    raise _PlanValueError("JSON", name, "finite numbers (NaN and Infinity are not JSON)")
+
+
+_JSON_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"')
+
+
+def _json_depth(text: str) -> int:
+    """How deep the brackets of ``text`` nest, strings left out (linear in its length)."""
+    b = np.frombuffer(_JSON_STRING.sub('""', text).encode("utf-8", "replace"), dtype=np.uint8)
+    if b.size == 0:
+        return 0
+    opens = (b == ord("[")) | (b == ord("{"))
+    closes = (b == ord("]")) | (b == ord("}"))
+    return int(np.max(np.cumsum(opens.astype(np.int64) - closes.astype(np.int64))))
 
 
 def plan_from_dict(data: Any, src: str = "<plan>") -> Plan:
+    """A `Plan` from parsed JSON (dicts, lists, numbers), every field checked."""
+    r = _PlanReader(src)
     if not isinstance(data, dict):
-        raise InputFileError(src, "plan", type(data).__name__, "a JSON object")
-    if data.get("omnijump_plan") != PLAN_FORMAT_VERSION:
-        raise InputFileError(
-            src, "omnijump_plan", data.get("omnijump_plan"), f"version {PLAN_FORMAT_VERSION}"
-        )
-    raw = data.get("segments")
-    if not isinstance(raw, list):
-        raise InputFileError(src, "segments", raw, "a list")
+        raise r.fail("plan", type(data).__name__, "a JSON object")
+    # The version first: a newer file may carry keys this version does not know.
+    version = data.get("omnijump_plan")
+    if type(version) is not int or version != PLAN_FORMAT_VERSION:
+        raise r.fail("omnijump_plan", version, f"version {PLAN_FORMAT_VERSION}")
+    d = r.mapping(data, "", ("omnijump_plan", "segments", "start", "goal"), ("scene", "stats"))
+    scene = d.get("scene", "")
+    if not isinstance(scene, str) or len(scene) > MAX_TEXT:
+        raise r.fail("scene", scene, f"a text of at most {MAX_TEXT} characters")
+    raw = d["segments"]
+    if not isinstance(raw, list) or len(raw) > MAX_SEGMENTS:
+        raise r.fail("segments", raw, f"a list of at most {MAX_SEGMENTS} segments")
     for i, s in enumerate(raw):
-        if not isinstance(s, dict) or s.get("type") not in ("walk", "jump"):
-            raise InputFileError(
-                src,
-                f"segments[{i}].type",
-                s.get("type") if isinstance(s, dict) else s,
-                "walk or jump",
-            )
+        kind = s.get("type") if isinstance(s, dict) else s
+        if not isinstance(s, dict) or kind not in ("walk", "jump"):
+            raise r.fail(f"segments[{i}].type", kind, "walk or jump")
+    n_waypoints = sum(len(s["waypoints"]) for s in raw if isinstance(s.get("waypoints"), list))
+    if n_waypoints > MAX_WAYPOINTS:
+        raise r.fail("segments", f"{n_waypoints} waypoints", f"at most {MAX_WAYPOINTS} in all")
     # Walks first: a jump of an older file takes its surface heights from the walks beside it.
-    walks: dict[int, WalkSegment] = {}
-    for i, s in enumerate(raw):
-        if s["type"] == "walk":
-            with _reading(src, f"segments[{i}]"):
-                walks[i] = _walk_from_dict(s, f"segments[{i}]", src)
-    segs: list[Segment] = []
-    for i, s in enumerate(raw):
-        if i in walks:
-            segs.append(walks[i])
-            continue
-        with _reading(src, f"segments[{i}]"):
-            segs.append(
-                _jump_from_dict(s, f"segments[{i}]", src, walks.get(i - 1), walks.get(i + 1))
-            )
+    walks = {
+        i: _walk_from_dict(r, s, f"segments[{i}]") for i, s in enumerate(raw) if s["type"] == "walk"
+    }
+    segs: list[Segment] = [
+        walks[i]
+        if i in walks
+        else _jump_from_dict(r, s, f"segments[{i}]", walks.get(i - 1), walks.get(i + 1))
+        for i, s in enumerate(raw)
+    ]
     return Plan(
-        scene=str(data.get("scene", "")),
-        start=_pose(data.get("start"), "start", src),
-        goal=_pose(data.get("goal"), "goal", src, 2),
+        scene=scene,
+        start=r.pose(d["start"], "start"),
+        goal=r.point(d["goal"], "goal"),
         segments=tuple(segs),
-        stats=dict(data.get("stats") or {}),
+        stats=r.stats(d.get("stats", {})),
     )
 
 
-@contextmanager
-def _reading(src: str, f: str) -> Iterator[None]:
-    """A missing key or a wrong type in segment ``f`` as the file's error."""
-    try:
-        yield
-    except InputFileError:
-        raise
-    except KeyError as exc:
-        raise InputFileError(src, f"{f}.{exc.args[0]}", None, "a value") from None
-    except (TypeError, ValueError) as exc:
-        raise InputFileError(src, f, str(exc), "numbers where numbers belong") from None
-
-
-def _walk_from_dict(s: dict[str, Any], f: str, src: str) -> WalkSegment:
+def _walk_from_dict(r: _PlanReader, s: dict[str, Any], f: str) -> WalkSegment:
+    r.mapping(s, f, ("type", "surface", "height_m", "waypoints"))
     wps = s["waypoints"]
     if not isinstance(wps, list) or not wps:
-        raise InputFileError(src, f"{f}.waypoints", wps, "a non-empty list of poses")
+        raise r.fail(f"{f}.waypoints", wps, "a non-empty list of poses")
     return WalkSegment(
-        int(s["surface"]),
-        float(s["height_m"]),
-        tuple(_pose(w, f"{f}.waypoints[{j}]", src) for j, w in enumerate(wps)),
+        r.index(s["surface"], f"{f}.surface"),
+        r.number(s["height_m"], f"{f}.height_m"),
+        tuple(r.pose(w, f"{f}.waypoints[{j}]") for j, w in enumerate(wps)),
     )
 
 
 def _jump_from_dict(
-    s: dict[str, Any], f: str, src: str, before: WalkSegment | None, after: WalkSegment | None
+    r: _PlanReader, s: dict[str, Any], f: str, before: WalkSegment | None, after: WalkSegment | None
 ) -> JumpSegment:
     """A jump segment; its frame crosses the edge d_i along the normal from the stored
     take-off, and the stored poses must be where the parameters put them."""
-    params = s["params"]
-    if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
-        raise InputFileError(src, f"{f}.params", params, f"an object with {', '.join(PARAM_NAMES)}")
+    required = ("type", "from_surface", "to_surface", "edge", "params", "takeoff", "landing")
+    r.mapping(s, f, (*required, "gamma_sigma"), ("heights_m",))
+    params = r.mapping(s["params"], f"{f}.params", PARAM_NAMES)
     edge = s["edge"]
     if not isinstance(edge, list) or len(edge) != 2:
-        raise InputFileError(src, f"{f}.edge", edge, "two points")
-    ends = (_pose(edge[0], f"{f}.edge[0]", src, 2), _pose(edge[1], f"{f}.edge[1]", src, 2))
+        raise r.fail(f"{f}.edge", edge, "two points")
+    ends = (r.point(edge[0], f"{f}.edge[0]"), r.point(edge[1], f"{f}.edge[1]"))
     if math.dist(*ends) < 1e-9:
-        raise InputFileError(src, f"{f}.edge", edge, "two distinct points")
-    jump = JumpParams(**{k: float(params[k]) for k in PARAM_NAMES})
-    stored = {k: _pose(s[k], f"{f}.{k}", src) for k in ("takeoff", "landing")}
-    heights = _jump_heights(s, f, src, jump.h_obs_m, before, after)
+        raise r.fail(f"{f}.edge", edge, "two distinct points")
+    jump = JumpParams(**{k: r.number(params[k], f"{f}.params.{k}", MAX_PARAM) for k in PARAM_NAMES})
+    stored = {k: r.pose(s[k], f"{f}.{k}") for k in ("takeoff", "landing")}
+    heights = _jump_heights(r, s, f, jump.h_obs_m, before, after)
     on_edge = JumpFrame.on_edge(*ends, 0.0, *heights)
     nx, ny = on_edge.normal_world
     x0, y0, _ = stored["takeoff"]
     frame = replace(on_edge, origin_world_m=(x0 + jump.d_i_m * nx, y0 + jump.d_i_m * ny))
     seg = JumpSegment(
-        int(s["from_surface"]), int(s["to_surface"]), ends, frame, jump, float(s["gamma_sigma"])
+        r.index(s["from_surface"], f"{f}.from_surface"),
+        r.index(s["to_surface"], f"{f}.to_surface"),
+        ends,
+        frame,
+        jump,
+        r.number(s["gamma_sigma"], f"{f}.gamma_sigma", MAX_PARAM),
     )
     for k, want in (("takeoff", seg.takeoff), ("landing", seg.landing)):
         got = stored[k]
@@ -453,8 +674,7 @@ def _jump_from_dict(
             math.dist(got[:2], want[:2]) > JUMP_POSE_TOLERANCE_M
             or abs(wrap_angle_rad(got[2] - want[2])) > JUMP_YAW_TOLERANCE_RAD
         ):
-            raise InputFileError(
-                src,
+            raise r.fail(
                 f"{f}.{k}",
                 list(got),
                 f"the pose the parameters put across the edge normal, "
@@ -464,9 +684,9 @@ def _jump_from_dict(
 
 
 def _jump_heights(
+    r: _PlanReader,
     s: dict[str, Any],
     f: str,
-    src: str,
     h_obs_m: float,
     before: WalkSegment | None,
     after: WalkSegment | None,
@@ -474,11 +694,9 @@ def _jump_heights(
     """The take-off and landing surface heights of a jump: stored, or (files written before
     they were) those of the walks beside it, the other one h_obs away where one is missing."""
     if "heights_m" in s:
-        h0, h1 = _pose(s["heights_m"], f"{f}.heights_m", src, 2)
+        h0, h1 = r.point(s["heights_m"], f"{f}.heights_m")
         if abs(h1 - h0 - h_obs_m) > HEIGHT_TOLERANCE_M:
-            raise InputFileError(
-                src, f"{f}.heights_m", [h0, h1], f"heights h_obs = {h_obs_m} apart"
-            )
+            raise r.fail(f"{f}.heights_m", [h0, h1], f"heights h_obs = {h_obs_m} apart")
         return h0, h1
     h_before = before.height_m if before is not None else math.nan
     h_after = after.height_m if after is not None else math.nan
@@ -486,6 +704,6 @@ def _jump_heights(
         return h_before, h_after if math.isfinite(h_after) else h_before + h_obs_m
     if math.isfinite(h_after):
         return h_after - h_obs_m, h_after
-    raise InputFileError(
-        src, f"{f}.heights_m", None, "the two surface heights (no walk beside the jump has them)"
+    raise r.fail(
+        f"{f}.heights_m", None, "the two surface heights (no walk beside the jump has them)"
     )
