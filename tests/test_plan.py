@@ -182,3 +182,50 @@ def test_jump_directions_and_selection_fold_into_one_method() -> None:
     ):
         with pytest.raises(InvalidInputError):
             bad()
+
+
+LEDGE = """omnijump_scene: 1
+name: ledge
+bounds_m: {x: [-1.5, 1.5], y: [-1.0, 3.0]}
+boxes:   # walls either side of a 0.40 m slot: wider than the robot, narrower than it is long
+  - {center_m: [-0.7, 1.75, 0.3], size_m: [1.0, 2.5, 0.6]}
+  - {center_m: [0.7, 1.75, 0.3], size_m: [1.0, 2.5, 0.6]}
+start: {x_m: 0.0, y_m: 0.0, yaw_rad: 1.5708}
+goal: {x_m: 0.0, y_m: 2.0%s}
+"""
+
+
+def test_a_goal_without_a_yaw_takes_any_heading_that_fits(selector) -> None:
+    """A goal with no yaw was taken as yaw 0 and refused in a slot the robot fits along."""
+    from omnijump.errors import SceneFileError
+    from omnijump.terrain import parse_scene
+
+    with pytest.raises(SceneFileError, match=r"goal: .*inside boxes\[0\]"):
+        parse_scene(LEDGE % ", yaw_rad: 0.0")  # facing across the slot: it does not fit
+    with pytest.raises(SceneFileError, match="at every heading"):
+        parse_scene(LEDGE.replace("-0.7, 1.75", "-0.6, 1.75") % "")  # a 0.20 m slot
+    scene = parse_scene(LEDGE % "")
+    assert scene.goal_yaw_free
+    t = terrain_of(scene)
+    r = plan_scene(scene, PlanOptions(), terrain=t, selector=selector)
+    assert r.found and r.plan is not None, r.reason
+    assert abs(math.sin(r.plan.segments[-1].waypoints[-1][2])) > 0.95  # along the slot
+    assert r.plan.verify(t, selector).ok
+    # In the slot, a last leg whose heading does not fit: the planner turns to one that does
+    # (it gave up before: "no coarse path left the robot room to walk it").
+    options = PlanOptions(
+        PlanSettings(max_attempts=3), start=(0.0, 1.0, 1.5708), goal_xy=(0.03, 1.1)
+    )
+    r = plan_scene(scene, options, terrain=t, selector=selector)
+    assert r.found and r.plan is not None, r.reason
+    assert r.plan.verify(t, selector).ok
+    assert abs(math.sin(r.plan.segments[-1].waypoints[-1][2])) > 0.95
+
+
+def test_no_plan_removes_an_older_plan_at_out(tmp_path: Path) -> None:
+    out = tmp_path / "plan.json"
+    out.write_text('{"omnijump_plan": 1}')
+    none = run_cli("plan", str(SCENES / "unreachable-goal.yaml"), "--out", str(out))
+    assert none.returncode == 3, none.stderr
+    assert not out.exists()
+    assert f"removed the older {out}" in none.stdout

@@ -90,7 +90,14 @@ def run_plan(args: argparse.Namespace) -> int:
         "reason": result.reason,
     }
     if result.plan is None:
-        print(f"no plan ({args.jumps} jumps): {result.reason}")
+        # An older plan left at --out would be taken for this one's and executed.
+        stale = args.out.is_file()
+        if stale:
+            args.out.unlink()
+        print(
+            f"no plan ({args.jumps} jumps): {result.reason}"
+            + (f" (removed the older {args.out})" if stale else "")
+        )
         if args.json:
             print(json.dumps(summary))
         return EXIT_NO_PLAN

@@ -14,7 +14,7 @@ from enum import StrEnum
 
 from omnijump.errors import InvalidInputError
 from omnijump.plan.coarse import CoarseConfig
-from omnijump.plan.plan import Pose
+from omnijump.plan.plan import MAX_COORD_M, MAX_YAW_RAD, Pose
 from omnijump.terrain.scene_file import Scene
 
 
@@ -81,11 +81,29 @@ class PlanTask:
     goal_yaw_rad: float | None = None
     scene_name: str = ""
 
+    def __post_init__(self) -> None:
+        # What a plan file may hold (`omnijump.plan.plan`): a plan made must load again.
+        c, y = MAX_COORD_M, MAX_YAW_RAD
+        for name, values, limits in (
+            ("start", self.start, (c, c, y)),
+            ("goal", self.goal_xy, (c, c)),
+        ):
+            if len(values) != len(limits) or not all(
+                isinstance(v, int | float) and math.isfinite(v) and abs(v) <= lim
+                for v, lim in zip(values, limits, strict=True)
+            ):
+                yaw = f" and a yaw within +-{y:g} rad" if len(limits) == 3 else ""
+                raise InvalidInputError(name, values, f"a position within +-{c:g} m{yaw}")
+        g = self.goal_yaw_rad
+        if g is not None and not (math.isfinite(g) and abs(g) <= y):
+            raise InvalidInputError("goal_yaw_rad", g, f"a finite yaw within +-{y:g} rad")
+
 
 @dataclass(frozen=True)
 class PlanOptions:
     """`plan_scene`'s settings. ``start`` and ``goal_xy`` default to the scene's; a goal
-    given here ends at ``goal_yaw_rad`` (None: free), the scene's goal at its own yaw."""
+    given here ends at ``goal_yaw_rad`` (None: free), the scene's goal at its own yaw (free
+    where it has none)."""
 
     settings: PlanSettings = field(default_factory=PlanSettings)
     start: Pose | None = None
@@ -105,7 +123,7 @@ class PlanOptions:
             goal = self.goal_xy
         elif scene is not None and scene.goal is not None:
             goal = (scene.goal.x_m, scene.goal.y_m)
-            goal_yaw = scene.goal.yaw_rad
+            goal_yaw = None if scene.goal_yaw_free else scene.goal.yaw_rad
         else:
             raise InvalidInputError("goal", None, "x,y (this input has no goal of its own)")
         name = scene_name if scene_name is not None else (scene.name if scene is not None else "")

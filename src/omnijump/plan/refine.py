@@ -17,7 +17,8 @@
   walk after it starts at its landing pose. Each leg is walked straight at one yaw (facing
   along it where the footprint has room, else side-stepping at the current yaw, else at the
   walk's final yaw), turning in place between legs; the last waypoint of a walk takes the
-  take-off (or goal) yaw.
+  take-off (or goal) yaw. A goal without a yaw ends facing along the last leg, or where the
+  robot does not fit so, at the nearest heading (15 degrees apart) that fits.
 """
 
 from __future__ import annotations
@@ -226,14 +227,30 @@ def _last_walk(
     goal_xy = ctx.task.goal_xy
     if math.dist(walk_xy[-1], goal_xy) > 1e-9:
         walk_xy = [*walk_xy, (float(goal_xy[0]), float(goal_xy[1]))]
-    last_yaw = ctx.task.goal_yaw_rad
-    if last_yaw is None:
-        last_yaw = (
-            _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
-            if len(walk_xy) > 1
-            else first_yaw
-        )
-    return _walk(ctx, walk_xy, first_yaw, last_yaw)
+    if ctx.task.goal_yaw_rad is not None:
+        return _walk(ctx, walk_xy, first_yaw, ctx.task.goal_yaw_rad)
+    along = (
+        _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
+        if len(walk_xy) > 1
+        else first_yaw
+    )
+    walk = _walk(ctx, walk_xy, first_yaw, along)
+    if _fits(ctx, walk):
+        return walk
+    # A free goal where the robot does not fit facing along its last leg (a ledge narrower
+    # than it is long): the heading nearest that one, 15 degrees apart, that fits.
+    for k in sorted(range(1, 24), key=lambda k: min(k, 24 - k)):
+        other = _walk(ctx, walk_xy, first_yaw, wrap_angle_rad(along + math.radians(15 * k)))
+        if _fits(ctx, other):
+            return other
+    return walk
+
+
+def _fits(ctx: PlanContext, walk: WalkSegment) -> bool:
+    """Whether the footprint stays clear along the walk (`Plan.verify`'s check of it)."""
+    if walk.surface < 0:
+        return False
+    return walk_is_clear(walk_map(ctx.terrain, walk.surface, ctx.verify_cache), walk.waypoints)
 
 
 def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[tuple[float, float]]:

@@ -10,7 +10,7 @@ boxes:                                        # solid boxes standing on the grou
     size_m: [4.0, 0.80, 0.20]                 # full extents along the box's own axes
     yaw_rad: 0.0                              # optional
 start: {x_m: 0.0, y_m: -0.03, yaw_rad: 0.0}   # the robot's CoM in the plane, heading
-goal: {x_m: 2.0, y_m: 0.60}                   # optional, as is its yaw_rad
+goal: {x_m: 2.0, y_m: 0.60}                   # optional, as is its yaw_rad (none: any)
 ```
 
 Every mistake is a :class:`~omnijump.errors.SceneFileError` naming the file, the field and
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +94,9 @@ class Scene:
     bounds: Bounds
     goal: Pose2 | None = None
     ground_height_m: float = 0.0
+    # A goal with no yaw of its own: any heading will do (valid where one fits; the
+    # planner chooses it). ``goal.yaw_rad`` is then 0 and means nothing.
+    goal_yaw_free: bool = False
     _footprints: tuple[Polygon, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -112,29 +115,42 @@ class Scene:
                 raise InvalidInputError(
                     f"boxes[{i}].center_m", b.center_m, "a box whose top is above the ground"
                 )
-        for name, pose in (("start", self.start), ("goal", self.goal)):
-            if pose is not None:
-                self._check_pose(name, pose)
+        self._check_pose("start", self.start)
+        if self.goal is not None:
+            self._check_pose("goal", self.goal, self.goal_yaw_free)
 
-    def _check_pose(self, name: str, pose: Pose2) -> None:
+    def _check_pose(self, name: str, pose: Pose2, any_heading: bool = False) -> None:
+        """A pose inside the bounds where the standing robot is clear of every box; with
+        ``any_heading``, at one of the headings 15 degrees apart at least."""
         if not self.bounds.contains(pose.x_m, pose.y_m):
             raise InvalidInputError(
                 name,
                 (pose.x_m, pose.y_m),
                 f"a position inside bounds_m x {list(self.bounds.x_m)}, y {list(self.bounds.y_m)}",
             )
+        yaws = [math.radians(d) for d in range(0, 360, 15)] if any_heading else [pose.yaw_rad]
+        blocked = [self._box_in_the_way(replace(pose, yaw_rad=yaw)) for yaw in yaws]
+        if all(b is not None for b in blocked):
+            i, top_m, under_m = blocked[0] or (0, 0.0, 0.0)
+            where = "at every heading" if any_heading else "it"
+            raise InvalidInputError(
+                name,
+                (pose.x_m, pose.y_m) if any_heading else (pose.x_m, pose.y_m, pose.yaw_rad),
+                f"a pose where the standing robot is clear of every box ({where} would be "
+                f"inside boxes[{i}], whose top at {top_m:.2f} m is above the surface "
+                f"under the pose at {under_m:.2f} m)",
+            )
+
+    def _box_in_the_way(self, pose: Pose2) -> tuple[int, float, float] | None:
+        """The first box the standing robot at ``pose`` would be inside (its index, top and
+        the surface under the pose), or None."""
         under_m = self.surface_height_m(pose.x_m, pose.y_m)
         foot = prep(footprint_world_m(pose))
         for i, (b, fp) in enumerate(zip(self.boxes, self._footprints, strict=True)):
             top_m = self.ground_height_m + b.top_m
             if top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp):
-                raise InvalidInputError(
-                    name,
-                    (pose.x_m, pose.y_m, pose.yaw_rad),
-                    f"a pose where the standing robot is clear of every box (it would be "
-                    f"inside boxes[{i}], whose top at {top_m:.2f} m is above the surface "
-                    f"under the pose at {under_m:.2f} m)",
-                )
+                return i, top_m, under_m
+        return None
 
     # ------------------------------------------------------------------ geometry
     def box_footprints_world_m(self) -> tuple[Polygon, ...]:
@@ -330,8 +346,9 @@ def scene_from_dict(data: Any, source: str = "<scene>", default_name: str = "sce
         bounds = Bounds(r.interval(bd["x"], "bounds_m.x"), r.interval(bd["y"], "bounds_m.y"))
     else:
         bounds = _default_bounds(boxes, [p for p in (start, goal) if p is not None])
+    yaw_free = isinstance(d.get("goal"), dict) and "yaw_rad" not in d["goal"]
     try:
-        return Scene(name.strip(), boxes, start, bounds, goal, ground_m)
+        return Scene(name.strip(), boxes, start, bounds, goal, ground_m, yaw_free)
     except InvalidInputError as exc:  # the scene's own checks: start in a box, overhangs
         raise SceneFileError(source, exc.field, _Short(exc.value), exc.expected) from None
 
@@ -394,4 +411,6 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     }
     if scene.goal is not None:
         out["goal"] = pose(scene.goal)
+        if scene.goal_yaw_free:
+            del out["goal"]["yaw_rad"]
     return out
