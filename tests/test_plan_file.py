@@ -187,7 +187,7 @@ def test_huge_files_and_lists_are_refused(lateral, tmp_path: Path) -> None:
     assert time.perf_counter() - t0 < 1.0
     with pytest.raises(InputFileError, match="not found"):
         Plan.load(tmp_path / "missing.json")
-    with pytest.raises(InputFileError, match="not found"):
+    with pytest.raises(InputFileError, match="not a regular file"):
         Plan.load(tmp_path)  # a folder
     binary = tmp_path / "binary.json"
     binary.write_bytes(b"\xff\xfe{}")
@@ -317,3 +317,20 @@ def test_fuzz_plan_like_text(text: str) -> None:
         parse_plan(text, "fuzz.json")
     except InputFileError as exc:
         assert str(exc).startswith("fuzz.json: ")
+
+
+def test_walks_too_long_to_check_are_refused_quickly(lateral) -> None:
+    """9000 waypoints back and forth along the corridor: 1.35 million poses, half a minute
+    of checking, are refused at once."""
+    terrain, good = lateral
+    data = copy.deepcopy(good)
+    wps = data["segments"][2]["waypoints"]
+    wps[1:1] = [[0.5 + 3 * (k % 2), 0.6, 0.0] for k in range(9000)]
+    t0 = time.perf_counter()
+    assert "more than the 500000 checked" in _problems(terrain, data)
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_a_device_is_not_a_plan() -> None:
+    with pytest.raises(InputFileError, match="not a regular file"):
+        Plan.load("/dev/zero")  # read whole, it never ends

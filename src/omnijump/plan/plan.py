@@ -45,7 +45,7 @@ GOAL_TOLERANCE_M = 0.05
 VERIFY_STEP_M = 0.02
 VERIFY_STEP_RAD = 0.05
 VERIFY_CHUNK = 4096  # poses whose footprints are checked at once
-MAX_VERIFY_POSES = 2_000_000  # 40 km of walking at 2 cm: far beyond any plan
+MAX_VERIFY_POSES = 500_000  # 10 km of walking at 2 cm (some 10 s to check): beyond any plan
 JUMP_POSE_TOLERANCE_M = 0.005
 JUMP_YAW_TOLERANCE_RAD = 1e-3
 # A file keeps poses to 1e-5 m; a read jump's take-off and landing, derived again from the
@@ -179,8 +179,9 @@ class Plan:
         """Read and check a plan file (at most 10 MB of UTF-8 JSON)."""
         src = Path(path)
         name = str(src)
-        if not src.is_file():
-            raise InputFileError(name, "file", name, "an existing plan file (not found)")
+        if not src.is_file():  # a folder, a device (/dev/zero), a pipe: not a plan
+            found = "not found" if not src.exists() else "not a regular file"
+            raise InputFileError(name, "file", name, f"an existing plan file ({found})")
         try:
             with src.open("rb") as fh:  # at most one byte more than allowed, whatever it is
                 raw = fh.read(MAX_PLAN_BYTES + 1)
