@@ -153,6 +153,8 @@ def test_plan_cli(tmp_path: Path) -> None:
         (["--out", "p.json", "--goal", "a,b"], "--goal"),
         (["--out", "p.json", "--time-limit-s", "0"], "--time-limit-s"),
         (["--out", "p.json", "--start", "1.5,-0.4,0"], "start"),  # inside the wall
+        (["--out", "p.json", "--goal", "100,0"], "goal: expected a point on the map"),
+        (["--out", "p.json", "--start=-50,0,0"], "start: expected a point on the map"),
     ],
 )
 def test_plan_cli_user_errors(extra: list[str], word: str, tmp_path: Path) -> None:

@@ -83,6 +83,13 @@ class _Search:
         reach by the coarse rules (no search needed), else None."""
         start, goal_xy = self.task.start, self.task.goal_xy
         index, pr = self.ctx.index, self.settings.coarse
+        x0, x1, y0, y1 = self.terrain.heightmap.extent_m
+        on_map = f"a point on the map (x {x0:.2f}..{x1:.2f} m, y {y0:.2f}..{y1:.2f} m)"
+        for name, (x, y) in (("start", start[:2]), ("goal", goal_xy)):
+            # Off the map is a mistake in the input, not a goal out of reach: look-ups
+            # would clamp at the map's edge and report it as some surface or obstacle.
+            if not (x0 <= x <= x1 and y0 <= y <= y1):
+                raise InvalidInputError(name, (round(x, 3), round(y, 3)), on_map)
         if not index.valid(np.array([start[0]]), np.array([start[1]]), pr.relaxed_radius_m)[0]:
             raise InvalidInputError(
                 "start",
