@@ -15,7 +15,7 @@ from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
 from omnijump.geometry import JumpFrame
-from omnijump.plan import JumpSegment, Plan, PlanOptions, plan_scene
+from omnijump.plan import JumpSegment, Plan, PlanOptions, PlanSettings, plan_scene
 from omnijump.robot import Robot
 from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.sim.frames import displace_states, states_from_world, states_to_world
@@ -29,7 +29,9 @@ def lateral_plan() -> Plan:
     scene = load_scene(SCENES / "lateral-jump.yaml")
     assert scene.goal is not None
     # The goal's point without its yaw, as this plan has always been made.
-    result = plan_scene(scene, PlanOptions(goal_xy=(scene.goal.x_m, scene.goal.y_m)))
+    # Bounded by work, not by the clock (the time limit is a backstop only).
+    settings = PlanSettings(time_limit_s=120.0, coarse_iterations=20_000)
+    result = plan_scene(scene, PlanOptions(settings, goal_xy=(scene.goal.x_m, scene.goal.y_m)))
     assert result.plan is not None and result.plan.jumps == 1
     return result.plan
 

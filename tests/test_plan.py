@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.geometry import Box, Pose2
 from omnijump.plan import (
     PlanOptions,
     PlanSettings,
@@ -21,8 +24,13 @@ from omnijump.plan import (
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
 from omnijump.robust import JumpSelector
 from omnijump.terrain import load_scene
+from omnijump.terrain.scene_file import Bounds, Scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
+# Searches bounded by work, not by the clock: a test's plan, or its "no plan", is the
+# problem's on any machine under any load (the time limit is a backstop only).
+BUDGET = {"time_limit_s": 120.0, "coarse_iterations": 20_000}
+BUDGET_FLAGS = ("--time-limit-s", "120", "--coarse-iterations", "20000")
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +41,8 @@ def selector() -> JumpSelector:
 def plan_named(name: str, selector: JumpSelector, **settings):
     sc = load_scene(SCENES / f"{name}.yaml")
     t = terrain_of(sc)
-    options = PlanOptions(PlanSettings(**settings))  # the scene's start, goal and goal yaw
+    # The scene's start, goal and goal yaw.
+    options = PlanOptions(PlanSettings(**BUDGET | settings))
     return t, plan_scene(sc, options, terrain=t, selector=selector, scene_name=name)
 
 
@@ -54,14 +63,14 @@ def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector)
 
 
 def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:
-    # Bounded by attempts, not by time: after some twenty forbidden crossings the sagittal
-    # planner finds a 5.5 m detour on the lateral scene, and a time limit decided whether it
-    # got there by the machine's load. The omnidirectional planner needs one attempt.
+    # Bounded by attempts and iterations, not by time: after some twenty forbidden
+    # crossings the sagittal planner finds a 5.5 m detour on the lateral scene, and a time
+    # limit decided whether it got there by the machine's load. The omnidirectional planner
+    # needs one attempt.
     for name in ("lateral-jump", "rotational-jump"):
-        _, r = plan_named(
-            name, selector, method=SelectionMethod.SAGITTAL, time_limit_s=3.0, max_attempts=6
-        )
-        assert not r.found and "J_FA" in r.reason
+        _, r = plan_named(name, selector, method=SelectionMethod.SAGITTAL, max_attempts=6)
+        assert not r.found and r.reason.startswith("unreachable: every crossing tried")
+        assert "J_FA" in r.reason and r.attempts == 6
 
 
 def test_plan_file_round_trips_and_tampering_is_caught(selector, tmp_path: Path) -> None:
@@ -129,19 +138,26 @@ def test_plan_cli(tmp_path: Path) -> None:
     out = tmp_path / "plan.json"
     png = tmp_path / "plan.png"
     scene = str(SCENES / "lateral-jump.yaml")
-    result = run_cli("plan", scene, "--out", str(out), "--plot", str(png), "--json")
+    result = run_cli("plan", scene, "--out", str(out), "--plot", str(png), "--json", *BUDGET_FLAGS)
     assert result.returncode == 0, result.stderr
     last = json.loads(result.stdout.strip().splitlines()[-1])
     assert {"found", "planning_time_s", "jumps", "path_length_m", "attempts"} <= set(last)
     assert last["found"] and last["jumps"] == 1
     assert json.loads(out.read_text())["omnijump_plan"] == 1
     assert png.stat().st_size > 10_000
-    none = run_cli("plan", str(SCENES / "unreachable-goal.yaml"), "--out", str(out), "--json")
+    unreachable = str(SCENES / "unreachable-goal.yaml")
+    none = run_cli("plan", unreachable, "--out", str(out), "--json", *BUDGET_FLAGS)
     assert none.returncode == 3, none.stderr
     assert "too high" in json.loads(none.stdout.strip().splitlines()[-1])["reason"]
-    # 0.3 s: a few coarse attempts, far from the ~20 after which a sagittal detour exists.
-    sag = run_cli("plan", scene, "--jumps", "sagittal", "--time-limit-s", "0.3", "--out", str(out))
-    assert sag.returncode == 3
+    # Six attempts, far from the ~20 after which a sagittal detour exists: bounded by work,
+    # this was a race with a 0.3 s limit (a loaded machine's planner found the detour).
+    sag = run_cli(
+        "plan", scene, "--jumps", "sagittal", "--max-attempts", "6", "--json", *BUDGET_FLAGS,
+        "--out", str(out),
+    )  # fmt: skip
+    assert sag.returncode == 3, sag.stderr
+    sag_result = json.loads(sag.stdout.strip().splitlines()[-1])
+    assert "J_FA" in sag_result["reason"] and sag_result["attempts"] == 6
 
 
 @pytest.mark.parametrize(
@@ -152,6 +168,8 @@ def test_plan_cli(tmp_path: Path) -> None:
         (["--out", "p.json", "--start", "1,2"], "--start"),
         (["--out", "p.json", "--goal", "a,b"], "--goal"),
         (["--out", "p.json", "--time-limit-s", "0"], "--time-limit-s"),
+        (["--out", "p.json", "--max-attempts", "0"], "--max-attempts"),
+        (["--out", "p.json", "--coarse-iterations", "0"], "--coarse-iterations"),
         (["--out", "p.json", "--start", "1.5,-0.4,0"], "start"),  # inside the wall
     ],
 )
@@ -178,7 +196,67 @@ def test_jump_directions_and_selection_fold_into_one_method() -> None:
         lambda: selection_method("diagonal"),
         lambda: PlanSettings(method="best"),  # type: ignore[arg-type]
         lambda: PlanSettings(time_limit_s=0.0),
+        lambda: PlanSettings(coarse_iterations=0),
+        lambda: PlanSettings(coarse_iterations=True),  # type: ignore[arg-type]
+        lambda: PlanSettings(coarse_iterations=1.5),  # type: ignore[arg-type]
         lambda: PlanOptions().task(None),  # a terrain without a start of its own
     ):
         with pytest.raises(InvalidInputError):
             bad()
+
+
+def test_a_seeded_plan_is_the_same_whatever_ran_before(selector) -> None:
+    _, first = plan_named("two-jumps", selector, seed=3)
+    for name in ("lateral-jump", "staircase"):  # other plans between, other seeds
+        plan_named(name, selector, seed=7)
+    _, again = plan_named("two-jumps", selector, seed=3)
+    assert first.plan is not None and again.plan is not None
+    strip = ("stats",)
+    a = {k: v for k, v in first.plan.to_dict().items() if k not in strip}
+    b = {k: v for k, v in again.plan.to_dict().items() if k not in strip}
+    assert a == b and first.attempts == again.attempts
+
+
+def test_an_iteration_budget_says_no_plan_by_its_reason(selector) -> None:
+    _, r = plan_named("lateral-jump", selector, coarse_iterations=1)
+    assert not r.found and r.reason.startswith("time-out: no coarse path within 1 RRT-Connect")
+
+
+def big_scene() -> Scene:
+    """30 m x 30 m at 2 cm (2.25 million cells) with some thirty surfaces."""
+    rng = np.random.default_rng(1)
+    boxes: list[Box] = []
+    while len(boxes) < 40:
+        h = float(rng.uniform(0.05, 0.6))
+        box = Box(
+            (float(rng.uniform(-13, 13)), float(rng.uniform(-13, 13)), h / 2),
+            (float(rng.uniform(0.3, 3)), float(rng.uniform(0.3, 3)), h),
+            float(rng.uniform(-3, 3)),
+        )
+        try:
+            scene = Scene(
+                "big", (*boxes, box), Pose2(-14.5, -14.5, 0.0), Bounds((-15, 15), (-15, 15)),
+                Pose2(14.5, 14.5, 0.0),
+            )  # fmt: skip
+        except InvalidInputError:
+            continue
+        boxes.append(box)
+    return scene
+
+
+def test_the_time_limit_covers_the_whole_search_on_a_large_map(selector) -> None:
+    """The limit was overrun to 8-20 s on such maps: every surface's clearance was computed
+    over the whole map before the first attempt. Now the maps are windows around their
+    surfaces, prepared against the limit, and no step starts after it."""
+    scene = big_scene()
+    terrain = terrain_of(scene)
+    assert len(terrain.surfaces) >= 20 and terrain.heightmap.shape[0] >= 1500
+    for limit in (0.05, 1.0):
+        t0 = time.perf_counter()
+        r = plan_scene(
+            scene, PlanOptions(PlanSettings(time_limit_s=limit)), terrain=terrain, selector=selector
+        )
+        wall = time.perf_counter() - t0
+        assert wall < limit + 1.0, (limit, wall, r.reason)
+        if not r.found:
+            assert r.reason.startswith("time-out"), r.reason

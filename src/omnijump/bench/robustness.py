@@ -116,14 +116,15 @@ def _executor(path: str) -> PlanExecutor:
 
 
 class Planner:
-    """The plans of a run, made in the calling process, in a fixed order.
+    """The plans of a run, made once each in the calling process.
 
-    OMPL seeds its generator once per process and every later plan follows from it: plans
-    made in worker processes would depend on which trials each worker happened to run (and,
-    with the planner's time limit, on the load). Made here, they are the same every run.
+    A seeded plan is the same in any process, after any other plans; each search is bounded
+    by RRT-Connect iterations per attempt (the time limit is a backstop), so a plan, or its
+    absence, does not depend on the machine's load either: the same every run.
     """
 
-    TIME_LIMIT_S = 10.0
+    TIME_LIMIT_S = 60.0
+    COARSE_ITERATIONS = 20_000
 
     def __init__(self, cfg: RobustnessConfig) -> None:
         self.cfg = cfg
@@ -148,7 +149,10 @@ class Planner:
             scene, terrain, selector = self._state(scene_index)
             # The benchmark's methods are the planner's selection methods, one for one.
             settings = PlanSettings(
-                SelectionMethod(method), seed=plan_seed, time_limit_s=self.TIME_LIMIT_S
+                SelectionMethod(method),
+                seed=plan_seed,
+                time_limit_s=self.TIME_LIMIT_S,
+                coarse_iterations=self.COARSE_ITERATIONS,
             )
             result = plan_scene(scene, PlanOptions(settings), terrain=terrain, selector=selector)
             plan = None if result.plan is None else result.plan.to_dict()

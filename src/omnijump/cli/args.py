@@ -25,6 +25,8 @@ FIELD_FLAGS: dict[str, str] = {
     "jumps": "--jumps",
     "selection": "--selection",
     "time_limit_s": "--time-limit-s",
+    "max_attempts": "--max-attempts",
+    "coarse_iterations": "--coarse-iterations",
     "resolution_m": "--resolution",
     # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
     "perturbation.pos_x_m": "--noise-pos-m",

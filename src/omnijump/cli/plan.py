@@ -33,7 +33,15 @@ def register(commands: Any) -> None:
         help="how each jump is chosen in J_FA (with --jumps omni)",
     )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--time-limit-s", type=float, default=2.0)
+    p.add_argument("--time-limit-s", type=float, default=2.0, help="for the whole search")
+    p.add_argument("--max-attempts", type=int, default=24, help="coarse paths to try at most")
+    p.add_argument(
+        "--coarse-iterations",
+        type=int,
+        default=None,
+        help="RRT-Connect iterations per attempt (default: the time limit alone); with a "
+        "generous --time-limit-s the result is the same on any machine",
+    )
     p.add_argument("--out", type=Path, required=True, help="plan file to write (.json)")
     p.add_argument("--plot", type=Path, default=None, help="draw the plan (.png)")
     p.add_argument("--resolution", type=float, default=0.02, help="cell size (m) for scenes")
@@ -76,7 +84,15 @@ def run_plan(args: argparse.Namespace) -> int:
         raise InvalidInputError("--goal", None, "x,y (this input has no goal of its own)")
     method = selection_method(args.jumps, args.selection)
     options = PlanOptions(
-        PlanSettings(method, args.seed, args.time_limit_s), start=start, goal_xy=goal
+        PlanSettings(
+            method,
+            args.seed,
+            args.time_limit_s,
+            max_attempts=args.max_attempts,
+            coarse_iterations=args.coarse_iterations,
+        ),
+        start=start,
+        goal_xy=goal,
     )
     terrain = segment(source.heightmap)
     name = scene.name if scene is not None else args.input.stem

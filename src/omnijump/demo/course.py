@@ -67,13 +67,23 @@ def scan_course(scene: Scene, rec: DemoRecord) -> Part:
     return lines, {"points": info["points"], "surface_heights_m": heights}
 
 
+DEMO_COARSE_ITERATIONS = 5000  # RRT-Connect iterations per coarse attempt
+
+
 def plan_course(scene: Scene, rec: DemoRecord) -> Part:
     """Plan the course with omnidirectional jumps, save and draw it and each jump's
     feasible-set slices, and try it with sagittal jumps only."""
     with rec.timed("segment_course"):
         terrain = terrain_of(scene)
     selector = JumpSelector()
-    result = plan_scene(scene, terrain=terrain, selector=selector)
+    # Bounded by work, not by the clock: the demo's plans are the same on any machine.
+    limit_s, iterations = 60.0, DEMO_COARSE_ITERATIONS
+    result = plan_scene(
+        scene,
+        PlanOptions(PlanSettings(time_limit_s=limit_s, coarse_iterations=iterations)),
+        terrain=terrain,
+        selector=selector,
+    )
     rec.timings_s["plan_course"] = result.planning_time_s
     lines = [f"course {scene.name}: {len(terrain.surfaces)} surfaces, {len(terrain.edges)} edges"]
     report: dict[str, Any] = {"found": result.found, "reason": result.reason}
@@ -97,7 +107,9 @@ def plan_course(scene: Scene, rec: DemoRecord) -> Part:
         scene,
         # The scene's start and goal point, its goal yaw left free.
         PlanOptions(
-            PlanSettings(SelectionMethod.SAGITTAL, time_limit_s=1.0),
+            PlanSettings(
+                SelectionMethod.SAGITTAL, time_limit_s=limit_s, coarse_iterations=iterations
+            ),
             goal_xy=(scene.goal.x_m, scene.goal.y_m) if scene.goal is not None else None,
         ),
         terrain=terrain,

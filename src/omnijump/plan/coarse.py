@@ -19,19 +19,23 @@ The path is geometric and uses the paper's relaxed traversability heuristics:
   ``forbid_radius_m`` of the crossing point, so the next coarse path goes elsewhere.
 
 OMPL (PyPI ``ompl`` 2, nanobind) is kept behind this module: the rest of omnijump sees
-`CoarsePath` values.
+`CoarsePath` values. Each call is reproducible from its seed alone, whatever ran before it
+in the process (`_seed_ompl`), and is bounded by a time limit and, where given, a number of
+RRT-Connect iterations (a budget that does not depend on the machine's speed or load).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
@@ -39,7 +43,9 @@ from omnijump.robust.terrain_set import ClearanceMap
 from omnijump.terrain.surfaces import Terrain
 
 _ompl_quiet = False
-_ompl_seeded: int | None = None
+# One coarse planning at a time: the seed generator `_seed_ompl` resets is process-wide.
+_ompl_lock = threading.Lock()
+OMPL_SEED_MODULUS = 2**32 - 1  # OMPL's seeds are 32-bit and 0 means "no seed"
 
 
 def _ompl() -> tuple[Any, Any, Any]:
@@ -99,9 +105,52 @@ class CoarsePath:
         return float(np.sum(np.linalg.norm(np.diff(self.points_world_m, axis=0), axis=1)))
 
 
+class PlanningTimeUpError(Exception):
+    """The time limit ran out while the planner prepared its maps (the search says so)."""
+
+
+# Cells a surface's clearance window reaches beyond the surface's bounding box: the
+# bilinear look-ups of points on the surface, and 1 cm beside them, stay inside it.
+_WINDOW_PAD_CELLS = 4
+
+
+@dataclass(frozen=True)
+class SurfaceClearance:
+    """A surface's `ClearanceMap` computed on a window around the surface: within it, the
+    values (and bilinear look-ups) of the whole map's, to the bit; beyond it, the value at
+    its border (as the whole map's beyond the map). Inside the surface the nearest other
+    cell always lies in the window (its padding ring is no part of the surface) and outside
+    it the nearest surface cell does, so the window's distances are the whole map's."""
+
+    values_m: NDArray[np.float64]  # rows y, columns x, at the window's cell centres
+    rows: slice
+    cols: slice
+    x0_m: float  # centre of the whole map's column 0
+    y0_m: float  # centre of the whole map's row 0
+    res_m: float
+
+    def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
+        """As `ClearanceMap.__call__` on the whole map (the window's offset is an integer
+        subtracted exactly, so the interpolation weights are the same floats)."""
+        ny, nx = self.values_m.shape
+        tx = np.clip((x_m - self.x0_m) / self.res_m - self.cols.start, 0.0, nx - 1.0)
+        ty = np.clip((y_m - self.y0_m) / self.res_m - self.rows.start, 0.0, ny - 1.0)
+        j = np.minimum(tx.astype(np.intp), nx - 2)
+        i = np.minimum(ty.astype(np.intp), ny - 2)
+        fx = tx - j
+        fy = ty - i
+        v = self.values_m
+        out: FloatArray = (1 - fy) * ((1 - fx) * v[i, j] + fx * v[i, j + 1]) + fy * (
+            (1 - fx) * v[i + 1, j] + fx * v[i + 1, j + 1]
+        )
+        return out
+
+
 class TerrainIndex:
-    """Per-surface clearance maps over the whole map (`ClearanceMap`: how far, in metres, a
-    point lies inside its surface's cells, negative outside), for the validity checks."""
+    """Per-surface clearance maps (`SurfaceClearance`: how far, in metres, a point lies
+    inside its surface's cells, negative outside), for the validity checks. Each is
+    computed on a window around its surface: the work grows with the surfaces' areas,
+    not with their number times the map's."""
 
     def __init__(self, terrain: Terrain) -> None:
         self.terrain = terrain
@@ -109,15 +158,45 @@ class TerrainIndex:
         self.res = hm.resolution_m
         self.labels = terrain.labels
         self.heights = np.array([s.height_m for s in terrain.surfaces])
-        self._maps: dict[int, ClearanceMap] = {}
+        self._maps: dict[int, SurfaceClearance] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
+        self._boxes: list[tuple[slice, slice] | None] | None = None
 
-    def map(self, sid: int) -> ClearanceMap:
+    def _window(self, sid: int) -> tuple[slice, slice]:
+        """Rows and columns of the surface's bounding box, padded, within the map."""
+        if self._boxes is None:
+            n = len(self.terrain.surfaces)
+            ids = np.where(self.labels >= 0, self.labels + 1, 0)
+            self._boxes = list(ndimage.find_objects(ids, max_label=n))
+        box = self._boxes[sid] if 0 <= sid < len(self._boxes) else None
+        ny, nx = self.labels.shape
+        if box is None:  # no cells: any small window (all outside)
+            return slice(0, min(2, ny)), slice(0, min(2, nx))
+        r, c = box
+        pad = _WINDOW_PAD_CELLS
+        return (
+            slice(max(0, r.start - pad), min(ny, r.stop + pad)),
+            slice(max(0, c.start - pad), min(nx, c.stop + pad)),
+        )
+
+    def map(self, sid: int) -> SurfaceClearance:
         if sid not in self._maps:
             hm = self.terrain.heightmap
             x0, y0 = hm.origin_m[0] + 0.5 * self.res, hm.origin_m[1] + 0.5 * self.res
-            self._maps[sid] = ClearanceMap.from_mask(self.labels == sid, x0, y0, self.res)
+            rows, cols = self._window(sid)
+            window = self.labels[rows, cols] == sid
+            values = ClearanceMap.from_mask(window, x0, y0, self.res).values_m
+            self._maps[sid] = SurfaceClearance(values, rows, cols, x0, y0, self.res)
         return self._maps[sid]
+
+    def prepare(self, radius_m: float, deadline_s: float) -> None:
+        """Compute the maps `valid` needs for ``radius_m`` now, one surface at a time,
+        raising `PlanningTimeUpError` once ``time.perf_counter()`` passes ``deadline_s``."""
+        for sid in range(len(self.terrain.surfaces)):
+            if time.perf_counter() > deadline_s:
+                raise PlanningTimeUpError
+            self.map(sid)
+        self.room(radius_m)
 
     def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
         """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
@@ -154,9 +233,11 @@ class TerrainIndex:
             slack = 0.5 * math.sqrt(2.0) * self.res
             out = np.zeros(self.labels.shape, dtype=np.int8)
             for sid in range(len(self.terrain.surfaces)):
-                m = self.labels == sid
-                c = self.map(sid).values_m[m]
-                out[m] = np.where(c >= radius_m + slack, 1, np.where(c < radius_m - slack, 0, 2))
+                cm = self.map(sid)
+                m = self.labels[cm.rows, cm.cols] == sid
+                c = cm.values_m[m]
+                part = out[cm.rows, cm.cols]  # a view: written through
+                part[m] = np.where(c >= radius_m + slack, 1, np.where(c < radius_m - slack, 0, 2))
             self._rooms[key] = out
         return self._rooms[key]
 
@@ -253,6 +334,22 @@ class _Checker:
         return None if best is None else (best[0], best[1])
 
 
+def _seed_ompl(ou: Any, seed: int) -> None:
+    """Reset OMPL's seed generator, so that the random generators made after this (the
+    planner's sampler, its nearest-neighbour structure's, the path simplifier's) draw
+    their seeds from ``seed`` alone, whatever OMPL drew before in this process.
+
+    ``RNG.setSeed`` reseeds the process-wide generator every ``RNG`` takes its seed from
+    when it is made. Once any has been made it logs an error (generators made earlier keep
+    their seeds); this module makes all of its own after the call, so the log is silenced.
+    """
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) % OMPL_SEED_MODULUS + 1)
+    finally:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+
+
 def plan_coarse(
     terrain: Terrain,
     start_xy: tuple[float, float],
@@ -262,9 +359,14 @@ def plan_coarse(
     time_limit_s: float = 1.0,
     seed: int = 0,
     index: TerrainIndex | None = None,
+    max_iterations: int | None = None,
 ) -> CoarsePath | None:
-    """An RRT-Connect path from start to goal, simplified; None when none was found in time."""
-    ob, og, ou = _ompl()
+    """An RRT-Connect path from start to goal, simplified; None when none was found within
+    ``time_limit_s`` and ``max_iterations`` RRT-Connect iterations (None: no such bound).
+
+    The same arguments give the same path in any process, after any other plans: only
+    the time limit, where it stops the search first, depends on the machine.
+    """
     pr = params or CoarseConfig()
     if index is None or index.terrain is not terrain:
         index = TerrainIndex(terrain)  # a caller planning again passes its own: fields kept
@@ -277,6 +379,38 @@ def plan_coarse(
                 f"a point on a flat surface with {pr.relaxed_radius_m} m of room around it",
             )
     t0 = time.perf_counter()
+    with _ompl_lock:
+        ob, og, ou = _ompl()
+        _seed_ompl(ou, seed)
+        path = _solve(
+            ob, og, terrain, checker, start_xy, goal_xy, t0 + time_limit_s, max_iterations
+        )
+    if path is None:
+        return None
+    pts = np.array(path)
+    kinds, crossings = [], []
+    for p, q in itertools.pairwise(pts):
+        c = checker.classify(p, q)
+        if c is None:  # cannot happen: OMPL only joined motions the validator accepted
+            raise RuntimeError("coarse path holds a motion its validator rejects")
+        kinds.append(c[0])
+        crossings.append(c[1])
+    surfaces = tuple(int(v) for v in index.surface_at(pts[:, 0], pts[:, 1]))
+    return CoarsePath(pts, surfaces, tuple(kinds), tuple(crossings), time.perf_counter() - t0)
+
+
+def _solve(
+    ob: Any,
+    og: Any,
+    terrain: Terrain,
+    checker: _Checker,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    deadline_s: float,
+    max_iterations: int | None,
+) -> list[list[float]] | None:
+    """RRT-Connect's simplified path's vertices, or None (OMPL freshly seeded: every OMPL
+    object, and so every random generator, is made here)."""
     x0, x1, y0, y1 = terrain.heightmap.extent_m
     space = ob.RealVectorStateSpace(2)
     bounds = ob.RealVectorBounds(2)
@@ -288,43 +422,36 @@ def plan_coarse(
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda s: checker.state_valid(s[0], s[1]))
 
-    class _Motions(ob.MotionValidator):  # type: ignore[misc,name-defined]
+    class _Motions(ob.MotionValidator):  # type: ignore[misc]
         def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
             return checker.classify(np.array([s1[0], s1[1]]), np.array([s2[0], s2[1]])) is not None
 
     motions = _Motions(si)
     si.setMotionValidator(motions)
     si.setup()
-    # OMPL seeds one global generator once per process, before its first random number;
-    # every planner's sampler draws its own seed from it. A process's first plan with a
-    # seed is therefore reproducible, and later plans follow from it deterministically.
-    global _ompl_seeded
-    if _ompl_seeded is None:
-        ou.RNG.setSeed(int(seed) + 1)  # OMPL takes 0 as "no seed"
-        _ompl_seeded = int(seed)
     pdef = ob.ProblemDefinition(si)
     s, g = si.allocState(), si.allocState()
     s[0], s[1] = start_xy
     g[0], g[1] = goal_xy
     pdef.setStartAndGoalStates(s, g)
     planner = og.RRTConnect(si)
-    planner.setRange(pr.range_m)
+    planner.setRange(checker.params.range_m)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    status = planner.solve(float(time_limit_s))
+    # RRT-Connect asks the condition once per iteration (and a few times more, always the
+    # same for the same seed): counting the questions is a budget the machine cannot change.
+    asked = 0
+
+    def stop() -> bool:
+        nonlocal asked
+        asked += 1
+        if max_iterations is not None and asked > max_iterations:
+            return True
+        return time.perf_counter() >= deadline_s
+
+    status = planner.solve(ob.PlannerTerminationCondition(stop))
     if not pdef.hasExactSolution() or "Exact" not in str(status):
         return None
     path = pdef.getSolutionPath()
     og.PathSimplifier(si).reduceVertices(path)
-    pts = np.array(
-        [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
-    )
-    kinds, crossings = [], []
-    for p, q in itertools.pairwise(pts):
-        c = checker.classify(p, q)
-        if c is None:  # cannot happen: OMPL only joined motions the validator accepted
-            raise RuntimeError("coarse path holds a motion its validator rejects")
-        kinds.append(c[0])
-        crossings.append(c[1])
-    surfaces = tuple(int(v) for v in index.surface_at(pts[:, 0], pts[:, 1]))
-    return CoarsePath(pts, surfaces, tuple(kinds), tuple(crossings), time.perf_counter() - t0)
+    return [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]

@@ -50,8 +50,14 @@ class PlanSettings:
 
     method: SelectionMethod = SelectionMethod.PIA
     seed: int = 0  # the coarse planner's seed at the first attempt (then +1 per attempt)
+    # The whole search's wall-clock limit: preparing the maps, every coarse attempt, every
+    # refinement and check. The result says "time-out" when it ran out.
     time_limit_s: float = 2.0
     max_attempts: int = 24
+    # RRT-Connect iterations per coarse attempt (None: only the time limit bounds each): a
+    # budget the machine's speed and load cannot change, for results that must be the same
+    # everywhere (tests, benchmarks compared across machines) with a generous time limit.
+    coarse_iterations: int | None = None
     coarse: CoarseConfig = field(default_factory=CoarseConfig)
     # Walking vertices are pushed until they have this much room (or cannot move).
     push_target_m: float = 0.25
@@ -69,6 +75,9 @@ class PlanSettings:
             )
         if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
             raise InvalidInputError("max_attempts", self.max_attempts, "an integer >= 1")
+        it = self.coarse_iterations
+        if it is not None and not (isinstance(it, int) and not isinstance(it, bool) and it >= 1):
+            raise InvalidInputError("coarse_iterations", it, "an integer >= 1, or none")
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,11 @@ and jumps and checks the result; a crossing with an empty J_FA is forbidden and 
 planner runs again (a new seed each attempt), up to ``max_attempts`` times and within the
 time limit. Before any of that, a goal that no chain of walks and jumps up can reach is
 reported without searching.
+
+The time limit covers the whole search: the maps the validity checks need are prepared
+one surface at a time against it, each coarse attempt stops at it, and no refinement
+starts once it has passed. ``coarse_iterations`` bounds each attempt by work instead, for
+results that do not depend on the machine.
 """
 
 from __future__ import annotations
@@ -17,7 +22,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnijump.errors import InvalidInputError
-from omnijump.plan.coarse import CoarseConfig, CoarsePath, Forbidden, TerrainIndex, plan_coarse
+from omnijump.plan.coarse import (
+    CoarseConfig,
+    CoarsePath,
+    Forbidden,
+    PlanningTimeUpError,
+    TerrainIndex,
+    plan_coarse,
+)
 from omnijump.plan.options import PlanSettings, PlanTask
 from omnijump.plan.plan import Plan
 from omnijump.plan.refine import Candidate, PlanContext, refine
@@ -43,10 +55,18 @@ def make_plan(
 ) -> PlanResult:
     """A verified walk-and-jump plan for ``task`` on ``terrain``, or why there is none."""
     search = _Search(terrain, task, settings or PlanSettings())
+    try:
+        search.ctx.index.prepare(search.settings.coarse.relaxed_radius_m, search.deadline_s)
+    except PlanningTimeUpError:
+        search.out_of = "time"
+        return search.not_found()
     unreachable = search.check_endpoints()
     if unreachable is not None:
         return unreachable
     for coarse in search.coarse_paths():
+        if search.time_left_s() <= 0:  # no refinement starts after the limit
+            search.out_of = "time"
+            break
         candidate = refine(coarse, selector, search.ctx, tuple(search.forbidden))
         if candidate.verified:
             return search.found(candidate)
@@ -68,15 +88,23 @@ class _Search:
     coarse: list[CoarsePath] = field(default_factory=list)
     rejected: list[str] = field(default_factory=list)  # crossings with an empty J_FA
     rejected_geometry: list[str] = field(default_factory=list)  # refined paths that failed
+    out_of: str = ""  # what ended the search early: "time", "iterations" or "" (neither)
 
     def __post_init__(self) -> None:
+        self.t0 = time.perf_counter()
         self.ctx = PlanContext(
             self.terrain, TerrainIndex(self.terrain), self.task, self.settings, {}
         )
-        self.t0 = time.perf_counter()
+
+    @property
+    def deadline_s(self) -> float:
+        return self.t0 + self.settings.time_limit_s
 
     def elapsed_s(self) -> float:
         return time.perf_counter() - self.t0
+
+    def time_left_s(self) -> float:
+        return self.deadline_s - time.perf_counter()
 
     def check_endpoints(self) -> PlanResult | None:
         """Raise for a start the robot cannot stand at; a result when the goal is out of
@@ -101,10 +129,11 @@ class _Search:
     def coarse_paths(self) -> Iterator[CoarsePath]:
         """Coarse paths avoiding the forbidden crossings, while attempts and time last."""
         while self.attempt < self.settings.max_attempts:
-            self.attempt += 1
-            left = self.settings.time_limit_s - self.elapsed_s()
+            left = self.time_left_s()
             if left <= 0:
+                self.out_of = "time"
                 return
+            self.attempt += 1
             coarse = plan_coarse(
                 self.terrain,
                 self.task.start[:2],
@@ -114,8 +143,10 @@ class _Search:
                 left,
                 self.settings.seed + self.attempt - 1,
                 self.ctx.index,
+                self.settings.coarse_iterations,
             )
             if coarse is None:
+                self.out_of = "time" if self.time_left_s() <= 0 else "iterations"
                 return
             self.coarse.append(coarse)
             yield coarse
@@ -144,20 +175,23 @@ class _Search:
 
     def not_found(self) -> PlanResult:
         elapsed = self.elapsed_s()
-        if self.rejected_geometry and not self.rejected:
+        limit = self.settings.time_limit_s
+        jfa = "every crossing tried had an empty J_FA (" + "; ".join(self.rejected[:3]) + ")"
+        if self.out_of == "time":
+            reason = f"time-out: no plan within {limit:g} s" + (f"; {jfa}" if self.rejected else "")
+        elif self.rejected_geometry and not self.rejected:
             reason = (
                 "unreachable: no coarse path left the robot room to walk it ("
                 + self.rejected_geometry[0]
                 + ")"
             )
         elif self.rejected:
+            reason = f"unreachable: {jfa}"
+        elif self.out_of == "iterations":
             reason = (
-                "unreachable: every crossing tried had an empty J_FA ("
-                + "; ".join(self.rejected[:3])
-                + ")"
+                f"time-out: no coarse path within {self.settings.coarse_iterations} "
+                "RRT-Connect iterations (the coarse_iterations budget)"
             )
-        elif elapsed >= self.settings.time_limit_s:
-            reason = f"time-out: no coarse path within {self.settings.time_limit_s:g} s"
         else:
             reason = _why_unreachable(
                 self.terrain, self.ctx.index, self.task.goal_xy, self.settings.coarse
@@ -169,17 +203,20 @@ def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseConfig) -
     """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
     step either way, or a jump up of at most ``max_jump_height_m`` (a necessary condition:
     room on the surfaces is checked by the planner)."""
+    ways: dict[int, set[int]] = {}  # one pass over the edges: no surfaces x edges loop
+    for e in terrain.edges:
+        dh = e.height_diff_m
+        if e.to_surface is not None and (
+            abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m
+        ):
+            ways.setdefault(e.from_surface, set()).add(e.to_surface)
     seen = {start_surface}
     todo = [start_surface]
     while todo:
-        a = todo.pop()
-        for e in terrain.edges:
-            if e.from_surface != a or e.to_surface is None or e.to_surface in seen:
-                continue
-            dh = e.height_diff_m
-            if abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m:
-                seen.add(e.to_surface)
-                todo.append(e.to_surface)
+        for b in ways.get(todo.pop(), ()):
+            if b not in seen:
+                seen.add(b)
+                todo.append(b)
     return seen
 
 
