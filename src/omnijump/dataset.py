@@ -37,7 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from omnijump import __version__
-from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.errors import InvalidInputError, OmnijumpError, check_seed
 from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
 from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
@@ -367,7 +367,7 @@ def prepare(
 ) -> dict[str, Any]:
     """Create or check ``out`` and its manifest; return the manifest (written atomically)."""
     _check_int("samples", samples, 1)
-    _check_int("seed", seed, 0)
+    check_seed(seed)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidInputError("out", str(out), "a directory (this is a file)")

@@ -7,6 +7,7 @@ the CLI prints its message and exits non-zero instead of showing a traceback.
 from __future__ import annotations
 
 import math
+import numbers
 import reprlib
 from collections.abc import Sequence
 from typing import Any
@@ -75,3 +76,20 @@ def finite_numbers(field: str, values: Sequence[float], n: int) -> tuple[float, 
     if len(values) != n or not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
         raise InvalidInputError(field, values, f"{n} finite numbers")
     return tuple(float(v) for v in values)
+
+
+# Seeds: what numpy's ``default_rng``, scikit-learn's ``random_state`` and OMPL all take.
+SEED_LIMIT = 2**32
+
+
+def check_seed(value: Any, field: str = "seed") -> int:
+    """``value`` as a seed, a non-negative integer below 2**32, or an `InvalidInputError`
+    naming ``field`` (a negative seed would otherwise fail deep inside numpy or
+    scikit-learn, or mean "unseeded" to OMPL)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Integral)
+        or not 0 <= value < SEED_LIMIT
+    ):
+        raise InvalidInputError(field, value, "a non-negative integer below 2**32")
+    return int(value)

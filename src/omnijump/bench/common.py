@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
 
 
@@ -55,5 +55,5 @@ def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
     """
     if not isinstance(samples, int) or samples < 0:
         raise InvalidInputError("samples", samples, "a non-negative integer")
-    core = sample_uniform(np.random.default_rng(seed), samples, CORE_REGION)
+    core = sample_uniform(np.random.default_rng(check_seed(seed)), samples, CORE_REGION)
     return [*REFERENCE_JUMPS.items(), *((f"core_{i}", p) for i, p in enumerate(core))]

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import machine_info, median_time_s
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.robot import SymbolicKinematics, load_robot
 from omnijump.robot.checks import random_state
 
@@ -28,7 +28,7 @@ def bench_kinematics(repeats: int = 2000, seed: int = 0) -> dict[str, Any]:
         t0 = time.perf_counter()
         kin = SymbolicKinematics(robot, layout)
         build_s = time.perf_counter() - t0
-        s = random_state(kin, np.random.default_rng(seed))
+        s = random_state(kin, np.random.default_rng(check_seed(seed)))
         functions: dict[str, tuple[Any, tuple[Any, ...]]] = {
             "com_pos": (kin.com_pos, (s.q,)),
             "foot_pos": (kin.foot_pos, (s.q,)),

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.execute import PlanExecutor
 from omnijump.plan import (
     JumpSegment,
@@ -73,8 +73,7 @@ class RobustnessConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.trials, int) and self.trials >= 1):
             raise InvalidInputError("trials", self.trials, "an integer >= 1")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("seed", self.seed, "a non-negative integer")
+        check_seed(self.seed)
         if self.mode not in MODES:
             raise InvalidInputError("mode", self.mode, " or ".join(MODES))
         for m in self.methods:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import benchmark_jumps, machine_info
+from omnijump.errors import check_seed
 from omnijump.jump import REFERENCE_JUMPS, JumpProblem
 from omnijump.progress import Progress
 from omnijump.sim import Perturbation, simulate_jump
@@ -29,6 +30,7 @@ def _reason_kind(reason: str | None) -> str:
 def bench_sim(
     samples: int = 50, seed: int = 0, noise: Perturbation | None = None, progress: bool = True
 ) -> dict[str, Any]:
+    check_seed(seed)  # before the problem is built
     problem = JumpProblem()
     jumps = benchmark_jumps(samples, seed)
     bar = Progress(len(jumps), "jumps", progress)

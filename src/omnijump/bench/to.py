@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import benchmark_jumps, machine_info
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
 from omnijump.learn.warmstart import WarmStartModel
 from omnijump.progress import Progress
@@ -32,6 +32,7 @@ def bench_to(
     warm_model_path: str | None = None,
 ) -> dict[str, Any]:
 
+    check_seed(seed)  # before the problem is built
     if warm_start not in WARM_STARTS:
         raise InvalidInputError("warm_start", warm_start, f"one of {WARM_STARTS}")
     config = config if config is not None else JumpConfig()

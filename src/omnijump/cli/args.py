@@ -35,12 +35,24 @@ FIELD_FLAGS: dict[str, str] = {
 }
 
 
+# The five jump parameters, where a command takes them as flags.
+_JUMP_PARAM_FLAGS = {
+    "h_obs_m": "--h-obs",
+    "d_i_m": "--d-i",
+    "psi_i_rad": "--psi-i",
+    "d_f_m": "--d-f",
+    "psi_f_rad": "--psi-f",
+}
+
 # Where a command spells a field's flag its own way (the table above otherwise).
 COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
     "jump": {
+        **_JUMP_PARAM_FLAGS,
+        "config.mu": "--mu",
         "perturbation.friction_frac": "--noise-friction",
         "perturbation.motor_strength_frac": "--noise-motor",
     },
+    "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
     "execute": {
         "perturbation.friction_frac": "--noise-friction-frac",
         "perturbation.motor_strength_frac": "--noise-motor-frac",

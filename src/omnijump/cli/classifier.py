@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.cli.args import float_list
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 
 PARAM_FLAGS = (
     ("--h-obs", "h_obs_m", "step height h_obs (m)"),
@@ -104,6 +104,7 @@ def run_train(args: argparse.Namespace) -> int:
     )
     if min(c_grid) <= 0 or min(g_grid) <= 0:
         raise InvalidInputError("--c-grid/--gamma-grid", (c_grid, g_grid), "positive numbers")
+    check_seed(args.seed)  # before the data is read
     x, y, info = load_labelled(args.data)
     report = train_jfc(
         x,

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 
 if TYPE_CHECKING:
     from omnijump.sim import Perturbation
@@ -63,19 +63,12 @@ def register(commands: Any) -> None:
 
 
 def run_jump(args: argparse.Namespace) -> int:
-    from omnijump.jump import PARAM_RANGES, JumpConfig, JumpParams, JumpProblem
+    from omnijump.jump import JumpConfig, JumpParams, JumpProblem
     from omnijump.robot import LEG_NAMES
 
+    # JumpParams refuses values beyond physical sense (jump.params.PHYSICAL_BOUNDS); beyond
+    # the documented space and within them the solver says whether the jump is feasible.
     params = JumpParams(args.h_obs, args.d_i, args.psi_i, args.d_f, args.psi_f)
-    for flag, name in zip(
-        ("--h-obs", "--d-i", "--psi-i", "--d-f", "--psi-f"), PARAM_RANGES, strict=True
-    ):
-        lo, hi = PARAM_RANGES[name]
-        value = getattr(params, name)
-        # Beyond the documented space is allowed (the solver says whether it is feasible),
-        # but not beyond physical sense.
-        if name.startswith("d_") and value <= 0:
-            raise InvalidInputError(flag, value, f"a positive distance (documented {lo}..{hi})")
     if args.out is not None and args.out.suffix != ".npz":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
     if args.plot is not None and args.plot.suffix.lower() != ".png":
@@ -252,6 +245,7 @@ def run_select(args: argparse.Namespace) -> int:
 
     if args.out is not None and args.out.suffix.lower() != ".png":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
+    check_seed(args.seed)  # before the field is loaded and the terrain segmented
     point = None
     if args.crossing is not None:
         x, y = parse_numbers(

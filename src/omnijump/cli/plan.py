@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.cli.args import parse_numbers
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.plan.options import JUMP_MODES, OMNI_SELECTIONS
 
 EXIT_NO_PLAN = 3
@@ -66,6 +66,7 @@ def run_plan(args: argparse.Namespace) -> int:
         raise InvalidInputError("--plot", str(args.plot), "a file name ending in .png")
     if not (math.isfinite(args.time_limit_s) and 0 < args.time_limit_s <= 600):
         raise InvalidInputError("--time-limit-s", args.time_limit_s, "seconds in (0, 600]")
+    check_seed(args.seed)  # before the map is loaded
     source = load_source(args.input, check_resolution(args.resolution, "--resolution"))
     scene = source.scene
     start = None if args.start is None else _pose3(_numbers(args.start, "--start", 3))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.cli.args import float_list
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 
 
 def register(commands: Any) -> None:
@@ -38,6 +38,7 @@ def run_warm_train(args: argparse.Namespace) -> int:
     hidden = tuple(int(v) for v in float_list("--hidden", args.hidden))
     if not hidden or min(hidden) < 1 or args.components < 1:
         raise InvalidInputError("--hidden/--components", (hidden, args.components), "positive")
+    check_seed(args.seed)  # before the solutions are read
     bar = Progress(1, "solutions")
 
     def step(done: int, total: int) -> None:

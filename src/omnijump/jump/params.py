@@ -30,6 +30,23 @@ PARAM_RANGES: dict[str, tuple[float, float]] = {
     "psi_f_rad": (-2.2, 2.2),
 }
 
+# What a jump may be at all: beyond these bounds it is no jump of this robot (a quadruped
+# 0.3 m tall at the hip and 9 kg, whose legs reach 0.4 m), and the optimiser would only
+# spend its time on it or overflow (``--h-obs 1e308``). Inside them, the documented space
+# and far beyond, the optimiser says whether a jump is feasible, as it always did.
+# - heights: within +-2 m, more than six times the documented maximum and the robot's
+#   standing height (the optimiser's answer at 1 m is already "infeasible");
+# - distances: positive (the CoM starts before the edge and lands past it) and at most
+#   3 m, five times the documented maximum and more than any leap of the robot;
+# - yaws: within +-pi, every heading relative to the edge normal once.
+PHYSICAL_BOUNDS: dict[str, tuple[float, float]] = {
+    "h_obs_m": (-2.0, 2.0),
+    "d_i_m": (0.0, 3.0),  # open at 0
+    "psi_i_rad": (-math.pi, math.pi),
+    "d_f_m": (0.0, 3.0),  # open at 0
+    "psi_f_rad": (-math.pi, math.pi),
+}
+
 # The region the optimisation benchmark samples (where most jumps should be feasible).
 CORE_REGION: dict[str, tuple[float, float]] = {
     "h_obs_m": (0.05, 0.25),
@@ -54,6 +71,15 @@ class JumpParams:
         for name, value in zip(PARAM_NAMES, astuple(self), strict=True):
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise InvalidInputError(name, value, "a finite number")
+            lo, hi = PHYSICAL_BOUNDS[name]
+            doc_lo, doc_hi = PARAM_RANGES[name]
+            if name.startswith("d_") and not 0.0 < value <= hi:
+                expected = f"a positive distance up to {hi:g} m (documented {doc_lo}..{doc_hi})"
+                raise InvalidInputError(name, value, expected)
+            if not lo <= value <= hi:
+                unit = "m" if name.endswith("_m") else "rad"
+                expected = f"a value in [{lo:.4g}, {hi:.4g}] {unit} (documented {doc_lo}..{doc_hi})"
+                raise InvalidInputError(name, value, expected)
 
     @classmethod
     def from_array(cls, values: np.typing.ArrayLike) -> JumpParams:

@@ -33,7 +33,7 @@ import numpy as np
 
 from omnijump import __version__
 from omnijump.dataset import DatasetError, read_manifest, read_rows
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.modelfile import (
@@ -353,6 +353,7 @@ def train_jfc(
     from sklearn.svm import SVC
 
     t0 = time.perf_counter()
+    check_seed(seed)
     x, y = _check_training_data(params, labels)
     if not 0.0 <= holdout_fraction < 0.9:
         raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from omnijump.errors import check_seed
 from omnijump.learn.jfc import JFC, mirror_params
 
 
@@ -13,7 +14,7 @@ def query_time_us(model: JFC, batch: int = 10_000, repeats: int = 5, seed: int =
     """Median time of one batched query, per point, in microseconds."""
     lo = np.array([r[0] for r in model.param_ranges.values()])
     hi = np.array([r[1] for r in model.param_ranges.values()])
-    x = np.random.default_rng(seed).uniform(lo, hi, size=(batch, len(lo)))
+    x = np.random.default_rng(check_seed(seed)).uniform(lo, hi, size=(batch, len(lo)))
     model.decision(x[:100])  # warm-up (allocations, BLAS threads)
     times = []
     for _ in range(repeats):

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.dataset import DatasetError, read_rows, solution_path
-from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.errors import InvalidInputError, ModelFileError, check_seed
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.learn.modelfile import open_model, robot_sha256, save_model_file
@@ -169,6 +169,7 @@ def train_warmstart(
     from sklearn.neural_network import MLPRegressor
 
     t0 = time.perf_counter()
+    check_seed(seed)
     x = np.asarray(params, dtype=float)
     y = np.asarray(solutions, dtype=float)
     if len(x) < 20 or len(y) != len(x):

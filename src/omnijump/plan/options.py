@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.plan.coarse import CoarseConfig
 from omnijump.plan.plan import Pose
 from omnijump.terrain.scene_file import Scene
@@ -63,6 +63,7 @@ class PlanSettings:
             raise InvalidInputError(
                 "method", self.method, f"one of {', '.join(m.value for m in SelectionMethod)}"
             ) from None
+        check_seed(self.seed)  # OMPL would take a seed of -1 (plus one) as "unseeded"
         if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
             raise InvalidInputError(
                 "time_limit_s", self.time_limit_s, "a positive number of seconds"

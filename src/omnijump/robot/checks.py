@@ -12,6 +12,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from omnijump.errors import check_seed
 from omnijump.geometry import FloatArray
 from omnijump.robot.kinematics import BaseLayout, SymbolicKinematics, euler_to_mujoco
 from omnijump.robot.model import FOOT_SITE_NAMES
@@ -92,7 +93,7 @@ def compare_with_mujoco(
     """Evaluate the symbolic model and MuJoCo at ``n_samples`` seeded random states."""
     m = kin.robot.model
     data = mujoco.MjData(m)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     site_ids = [kin.robot.site_id(n) for n in FOOT_SITE_NAMES]
     trunk = kin.robot.trunk_id
     total_mass = kin.total_mass_kg

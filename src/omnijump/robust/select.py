@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
 from omnijump.robust.grid import Axis, NoiseScale
@@ -155,6 +155,7 @@ class JumpSelector:
     ) -> JumpSelection:
         if method not in SELECTION_METHODS:
             raise InvalidInputError("method", method, f"one of {', '.join(SELECTION_METHODS)}")
+        seed = check_seed(seed)
         t0 = time.perf_counter()
         ts = self.terrain_set(terrain, crossing)
         t1 = time.perf_counter()

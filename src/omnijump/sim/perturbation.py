@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.geometry import FloatArray, PoseTuple
 
 # Upper bounds of the standard deviations: beyond them a run studies a different robot
@@ -65,8 +65,7 @@ class Perturbation:
                 bound = "" if math.isinf(limit) else f" and <= {limit}"
                 expected = f"a finite standard deviation >= 0{bound}"
                 raise InvalidInputError(f"perturbation.{name}", v, expected)
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("perturbation.seed", self.seed, "a non-negative integer")
+        check_seed(self.seed, "perturbation.seed")
 
     @classmethod
     def typical(cls, seed: int = 0) -> Perturbation:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.geometry import FloatArray, Pose2
 from omnijump.robot.model import NQ_BASE, Robot, load_robot
 from omnijump.sim.scene import scene_spec, terrain_geom_ids
@@ -162,6 +162,7 @@ def scan_scene(
     seed: int = 0,
 ) -> Scan:
     """Scan ``scene`` from its start pose; the cloud's viewpoint is the trunk centre."""
+    seed = check_seed(seed)
     robot = robot if robot is not None else load_robot()
     camera = camera if camera is not None else DepthCamera()
     poses = poses if poses is not None else ScanPoses()
