@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -10,7 +11,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.files import NpzError, read_npz
 from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
@@ -22,8 +24,37 @@ FORMAT_VERSION = 1
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
-class TrajectoryFileError(OmnijumpError):
-    """A trajectory file is missing, unreadable or not an omnijump jump trajectory."""
+class TrajectoryFileError(InputFileError):
+    """A trajectory file is missing, unreadable, not an omnijump jump trajectory, or holds
+    an array of the wrong shape or a value that is not finite (``field`` names which)."""
+
+
+# The arrays of a trajectory file, per knot (n of them): the shape of each knot's entry.
+_KNOT_ARRAYS: dict[str, tuple[int, ...]] = {
+    "t_s": (),
+    "phase": (),
+    "com_pos_m": (3,),
+    "com_vel_mps": (3,),
+    "ang_mom": (3,),
+    "foot_pos_m": (4, 3),
+    "grf_n": (4, 3),
+    "joint_torque_nm": (12,),
+    "q": (18,),
+    "v": (18,),
+    "qpos": (19,),
+    "qvel": (18,),
+}
+_SOLUTION_ARRAYS = ("solution_x", "solution_lam_x", "solution_lam_g")
+_INFO_TYPES: dict[str, type | tuple[type, ...]] = {
+    "solver": str,
+    "status": str,
+    "reason": str,
+    "iterations": int,
+    "solve_time_s": (int, float),
+    "build_time_s": (int, float),
+    "cost": (int, float),  # NaN where nothing was solved
+    "warm_started": bool,
+}
 
 
 @dataclass(frozen=True)
@@ -337,43 +368,138 @@ class JumpTrajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> JumpTrajectory:
+        """Read a trajectory file; a `TrajectoryFileError` names the file and what is wrong
+        with it (never a pickle: `omnijump.files.read_npz`)."""
         src = Path(path)
         if not src.is_file():
-            raise TrajectoryFileError(f"trajectory file not found: {src}")
+            raise TrajectoryFileError(str(src), "file", "not found", "an existing .npz file")
         try:
-            with np.load(src, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise TrajectoryFileError(f"{src}: not a readable .npz file ({exc})") from exc
+            arrays = read_npz(src)
+        except NpzError as exc:
+            raise TrajectoryFileError(str(src), "file", str(exc), "a readable .npz file") from None
+        meta = _trajectory_meta(str(src), arrays)
+        knots = _knot_arrays(str(src), arrays)
+        opt: dict[str, Any] = {}
+        for name in _SOLUTION_ARRAYS:
+            if name in arrays:
+                opt[name] = _finite_array(str(src), arrays, name, (None,))
+        flight = _finite_array(str(src), arrays, "flight_time_s", (), allow_nan=True)
+        params = _finite_array(str(src), arrays, "params", (5,))
         try:
-            meta = json.loads(str(arrays["meta"]))
-            if meta.get("format") != "omnijump_jump_trajectory":
-                raise TrajectoryFileError(f"{src}: not an omnijump jump trajectory")
-            if meta.get("version") != FORMAT_VERSION:
-                raise TrajectoryFileError(f"{src}: unsupported version {meta.get('version')!r}")
-            info_keys = SolveInfo.__dataclass_fields__.keys()
-            info = SolveInfo(**{k: meta[k] for k in info_keys})
-            terrain = SigmoidTerrain(**meta["terrain"])
-            opt = {k: arrays.get(k) for k in ("solution_x", "solution_lam_x", "solution_lam_g")}
             return cls(
-                params=JumpParams.from_array(arrays["params"]),
-                terrain=terrain,
+                params=JumpParams.from_array(params),
+                terrain=SigmoidTerrain(**meta["terrain"]),
                 mu=float(meta["mu"]),
-                info=info,
-                t_s=arrays["t_s"],
-                phase=arrays["phase"],
-                com_pos_m=arrays["com_pos_m"],
-                com_vel_mps=arrays["com_vel_mps"],
-                ang_mom=arrays["ang_mom"],
-                foot_pos_m=arrays["foot_pos_m"],
-                grf_n=arrays["grf_n"],
-                joint_torque_nm=arrays["joint_torque_nm"],
-                q=arrays["q"],
-                v=arrays["v"],
-                qpos=arrays["qpos"],
-                qvel=arrays["qvel"],
-                flight_time_s=float(arrays["flight_time_s"]),
+                info=SolveInfo(**{k: meta[k] for k in _INFO_TYPES}),
+                flight_time_s=float(flight),
+                **knots,
                 **opt,
             )
-        except (KeyError, TypeError, json.JSONDecodeError) as exc:
-            raise TrajectoryFileError(f"{src}: missing or malformed field {exc}") from exc
+        except InvalidInputError as exc:  # a parameter or terrain beyond sense
+            raise TrajectoryFileError(str(src), exc.field, exc.value, exc.expected) from None
+
+
+def _trajectory_meta(src: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The metadata of a trajectory file, checked: format, version, solve info, terrain."""
+    text = arrays.get("meta")
+    if text is None or text.ndim != 0 or text.dtype.kind != "U":
+        raise TrajectoryFileError(src, "meta", None, "one string of JSON (an omnijump jump file)")
+    try:
+        meta = json.loads(str(text))
+    except (ValueError, RecursionError) as exc:
+        raise TrajectoryFileError(src, "meta", str(exc), "JSON") from None
+    if not isinstance(meta, dict) or meta.get("format") != "omnijump_jump_trajectory":
+        found = meta.get("format") if isinstance(meta, dict) else meta
+        raise TrajectoryFileError(
+            src,
+            "meta.format",
+            found,
+            "'omnijump_jump_trajectory' (not an omnijump jump trajectory)",
+        )
+    if meta.get("version") != FORMAT_VERSION:
+        raise TrajectoryFileError(src, "meta.version", meta.get("version"), f"{FORMAT_VERSION}")
+    for key, kind in _INFO_TYPES.items():
+        value = meta.get(key)
+        if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+            raise TrajectoryFileError(src, f"meta.{key}", value, f"a {_type_words(kind)}")
+    for key in ("solve_time_s", "build_time_s"):
+        if not (math.isfinite(meta[key]) and meta[key] >= 0):
+            raise TrajectoryFileError(src, f"meta.{key}", meta[key], "seconds >= 0")
+    mu = meta.get("mu")
+    if isinstance(mu, bool) or not isinstance(mu, int | float) or not 0 < mu < math.inf:
+        raise TrajectoryFileError(src, "meta.mu", mu, "a positive friction coefficient")
+    terrain = meta.get("terrain")
+    names = ("a_m", "b_m", "d", "gamma_per_m")
+    if not (
+        isinstance(terrain, dict)
+        and set(terrain) == set(names)
+        and all(
+            isinstance(terrain[k], int | float)
+            and not isinstance(terrain[k], bool)
+            and math.isfinite(terrain[k])
+            for k in names
+        )
+    ):
+        raise TrajectoryFileError(src, "meta.terrain", terrain, f"finite {', '.join(names)}")
+    return meta
+
+
+def _type_words(kind: type | tuple[type, ...]) -> str:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(
+        {str: "string", int: "integer", float: "number", bool: "boolean"}[k] for k in kinds
+    )
+
+
+def _finite_array(
+    src: str,
+    arrays: dict[str, np.ndarray],
+    name: str,
+    shape: tuple[int | None, ...],
+    allow_nan: bool = False,
+) -> FloatArray:
+    """Array ``name`` of numbers in ``shape`` (None: any length), finite unless
+    ``allow_nan`` (a NaN: no value, as in an unsolved jump's flight time)."""
+    if name not in arrays:
+        raise TrajectoryFileError(src, name, None, "an array (it is missing)")
+    value = arrays[name]
+    words = (
+        "("
+        + ", ".join("n" if s is None else str(s) for s in shape)
+        + (",)" if len(shape) == 1 else ")")
+    )
+    if (
+        value.dtype.kind not in "biuf"
+        or value.ndim != len(shape)
+        or any(
+            want is not None and have != want for have, want in zip(value.shape, shape, strict=True)
+        )
+    ):
+        raise TrajectoryFileError(
+            src, name, f"{value.dtype.str} of shape {value.shape}", f"numbers of shape {words}"
+        )
+    bad = ~np.isfinite(value) if not allow_nan else np.isinf(value)
+    if value.dtype.kind == "f" and np.any(bad):
+        raise TrajectoryFileError(src, name, "NaN or infinity", "finite numbers")
+    return np.asarray(value, dtype=np.int8 if name == "phase" else np.float64)
+
+
+def _knot_arrays(src: str, arrays: dict[str, np.ndarray]) -> dict[str, FloatArray]:
+    """The per-knot arrays, all of one length n, with times increasing and phases 0 then 1."""
+    t = _finite_array(src, arrays, "t_s", (None,))
+    n = len(t)
+    out = {
+        name: _finite_array(src, arrays, name, (n, *shape)) for name, shape in _KNOT_ARRAYS.items()
+    }
+    if np.any(np.diff(t) <= 0):
+        raise TrajectoryFileError(src, "t_s", "times not increasing", "increasing knot times")
+    phase = arrays["phase"]  # as stored: a 0.5 must not pass as 0
+    if (
+        not np.all((phase == 0) | (phase == 1))
+        or np.any(np.diff(phase.astype(np.int64)) < 0)
+        or (n and phase[0] != 0)
+    ):
+        raise TrajectoryFileError(
+            src, "phase", phase.tolist(), "0 on the ground then 1 in flight, from 0"
+        )
+    return out

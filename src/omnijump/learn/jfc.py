@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ import numpy as np
 
 from omnijump import __version__
 from omnijump.dataset import DatasetError, read_manifest, read_rows
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import InvalidInputError, ModelFileError, check_seed, short_repr
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.modelfile import (
@@ -46,6 +47,7 @@ from omnijump.learn.modelfile import (
 KIND = "omnijump_jfc"
 VERSION = 1
 FEATURE_MODES = ("mirror", "raw")
+N_FEATURES = {"mirror": 6, "raw": 5}  # columns of `features` per mode
 DEFAULT_C_GRID = (1.0, 10.0, 100.0, 1000.0)
 DEFAULT_GAMMA_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
 DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
@@ -87,9 +89,7 @@ class JFC:
     metadata: dict[str, Any]
 
     def __post_init__(self) -> None:
-        m, f = self.support_vectors.shape
-        if self.dual_coef.shape != (m,) or self.scaler_mean.shape != (f,):
-            raise InvalidInputError("JFC arrays", (self.support_vectors.shape,), "consistent")
+        self._check_arrays()
         # -gamma |z - sv|^2 = z.(2 gamma sv) - gamma |sv|^2 - gamma |z|^2: the support-vector
         # terms, in each precision ``decision`` offers, are computed once here, not per query.
         sv_sq = np.einsum("ij,ij->i", self.support_vectors, self.support_vectors)
@@ -102,6 +102,41 @@ class JFC:
             for dtype in (np.float64, np.float32)
         }
         object.__setattr__(self, "_kernel_terms", terms)
+
+    def _check_arrays(self) -> None:
+        """Refuse arrays that do not make one classifier, saying which and their shapes."""
+        if self.feature_mode not in FEATURE_MODES:
+            raise InvalidInputError("feature_mode", self.feature_mode, f"one of {FEATURE_MODES}")
+        f = N_FEATURES[self.feature_mode]
+        named = {
+            "support_vectors": self.support_vectors,
+            "dual_coef": self.dual_coef,
+            "scaler_mean": self.scaler_mean,
+            "scaler_scale": self.scaler_scale,
+        }
+        shapes = ", ".join(f"{k} {np.shape(v)}" for k, v in named.items())
+        sv = self.support_vectors
+        m = sv.shape[0] if np.ndim(sv) == 2 else -1
+        if not (
+            m >= 1
+            and sv.shape == (m, f)
+            and np.shape(self.dual_coef) == (m,)
+            and np.shape(self.scaler_mean) == (f,)
+            and np.shape(self.scaler_scale) == (f,)
+        ):
+            raise InvalidInputError(
+                "JFC arrays",
+                shapes,
+                f"support_vectors (m, {f}) for {self.feature_mode} features, dual_coef (m,), "
+                f"scaler_mean and scaler_scale ({f},), m >= 1",
+            )
+        if not np.all(np.asarray(self.scaler_scale) > 0):
+            raise InvalidInputError("scaler_scale", self.scaler_scale, "positive scales")
+        for name in ("intercept", "threshold"):
+            if not math.isfinite(getattr(self, name)):
+                raise InvalidInputError(name, getattr(self, name), "a finite number")
+        if not (math.isfinite(self.gamma) and self.gamma > 0):
+            raise InvalidInputError("gamma", self.gamma, "a positive number")
 
     @property
     def n_support(self) -> int:
@@ -196,18 +231,42 @@ class JFC:
     def from_file(cls, mf: ModelFile) -> JFC:
         mode = mf.meta("feature_mode")
         if mode not in FEATURE_MODES:
-            raise InvalidInputError(f"{mf.source}: feature_mode", mode, f"one of {FEATURE_MODES}")
-        sv = mf.array("support_vectors", 2)
-        return cls(
-            support_vectors=sv,
-            dual_coef=mf.array("dual_coef", 1),
-            intercept=float(mf.array("intercept", 0)),
-            gamma=float(mf.array("gamma", 0)),
-            scaler_mean=mf.array("scaler_mean", 1),
-            scaler_scale=mf.array("scaler_scale", 1),
-            threshold=float(mf.array("threshold", 0)),
-            feature_mode=mode,
-            metadata=mf.metadata,
+            raise ModelFileError(
+                f"{mf.source}: feature_mode {short_repr(mode)}, expected one of {FEATURE_MODES}"
+            )
+        if "param_ranges" in mf.metadata:
+            _check_ranges(mf.source, mf.metadata["param_ranges"])
+        try:
+            return cls(
+                support_vectors=mf.array("support_vectors", 2),
+                dual_coef=mf.array("dual_coef", 1),
+                intercept=mf.scalar("intercept"),
+                gamma=mf.scalar("gamma"),
+                scaler_mean=mf.array("scaler_mean", 1),
+                scaler_scale=mf.array("scaler_scale", 1),
+                threshold=mf.scalar("threshold"),
+                feature_mode=mode,
+                metadata=mf.metadata,
+            )
+        except InvalidInputError as exc:
+            raise ModelFileError(f"{mf.source}: {exc}") from None
+
+
+def _check_ranges(source: str, ranges: Any) -> None:
+    """A model file's ``param_ranges``: finite [lo, hi] with lo <= hi for each parameter."""
+
+    def ok(r: Any) -> bool:
+        return (
+            isinstance(r, list)
+            and len(r) == 2
+            and all(isinstance(v, int | float) and math.isfinite(v) for v in r)
+            and r[0] <= r[1]
+        )
+
+    if not (isinstance(ranges, dict) and all(ok(ranges.get(n)) for n in PARAM_NAMES)):
+        raise ModelFileError(
+            f"{source}: param_ranges {short_repr(ranges)}, expected [lo, hi] for each of "
+            f"{', '.join(PARAM_NAMES)}"
         )
 
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.errors import ModelFileError
-from omnijump.files import atomic_write
+from omnijump.errors import ModelFileError, short_repr
+from omnijump.files import NpzError, atomic_write, read_npz
 from omnijump.geometry import FloatArray
 from omnijump.robot.model import mjcf_sha256
 
@@ -31,17 +31,40 @@ class ModelFile:
     metadata: dict[str, Any]
     source: str
 
-    def array(self, name: str, ndim: int | None = None) -> FloatArray:
+    def array(
+        self, name: str, ndim: int | None = None, shape: tuple[int | None, ...] | None = None
+    ) -> FloatArray:
+        """Float array ``name``, finite, of ``ndim`` dimensions or of ``shape`` (None: any
+        length on that axis), or a `ModelFileError` naming the file and the array."""
         if name not in self.arrays:
             raise ModelFileError(f"{self.source}: missing array {name!r}")
         value = self.arrays[name]
+        if value.dtype.kind != "f":
+            raise ModelFileError(
+                f"{self.source}: array {name!r} holds {value.dtype.str}, expected floats"
+            )
         if ndim is not None and value.ndim != ndim:
             raise ModelFileError(
                 f"{self.source}: array {name!r} has {value.ndim} dimensions, expected {ndim}"
             )
-        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+        if shape is not None and (
+            value.ndim != len(shape)
+            or any(
+                want is not None and have != want
+                for have, want in zip(value.shape, shape, strict=False)
+            )
+        ):
+            want_text = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"
+            raise ModelFileError(
+                f"{self.source}: array {name!r} has shape {value.shape}, expected {want_text}"
+            )
+        if not np.all(np.isfinite(value)):
             raise ModelFileError(f"{self.source}: array {name!r} holds NaN or infinity")
-        return value
+        return np.asarray(value, dtype=np.float64)
+
+    def scalar(self, name: str) -> float:
+        """0-d float array ``name`` as a float (`array`)."""
+        return float(self.array(name, 0))
 
     def meta(self, key: str) -> Any:
         if key not in self.metadata:
@@ -99,27 +122,30 @@ def load_model_file(
     if not src.is_file():
         raise ModelFileError(f"model file not found: {src}")
     try:
-        with np.load(src, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
+        arrays = read_npz(src)
+    except NpzError as exc:
         raise ModelFileError(f"{src}: not a readable .npz model file ({exc})") from None
     if META_KEY not in arrays:
         raise ModelFileError(f"{src}: no {META_KEY!r} entry; not an omnijump model file")
+    text = arrays.pop(META_KEY)
+    if text.ndim != 0 or text.dtype.kind != "U":
+        raise ModelFileError(f"{src}: {META_KEY!r} is not one string of JSON")
     try:
-        meta = json.loads(str(arrays.pop(META_KEY)))
-    except json.JSONDecodeError as exc:
-        raise ModelFileError(f"{src}: malformed metadata ({exc})") from None
+        meta = json.loads(str(text))
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
+        raise ModelFileError(f"{src}: malformed metadata ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != kind:
         found = meta.get("format") if isinstance(meta, dict) else None
-        raise ModelFileError(f"{src}: a {found!r} file, expected {kind!r}")
+        raise ModelFileError(f"{src}: a {short_repr(found)} file, expected {kind!r}")
     if meta.get("format_version") != version:
         raise ModelFileError(
-            f"{src}: {kind} version {meta.get('format_version')!r}, this omnijump reads {version}"
+            f"{src}: {kind} version {short_repr(meta.get('format_version'))}, "
+            f"this omnijump reads {version}"
         )
     if robot_mjcf_sha256 is not None and meta.get("robot_mjcf_sha256") != robot_mjcf_sha256:
         raise ModelFileError(
             f"{src}: trained for the robot MJCF with SHA-256 "
-            f"{str(meta.get('robot_mjcf_sha256'))[:12]}..., "
+            f"{short_repr(meta.get('robot_mjcf_sha256'))[:13]}..., "
             f"but the robot in use has {robot_mjcf_sha256[:12]}...; retrain it on a dataset "
             "generated with this robot (docs/CLASSIFIER.md)"
         )

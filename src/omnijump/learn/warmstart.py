@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.dataset import DatasetError, read_rows, solution_path
-from omnijump.errors import InvalidInputError, ModelFileError, check_seed
+from omnijump.errors import InvalidInputError, ModelFileError, check_seed, short_repr
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.learn.modelfile import open_model, robot_sha256, save_model_file
@@ -45,6 +45,40 @@ class WarmStartModel:
     out_mean: FloatArray  # (nx,)
     out_scale: FloatArray  # (nx,)
     metadata: dict[str, Any]
+
+    def __post_init__(self) -> None:
+        """Refuse arrays that do not chain into one network, saying which and their shapes."""
+        layers = [np.shape(w) for w in self.weights]
+        shapes = (
+            f"in_mean {np.shape(self.in_mean)}, in_scale {np.shape(self.in_scale)}, weights "
+            f"{layers}, biases {[np.shape(b) for b in self.biases]}, pca_components "
+            f"{np.shape(self.pca_components)}, pca_mean {np.shape(self.pca_mean)}, out_mean "
+            f"{np.shape(self.out_mean)}, out_scale {np.shape(self.out_scale)}"
+        )
+        n_in = len(PARAM_NAMES)
+        ok = np.shape(self.in_mean) == (n_in,) and np.shape(self.in_scale) == (n_in,)
+        ok = ok and len(layers) >= 1 and len(self.biases) == len(layers)
+        width = n_in
+        for w, b in zip(self.weights, self.biases, strict=False):
+            ok = ok and np.ndim(w) == 2 and np.shape(w)[0] == width and np.shape(b) == w.shape[1:]
+            width = np.shape(w)[1] if np.ndim(w) == 2 else -1
+        pca = np.shape(self.pca_components)
+        ok = ok and len(pca) == 2 and pca[0] == width and pca[1] >= 1
+        nx = pca[1] if len(pca) == 2 else -1
+        ok = ok and all(
+            np.shape(a) == (nx,) for a in (self.pca_mean, self.out_mean, self.out_scale)
+        )
+        if not ok:
+            raise InvalidInputError(
+                "warm-start arrays",
+                shapes,
+                f"in_mean and in_scale ({n_in},), weights (n_in, n_out) chained from {n_in} "
+                "inputs with biases (n_out,), pca_components (last n_out, nx), pca_mean, "
+                "out_mean and out_scale (nx,)",
+            )
+        for name in ("in_scale", "out_scale"):
+            if not np.all(np.asarray(getattr(self, name)) > 0):
+                raise InvalidInputError(name, getattr(self, name), "positive scales")
 
     @property
     def n_decision(self) -> int:
@@ -99,18 +133,25 @@ class WarmStartModel:
         cls, path: str | Path | None = None, *, check_robot: str | None = "default"
     ) -> WarmStartModel:
         mf = open_model(path, "warmstart", KIND, VERSION, check_robot)
-        layers = int(mf.meta("layers"))
-        return cls(
-            in_mean=mf.array("in_mean", 1),
-            in_scale=mf.array("in_scale", 1),
-            weights=tuple(mf.array(f"w{i}", 2) for i in range(layers)),
-            biases=tuple(mf.array(f"b{i}", 1) for i in range(layers)),
-            pca_components=mf.array("pca_components", 2),
-            pca_mean=mf.array("pca_mean", 1),
-            out_mean=mf.array("out_mean", 1),
-            out_scale=mf.array("out_scale", 1),
-            metadata=mf.metadata,
-        )
+        layers = mf.meta("layers")
+        if isinstance(layers, bool) or not isinstance(layers, int) or not 1 <= layers <= 64:
+            raise ModelFileError(
+                f"{mf.source}: layers {short_repr(layers)}, expected an integer in [1, 64]"
+            )
+        try:
+            return cls(
+                in_mean=mf.array("in_mean", 1),
+                in_scale=mf.array("in_scale", 1),
+                weights=tuple(mf.array(f"w{i}", 2) for i in range(layers)),
+                biases=tuple(mf.array(f"b{i}", 1) for i in range(layers)),
+                pca_components=mf.array("pca_components", 2),
+                pca_mean=mf.array("pca_mean", 1),
+                out_mean=mf.array("out_mean", 1),
+                out_scale=mf.array("out_scale", 1),
+                metadata=mf.metadata,
+            )
+        except InvalidInputError as exc:
+            raise ModelFileError(f"{mf.source}: {exc}") from None
 
 
 def load_solutions(

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from omnijump.errors import InvalidInputError, ModelFileError
+from omnijump.errors import InvalidInputError, ModelFileError, short_repr
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES
 from omnijump.learn.jfc import JFC, features
@@ -230,25 +230,48 @@ class FeasibleField:
     @classmethod
     def load(cls, path: str | Path | None = None) -> FeasibleField:
         mf = open_model(path, "jfc_field", KIND, VERSION, check_robot="default")
-        axes_arr = mf.array("axes", 2)
-        if axes_arr.shape != (5, 3):
-            raise ModelFileError(f"{mf.source}: axes has shape {axes_arr.shape}, expected (5, 3)")
-        axes = tuple(
-            Axis(n, float(lo), float(hi), int(k))
-            for n, (lo, hi, k) in zip(PARAM_NAMES, axes_arr, strict=True)
-        )
+        axes_arr = mf.array("axes", shape=(5, 3))
+        counts = axes_arr[:, 2]
+        if not np.all((counts == np.rint(counts)) & (counts >= 2) & (counts <= 10_000)):
+            raise ModelFileError(
+                f"{mf.source}: axes' point counts {counts.tolist()}, expected integers in "
+                "[2, 10000]"
+            )
+        try:
+            axes = tuple(
+                Axis(n, float(lo), float(hi), int(k))
+                for n, (lo, hi, k) in zip(PARAM_NAMES, axes_arr, strict=True)
+            )
+        except InvalidInputError as exc:
+            raise ModelFileError(f"{mf.source}: {exc}") from None
         sdf_q = mf.arrays.get("sdf_q")
-        if mf.metadata.get("mirror_half_stored") and sdf_q is not None and _symmetric(axes):
+        full = tuple(a.n for a in axes)
+        half = (*full[:2], full[2] // 2 + 1, *full[3:])
+        mirrored = bool(mf.metadata.get("mirror_half_stored")) and _symmetric(axes)
+        stored = half if mirrored else full
+        if sdf_q is None or sdf_q.dtype != np.int8 or sdf_q.shape != stored:
+            found = None if sdf_q is None else f"{sdf_q.dtype.str} {sdf_q.shape}"
+            raise ModelFileError(
+                f"{mf.source}: sdf_q is {found}, expected int8 of shape {stored} (the axes'"
+                f"{', psi_i >= 0 half' if mirrored else ''})"
+            )
+        if mirrored:
             sdf_q = _unfold(sdf_q)
-        if sdf_q is None or sdf_q.dtype != np.int8 or sdf_q.shape != tuple(a.n for a in axes):
-            raise ModelFileError(f"{mf.source}: sdf_q missing or not int8 of the axes' shape")
         if mf.meta("quantum_sigma") != QUANTUM_SIGMA:
-            raise ModelFileError(f"{mf.source}: quantum_sigma {mf.meta('quantum_sigma')}")
+            raise ModelFileError(
+                f"{mf.source}: quantum_sigma {short_repr(mf.meta('quantum_sigma'))}, "
+                f"expected {QUANTUM_SIGMA}"
+            )
         noise_d = mf.meta("noise")
         try:
             noise = NoiseScale(float(noise_d["sigma_d_m"]), float(noise_d["sigma_yaw_rad"]))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFileError(f"{mf.source}: bad noise {noise_d!r}") from exc
+        except (KeyError, TypeError, ValueError, IndexError, OverflowError) as exc:
+            raise ModelFileError(
+                f"{mf.source}: noise {short_repr(noise_d)}, expected positive sigma_d_m and "
+                f"sigma_yaw_rad ({exc})"
+            ) from None
+        if not isinstance(mf.metadata.get("jfc_sha256"), str):
+            raise ModelFileError(f"{mf.source}: metadata lacks the classifier's jfc_sha256")
         return cls(axes, sdf_q, noise, mf.metadata)
 
 
