@@ -207,7 +207,12 @@ def test_jump_command_reports_an_impossible_jump() -> None:
         (("--d-i", "-0.3"), ("--d-i", "positive")),
         (("--out", "x.json"), ("--out", ".npz")),
         (("--plot", "x.pdf"), ("--plot", ".png")),
-        (("--h-obs", "nan"), ("h_obs_m", "finite")),
+        (("--h-obs", "nan"), ("--h-obs", "finite")),
+        (("--h-obs", "1e308"), ("--h-obs", "[-2, 2] m", "documented")),
+        (("--d-f", "0"), ("--d-f", "positive")),
+        (("--psi-i", "7"), ("--psi-i", "rad")),
+        (("--psi-f", "inf"), ("--psi-f", "finite")),
+        (("--mu", "1e308"), ("--mu", "friction")),
     ],
 )
 def test_jump_command_input_errors(args: tuple[str, ...], words: tuple[str, ...]) -> None:
@@ -306,3 +311,37 @@ def test_jump_command_simulates() -> None:
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["sim_success"] is True and summary["failure_reason"] is None
     assert len(summary["peak_torque_nm"]) == 3 and len(summary["sim_peak_torque_nm"]) == 12
+
+
+SCENE = str(Path(__file__).resolve().parents[1] / "src/omnijump/data/demo_course.yaml")
+ROWS = str(Path(__file__).resolve().parents[1] / "src/omnijump/data/jump_dataset_seed0.parquet")
+JUMP = ("--h-obs", "0.2", "--d-i", "0.3", "--psi-i", "0", "--d-f", "0.25", "--psi-f", "0")
+
+
+@pytest.mark.parametrize(
+    ("args", "seed"),
+    [
+        (("plan", SCENE, "--out", "p.json"), "-1"),  # once silently "unseeded"
+        (("plan", SCENE, "--out", "p.json"), "4294967296"),
+        (("jump", "select", SCENE, "--edge", "1"), "-1"),
+        (("jump", *JUMP, "--simulate", "--noise-yaw-rad", "0.1"), "-2"),
+        (("terrain", "scan", SCENE, "--out", "s.ply"), "-1"),
+        (("bench", "planner", "--scenes", "1"), "-1"),
+        (("bench", "pia", "--trials", "1"), "-1"),
+        (("bench", "to", "--samples", "1"), "-1"),
+        (("bench", "sim", "--samples", "1"), "-1"),
+        (("bench", "dataset", "--samples", "1"), "-1"),
+        (("bench", "robustness", "--trials", "1", "--out", "rb"), "-1"),
+        (("classifier", "train", ROWS, "--out", "m.npz"), "-1"),
+        (("warmstart", "train", ".", "--out", "w.npz"), "-1"),
+        (("dataset", "generate", "--out", "ds", "--samples", "1"), "-1"),
+        (("execute", "p.json", "--scene", SCENE), "-1"),
+    ],
+)
+def test_every_seed_flag_refuses_a_bad_seed(
+    args: tuple[str, ...], seed: str, tmp_path: Path
+) -> None:
+    result = run_cli(*args, "--seed", seed, cwd=tmp_path)
+    assert_user_error(result, "--seed", "non-negative integer below 2**32", seed)
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []  # refused before any work or output

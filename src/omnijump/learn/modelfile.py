@@ -142,10 +142,11 @@ def load_model_file(
             f"{src}: {kind} version {short_repr(meta.get('format_version'))}, "
             f"this omnijump reads {version}"
         )
-    if robot_mjcf_sha256 is not None and meta.get("robot_mjcf_sha256") != robot_mjcf_sha256:
+    sha = meta.get("robot_mjcf_sha256")
+    if robot_mjcf_sha256 is not None and sha != robot_mjcf_sha256:
+        shown = sha[:12] if isinstance(sha, str) else short_repr(sha)
         raise ModelFileError(
-            f"{src}: trained for the robot MJCF with SHA-256 "
-            f"{short_repr(meta.get('robot_mjcf_sha256'))[:13]}..., "
+            f"{src}: trained for the robot MJCF with SHA-256 {shown}..., "
             f"but the robot in use has {robot_mjcf_sha256[:12]}...; retrain it on a dataset "
             "generated with this robot (docs/CLASSIFIER.md)"
         )
