@@ -144,7 +144,9 @@ def test_bench_kinematics_reports_every_function() -> None:
 
 
 def test_bench_to_rejects_a_bad_configuration() -> None:
-    assert_user_error(run_cli("bench", "to", "--samples", "0", "--n-takeoff", "2"), "n_takeoff")
+    assert_user_error(
+        run_cli("bench", "to", "--samples", "0", "--n-takeoff", "2"), "--n-takeoff", "3 to 100"
+    )
 
 
 def test_bench_rejects_too_few_repeats() -> None:
@@ -345,3 +347,21 @@ def test_every_seed_flag_refuses_a_bad_seed(
     assert_user_error(result, "--seed", "non-negative integer below 2**32", seed)
     assert len(result.stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []  # refused before any work or output
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("bench", "to", "--samples", "0", "--n-takeoff", "100000"), ("--n-takeoff", "3 to 100")),
+        (("bench", "to", "--samples", "0", "--torque-fraction", "nan"), ("--torque-fraction",)),
+        (("warmstart", "train", ".", "--out", "w.npz", "--hidden", "nan"), ("--hidden", "4096")),
+        (("warmstart", "train", ".", "--out", "w.npz", "--hidden", "1e12"), ("--hidden",)),
+        (("warmstart", "train", ".", "--out", "w.npz", "--components", "0"), ("--components",)),
+    ],
+)
+def test_numbers_beyond_sense_are_refused_before_the_work(
+    args: tuple[str, ...], words: tuple[str, ...], tmp_path: Path
+) -> None:
+    result = run_cli(*args, cwd=tmp_path)
+    assert_user_error(result, *words)
+    assert len(result.stderr.strip().splitlines()) == 1

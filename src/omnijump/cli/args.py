@@ -53,6 +53,10 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "perturbation.motor_strength_frac": "--noise-motor",
     },
     "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
+    "bench": {  # bench to
+        "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",
+        "config.torque_limit_fraction": "--torque-fraction",
+    },
     "execute": {
         "perturbation.friction_frac": "--noise-friction-frac",
         "perturbation.motor_strength_frac": "--noise-motor-frac",

@@ -35,9 +35,13 @@ def run_warm_train(args: argparse.Namespace) -> int:
 
     if args.out.suffix != ".npz":
         raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
-    hidden = tuple(int(v) for v in float_list("--hidden", args.hidden))
-    if not hidden or min(hidden) < 1 or args.components < 1:
-        raise InvalidInputError("--hidden/--components", (hidden, args.components), "positive")
+    sizes = float_list("--hidden", args.hidden)
+    # Bounded: a layer of 10^12 units, or NaN of them, is no network to train.
+    if not (1 <= len(sizes) <= 8 and all(1 <= v <= 4096 and v == int(v) for v in sizes)):
+        raise InvalidInputError("--hidden", args.hidden, "1 to 8 layer sizes, integers in 1..4096")
+    hidden = tuple(int(v) for v in sizes)
+    if not 1 <= args.components <= 1000:
+        raise InvalidInputError("--components", args.components, "an integer in 1..1000")
     check_seed(args.seed)  # before the solutions are read
     bar = Progress(1, "solutions")
 

@@ -95,9 +95,11 @@ class JumpConfig:
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
                 raise InvalidInputError(f"config.{f.name}", value, "a finite number")
-        if self.n_takeoff < 3 or self.n_flight < 3:
+        # At most 100 knots a phase (8 + 8 by default): the problem's size grows with them,
+        # and 10^5 of them built for minutes before any answer.
+        if not (3 <= self.n_takeoff <= 100 and 3 <= self.n_flight <= 100):
             raise InvalidInputError(
-                "config.n_takeoff/n_flight", (self.n_takeoff, self.n_flight), "at least 3 each"
+                "config.n_takeoff/n_flight", (self.n_takeoff, self.n_flight), "3 to 100 each"
             )
         if not 0 < self.flight_time_min_s < self.flight_time_max_s:
             raise InvalidInputError(
