@@ -86,10 +86,9 @@ def check_seed(value: Any, field: str = "seed") -> int:
     """``value`` as a seed, a non-negative integer below 2**32, or an `InvalidInputError`
     naming ``field`` (a negative seed would otherwise fail deep inside numpy or
     scikit-learn, or mean "unseeded" to OMPL)."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, numbers.Integral)
-        or not 0 <= value < SEED_LIMIT
-    ):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InvalidInputError(field, value, "a non-negative integer below 2**32")
-    return int(value)
+    seed = int(value)
+    if not 0 <= seed < SEED_LIMIT:
+        raise InvalidInputError(field, value, "a non-negative integer below 2**32")
+    return seed
