@@ -38,7 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from omnijump import __version__
-from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.errors import InvalidInputError, OmnijumpError, check_seed
 from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
 from omnijump.jobs import completed, lock_folder, worker_pool
 from omnijump.jump import JumpConfig, JumpProblem
@@ -371,7 +371,7 @@ def _manifest(
 ) -> dict[str, Any]:
     """The manifest of a run asking for this, every input checked; creates nothing."""
     _check_int("samples", samples, 1, MAX_SAMPLES)
-    _check_int("seed", seed, 0)
+    check_seed(seed)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidInputError("out", str(out), "a directory (this is a file)")

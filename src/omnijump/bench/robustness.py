@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, check_seed
 from omnijump.execute import PlanExecutor
 from omnijump.files import atomic_write_text
 from omnijump.jobs import completed, lock_folder, worker_pool
@@ -84,8 +84,7 @@ class RobustnessConfig:
             raise InvalidInputError("trials", self.trials, "an integer >= 1")
         if self.trials > MAX_TRIALS:
             raise InvalidInputError("trials", self.trials, f"an integer from 1 to {MAX_TRIALS:,}")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise InvalidInputError("seed", self.seed, "a non-negative integer")
+        check_seed(self.seed)
         if self.mode not in MODES:
             raise InvalidInputError("mode", self.mode, " or ".join(MODES))
         for m in self.methods:
