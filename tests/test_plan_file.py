@@ -334,3 +334,11 @@ def test_walks_too_long_to_check_are_refused_quickly(lateral) -> None:
 def test_a_device_is_not_a_plan() -> None:
     with pytest.raises(InputFileError, match="not a regular file"):
         Plan.load("/dev/zero")  # read whole, it never ends
+
+
+def test_jump_parameters_beyond_physical_sense_are_the_files_error(lateral) -> None:
+    _, data = lateral
+    bad = copy.deepcopy(data)
+    bad["segments"][1]["params"]["h_obs_m"] = 50.0
+    with pytest.raises(InputFileError, match=r"p\.json: segments\[1\]\.params\.h_obs_m"):
+        plan_from_dict(bad, "p.json")

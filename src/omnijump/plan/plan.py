@@ -654,7 +654,11 @@ def _jump_from_dict(
     ends = (r.point(edge[0], f"{f}.edge[0]"), r.point(edge[1], f"{f}.edge[1]"))
     if math.dist(*ends) < 1e-9:
         raise r.fail(f"{f}.edge", edge, "two distinct points")
-    jump = JumpParams(**{k: r.number(params[k], f"{f}.params.{k}", MAX_PARAM) for k in PARAM_NAMES})
+    values = {k: r.number(params[k], f"{f}.params.{k}", MAX_PARAM) for k in PARAM_NAMES}
+    try:
+        jump = JumpParams(**values)
+    except InvalidInputError as exc:  # beyond physical sense: the file's field, by name
+        raise r.fail(f"{f}.params.{exc.field}", exc.value, exc.expected) from None
     stored = {k: r.pose(s[k], f"{f}.{k}") for k in ("takeoff", "landing")}
     heights = _jump_heights(r, s, f, jump.h_obs_m, before, after)
     on_edge = JumpFrame.on_edge(*ends, 0.0, *heights)
