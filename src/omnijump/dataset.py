@@ -38,7 +38,13 @@ import pyarrow.parquet as pq
 
 from omnijump import __version__
 from omnijump.errors import InvalidInputError, OmnijumpError
-from omnijump.files import TMP_PREFIX, atomic_write, atomic_write_bytes, fsync_dir
+from omnijump.files import (
+    TMP_PREFIX,
+    atomic_write,
+    atomic_write_bytes,
+    check_output_path,
+    fsync_dir,
+)
 from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
 from omnijump.progress import Progress
@@ -434,7 +440,7 @@ def generate(
         _check_int("workers", workers, 1)
     if chunk is not None:
         _check_int("chunk", chunk, 1)
-    out = Path(out)
+    out = check_output_path(out, "out", folder=True)
     manifest = prepare(out, samples, seed, ranges, mjcf_path)
     mjcf = manifest["robot_mjcf"]
     with _locked(out):
@@ -578,17 +584,18 @@ def export_rows(out: str | Path, dest: str | Path) -> tuple[Path, int]:
     What the package ships (rows only: the solutions stay in DIR). The metadata keeps
     the manifest's fields as JSON strings, so the file says how its rows were made.
     """
-    src, target = Path(out), Path(dest)
+    src = Path(out)
+    target = check_output_path(dest, "out", suffixes=(".parquet",), any_case=False)
+    if Path(os.path.realpath(target)).parent == Path(os.path.realpath(src / SHARD_DIR)):
+        # A file there would be read back as one more shard: every row twice.
+        raise InvalidInputError("out", str(target), f"a file outside {src / SHARD_DIR}")
     manifest = read_manifest(src) if src.is_dir() else None
     if manifest is None:
         raise InvalidInputError("DIR", str(src), "a dataset directory (with manifest.json)")
-    if target.suffix != ".parquet":
-        raise InvalidInputError("out", str(target), "a file name ending in .parquet")
     table = read_rows(src)
     meta = {k: json.dumps(v) for k, v in manifest.items() if k not in ("robot_mjcf", "columns")}
     meta["rows"] = str(len(table))
     table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in meta.items()})
-    target.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(target, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
     return target, len(table)
 

@@ -75,3 +75,16 @@ def finite_numbers(field: str, values: Sequence[float], n: int) -> tuple[float, 
     if len(values) != n or not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
         raise InvalidInputError(field, values, f"{n} finite numbers")
     return tuple(float(v) for v in values)
+
+
+class OutputFileError(OmnijumpError, OSError):
+    """An output could not be written (disk full, file too large, no permission).
+
+    ``path`` is the file; the old file at ``path``, if there was one, is left as it was.
+    An `OSError` too, so that code that handles failed writes keeps doing so.
+    """
+
+    def __init__(self, path: str, problem: str, errno: int | None = None) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path = path
+        self.errno = errno

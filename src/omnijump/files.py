@@ -1,17 +1,27 @@
-"""Writing files so that a crash, a kill or a full disk never leaves half of one.
+"""Writing files so that a crash, a kill or a full disk never leaves half of one, and
+checking where an output will go before the work that makes it starts.
 
 Every output goes to a temporary file beside its target (``.tmp-<random>-<name>``, so a
 later run or a reader can tell debris from results) and is renamed over the target only
 once it is complete and on disk; on any failure the temporary is removed and the old file,
-if there was one, is left as it was.
+if there was one, is left as it was. A failed write (a full disk, a file over ``ulimit -f``:
+Python ignores SIGXFSZ, so the write fails with EFBIG) is an `OutputFileError` naming the
+file.
+
+`check_output_path` is the one check of an output path, made at the start of every command
+and library call that writes, so that a path that cannot be written fails before minutes of
+work rather than after them. It creates nothing: a missing folder is created by the write.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
+
+from omnijump.errors import InvalidInputError, OutputFileError
 
 TMP_PREFIX = ".tmp-"
 
@@ -24,23 +34,41 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _target(path: str | Path) -> Path:
+    """Where a write to ``path`` lands: through a symbolic link to the file it names (as
+    an in-place write would), so the link stays a link."""
+    out = Path(path)
+    return Path(os.path.realpath(out)) if out.is_symlink() else out
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     """``write(tmp)`` then rename ``tmp`` to ``path``: readers see all of it or nothing.
 
     The temporary keeps the target's suffix, so writers that choose a format by the name
-    (matplotlib, imageio, numpy) write the right one. The parent folder is created.
+    (matplotlib, imageio, Pillow) write the right one. The parent folder is created. A
+    symbolic link at ``path`` is written through: the file it points to is replaced. Any
+    `OSError` (disk full, file too large, permission) becomes an `OutputFileError` naming
+    ``path``; the temporary is removed and the old file is left as it was.
     """
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = _target(path)
     tmp = out.parent / f"{TMP_PREFIX}{uuid.uuid4().hex}-{out.name}"
     try:
-        write(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
-    fsync_dir(out.parent)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            write(tmp)
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, out)
+        finally:
+            tmp.unlink(missing_ok=True)
+        fsync_dir(out.parent)
+    except OutputFileError:
+        raise
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        raise OutputFileError(
+            str(path), f"could not write ({reason}); an old file there is left as it was", exc.errno
+        ) from exc
     return out
 
 
@@ -50,3 +78,81 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def suffix_text(suffixes: Sequence[str]) -> str:
+    """``a file name ending in .a, .b or .c``."""
+    names = list(suffixes)
+    listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+    return f"a file name ending in {listed}"
+
+
+def _writable_folder(folder: Path) -> bool:
+    return os.access(folder, os.W_OK | os.X_OK)
+
+
+def check_output_path(
+    path: str | Path,
+    field: str,
+    *,
+    suffixes: Sequence[str] = (),
+    folder: bool = False,
+    any_case: bool = True,
+    inputs: Sequence[str | Path | None] = (),
+) -> Path:
+    """``path`` if an output can be written there, else an `InvalidInputError` naming
+    ``field``. Creates nothing.
+
+    A file output (``folder=False``) must end in one of ``suffixes`` (in any case, unless
+    not ``any_case``: the formats whose readers want the lower-case name), must not
+    be an existing folder or anything but a regular file (a device, a pipe), and must not
+    be one of ``inputs`` (writing it would destroy what is being read). A folder output
+    (``folder=True``) must be a folder if it exists. Either way the nearest existing
+    folder above it must be a folder, not a file, and writable. A symbolic link is judged
+    by the file it points to (`atomic_write` writes through it).
+    """
+    out = Path(path)
+    given = str(out)
+    if str(path) == "":
+        raise InvalidInputError(field, given, "a file or folder name")
+    suffix = out.suffix.lower() if any_case else out.suffix
+    if not folder and suffixes and suffix not in {s.lower() if any_case else s for s in suffixes}:
+        raise InvalidInputError(field, given, suffix_text(suffixes))
+    real = Path(os.path.realpath(out))
+    for other in inputs:
+        if other is not None and Path(os.path.realpath(other)) == real:
+            raise InvalidInputError(
+                field, given, f"a file other than {other}, which this also uses"
+            )
+    try:
+        mode: int | None = os.stat(real).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:  # ENOTDIR: a file on the way; ELOOP, EACCES
+        mode = None
+        if not isinstance(exc, NotADirectoryError):
+            raise InvalidInputError(
+                field, given, f"a path that can be reached ({exc.strerror})"
+            ) from None
+    if mode is not None:
+        if folder and not stat.S_ISDIR(mode):
+            raise InvalidInputError(field, given, "a folder (this is a file)")
+        if not folder and stat.S_ISDIR(mode):
+            raise InvalidInputError(field, given, "a file name (this is a folder)")
+        if not folder and not stat.S_ISREG(mode):
+            raise InvalidInputError(field, given, "a regular file (this is a device or pipe)")
+        if folder:
+            if not _writable_folder(real):
+                raise InvalidInputError(field, given, "a writable folder")
+            return out
+        if not folder and not os.access(real, os.W_OK):
+            raise InvalidInputError(field, given, "a file that may be replaced (it is read-only)")
+    for above in real.parents:
+        if not os.path.lexists(above):
+            continue
+        if not above.is_dir():
+            raise InvalidInputError(field, given, f"a path in a folder ({above} is a file)")
+        if not _writable_folder(above):
+            raise InvalidInputError(field, given, f"a path in a writable folder ({above} is not)")
+        break
+    return out

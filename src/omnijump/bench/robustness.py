@@ -33,6 +33,7 @@ from typing import Any
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
+from omnijump.files import atomic_write, atomic_write_text, check_output_path
 from omnijump.plan import (
     JumpSegment,
     PlanOptions,
@@ -258,16 +259,18 @@ def bench_robustness(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) every (scene, method, trial) and summarise the success rates."""
+    check_output_path(out, "out", folder=True)
     out.mkdir(parents=True, exist_ok=True)
     done = _load_done(out, cfg)
     path = out / RESULTS_FILE
     if not done:
-        path.write_text(json.dumps({"config": _config_dict(cfg)}) + "\n")
+        atomic_write_text(path, json.dumps({"config": _config_dict(cfg)}) + "\n")
     else:  # rewrite without a cut last line
-        path.write_text(
+        atomic_write_text(
+            path,
             json.dumps({"config": _config_dict(cfg)})
             + "\n"
-            + "".join(json.dumps(r) + "\n" for r in done)
+            + "".join(json.dumps(r) + "\n" for r in done),
         )
     have = {(r["scene_index"], r["method"], r["trial"]) for r in done}
     todo = [
@@ -432,7 +435,6 @@ def plot_robustness(r: dict[str, Any], out_path: Path) -> Path:
     )
     ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, -0.1))
     fig.tight_layout()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=120)
+    atomic_write(out_path, lambda tmp: fig.savefig(tmp, dpi=120))
     plt.close(fig)
     return out_path.resolve()

@@ -323,7 +323,9 @@ def run_robustness(args: argparse.Namespace) -> int:
         plot_robustness,
     )
     from omnijump.errors import InvalidInputError
+    from omnijump.files import check_output_path
 
+    check_output_path(args.out, "--out", folder=True)
     scenes = args.scenes if args.scenes is not None else default_scenes()
     for path in scenes:
         if not path.is_file():
@@ -331,8 +333,6 @@ def run_robustness(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else METHODS
     if args.workers is not None and args.workers < 1:
         raise InvalidInputError("--workers", args.workers, "an integer >= 1")
-    if args.out.exists() and not args.out.is_dir():
-        raise InvalidInputError("--out", str(args.out), "a folder (it exists as a file)")
     cfg = RobustnessConfig(
         tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
         args.noise_pos_m, args.noise_yaw_rad, methods,

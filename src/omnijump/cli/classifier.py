@@ -9,6 +9,7 @@ from typing import Any
 
 from omnijump.cli.args import float_list
 from omnijump.errors import InvalidInputError
+from omnijump.files import check_output_path
 
 PARAM_FLAGS = (
     ("--h-obs", "h_obs_m", "step height h_obs (m)"),
@@ -88,8 +89,7 @@ def register(commands: Any) -> None:
 def run_train(args: argparse.Namespace) -> int:
     from omnijump.learn.jfc import DEFAULT_C_GRID, DEFAULT_GAMMA_GRID, load_labelled, train_jfc
 
-    if args.out.suffix != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    check_output_path(args.out, "--out", suffixes=(".npz",), any_case=False, inputs=(args.data,))
     for flag, value in (
         ("--holdout", args.holdout),
         ("--max-false-feasible", args.max_false_feasible),
@@ -206,8 +206,7 @@ def run_field(args: argparse.Namespace) -> int:
     from omnijump.learn.jfc import JFC
     from omnijump.robust import NoiseScale, build_field
 
-    if args.out.suffix != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    check_output_path(args.out, "--out", suffixes=(".npz",), any_case=False, inputs=(args.model,))
     default = NoiseScale()
     noise = NoiseScale(
         default.sigma_d_m if args.sigma_d_m is None else args.sigma_d_m,

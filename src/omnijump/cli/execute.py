@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, OutputFileError
 
 EXIT_FAILED = 1
 
@@ -79,7 +79,12 @@ def run_execute(args: argparse.Namespace) -> int:
     )
     summary = result.to_dict()
     if args.video is not None:
-        video = render_run(robot, result, scene, args.video)
+        try:
+            video = render_run(robot, result, scene, args.video)
+        except OutputFileError:  # a full disk: the run's result is still worth its line
+            if args.json:
+                print(json.dumps(summary))
+            raise
         print(f"video: {video}")
         summary["video"] = str(video)
     if args.json:

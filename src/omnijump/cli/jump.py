@@ -76,21 +76,12 @@ def run_jump(args: argparse.Namespace) -> int:
         # but not beyond physical sense.
         if name.startswith("d_") and value <= 0:
             raise InvalidInputError(flag, value, f"a positive distance (documented {lo}..{hi})")
-    if args.out is not None and args.out.suffix != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
-    if args.plot is not None and args.plot.suffix.lower() != ".png":
-        raise InvalidInputError("--plot", str(args.plot), "a file name ending in .png")
+    _check_outputs(args)
     config = JumpConfig() if args.mu is None else JumpConfig(mu=args.mu)
     sim_only = ("--video", args.video), ("--sim-plot", args.sim_plot)
     for flag, value in sim_only:
         if value is not None and not args.simulate:
             raise InvalidInputError(flag, str(value), "--simulate as well")
-    if args.video is not None:
-        from omnijump.viz.sim_video import check_video_path
-
-        check_video_path(args.video)
-    if args.sim_plot is not None and args.sim_plot.suffix.lower() != ".png":
-        raise InvalidInputError("--sim-plot", str(args.sim_plot), "a file name ending in .png")
     perturbation = _perturbation(args)
 
     problem = JumpProblem(config=config)
@@ -162,6 +153,25 @@ def run_jump(args: argparse.Namespace) -> int:
     if args.simulate and not s.get("sim_success", False):
         return 1
     return 0 if traj.optimal else 1
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output path writable, before the solve (`check_output_path`)."""
+    from omnijump.files import check_output_path
+    from omnijump.viz.sim_video import VIDEO_SUFFIXES
+
+    outputs = [
+        ("--out", args.out, (".npz",)),
+        ("--plot", args.plot, (".png",)),
+        ("--video", args.video, VIDEO_SUFFIXES),
+        ("--sim-plot", args.sim_plot, (".png",)),
+    ]
+    for k, (flag, path, suffixes) in enumerate(outputs):
+        if path is not None:
+            others = [p for _, p, _ in outputs[:k]]
+            check_output_path(
+                path, flag, suffixes=suffixes, any_case=flag != "--out", inputs=others
+            )
 
 
 def _perturbation(args: argparse.Namespace) -> Perturbation | None:
@@ -238,6 +248,7 @@ def run_select(args: argparse.Namespace) -> int:
     import math
 
     from omnijump.cli.args import parse_numbers
+    from omnijump.files import check_output_path
     from omnijump.robust import (
         DEFAULT_LANDING_SLIDE_M,
         DEFAULT_MARGIN_M,
@@ -250,8 +261,8 @@ def run_select(args: argparse.Namespace) -> int:
     from omnijump.terrain.segment import segment
     from omnijump.terrain.sources import load_source
 
-    if args.out is not None and args.out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
+    if args.out is not None:
+        check_output_path(args.out, "--out", suffixes=(".png",))
     point = None
     if args.crossing is not None:
         x, y = parse_numbers(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -63,6 +64,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     if argv[:2] == ["jump", "select"]:
         argv = ["jump-select", *argv[2:]]
     args = build_parser().parse_args(argv)
+    # A write past ``ulimit -f`` must fail with EFBIG (an error line naming the file), not
+    # kill the process: the interpreter ignores SIGXFSZ, an embedding one may not.
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         code = int(args.handler(args))
     except OmnijumpError as exc:

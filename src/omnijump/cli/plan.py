@@ -10,6 +10,7 @@ from typing import Any
 
 from omnijump.cli.args import parse_numbers
 from omnijump.errors import InvalidInputError
+from omnijump.files import check_output_path
 from omnijump.plan.options import JUMP_MODES, OMNI_SELECTIONS
 
 EXIT_NO_PLAN = 3
@@ -60,10 +61,9 @@ def run_plan(args: argparse.Namespace) -> int:
     from omnijump.terrain.segment import segment
     from omnijump.terrain.sources import load_source
 
-    if args.out.suffix != ".json":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .json")
-    if args.plot is not None and args.plot.suffix.lower() != ".png":
-        raise InvalidInputError("--plot", str(args.plot), "a file name ending in .png")
+    check_output_path(args.out, "--out", suffixes=(".json",), any_case=False)
+    if args.plot is not None:
+        check_output_path(args.plot, "--plot", suffixes=(".png",), inputs=(args.out,))
     if not (math.isfinite(args.time_limit_s) and 0 < args.time_limit_s <= 600):
         raise InvalidInputError("--time-limit-s", args.time_limit_s, "seconds in (0, 600]")
     source = load_source(args.input, check_resolution(args.resolution, "--resolution"))

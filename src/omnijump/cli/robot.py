@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from omnijump.files import check_output_path
 from omnijump.robot import load_robot
 from omnijump.robot.model import format_summary
 
@@ -46,6 +47,7 @@ def run_info(args: argparse.Namespace) -> int:
 def run_render(args: argparse.Namespace) -> int:
     from omnijump.viz import render_pose
 
+    check_output_path(args.out, "--out", suffixes=(".png",))
     path = render_pose(
         load_robot(args.mjcf), args.pose, args.out, width=args.width, height=args.height
     )

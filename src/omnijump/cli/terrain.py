@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import check_output_path
 
 INPUT_HELP = "a scene (.yaml), a height map (.npz) or a point cloud (.npy, .ply, .pcd)"
 
@@ -121,8 +121,7 @@ def run_segment(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    if args.out.suffix.lower() != ".png":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .png")
+    check_output_path(args.out, "--out", suffixes=(".png",))
     from omnijump.terrain.plot import plot_terrain
     from omnijump.terrain.segment import segment
 
@@ -140,8 +139,7 @@ def run_scan(args: argparse.Namespace) -> int:
     from omnijump.terrain.scan import scan_scene
     from omnijump.terrain.scene_file import load_scene
 
-    if args.out.suffix.lower() not in CLOUD_SUFFIXES:
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .ply, .pcd or .npy")
+    check_output_path(args.out, "--out", suffixes=CLOUD_SUFFIXES, inputs=(args.scene,))
     scene = load_scene(args.scene)
     scan = scan_scene(scene, seed=args.seed)
     path = save_cloud(scan.cloud, args.out, ascii=args.ascii)
@@ -161,8 +159,7 @@ def run_scan(args: argparse.Namespace) -> int:
 
 
 def run_map(args: argparse.Namespace) -> int:
-    if args.out.suffix.lower() != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    check_output_path(args.out, "--out", suffixes=(".npz",), inputs=(args.input,))
     source = _source(args)
     print(_describe(source))
     print(f"wrote {source.heightmap.save(args.out)}")

@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.cli.args import parse_numbers
-from omnijump.errors import InvalidInputError
+from omnijump.errors import InvalidInputError, OutputFileError
+from omnijump.files import check_output_path
 
 EXIT_NOT_REACHED = 1
 EXIT_NEEDS_JUMPS = 3
@@ -48,8 +49,8 @@ def run_walk(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             "--speed-mps", args.speed_mps, f"a speed in [0.05, {MAX_SPEED_MPS}]"
         )
-    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
-        raise InvalidInputError("--video", str(args.video), "a file name ending in .mp4 or .gif")
+    if args.video is not None:
+        check_output_path(args.video, "--video", suffixes=(".mp4", ".gif"))
     robot = load_robot()
     boxes: tuple[Any, ...] = ()
     if args.scene is None:
@@ -85,17 +86,15 @@ def run_walk(args: argparse.Namespace) -> int:
     if args.video is not None:
         from omnijump.viz.sim_video import render_video
 
-        video = render_video(
-            robot,
-            res.t_s,
-            res.qpos,
-            args.video,
-            boxes=boxes,
-            fps=20,
-            width=480,
-            height=360,
-            distance_m=2.2,
-        )
+        try:
+            video = render_video(
+                robot, res.t_s, res.qpos, args.video,
+                boxes=boxes, fps=20, width=480, height=360, distance_m=2.2,
+            )  # fmt: skip
+        except OutputFileError:  # a full disk: the walk's result is still worth its line
+            if args.json:
+                print(json.dumps(res.to_dict()))
+            raise
         print(f"video: {video}")
     if args.json:
         print(json.dumps(res.to_dict()))

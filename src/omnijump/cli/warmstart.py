@@ -9,6 +9,7 @@ from typing import Any
 
 from omnijump.cli.args import float_list
 from omnijump.errors import InvalidInputError
+from omnijump.files import check_output_path
 
 
 def register(commands: Any) -> None:
@@ -33,8 +34,7 @@ def run_warm_train(args: argparse.Namespace) -> int:
     from omnijump.learn.warmstart import load_solutions, train_warmstart
     from omnijump.progress import Progress
 
-    if args.out.suffix != ".npz":
-        raise InvalidInputError("--out", str(args.out), "a file name ending in .npz")
+    check_output_path(args.out, "--out", suffixes=(".npz",), any_case=False, inputs=(args.data,))
     hidden = tuple(int(v) for v in float_list("--hidden", args.hidden))
     if not hidden or min(hidden) < 1 or args.components < 1:
         raise InvalidInputError("--hidden/--components", (hidden, args.components), "positive")

@@ -21,7 +21,7 @@ from omnijump.demo.course import execute_course, load_course, plan_course, scan_
 from omnijump.demo.record import DemoRecord
 from omnijump.demo.report import write_report
 from omnijump.demo.rotational import robot_part, rotational_jump_part
-from omnijump.errors import InvalidInputError
+from omnijump.files import check_output_path
 from omnijump.robot.model import format_summary
 
 MAX_KINEMATICS_ERROR = 1e-8
@@ -45,9 +45,7 @@ class DemoResult:
 def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) -> DemoResult:
     """Run every part, writing into the folder ``out``; ``log`` gets each part's lines as
     that part ends."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidInputError("out", str(out), "a folder (it exists as a file)")
+    out = check_output_path(out, "out", folder=True)
     out.mkdir(parents=True, exist_ok=True)
     rec = DemoRecord(out)
 

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError, OmnijumpError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
@@ -296,8 +297,7 @@ class JumpTrajectory:
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
         out = Path(path)
-        if out.suffix != ".npz":
-            raise InvalidInputError("path", str(out), "a file name ending in .npz")
+        check_output_path(out, "path", suffixes=(".npz",), any_case=False)
         meta = {
             "format": "omnijump_jump_trajectory",
             "version": FORMAT_VERSION,
@@ -331,8 +331,7 @@ class JumpTrajectory:
             value = getattr(self, name)
             if value is not None:
                 arrays[name] = value
-        out.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(out, **arrays)
+        atomic_write(out, lambda tmp: _savez(tmp, arrays))
         return out
 
     @classmethod
@@ -377,3 +376,8 @@ class JumpTrajectory:
             )
         except (KeyError, TypeError, json.JSONDecodeError) as exc:
             raise TrajectoryFileError(f"{src}: missing or malformed field {exc}") from exc
+
+
+def _savez(path: Path, arrays: dict[str, Any]) -> None:
+    with open(path, "wb") as f:  # a file, not a name: numpy appends .npz to a .NPZ name
+        np.savez_compressed(f, **arrays)

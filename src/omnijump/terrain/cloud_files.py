@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.files import atomic_write, check_output_path, suffix_text
 from omnijump.terrain.pointcloud import MAX_POINTS, MIN_POINTS, PointCloud
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".pcd")
@@ -240,12 +241,17 @@ def _load_pcd(src: str, raw: bytes) -> PointCloud:
 def save_cloud(cloud: PointCloud, path: str | Path, ascii: bool = False) -> Path:
     """Write a cloud: ``.npy`` (float64), ``.ply`` (binary little-endian float32, or ASCII),
     ``.pcd`` (ASCII). PLY and PCD keep the viewpoint."""
-    p = Path(path)
-    suffix = p.suffix.lower()
+    p = check_output_path(path, "cloud file", suffixes=CLOUD_SUFFIXES)
+    atomic_write(p, lambda tmp: _write_cloud(cloud, tmp, p.suffix.lower(), ascii))
+    return p
+
+
+def _write_cloud(cloud: PointCloud, p: Path, suffix: str, ascii: bool) -> None:
     pts = cloud.points_world_m
     vp = cloud.viewpoint_world_m
     if suffix == ".npy":
-        np.save(p, pts)
+        with open(p, "wb") as f:  # a file, not a name: numpy appends .npy to a .NPY name
+            np.save(f, pts)
     elif suffix == ".ply":
         head = ["ply", f"format {'ascii' if ascii else 'binary_little_endian'} 1.0"]
         if vp is not None:
@@ -277,5 +283,4 @@ def save_cloud(cloud: PointCloud, path: str | Path, ascii: bool = False) -> Path
             f.write(("\n".join(head) + "\n").encode("ascii"))
             np.savetxt(f, pts, fmt="%.6f")
     else:
-        raise InvalidInputError("cloud file", str(p), "a file name ending in .npy, .ply or .pcd")
-    return p
+        raise InvalidInputError("cloud file", str(p), suffix_text(CLOUD_SUFFIXES))

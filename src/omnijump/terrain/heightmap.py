@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import FloatArray
 from omnijump.terrain.scene_file import Bounds, Scene
 
@@ -144,8 +145,7 @@ class HeightMap:
     def save(self, path: str | Path) -> Path:
         """Write an ``.npz`` with ``heights_m``, ``resolution_m``, ``origin_m`` (+ ``observed``)."""
         p = Path(path)
-        if p.suffix.lower() != ".npz":
-            raise InvalidInputError("height map file", str(p), "a file name ending in .npz")
+        check_output_path(p, "height map file", suffixes=(".npz",))
         arrays: dict[str, np.ndarray] = {
             "heights_m": np.asarray(self.heights_m),
             "resolution_m": np.array(self.resolution_m),
@@ -153,7 +153,12 @@ class HeightMap:
         }
         if self.observed is not None:
             arrays["observed"] = np.asarray(self.observed)
-        np.savez_compressed(p, **arrays)  # type: ignore[arg-type]
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as f:  # a file, not a name: numpy appends .npz to .NPZ
+                np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+
+        atomic_write(p, write)
         return p
 
     @classmethod

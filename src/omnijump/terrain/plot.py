@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Polygon as PolygonPatch
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.terrain.scene_file import Scene
 from omnijump.terrain.surfaces import Terrain
 
@@ -22,9 +22,7 @@ def plot_terrain(
     """Write a top view: heights in colour, surfaces outlined with id and height, edges
     coloured by kind (green jumpable, red a wall or too tall) with their height difference,
     obstacles hatched, the scene's start and goal when given."""
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("out", str(out), "a file name ending in .png")
+    out = check_output_path(out_path, "out", suffixes=(".png",))
     hm = terrain.heightmap
     x0, x1, y0, y1 = hm.extent_m
     width = 11.0
@@ -109,7 +107,7 @@ def plot_terrain(
             or f"{len(terrain.surfaces)} surfaces, {len(terrain.edges)} edges, "
             f"{len(terrain.obstacles)} obstacles ({hm.resolution_m * 100:g} cm cells)"
         )
-        fig.savefig(out, dpi=110)
+        atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     finally:
         plt.close(fig)
     return out

@@ -10,7 +10,7 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.learn.jfc import JFC
@@ -32,11 +32,7 @@ _LABELS = {
 
 
 def _check_png(path: str | Path) -> Path:
-    out = Path(path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("out", str(out), "a file name ending in .png")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return out
+    return check_output_path(path, "out", suffixes=(".png",))
 
 
 def plot_slices(
@@ -83,7 +79,7 @@ def plot_slices(
         ax.set_xlabel(_LABELS[px])
         ax.set_ylabel(_LABELS[py])
     fig.suptitle("Jump feasibility classifier: feasible set J_P (orange) and nearby samples")
-    fig.savefig(out, dpi=110)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return out
 
@@ -103,6 +99,6 @@ def plot_roc(curves: dict[str, tuple[FloatArray, np.ndarray]], out_path: str | P
     ax.set_ylabel("true-feasible rate")
     ax.set_title("JFC ROC")
     ax.legend(loc="lower right", fontsize=8)
-    fig.savefig(out, dpi=110)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return out

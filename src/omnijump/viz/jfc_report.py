@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write_text, check_output_path
 from omnijump.jump.params import JumpParams
 from omnijump.learn.jfc import JFC, evaluate, load_labelled
 from omnijump.learn.modelfile import shipped_path
@@ -23,10 +23,7 @@ def write_report(
     test_data: str | Path | None = None,
     centre: tuple[float, ...] = (0.2, 0.3, 0.0, 0.3, 0.0),
 ) -> dict[str, Any]:
-    folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise InvalidInputError("out", str(folder), "a folder (this is a file)")
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = check_output_path(out, "out", folder=True)
     model = JFC.load(model_path)
     centre_params = JumpParams(*centre)
     x_tr, y_tr, _ = load_labelled(train_data or shipped_path("train_rows"))
@@ -52,7 +49,7 @@ def write_report(
         "slices": str(slices),
         "roc": str(roc),
     }
-    (folder / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(folder / "metrics.json", json.dumps(summary, indent=2) + "\n")
     t = summary["test"]
     md = [
         "# Jump feasibility classifier report",
@@ -83,6 +80,6 @@ def write_report(
         "",
     ]
     report = folder / "report.md"
-    report.write_text("\n".join(md))
+    atomic_write_text(report, "\n".join(md))
     summary["report"] = str(report)
     return summary

@@ -11,15 +11,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import JOINT_NAMES, LEG_NAMES
 
 
 def plot_jump(traj: JumpTrajectory, out_path: str | Path) -> Path:
     """Write a six-panel figure of ``traj`` to a PNG file."""
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("plot", str(out), "a file name ending in .png")
+    out = check_output_path(out_path, "plot", suffixes=(".png",))
     if traj.n_knots == 0:
         raise InvalidInputError("trajectory", traj.status, "a solved trajectory to plot")
     t = traj.t_s
@@ -78,7 +77,6 @@ def plot_jump(traj: JumpTrajectory, out_path: str | Path) -> Path:
         f"psi_f={p.psi_f_rad:+.2f}: {traj.status}, {traj.info.solve_time_s:.3f} s, "
         f"flight {traj.flight_time_s:.3f} s"
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=90))
     plt.close(fig)
     return out.resolve()

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Ellipse, Patch
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import FloatArray
 from omnijump.robust.select import JumpSelection
 from omnijump.terrain.surfaces import Terrain
@@ -44,10 +44,7 @@ def plot_selection(
     resolution: int = 161,
 ) -> Path:
     """Draw the slices through the selected jump (or ``centre`` when there is none)."""
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("out", str(out), "a file name ending in .png")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = check_output_path(out_path, "out", suffixes=(".png",))
     fa = selection.feasible_set
     fig, axes = plt.subplots(2, 2, figsize=(12, 10), constrained_layout=True)
     if selection.params is not None:
@@ -117,7 +114,7 @@ def plot_selection(
         f"edge {cr.edge_index} at ({cr.point_world_m[0]:.2f}, {cr.point_world_m[1]:.2f}), "
         f"h_obs {cr.h_obs_m:.3f} m: {selection.reason}"
     )
-    fig.savefig(out, dpi=110)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return out
 

@@ -10,7 +10,7 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.plan.coarse import CoarsePath
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
 from omnijump.terrain.surfaces import Terrain
@@ -20,10 +20,7 @@ from omnijump.viz.footprint import draw_pose
 def plot_plan(
     terrain: Terrain, plan: Plan, out_path: str | Path, coarse: tuple[CoarsePath, ...] = ()
 ) -> Path:
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("out", str(out), "a file name ending in .png")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = check_output_path(out_path, "out", suffixes=(".png",))
     hm = terrain.heightmap
     x0, x1, y0, y1 = hm.extent_m
     fig, ax = plt.subplots(
@@ -81,6 +78,6 @@ def plot_plan(
         f"{plan.scene}: {plan.jumps} jumps, {plan.path_length_m:.2f} m, planned in "
         f"{st.get('planning_time_s', 0) * 1e3:.0f} ms ({st.get('attempts', 1)} attempts)"
     )
-    fig.savefig(out, dpi=110)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return out

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from omnijump.errors import InvalidInputError, RenderError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import Box
 from omnijump.robot.model import Robot
 from omnijump.sim.scene import scene_spec
@@ -113,9 +114,7 @@ def render_qpos(
     qpos = np.asarray(qpos, dtype=float)
     if qpos.shape != (robot.model.nq,) or not np.all(np.isfinite(qpos)):
         raise InvalidInputError("qpos", qpos.shape, f"{robot.model.nq} finite numbers")
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("out", str(out), "a file name ending in .png")
+    out = check_output_path(out_path, "out", suffixes=(".png",))
     model = viewing_model(robot, width, height)
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
@@ -132,8 +131,7 @@ def render_qpos(
         pixels = renderer.render()
     finally:
         renderer.close()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(pixels).save(out)
+    atomic_write(out, Image.fromarray(pixels).save)
     return out.resolve()
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import rpy_from_matrix
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot.model import LEG_NAMES
@@ -30,9 +31,7 @@ def _yaw_rad(qpos: np.ndarray) -> np.ndarray:
 
 def plot_tracking(traj: JumpTrajectory, result: SimResult, out_path: str | Path) -> Path:
     """Plot the simulated jump (solid) over the plan (dashed, markers at the knots)."""
-    out = Path(out_path)
-    if out.suffix.lower() != ".png":
-        raise InvalidInputError("plot", str(out), "a file name ending in .png")
+    out = check_output_path(out_path, "plot", suffixes=(".png",))
     if result.t_s.size < 2:
         raise InvalidInputError("result", result.t_s.size, "a simulation with a trace")
     fig, axes = plt.subplots(2, 3, figsize=(14, 7), constrained_layout=True)
@@ -88,7 +87,6 @@ def plot_tracking(traj: JumpTrajectory, result: SimResult, out_path: str | Path)
         f"d_f {p.d_f_m:.2f} m, psi_f {p.psi_f_rad:+.2f}: {verdict} "
         "(dashed: plan; dotted: lift-off, touchdown)"
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return out.resolve()

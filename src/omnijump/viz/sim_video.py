@@ -6,6 +6,9 @@ H.264 at ``fps`` frames per second; GIF needs nothing beyond Pillow.
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,6 +17,7 @@ import numpy as np
 from PIL import Image
 
 from omnijump.errors import InvalidInputError
+from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import Box, FloatArray
 from omnijump.robot.model import Robot
 from omnijump.viz.render import check_image_size, open_renderer, viewing_model
@@ -22,10 +26,61 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 
 
 def check_video_path(path: str | Path) -> Path:
-    out = Path(path)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise InvalidInputError("video", str(out), "a file name ending in .gif or .mp4")
-    return out
+    """``path`` if a video can be written there (`check_output_path`), before the work."""
+    return check_output_path(path, "video", suffixes=VIDEO_SUFFIXES)
+
+
+def write_video(frames: Sequence[np.ndarray], out: Path, fps: int) -> None:
+    """Encode ``frames`` to ``out`` (GIF or MP4 by its suffix), atomically."""
+    if out.suffix.lower() == ".gif":
+        images = [Image.fromarray(f) for f in frames]
+        atomic_write(
+            out,
+            lambda tmp: images[0].save(
+                tmp, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
+            ),
+        )
+    else:
+        atomic_write(out, lambda tmp: _write_mp4(frames, tmp, fps))
+
+
+def _write_mp4(frames: Sequence[np.ndarray], tmp: Path, fps: int) -> None:
+    """H.264 through the ``imageio-ffmpeg`` wheel's encoder with the settings imageio's
+    writer used (libx264's default quality, yuv420p; the same bytes), and its exit status
+    checked: imageio's writer ignores it, so an encoder killed by a full disk or
+    ``ulimit -f`` left a cut video."""
+    import imageio_ffmpeg  # type: ignore[import-untyped]  # the wheel's encoder
+
+    height, width = frames[0].shape[:2]
+    cmd = [
+        imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-f", "rawvideo", "-vcodec", "rawvideo",
+        "-s", f"{width}x{height}", "-pix_fmt", "rgb24", "-r", str(fps), "-i", "-", "-an",
+        "-vcodec", "libx264", "-pix_fmt", "yuv420p",
+    ]  # fmt: skip
+    if width % 8 or height % 8:  # imageio's macro_block_size=8: padded up by scaling
+        cmd += ["-vf", f"scale={-(-width // 8) * 8}:{-(-height // 8) * 8}"]
+    cmd += ["-v", "error", str(tmp)]
+    with tempfile.TemporaryFile() as log:
+        encoder = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=log, stderr=log, bufsize=0)
+        assert encoder.stdin is not None
+        fed = False
+        try:
+            try:
+                for frame in frames:
+                    encoder.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
+            except BrokenPipeError:
+                pass  # the encoder stopped: its exit status says why
+            encoder.stdin.close()
+            fed = True
+        finally:
+            if not fed:  # interrupted: do not wait for the encoder
+                encoder.kill()
+            status = encoder.wait()
+        if status != 0:
+            log.seek(0)
+            said = log.read().decode(errors="replace").strip().splitlines()
+            why = f"signal {signal.Signals(-status).name}" if status < 0 else f"status {status}"
+            raise OSError(f"the video encoder stopped ({why}{': ' + said[-1] if said else ''})")
 
 
 def render_video(
@@ -72,16 +127,5 @@ def render_video(
             frames.append(renderer.render().copy())
     finally:
         renderer.close()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix.lower() == ".gif":
-        images = [Image.fromarray(f) for f in frames]
-        images[0].save(
-            out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
-        )
-    else:
-        import imageio.v2 as imageio  # ffmpeg via the imageio-ffmpeg wheel
-
-        with imageio.get_writer(out, fps=fps, codec="libx264", macro_block_size=8) as writer:
-            for frame in frames:
-                writer.append_data(frame)  # type: ignore[attr-defined]
+    write_video(frames, out, fps)
     return out.resolve()
