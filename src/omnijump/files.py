@@ -66,6 +66,8 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
         raise
     except OSError as exc:
         reason = exc.strerror or str(exc) or type(exc).__name__
+        if exc.errno is None and "written" in reason:  # numpy's short write: the disk is full
+            reason = f"the disk is full or the file too large: {reason}"
         raise OutputFileError(
             str(path), f"could not write ({reason}); an old file there is left as it was", exc.errno
         ) from exc
@@ -125,7 +127,7 @@ def check_output_path(
                 field, given, f"a file other than {other}, which this also uses"
             )
     try:
-        mode: int | None = os.stat(real).st_mode
+        mode: int | None = os.stat(out).st_mode
     except FileNotFoundError:
         mode = None
     except OSError as exc:  # ENOTDIR: a file on the way; ELOOP, EACCES
@@ -142,14 +144,16 @@ def check_output_path(
         if not folder and not stat.S_ISREG(mode):
             raise InvalidInputError(field, given, "a regular file (this is a device or pipe)")
         if folder:
-            if not _writable_folder(real):
+            if not _writable_folder(out):
                 raise InvalidInputError(field, given, "a writable folder")
             return out
-        if not folder and not os.access(real, os.W_OK):
+        if not folder and not os.access(out, os.W_OK):
             raise InvalidInputError(field, given, "a file that may be replaced (it is read-only)")
-    for above in real.parents:
+    for above in out.absolute().parents:
         if not os.path.lexists(above):
             continue
+        if above.is_symlink() and not above.exists():
+            raise InvalidInputError(field, given, f"a path in a folder ({above} is a broken link)")
         if not above.is_dir():
             raise InvalidInputError(field, given, f"a path in a folder ({above} is a file)")
         if not _writable_folder(above):
