@@ -278,3 +278,32 @@ def test_the_mp4_writer_writes_every_frame(tmp_path: Path) -> None:
     reader = imageio.get_reader(out)
     assert reader.count_frames() == 12
     assert reader.get_data(0).shape == (104, 136, 3)  # padded to blocks of 8, as imageio did
+
+
+def test_a_name_near_the_longest_allowed_is_written(tmp_path: Path) -> None:
+    """The temporary's name is shortened, not longer than the name allowed."""
+    out = tmp_path / ("a" * 246 + ".npz")
+    atomic_write_text(out, "new")
+    assert out.read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == [out.name]
+
+
+def test_two_outputs_of_one_command_on_one_file_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    png = str(tmp_path / "a.png")
+    code, err = _run_here(capsys, [*JUMP, "--simulate", "--plot", png, "--sim-plot", png])
+    assert code == 2 and err.startswith("omnijump: error: --sim-plot: expected a file other than")
+
+
+def test_an_output_that_is_its_input_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from omnijump.learn.modelfile import shipped_path
+
+    model = tmp_path / "jfc.npz"
+    model.write_bytes(shipped_path("jfc").read_bytes())
+    code, err = _run_here(
+        capsys, ["classifier", "field", "--model", str(model), "--out", str(model)]
+    )
+    assert code == 2 and "--out: expected a file other than" in err
+    assert model.read_bytes() == shipped_path("jfc").read_bytes()

@@ -41,6 +41,20 @@ def _target(path: str | Path) -> Path:
     return Path(os.path.realpath(out)) if out.is_symlink() else out
 
 
+NAME_MAX = 255  # bytes in one file name (Linux, macOS)
+
+
+def _tmp_name(name: str) -> str:
+    """``.tmp-<random>-<name>``, the name shortened (its suffix kept) to stay a valid name
+    when ``name`` itself is near the longest allowed."""
+    head = f"{TMP_PREFIX}{uuid.uuid4().hex}-"
+    suffix = Path(name).suffix
+    stem = name[: len(name) - len(suffix)]
+    while stem and len((head + stem + suffix).encode()) > NAME_MAX:
+        stem = stem[:-1]
+    return head + stem + suffix
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     """``write(tmp)`` then rename ``tmp`` to ``path``: readers see all of it or nothing.
 
@@ -51,7 +65,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     ``path``; the temporary is removed and the old file is left as it was.
     """
     out = _target(path)
-    tmp = out.parent / f"{TMP_PREFIX}{uuid.uuid4().hex}-{out.name}"
+    tmp = out.parent / _tmp_name(out.name)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         try:
