@@ -92,3 +92,16 @@ def check_seed(value: Any, field: str = "seed") -> int:
     if not 0 <= seed < SEED_LIMIT:
         raise InvalidInputError(field, value, "a non-negative integer below 2**32")
     return seed
+
+
+class OutputFileError(OmnijumpError, OSError):
+    """An output could not be written (disk full, file too large, no permission).
+
+    ``path`` is the file; the old file at ``path``, if there was one, is left as it was.
+    An `OSError` too, so that code that handles failed writes keeps doing so.
+    """
+
+    def __init__(self, path: str, problem: str, errno: int | None = None) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path = path
+        self.errno = errno

@@ -36,7 +36,7 @@ from typing import Any
 from omnijump.bench.common import machine_info
 from omnijump.errors import InvalidInputError, check_seed
 from omnijump.execute import PlanExecutor
-from omnijump.files import atomic_write_text
+from omnijump.files import atomic_write, atomic_write_text, check_output_path
 from omnijump.jobs import completed, lock_folder, worker_pool
 from omnijump.plan import (
     JumpSegment,
@@ -310,8 +310,7 @@ def bench_robustness(
         raise InvalidInputError("workers", workers, "an integer >= 1")
     if workers is not None and workers < 1:
         raise InvalidInputError("workers", workers, "an integer >= 1")
-    if out.exists() and not out.is_dir():
-        raise InvalidInputError("out", str(out), "a folder (it exists as a file)")
+    check_output_path(out, "out", folder=True)
     planner = Planner(cfg)
     for s in range(len(cfg.scenes)):
         planner.scene_name(s)  # loads the scene: a bad one is refused here
@@ -494,7 +493,6 @@ def plot_robustness(r: dict[str, Any], out_path: Path) -> Path:
     )
     ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, -0.1))
     fig.tight_layout()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=120)
+    atomic_write(out_path, lambda tmp: fig.savefig(tmp, dpi=120))
     plt.close(fig)
     return out_path.resolve()

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InputFileError, InvalidInputError
-from omnijump.files import NpzError, read_npz
+from omnijump.files import NpzError, atomic_write, check_output_path, read_npz
 from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
 from omnijump.jump.params import JumpParams
@@ -327,8 +327,7 @@ class JumpTrajectory:
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
         out = Path(path)
-        if out.suffix != ".npz":
-            raise InvalidInputError("path", str(out), "a file name ending in .npz")
+        check_output_path(out, "path", suffixes=(".npz",), any_case=False)
         meta = {
             "format": "omnijump_jump_trajectory",
             "version": FORMAT_VERSION,
@@ -362,8 +361,7 @@ class JumpTrajectory:
             value = getattr(self, name)
             if value is not None:
                 arrays[name] = value
-        out.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(out, **arrays)
+        atomic_write(out, lambda tmp: _savez(tmp, arrays))
         return out
 
     @classmethod
@@ -503,3 +501,8 @@ def _knot_arrays(src: str, arrays: dict[str, np.ndarray]) -> dict[str, FloatArra
             src, "phase", phase.tolist(), "0 on the ground then 1 in flight, from 0"
         )
     return out
+
+
+def _savez(path: Path, arrays: dict[str, Any]) -> None:
+    with open(path, "wb") as f:  # a file, not a name: numpy appends .npz to a .NPZ name
+        np.savez_compressed(f, **arrays)
