@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +152,26 @@ def test_bench_to_rejects_a_bad_configuration() -> None:
 
 def test_bench_rejects_too_few_repeats() -> None:
     assert_user_error(run_cli("bench", "kinematics", "--repeats", "2"), "--repeats")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("bench", "jfc", "--batch", "10000000000000"),
+        ("bench", "to", "--samples", "10000000000000"),
+        ("bench", "sim", "--samples", "10000000000000"),
+        ("bench", "planner", "--scenes", "10000000000000"),
+        ("bench", "pia", "--trials", "10000000000000"),
+        ("bench", "kinematics", "--repeats", "10000000000000"),
+        ("bench", "terrain", "--repeats", "10000000000000"),
+    ],
+)
+def test_one_number_cannot_ask_for_unbounded_work(args: tuple[str, ...]) -> None:
+    """A count with a few zeros too many is refused at once (it grew memory, or ran on)."""
+    t0 = time.perf_counter()
+    result = run_cli(*args)
+    assert_user_error(result, args[2], "an integer from")
+    assert time.perf_counter() - t0 < 30
 
 
 def test_jump_command_solves_saves_and_plots(tmp_path: Path) -> None:

@@ -105,3 +105,17 @@ class OutputFileError(OmnijumpError, OSError):
         super().__init__(f"{path}: {problem}")
         self.path = path
         self.errno = errno
+
+
+def check_count(field: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an integer in [low, high], or an `InvalidInputError` naming ``field``.
+
+    ``high`` bounds the work one number may ask for: a count typed with a few zeros too
+    many must be refused at once, not run for a year or grow memory until the machine
+    stops.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InvalidInputError(field, value, f"an integer from {low:,} to {high:,}")
+    if not low <= int(value) <= high:
+        raise InvalidInputError(field, value, f"an integer from {low:,} to {high:,}")
+    return int(value)

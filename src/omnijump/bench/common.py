@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import check_count, check_seed
 from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, sample_uniform
 
 
@@ -53,7 +53,7 @@ def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
 
     The same list for ``bench to`` and ``bench sim``: sample i depends on (seed, i) only.
     """
-    if not isinstance(samples, int) or samples < 0:
-        raise InvalidInputError("samples", samples, "a non-negative integer")
+    # 100,000 jumps are a day of solving on this machine, far beyond any benchmark.
+    check_count("samples", samples, 0, 100_000)
     core = sample_uniform(np.random.default_rng(check_seed(seed)), samples, CORE_REGION)
     return [*REFERENCE_JUMPS.items(), *((f"core_{i}", p) for i, p in enumerate(core))]

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
+from omnijump.errors import check_count
 from omnijump.learn.jfc import JFC, evaluate, load_labelled, metrics
 from omnijump.learn.modelfile import shipped_path
 from omnijump.learn.report import mirror_gap, query_time_us
@@ -18,6 +19,8 @@ from omnijump.learn.report import mirror_gap, query_time_us
 def bench_jfc(
     model_path: str | Path | None = None, test_data: str | Path | None = None, batch: int = 10_000
 ) -> dict[str, Any]:
+    # Ten million points a query are 1.5 GB of features: past that a batch measures swap.
+    check_count("batch", batch, 1, 10_000_000)
     model = JFC.load(model_path)
     x, y, info = load_labelled(test_data or shipped_path("test_rows"))
     m = evaluate(model, x, y)

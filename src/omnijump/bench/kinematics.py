@@ -13,15 +13,14 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import machine_info, median_time_s
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import check_count, check_seed
 from omnijump.robot import SymbolicKinematics, load_robot
 from omnijump.robot.checks import random_state
 
 
 def bench_kinematics(repeats: int = 2000, seed: int = 0) -> dict[str, Any]:
     """Median times (microseconds) of each CasADi function, numeric inputs, one state."""
-    if repeats < 10:
-        raise InvalidInputError("repeats", repeats, "an integer of at least 10")
+    check_count("repeats", repeats, 10, 1_000_000)
     robot = load_robot()
     results: dict[str, Any] = {"machine": machine_info(), "repeats": repeats, "layouts": {}}
     for layout in ("quaternion", "euler"):

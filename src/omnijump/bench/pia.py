@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import check_seed
+from omnijump.errors import check_count, check_seed
 from omnijump.geometry import Box, Pose2
 from omnijump.robust import JumpSelector, crossing_on_edge, dense_grid_max, pia_search
 from omnijump.terrain.heightmap import rasterize_scene
@@ -76,6 +76,8 @@ def _pick_edge(terrain: Terrain, normal_yaw: float) -> int | None:
 def bench_pia(
     trials: int = 20, seed: int = 0, repeats: int = 5, dense: bool = True
 ) -> dict[str, Any]:
+    check_count("trials", trials, 1, 100_000)
+    check_count("repeats", repeats, 1, 1_000)
     rng = np.random.default_rng(check_seed(seed))
     selector = JumpSelector()
     rows: list[dict[str, Any]] = []

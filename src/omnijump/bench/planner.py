@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import InvalidInputError, check_count, check_seed
 from omnijump.geometry import Box, Pose2
 from omnijump.plan import PlanOptions, PlanSettings, plan_scene, terrain_of
 from omnijump.robust import JumpSelector
@@ -60,8 +60,7 @@ def random_scene(rng: np.random.Generator, index: int) -> Scene:
 
 
 def bench_planner(scenes: int = 50, seed: int = 0, time_limit_s: float = 2.0) -> dict[str, Any]:
-    if scenes < 1:
-        raise InvalidInputError("scenes", scenes, "an integer >= 1")
+    check_count("scenes", scenes, 1, 100_000)
     rng = np.random.default_rng(check_seed(seed))
     selector = JumpSelector()
     rows: list[dict[str, Any]] = []

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError
+from omnijump.errors import check_count
 from omnijump.geometry import Box, Pose2
 from omnijump.terrain.evaluate import match_edges, match_surfaces
 from omnijump.terrain.heightmap import check_resolution, rasterize_scene
@@ -93,8 +93,7 @@ def bench_terrain(
     scene_path: Path | None = None,
     scan: bool = False,
 ) -> dict[str, Any]:
-    if repeats < 3:
-        raise InvalidInputError("repeats", repeats, "an integer of at least 3")
+    check_count("repeats", repeats, 3, 10_000)
     res = check_resolution(resolution_m)
     scene = load_scene(scene_path) if scene_path is not None else bench_scene()
     t0 = time.perf_counter()

@@ -17,6 +17,7 @@ FIELD_FLAGS: dict[str, str] = {
     "seed": "--seed",
     "workers": "--workers",
     "repeats": "--repeats",
+    "batch": "--batch",
     "scenes": "--scenes",
     "trials": "--trials",
     "mode": "--mode",

@@ -268,10 +268,7 @@ def run_dataset(args: argparse.Namespace) -> int:
 
 def run_jfc(args: argparse.Namespace) -> int:
     from omnijump.bench.jfc import bench_jfc, format_jfc
-    from omnijump.errors import InvalidInputError
 
-    if args.batch < 1:
-        raise InvalidInputError("--batch", args.batch, "an integer >= 1")
     results = bench_jfc(model_path=args.model, test_data=args.test_data, batch=args.batch)
     print(format_jfc(results))
     if args.json:
@@ -281,11 +278,7 @@ def run_jfc(args: argparse.Namespace) -> int:
 
 def run_pia(args: argparse.Namespace) -> int:
     from omnijump.bench.pia import bench_pia, format_pia
-    from omnijump.errors import InvalidInputError
 
-    for flag, value, low in (("--trials", args.trials, 1), ("--repeats", args.repeats, 1)):
-        if value < low:
-            raise InvalidInputError(flag, value, f"an integer >= {low}")
     results = bench_pia(args.trials, args.seed, args.repeats, dense=not args.no_dense)
     print(format_pia(results))
     if args.json:
