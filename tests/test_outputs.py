@@ -307,3 +307,12 @@ def test_an_output_that_is_its_input_is_refused(
     )
     assert code == 2 and "--out: expected a file other than" in err
     assert model.read_bytes() == shipped_path("jfc").read_bytes()
+
+
+def test_a_dotdot_out_of_a_folder_that_does_not_exist_is_refused(tmp_path: Path) -> None:
+    """Found by the fuzz test above: ``d/f.txt/../f.txt`` passed the check, then the write
+    made the folder ``d/f.txt`` to climb out of it and could not rename onto it."""
+    (tmp_path / "d").mkdir()
+    with pytest.raises(InvalidInputError, match="climbs out of a folder"):
+        check_output_path(tmp_path / "d" / "f.txt" / ".." / "f.txt", "out")
+    assert check_output_path(tmp_path / "d" / ".." / "x.json", "out")

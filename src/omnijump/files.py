@@ -209,6 +209,13 @@ def check_output_path(
     given = str(out)
     if str(path) == "":
         raise InvalidInputError(field, given, "a file or folder name")
+    on_the_way = Path(out.anchor or ".")
+    for part in out.parts[1:] if out.anchor else out.parts:
+        # ``new/../x`` would make the folder ``new`` to climb out of it, and the write could
+        # land on what it made: a ``..`` must climb out of a folder that exists.
+        if part == ".." and not on_the_way.is_dir():
+            raise InvalidInputError(field, given, "a path whose '..' climbs out of a folder")
+        on_the_way /= part
     suffix = out.suffix.lower() if any_case else out.suffix
     if not folder and suffixes and suffix not in {s.lower() if any_case else s for s in suffixes}:
         raise InvalidInputError(field, given, suffix_text(suffixes))

@@ -251,5 +251,7 @@ def rasterize_scene(scene: Scene, resolution_m: float = DEFAULT_RESOLUTION_M) ->
     origin, (ny, nx) = grid_for_bounds(scene.bounds, res)
     xc = origin[0] + (np.arange(nx) + 0.5) * res
     yc = origin[1] + (np.arange(ny) + 0.5) * res
-    heights = scene.surface_heights_m(xc[None, :], yc[:, None])
+    heights = scene.grid_heights_m(
+        np.asarray(xc, dtype=np.float64), np.asarray(yc, dtype=np.float64)
+    )
     return HeightMap(heights, res, origin)

@@ -71,6 +71,19 @@ class Bounds:
         return (self.x_m[1] - self.x_m[0], self.y_m[1] - self.y_m[0])
 
 
+def box_covers(b: Box, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether points (x, y) lie on the box's top, seen from above."""
+    c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
+    dx, dy = x - b.center_m[0], y - b.center_m[1]
+    u, v = c * dx + s * dy, -s * dx + c * dy  # the point in the box's own frame
+    # 1 nm of slack: a point on a face shared by two boxes is inside both, whatever the
+    # rounding of either's centre (the higher one wins, as it does in MuJoCo).
+    inside: NDArray[np.bool_] = (np.abs(u) <= 0.5 * b.size_m[0] + 1e-9) & (
+        np.abs(v) <= 0.5 * b.size_m[1] + 1e-9
+    )
+    return inside
+
+
 def box_footprint_world_m(b: Box) -> Polygon:
     """The box's footprint in the plane (its top seen from above), world frame."""
     hx, hy = 0.5 * b.size_m[0], 0.5 * b.size_m[1]
@@ -162,15 +175,25 @@ class Scene:
         y = np.asarray(y_m, dtype=float)
         z = np.zeros(np.broadcast(x, y).shape)
         for b in self.boxes:
-            c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
-            dx, dy = x - b.center_m[0], y - b.center_m[1]
-            u, v = c * dx + s * dy, -s * dx + c * dy  # the point in the box's own frame
-            # 1 nm of slack: a point on a face shared by two boxes is inside both, whatever
-            # the rounding of either's centre (the higher one wins, as it does in MuJoCo).
-            inside = (np.abs(u) <= 0.5 * b.size_m[0] + 1e-9) & (
-                np.abs(v) <= 0.5 * b.size_m[1] + 1e-9
-            )
-            z = np.where(inside, np.maximum(z, b.top_m), z)
+            z = np.where(box_covers(b, x, y), np.maximum(z, b.top_m), z)
+        return z + self.ground_height_m
+
+    def grid_heights_m(
+        self, xc: NDArray[np.float64], yc: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """`surface_heights_m` on the grid of cell centres ``xc`` (columns) by ``yc`` (rows),
+        each box evaluated only over the cells under its footprint's bounding rectangle: the
+        same heights, in time that grows with the boxes' area, not boxes times the map."""
+        z = np.zeros((len(yc), len(xc)))
+        for b in self.boxes:
+            x0, y0, x1, y1 = box_footprint_world_m(b).bounds
+            i0, i1 = np.searchsorted(xc, [x0 - 1e-6, x1 + 1e-6])
+            j0, j1 = np.searchsorted(yc, [y0 - 1e-6, y1 + 1e-6])
+            if i0 >= i1 or j0 >= j1:
+                continue
+            window = z[j0:j1, i0:i1]
+            inside = box_covers(b, xc[None, i0:i1], yc[j0:j1, None])
+            z[j0:j1, i0:i1] = np.where(inside, np.maximum(window, b.top_m), window)
         return z + self.ground_height_m
 
     def surface_height_m(self, x_m: float, y_m: float) -> float:
