@@ -10,6 +10,8 @@ import ast
 import re
 from pathlib import Path
 
+import pytest
+
 from omnijump.cli.args import COMMAND_FIELD_FLAGS, FIELD_FLAGS, user_message
 from omnijump.errors import InputFileError, InvalidInputError
 
@@ -62,3 +64,14 @@ def test_the_cli_shows_library_fields_as_their_flags() -> None:
     # An entry of a file keeps its own name, and unknown fields pass through unchanged.
     assert user_message(InputFileError("a.yaml", "out", 1, "x")).startswith("a.yaml: out:")
     assert user_message(InvalidInputError("edge", 3, "an edge index")).startswith("edge:")
+
+
+def test_a_number_too_large_is_told_its_bound_not_its_count() -> None:
+    """`--to 1e9,0,0` was told "expected three numbers": it had three."""
+    from omnijump.cli.args import parse_numbers
+
+    with pytest.raises(InvalidInputError, match=r"three numbers, each within \+-1000, got"):
+        parse_numbers("--to", "1e9,0,0", 3, "three numbers", limit=1000)
+    with pytest.raises(InvalidInputError, match=r"--to: expected three numbers, got '1,0'"):
+        parse_numbers("--to", "1,0", 3, "three numbers", limit=1000)
+    assert parse_numbers("--to", "1,2,3", 3, "three numbers", limit=1000) == (1.0, 2.0, 3.0)

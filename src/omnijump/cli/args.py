@@ -92,13 +92,16 @@ def parse_numbers(
     flag: str, text: str, count: int, expected: str, limit: float = math.inf
 ) -> tuple[float, ...]:
     """``count`` comma-separated finite numbers smaller than ``limit`` in magnitude, or a
-    user error naming ``flag`` and saying what was ``expected``."""
+    user error naming ``flag`` and saying what was ``expected`` (or, for numbers that are
+    there but too large, the bound they broke)."""
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         values = ()
-    if len(values) != count or not all(math.isfinite(v) and abs(v) < limit for v in values):
+    if len(values) != count or not all(math.isfinite(v) for v in values):
         raise InvalidInputError(flag, text, expected)
+    if not all(abs(v) < limit for v in values):
+        raise InvalidInputError(flag, text, f"{expected}, each within +-{limit:g}")
     return values
 
 
