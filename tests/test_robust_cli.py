@@ -56,9 +56,9 @@ def test_jump_select_sagittal_finds_nothing_in_the_corridor(edge: str) -> None:
         (["--edge", "3", "--crossing", "1.1"], "--crossing"),
         (["--edge", "3", "--crossing", "1.1,0.9"], "crossing"),
         (["--edge", "3", "--out", "x.jpg"], "--out"),
-        (["--edge", "3", "--margin-m", "-1"], "margin_m"),
-        (["--edge", "3", "--landing-slide-m", "0.5"], "landing_slide_m"),
-        (["--edge", "3", "--tolerance-sigma", "0"], "tolerance_sigma"),
+        (["--edge", "3", "--margin-m", "-1"], "--margin-m: expected"),
+        (["--edge", "3", "--landing-slide-m", "0.5"], "--landing-slide-m: expected"),
+        (["--edge", "3", "--tolerance-sigma", "0"], "--tolerance-sigma: expected"),
     ],
 )
 def test_jump_select_user_errors(extra: list[str], word: str) -> None:
@@ -77,7 +77,7 @@ def test_classifier_field_user_errors(tmp_path: Path) -> None:
     assert_user_error(run_cli("classifier", "field", "--out", str(tmp_path / "f.txt")), "--out")
     assert_user_error(
         run_cli("classifier", "field", "--out", str(tmp_path / "f.npz"), "--sigma-d-m", "0"),
-        "sigma_d_m",
+        "--sigma-d-m: expected",
     )
 
 
