@@ -39,7 +39,7 @@ from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
-from omnijump.robust.terrain_set import ClearanceMap
+from omnijump.robust.terrain_set import ClearanceMap, bilinear
 from omnijump.terrain.surfaces import Terrain
 
 _ompl_quiet = False
@@ -132,18 +132,9 @@ class SurfaceClearance:
     def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
         """As `ClearanceMap.__call__` on the whole map (the window's offset is an integer
         subtracted exactly, so the interpolation weights are the same floats)."""
-        ny, nx = self.values_m.shape
-        tx = np.clip((x_m - self.x0_m) / self.res_m - self.cols.start, 0.0, nx - 1.0)
-        ty = np.clip((y_m - self.y0_m) / self.res_m - self.rows.start, 0.0, ny - 1.0)
-        j = np.minimum(tx.astype(np.intp), nx - 2)
-        i = np.minimum(ty.astype(np.intp), ny - 2)
-        fx = tx - j
-        fy = ty - i
-        v = self.values_m
-        out: FloatArray = (1 - fy) * ((1 - fx) * v[i, j] + fx * v[i, j + 1]) + fy * (
-            (1 - fx) * v[i + 1, j] + fx * v[i + 1, j + 1]
-        )
-        return out
+        tx = (x_m - self.x0_m) / self.res_m - self.cols.start
+        ty = (y_m - self.y0_m) / self.res_m - self.rows.start
+        return bilinear(self.values_m, tx, ty)
 
 
 class TerrainIndex:

@@ -138,6 +138,23 @@ def has_islands(allowed: NDArray[np.bool_]) -> bool:
     return bool(n > np.count_nonzero(border > 0))
 
 
+def bilinear(values: FloatArray, tx: FloatArray, ty: FloatArray) -> FloatArray:
+    """``values`` (rows y, columns x) bilinearly interpolated at fractional cell indices
+    (``tx`` columns, ``ty`` rows); beyond the grid, the value at its border."""
+    ny, nx = values.shape
+    tx = np.clip(tx, 0.0, nx - 1.0)
+    ty = np.clip(ty, 0.0, ny - 1.0)
+    j = np.minimum(tx.astype(np.intp), nx - 2)
+    i = np.minimum(ty.astype(np.intp), ny - 2)
+    fx = tx - j
+    fy = ty - i
+    v = values
+    out: FloatArray = (1 - fy) * ((1 - fx) * v[i, j] + fx * v[i, j + 1]) + fy * (
+        (1 - fx) * v[i + 1, j] + fx * v[i + 1, j + 1]
+    )
+    return out
+
+
 @dataclass(frozen=True)
 class ClearanceMap:
     """Signed distance (m) to the nearest disallowed cell, on a window of the height map."""
@@ -164,18 +181,9 @@ class ClearanceMap:
 
     def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
         """Bilinear interpolation; beyond the window, the value at its border."""
-        ny, nx = self.values_m.shape
-        tx = np.clip((x_m - self.x0_m) / self.res_m, 0.0, nx - 1.0)
-        ty = np.clip((y_m - self.y0_m) / self.res_m, 0.0, ny - 1.0)
-        j = np.minimum(tx.astype(np.intp), nx - 2)
-        i = np.minimum(ty.astype(np.intp), ny - 2)
-        fx = tx - j
-        fy = ty - i
-        v = self.values_m
-        out: FloatArray = (1 - fy) * ((1 - fx) * v[i, j] + fx * v[i, j + 1]) + fy * (
-            (1 - fx) * v[i + 1, j] + fx * v[i + 1, j + 1]
+        return bilinear(
+            self.values_m, (x_m - self.x0_m) / self.res_m, (y_m - self.y0_m) / self.res_m
         )
-        return out
 
     def footprint_clearance(
         self, poses: FloatArray, samples: FloatArray, cover_m: float
