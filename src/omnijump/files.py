@@ -24,10 +24,11 @@ import zipfile
 import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError, OutputFileError
+from omnijump.errors import InputFileError, InvalidInputError, OutputFileError
 
 TMP_PREFIX = ".tmp-"
 
@@ -259,3 +260,52 @@ def check_output_path(
             raise InvalidInputError(field, given, f"a path in a writable folder ({above} is not)")
         break
     return out
+
+
+# ---------------------------------------------------------------------------- documents
+class FieldReader:
+    """Walks a parsed document (a scene's YAML, a plan's JSON), converting values and
+    naming the field of every mistake: the rules every loader of the project shares
+    (numbers are numbers and finite within a bound, no unknown keys, required keys there)."""
+
+    container = "a mapping"  # how a message calls the document's objects
+    root = ""  # the field name of the document itself
+    max_number = math.inf  # the bound on a number where a field gives none
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, field: str, value: Any, expected: str) -> InputFileError:
+        return InputFileError(self.source, field, value, expected)
+
+    def mapping(
+        self, value: Any, field: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+    ) -> dict[str, Any]:
+        allowed = required + optional
+        if not isinstance(value, dict):
+            raise self.fail(
+                field or self.root, value, f"{self.container} with keys {', '.join(allowed)}"
+            )
+        for key in value:
+            if key not in allowed:
+                raise self.fail(
+                    f"{field}.{key}" if field else str(key),
+                    key,
+                    f"no unknown key (allowed here: {', '.join(allowed)})",
+                )
+        for key in required:
+            if key not in value:
+                raise self.fail(f"{field}.{key}" if field else key, None, "a value (required)")
+        return value
+
+    def number(self, value: Any, field: str, limit: float | None = None) -> float:
+        bound = self.max_number if limit is None else limit
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(field, value, "a number")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number) or abs(number) > bound:
+            raise self.fail(field, value, f"a finite number within +-{bound:g}")
+        return number

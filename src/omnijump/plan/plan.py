@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from omnijump.errors import InputFileError, InvalidInputError
-from omnijump.files import atomic_write_text
+from omnijump.files import FieldReader, atomic_write_text
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.plan.coarse import CoarseConfig
@@ -459,44 +459,13 @@ def jump_edge_index(terrain: Terrain, seg: JumpSegment) -> int | None:
     return None
 
 
-class _PlanReader:
+class _PlanReader(FieldReader):
     """Walks the parsed JSON, converting values and naming the field of every mistake (the
     scene loader's rules: numbers are numbers, no unknown keys, bounded sizes)."""
 
-    def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, field_name: str, value: Any, expected: str) -> InputFileError:
-        return InputFileError(self.source, field_name, value, expected)
-
-    def mapping(
-        self, value: Any, f: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
-    ) -> dict[str, Any]:
-        allowed = required + optional
-        if not isinstance(value, dict):
-            raise self.fail(f or "plan", value, f"a JSON object with keys {', '.join(allowed)}")
-        for key in value:
-            if key not in allowed:
-                raise self.fail(
-                    f"{f}.{key}" if f else key,
-                    key,
-                    f"no unknown key (allowed here: {', '.join(allowed)})",
-                )
-        for key in required:
-            if key not in value:
-                raise self.fail(f"{f}.{key}" if f else key, None, "a value (required)")
-        return value
-
-    def number(self, value: Any, f: str, limit: float = MAX_COORD_M) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(f, value, "a number")
-        try:
-            number = float(value)
-        except OverflowError:
-            number = math.inf
-        if not (math.isfinite(number) and abs(number) <= limit):
-            raise self.fail(f, value, f"a finite number within +-{limit:g}")
-        return number
+    container = "a JSON object"
+    root = "plan"
+    max_number = MAX_COORD_M
 
     def index(self, value: Any, f: str) -> int:
         if type(value) is not int or not 0 <= value <= MAX_SURFACE_ID:

@@ -33,6 +33,7 @@ from shapely.geometry import box as shapely_box
 from shapely.prepared import prep
 
 from omnijump.errors import InvalidInputError, SceneFileError, short_repr
+from omnijump.files import FieldReader
 from omnijump.geometry import Box, Pose2
 
 SCENE_FORMAT_VERSION = 1
@@ -322,43 +323,13 @@ class _Short:
         return self.text
 
 
-class _Reader:
+class _Reader(FieldReader):
     """Walks the parsed YAML, converting values and naming the field of every mistake."""
 
-    def __init__(self, source: str) -> None:
-        self.source = source
+    max_number = MAX_COORD_M
 
     def fail(self, field: str, value: Any, expected: str) -> SceneFileError:
         return SceneFileError(self.source, field, _Short(value), expected)
-
-    def mapping(
-        self, value: Any, field: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
-    ) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(field, value, f"a mapping with keys {', '.join(required + optional)}")
-        allowed = required + optional
-        for key in value:
-            if key not in allowed:
-                raise self.fail(
-                    f"{field}.{key}" if field else str(key),
-                    key,
-                    f"no unknown key (allowed here: {', '.join(allowed)})",
-                )
-        for key in required:
-            if key not in value:
-                raise self.fail(f"{field}.{key}" if field else key, None, "a value (required)")
-        return value
-
-    def number(self, value: Any, field: str, limit: float = MAX_COORD_M) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(field, value, "a number")
-        try:
-            number = float(value)
-        except OverflowError:
-            number = math.inf
-        if not math.isfinite(number) or abs(number) > limit:
-            raise self.fail(field, value, f"a finite number within +-{limit:g}")
-        return number
 
     def vector(self, value: Any, field: str, n: int) -> tuple[float, ...]:
         if not isinstance(value, list) or len(value) != n:
