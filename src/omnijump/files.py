@@ -24,7 +24,7 @@ import zipfile
 import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -148,15 +148,25 @@ def read_npz(
         raise NpzError(f"{type(exc).__name__}: {exc}") from None
 
 
+def read_npy_header(fp: IO[bytes]) -> tuple[tuple[int, ...], bool, np.dtype[Any]]:
+    """Shape, Fortran order and dtype of the ``.npy`` array at ``fp``, its header read and
+    none of its data: what a reader checks before it allocates. A version other than 1.0
+    or 2.0 is a ValueError."""
+    fmt = np.lib.format
+    version = fmt.read_magic(fp)
+    if version == (1, 0):
+        return fmt.read_array_header_1_0(fp)
+    if version == (2, 0):
+        return fmt.read_array_header_2_0(fp)
+    raise ValueError(f"format version {version} (1.0 or 2.0 expected)")
+
+
 def _read_npy(buf: io.BytesIO, size: int, name: str) -> np.ndarray:
     fmt = np.lib.format
-    version = fmt.read_magic(buf)
-    if version == (1, 0):
-        shape, _fortran, dtype = fmt.read_array_header_1_0(buf)
-    elif version == (2, 0):
-        shape, _fortran, dtype = fmt.read_array_header_2_0(buf)
-    else:
-        raise NpzError(f"member {name!r}: .npy version {version} (1.0 or 2.0 expected)")
+    try:
+        shape, _fortran, dtype = read_npy_header(buf)
+    except ValueError as exc:
+        raise NpzError(f"member {name!r}: .npy {exc}") from None
     if dtype.kind not in _NPZ_KINDS or dtype.hasobject or dtype.itemsize == 0:
         raise NpzError(f"member {name!r}: dtype {dtype.str} (numbers or strings expected)")
     need = math.prod(shape) * dtype.itemsize

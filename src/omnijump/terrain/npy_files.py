@@ -10,6 +10,7 @@ from typing import IO
 import numpy as np
 
 from omnijump.errors import InputFileError
+from omnijump.files import read_npy_header
 
 
 def read_npy(
@@ -21,13 +22,7 @@ def read_npy(
     `InputFileError` naming ``src`` and ``field``."""
     start = fp.tell()
     try:
-        version = np.lib.format.read_magic(fp)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fp)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fp)
-        else:
-            raise ValueError(f"format version {version}")
+        shape, fortran, dtype = read_npy_header(fp)
     except (ValueError, EOFError, OSError) as exc:
         raise InputFileError(src, field, str(exc)[:80], "a .npy array (version 1 or 2)") from None
     if dtype.kind not in kinds or dtype.fields is not None or dtype.shape != ():
