@@ -38,7 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from omnijump import __version__
-from omnijump.errors import InvalidInputError, OmnijumpError, check_seed
+from omnijump.errors import InvalidInputError, OmnijumpError, check_count, check_seed
 from omnijump.files import (
     TMP_PREFIX,
     atomic_write,
@@ -353,14 +353,6 @@ class GenerateResult:
         }
 
 
-def _check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InvalidInputError(name, value, f"an integer >= {minimum}")
-    if maximum is not None and value > maximum:
-        raise InvalidInputError(name, value, f"an integer from {minimum} to {maximum:,}")
-    return value
-
-
 def prepare(
     out: str | Path,
     samples: int,
@@ -376,7 +368,7 @@ def _manifest(
     out: str | Path, samples: int, seed: int, ranges: Ranges, mjcf_path: str | Path | None
 ) -> dict[str, Any]:
     """The manifest of a run asking for this, every input checked; creates nothing."""
-    _check_int("samples", samples, 1, MAX_SAMPLES)
+    check_count("samples", samples, 1, MAX_SAMPLES)
     check_seed(seed)
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -461,9 +453,9 @@ def generate(
     """Compute every sample of ``range(samples)`` that ``out`` lacks; resumable (module doc)."""
     started = time.perf_counter()
     if workers is not None:
-        _check_int("workers", workers, 1)
+        check_count("workers", workers, 1)
     if chunk is not None:
-        _check_int("chunk", chunk, 1)
+        check_count("chunk", chunk, 1)
     out = check_output_path(out, "out", folder=True)
     # Every input is checked before anything is created; the manifest is written only under
     # the lock, so a refused second run leaves the directory as the running one has it.

@@ -107,15 +107,16 @@ class OutputFileError(OmnijumpError, OSError):
         self.errno = errno
 
 
-def check_count(field: str, value: Any, low: int, high: int) -> int:
-    """``value`` as an integer in [low, high], or an `InvalidInputError` naming ``field``.
+def check_count(field: str, value: Any, low: int, high: int | None = None) -> int:
+    """``value`` as an integer in [low, high] (``high`` None: no upper bound), or an
+    `InvalidInputError` naming ``field``.
 
     ``high`` bounds the work one number may ask for: a count typed with a few zeros too
     many must be refused at once, not run for a year or grow memory until the machine
     stops.
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise InvalidInputError(field, value, f"an integer from {low:,} to {high:,}")
-    if not low <= int(value) <= high:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < low:
+        raise InvalidInputError(field, value, f"an integer >= {low:,}")
+    if high is not None and int(value) > high:
         raise InvalidInputError(field, value, f"an integer from {low:,} to {high:,}")
     return int(value)

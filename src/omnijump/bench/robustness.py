@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import InvalidInputError, check_count, check_seed
 from omnijump.execute import PlanExecutor
 from omnijump.files import atomic_write, atomic_write_text, check_output_path
 from omnijump.jobs import completed, lock_folder, worker_pool
@@ -80,10 +80,7 @@ class RobustnessConfig:
     methods: tuple[str, ...] = METHODS
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.trials, int) and self.trials >= 1):
-            raise InvalidInputError("trials", self.trials, "an integer >= 1")
-        if self.trials > MAX_TRIALS:
-            raise InvalidInputError("trials", self.trials, f"an integer from 1 to {MAX_TRIALS:,}")
+        check_count("trials", self.trials, 1, MAX_TRIALS)
         check_seed(self.seed)
         if self.mode not in MODES:
             raise InvalidInputError("mode", self.mode, " or ".join(MODES))
@@ -306,10 +303,8 @@ def bench_robustness(
     Every input is checked (every scene loaded) before ``out`` is created, and ``out`` is
     locked for the run: a second run on it is refused (`omnijump.jobs.FolderBusyError`).
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
-        raise InvalidInputError("workers", workers, "an integer >= 1")
-    if workers is not None and workers < 1:
-        raise InvalidInputError("workers", workers, "an integer >= 1")
+    if workers is not None:
+        check_count("workers", workers, 1)
     check_output_path(out, "out", folder=True)
     planner = Planner(cfg)
     for s in range(len(cfg.scenes)):
