@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from omnijump.execute.jump_control import Landing, run_jump
-from omnijump.geometry import FloatArray, quat_to_rpy
+from omnijump.geometry import FloatArray, PoseTuple, quat_to_rpy
 from omnijump.jump import JumpProblem
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
@@ -45,7 +45,6 @@ from omnijump.sim.scene import ContactConfig, build_scene
 from omnijump.terrain.scene_file import Scene
 from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
 
-Pose = tuple[float, float, float]
 STAND_BEFORE_JUMP_S = 0.3  # the displaced robot settles on its feet before the take-off
 
 
@@ -56,7 +55,7 @@ class JumpReport:
     index: int
     planned: JumpParams
     realised: JumpParams | None  # the take-off it re-optimised for, and where it landed
-    offset: Pose
+    offset: PoseTuple
     status: str  # of the re-optimisation
     solve_time_s: float
     iterations: int
@@ -97,7 +96,7 @@ class ExecutionResult:
     n_jumps: int
     wall_time_s: float
     sim_time_s: float
-    final_pose: Pose
+    final_pose: PoseTuple
     stage_times_s: dict[str, float] = field(default_factory=dict)
     trace: Trace = field(default_factory=Trace)
     jump_windows_s: list[tuple[float, float]] = field(default_factory=list)  # sim time
@@ -178,7 +177,7 @@ class PlanExecutor:
         data: mujoco.MjData,
         seg: JumpSegment,
         index: int,
-        offset: Pose,
+        offset: PoseTuple,
         motor_scale: FloatArray,
         trace: Trace | None,
         square: bool = True,
@@ -240,7 +239,7 @@ class PlanExecutor:
         )
 
     def execute_jump(
-        self, seg: JumpSegment, offset: Pose, *, friction_scale: float = 1.0,
+        self, seg: JumpSegment, offset: PoseTuple, *, friction_scale: float = 1.0,
         motor_scale: FloatArray | None = None, index: int = 0,
     ) -> JumpReport:  # fmt: skip
         """The fast mode: the robot stands at the planned take-off displaced by ``offset``
@@ -331,7 +330,7 @@ class PlanExecutor:
         )  # fmt: skip
 
 
-def _displace(model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, offset: Pose) -> None:
+def _displace(model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, offset: PoseTuple) -> None:
     """Move the whole robot rigidly: yaw ``offset[2]`` about its CoM, then shift (x, y)."""
     cx, cy = data.subtree_com[robot.trunk_id][:2]
     qpos, qvel = displace_states(data.qpos, data.qvel, (cx, cy), offset)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omnijump.errors import InvalidInputError, check_seed
+from omnijump.errors import InvalidInputError, check_count, check_seed
 from omnijump.geometry import FloatArray, PoseTuple
 
 # Upper bounds of the standard deviations: beyond them a run studies a different robot
@@ -116,8 +116,7 @@ def draw_perturbation(
     and its 12 motors. ``velocity=False`` leaves the velocities out of the stream: a plan's
     execution stands the robot before each take-off, so it has no sway to perturb.
     """
-    if not (isinstance(n_jumps, int) and n_jumps >= 0):
-        raise InvalidInputError("n_jumps", n_jumps, "a non-negative integer")
+    check_count("n_jumps", n_jumps, 0)
     if not velocity and perturbation.vel_mps > 0.0:
         raise InvalidInputError(
             "perturbation.vel_mps", perturbation.vel_mps, "0 for a run without velocity draws"
