@@ -10,6 +10,7 @@ same jumps, machine and load.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from omnijump.bench.common import benchmark_jumps, machine_info
 from omnijump.errors import InvalidInputError, check_seed
 from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
+from omnijump.jump.problem import SOLVERS
 from omnijump.learn.warmstart import WarmStartModel
 from omnijump.progress import Progress
 
@@ -30,59 +32,46 @@ def bench_to(
     config: JumpConfig | None = None,
     warm_start: str = "cold",
     warm_model_path: str | None = None,
+    solvers: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-
+    """Solve the jumps with each of ``solvers`` in turn (default: the config's), on one
+    problem, so that they are compared on the same jumps, machine and load. The top-level
+    figures are the first solver's; ``solvers`` holds each one's."""
     check_seed(seed)  # before the problem is built
     if warm_start not in WARM_STARTS:
         raise InvalidInputError("warm_start", warm_start, f"one of {WARM_STARTS}")
     config = config if config is not None else JumpConfig()
-    problem = JumpProblem(config=config)
+    solvers = solvers if solvers is not None else (config.solver,)
+    if not solvers or any(s not in SOLVERS for s in solvers) or len(set(solvers)) < len(solvers):
+        raise InvalidInputError("solvers", ",".join(solvers), f"distinct names of {SOLVERS}")
+    problem = JumpProblem(config=replace(config, fallback_to_ipopt=False))
     model = None
     if warm_start == "learned":
         model = WarmStartModel.load(warm_model_path)
         model.check_problem(problem)
     jumps = benchmark_jumps(samples, seed)
-    bar = Progress(len(jumps), "jumps", progress)
-    rows = []
-    for done, (name, params) in enumerate(jumps, start=1):
-        traj = problem.solve(params)
-        row = {
-            "name": name,
-            "status": traj.status,
-            "solve_time_s": traj.info.solve_time_s,
-            "iterations": traj.info.iterations,
-            "params": params.to_dict(),
-        }
+    bar = Progress(len(jumps) * len(solvers), "solves", progress)
+    rows: dict[str, list[dict[str, Any]]] = {s: [] for s in solvers}
+    done = 0
+    for name, params in jumps:
+        guess = None
+        predict_s = 0.0
         if model is not None:
             t0 = time.perf_counter()
             guess = model.guess(params)
             predict_s = time.perf_counter() - t0
-            warm = problem.solve(params, initial_guess_x=guess)
-            row |= {
-                "warm_status": warm.status,
-                "warm_solve_time_s": warm.info.solve_time_s,
-                "warm_iterations": warm.info.iterations,
-                "warm_predict_time_s": predict_s,
-            }
-        rows.append(row)
-        bar.step(done)
+        for solver in solvers:
+            rows[solver].append(_solve_row(problem, name, params, solver, guess, predict_s))
+            done += 1
+            bar.step(done)
     bar.close()
-    # A stance with a foot past the edge never reaches the solver: it has no solve time,
-    # and no optimiser could start there; count it apart instead of as a 0 s solve.
-    solved = [r for r in rows if r["status"] != "invalid_initial_state"]
-    times = np.array([r["solve_time_s"] for r in solved])
-    iters = np.array([r["iterations"] for r in solved])
-    optimal = np.array([r["status"] == "optimal" for r in rows])
-    ref = rows[: len(REFERENCE_JUMPS)]
-    core_rows = rows[len(REFERENCE_JUMPS) :]
-    core = optimal[len(REFERENCE_JUMPS) :]
-    core_valid = [
-        r["status"] == "optimal" for r in core_rows if r["status"] != "invalid_initial_state"
-    ]
-    return {
+    per_solver = {s: _figures(rows[s], model is not None) for s in solvers}
+    first = per_solver[solvers[0]]
+    out: dict[str, Any] = {
         "machine": machine_info(),
         "samples": samples,
         "seed": seed,
+        "solver": solvers[0],
         "config": {
             "n_takeoff": config.n_takeoff,
             "n_flight": config.n_flight,
@@ -90,23 +79,120 @@ def bench_to(
             "hessian_approximation": config.hessian_approximation,
             "torque_limit_fraction": config.torque_limit_fraction,
         },
+        "evaluation": problem.evaluation.mode,
+        "compile_time_s": problem.evaluation.build_time_s,
         "build_time_s": problem.build_time_s,
+        "n_variables": problem.n_variables,
+        "n_constraints": problem.n_constraints,
+        **{k: v for k, v in first.items() if k != "warm"},
+        "warm_start": warm_start,
+        "solvers": per_solver,
+    }
+    if model is not None:
+        out["warm"] = first["warm"]
+        out["warm_solve_time_median_s"] = first["warm"]["solve_time_median_s"]
+        out["warm_solve_time_p95_s"] = first["warm"]["solve_time_p95_s"]
+    if len(solvers) > 1:
+        out["cost_agreement"] = _cost_agreement(rows, solvers)
+    return out
+
+
+def _solve_row(
+    problem: JumpProblem,
+    name: str,
+    params: Any,
+    solver: str,
+    guess: Any,
+    predict_s: float,
+) -> dict[str, Any]:
+    traj = problem.solve(params, solver=solver)
+    timing = problem.last_timing() if traj.info.iterations > 0 else None
+    row: dict[str, Any] = {
+        "name": name,
+        "status": traj.status,
+        "solve_time_s": traj.info.solve_time_s,
+        "iterations": traj.info.iterations,
+        "cost": traj.info.cost,
+        "evaluation_s": timing.evaluation_s if timing else 0.0,
+        "search_direction_s": timing.search_direction_s if timing else float("nan"),
+        "params": params.to_dict(),
+    }
+    if guess is not None:
+        warm = problem.solve(params, initial_guess_x=guess, solver=solver)
+        row |= {
+            "warm_status": warm.status,
+            "warm_solve_time_s": warm.info.solve_time_s,
+            "warm_iterations": warm.info.iterations,
+            "warm_predict_time_s": predict_s,
+        }
+    return row
+
+
+def _figures(rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
+    """One solver's figures over the jumps."""
+    # A stance with a foot past the edge never reaches the solver: it has no solve time,
+    # and no optimiser could start there; count it apart instead of as a 0 s solve.
+    solved = [r for r in rows if r["status"] != "invalid_initial_state"]
+    times = np.array([r["solve_time_s"] for r in solved])
+    iters = np.array([r["iterations"] for r in solved])
+    evals = np.array([r["evaluation_s"] for r in solved])
+    directions = np.array([r["search_direction_s"] for r in solved])
+    optimal = np.array([r["status"] == "optimal" for r in rows])
+    n_ref = len(REFERENCE_JUMPS)
+    ref = rows[:n_ref]
+    core_rows = rows[n_ref:]
+    core = optimal[n_ref:]
+    core_valid = [
+        r["status"] == "optimal" for r in core_rows if r["status"] != "invalid_initial_state"
+    ]
+    total_iters = max(int(iters.sum()), 1)
+    out: dict[str, Any] = {
         "solved": len(solved),
         "solve_time_median_s": float(np.median(times)),
         "solve_time_p95_s": float(np.percentile(times, 95)),
         "iterations_median": float(np.median(iters)),
         "iterations_p95": float(np.percentile(iters, 95)),
+        # Per iteration, over all solves: evaluating the NLP's functions against the rest
+        # (linear algebra, line search, bookkeeping); FATROP's search direction apart.
+        "ms_per_iteration": 1e3 * float(times.sum()) / total_iters,
+        "evaluation_ms_per_iteration": 1e3 * float(evals.sum()) / total_iters,
+        "solver_ms_per_iteration": 1e3 * float((times - evals).sum()) / total_iters,
+        "search_direction_ms_per_iteration": 1e3 * float(np.nansum(directions)) / total_iters
+        if np.any(np.isfinite(directions))
+        else None,
         "optimal_fraction": float(optimal.mean()),
         "core_optimal_fraction": float(core.mean()) if core.size else float("nan"),
         "core_invalid_stance": len(core_rows) - len(core_valid),
         "core_valid_optimal_fraction": float(np.mean(core_valid)) if core_valid else float("nan"),
         "reference": {
-            r["name"]: {k: r[k] for k in ("status", "solve_time_s", "iterations")} for r in ref
+            r["name"]: {k: r[k] for k in ("status", "solve_time_s", "iterations", "cost")}
+            for r in ref
         },
         "failures": [r for r in rows if r["status"] != "optimal"],
-        "warm_start": warm_start,
-        **({"warm": _warm_figures(rows, solved)} if model is not None else {}),
     }
+    if warm:
+        out["warm"] = _warm_figures(rows, solved)
+    return out
+
+
+def _cost_agreement(
+    rows: dict[str, list[dict[str, Any]]], solvers: tuple[str, ...]
+) -> dict[str, Any]:
+    """How far the other solvers' optima are from the first's, where both are optimal."""
+    base = rows[solvers[0]]
+    out: dict[str, Any] = {}
+    for other in solvers[1:]:
+        rel = [
+            abs(a["cost"] - b["cost"]) / max(abs(a["cost"]), 1e-12)
+            for a, b in zip(base, rows[other], strict=True)
+            if a["status"] == b["status"] == "optimal"
+        ]
+        out[other] = {
+            "both_optimal": len(rel),
+            "max_relative_cost_difference": max(rel) if rel else None,
+            "over_1e-4": int(sum(v > 1e-4 for v in rel)),
+        }
+    return out
 
 
 def _warm_figures(rows: list[dict[str, Any]], solved: list[dict[str, Any]]) -> dict[str, Any]:
@@ -143,19 +229,48 @@ def _warm_figures(rows: list[dict[str, Any]], solved: list[dict[str, Any]]) -> d
 def format_to(r: dict[str, Any]) -> str:
     lines = [
         f"jump optimisation: {len(r['reference'])} reference jumps + {r['samples']} core-region "
-        f"samples (seed {r['seed']}), cold starts, problem built once in {r['build_time_s']:.1f} s",
+        f"samples (seed {r['seed']}), problem built once in {r['build_time_s']:.1f} s "
+        f"({r['n_variables']} variables, {r['n_constraints']} constraints; functions "
+        f"{r['evaluation']}"
+        + (f", compiled in {r['compile_time_s']:.0f} s" if r["compile_time_s"] else "")
+        + ")",
         "  config         " + ", ".join(f"{k} {v}" for k, v in r["config"].items()),
+    ]
+    for name, f in r["solvers"].items():
+        lines += _format_solver(name, f)
+    for other, a in r.get("cost_agreement", {}).items():
+        worst = a["max_relative_cost_difference"]
+        lines.append(
+            f"  {other} against {r['solver']}: {a['both_optimal']} jumps optimal for both, "
+            f"largest relative cost difference {worst if worst is None else f'{worst:.1e}'}, "
+            f"{a['over_1e-4']} over 1e-4"
+        )
+    m = r["machine"]
+    lines.append(
+        f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}"
+    )
+    return "\n".join(lines)
+
+
+def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
+    direction = r["search_direction_ms_per_iteration"]
+    lines = [
+        f"{name}, cold starts:",
         f"  solve time     (over {r['solved']} solves) median {r['solve_time_median_s']:.3f} s, "
         f"p95 {r['solve_time_p95_s']:.3f} s",
         f"  iterations     median {r['iterations_median']:.0f}, p95 {r['iterations_p95']:.0f}",
+        f"  per iteration  {r['ms_per_iteration']:.1f} ms: functions "
+        f"{r['evaluation_ms_per_iteration']:.1f} ms, solver {r['solver_ms_per_iteration']:.1f} ms"
+        + (f" (search direction {direction:.1f} ms)" if direction is not None else ""),
         f"  optimal        {100 * r['optimal_fraction']:.1f} % of all, "
         f"{100 * r['core_optimal_fraction']:.1f} % of the core region; "
         f"{100 * r['core_valid_optimal_fraction']:.1f} % of the core samples whose stance is clear "
         f"of the edge ({r['core_invalid_stance']} have a foot within the stance margin or past it)",
     ]
-    for name, ref in r["reference"].items():
+    for ref_name, ref in r["reference"].items():
         lines.append(
-            f"  {name:<11} {ref['status']}, {ref['solve_time_s']:.3f} s, {ref['iterations']} it"
+            f"  {ref_name:<11} {ref['status']}, {ref['solve_time_s']:.3f} s, "
+            f"{ref['iterations']} it, cost {ref['cost']:.6f}"
         )
     w = r.get("warm")
     if w is not None:
@@ -168,15 +283,11 @@ def format_to(r: dict[str, Any]) -> str:
             f"{w['optimal_cold_not_warm']}, warm only {w['optimal_warm_not_cold']}; "
             f"prediction {1e3 * w['predict_time_median_s']:.2f} ms",
         ]
-        for name, ref in w["reference"].items():
+        for ref_name, ref in w["reference"].items():
             lines.append(
-                f"  {name:<11} warm {ref['status']}, {ref['solve_time_s']:.3f} s, "
+                f"  {ref_name:<11} warm {ref['status']}, {ref['solve_time_s']:.3f} s, "
                 f"{ref['iterations']} it"
             )
     for f in r["failures"][:10]:
         lines.append(f"  failed: {f['name']} {f['status']} {f['params']}")
-    m = r["machine"]
-    lines.append(
-        f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}"
-    )
-    return "\n".join(lines)
+    return lines

@@ -59,11 +59,13 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
     "jump": {
         **_JUMP_PARAM_FLAGS,
         "config.mu": "--mu",
+        "config.solver": "--solver",
         "perturbation.friction_frac": "--noise-friction",
         "perturbation.motor_strength_frac": "--noise-motor",
     },
     "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
     "bench": {  # bench to
+        "solvers": "--solver",
         "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",
         "config.torque_limit_fraction": "--torque-fraction",
     },

@@ -65,6 +65,13 @@ def _add_to(sub: Any) -> None:
     to.add_argument(
         "--warm-model", default=None, metavar="FILE", help="warm-start model (default: shipped)"
     )
+    to.add_argument(
+        "--solver",
+        default=None,
+        metavar="NAMES",
+        help="comma-separated NLP solvers, each on the same jumps: ipopt, fatrop "
+        "(default: ipopt; the first is the one the top-level figures describe)",
+    )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
 
@@ -195,12 +202,16 @@ def run_to(args: argparse.Namespace) -> int:
         "torque_limit_fraction": args.torque_fraction,
     }
     config = replace(JumpConfig(), **{k: v for k, v in changes.items() if v is not None})
+    solvers = None
+    if args.solver is not None:
+        solvers = tuple(s.strip() for s in args.solver.split(","))
     results = bench_to(
         samples=args.samples,
         seed=args.seed,
         config=config,
         warm_start=args.warm_start,
         warm_model_path=args.warm_model,
+        solvers=solvers,
     )
     print(format_to(results))
     if args.json:

@@ -58,6 +58,12 @@ def register(commands: Any) -> None:
         default="cold",
         help="initial guess: the heuristic one (cold) or the shipped learned warm start",
     )
+    parser.add_argument(
+        "--solver",
+        choices=("ipopt", "fatrop"),
+        default=None,
+        help="NLP solver of the jump optimisation (default ipopt)",
+    )
     parser.add_argument("--json", action="store_true", help="end with one JSON object")
     parser.set_defaults(handler=run_jump)
 
@@ -70,7 +76,8 @@ def run_jump(args: argparse.Namespace) -> int:
     # the documented space and within them the solver says whether the jump is feasible.
     params = JumpParams(args.h_obs, args.d_i, args.psi_i, args.d_f, args.psi_f)
     _check_outputs(args)
-    config = JumpConfig() if args.mu is None else JumpConfig(mu=args.mu)
+    changes = {"mu": args.mu, "solver": args.solver}
+    config = JumpConfig(**{k: v for k, v in changes.items() if v is not None})
     sim_only = ("--video", args.video), ("--sim-plot", args.sim_plot)
     for flag, value in sim_only:
         if value is not None and not args.simulate:

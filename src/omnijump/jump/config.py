@@ -81,10 +81,25 @@ class JumpConfig:
     w_force: float = 0.5
     w_flight_time: float = 0.0
 
+    # The NLP solver, both on the same stage-form problem (jump/stages.py): "ipopt" (MUMPS)
+    # or "fatrop" (a Riccati recursion over the stages). IPOPT is the default because it is
+    # the faster and the more reliable of the two on this problem, measured with `omnijump
+    # bench to --solver ipopt,fatrop` (docs/BENCHMARKS.md: FATROP regularises the stages'
+    # indefinite Hessians at every iteration, with the generic BLASFEO CasADi ships).
+    solver: str = "ipopt"
+    # A FATROP solve that ends short of optimal is solved again by IPOPT from the same start.
+    fallback_to_ipopt: bool = True
+    # The stage functions: "compiled" (C, built once and cached on disk; the virtual
+    # machine with a warning where no compiler exists) or "interpreted" (CasADi's VM).
+    evaluation: str = "compiled"
+
     # IPOPT. Measured with `omnijump bench to` (docs/BENCHMARKS.md): the monotone barrier
     # update needs fewer linear solves per iteration than the adaptive one for the same
     # optima, and the exact Hessian far fewer iterations than a limited-memory one.
     tol: float = 1e-6
+    # The barrier parameter the interior point starts from: cold, and from a warm start.
+    mu_init: float = 1e-3
+    warm_mu_init: float = 1e-5
     max_iter: int = 300
     linear_solver: str = "mumps"
     mu_strategy: str = "monotone"
@@ -109,6 +124,10 @@ class JumpConfig:
             )
         if not 0.1 <= self.mu <= 1.5:
             raise InvalidInputError("config.mu", self.mu, "a friction coefficient in [0.1, 1.5]")
+        if self.solver not in ("fatrop", "ipopt"):
+            raise InvalidInputError("config.solver", self.solver, "fatrop or ipopt")
+        if self.evaluation not in ("compiled", "interpreted"):
+            raise InvalidInputError("config.evaluation", self.evaluation, "compiled or interpreted")
         if self.mu_strategy not in ("monotone", "adaptive"):
             raise InvalidInputError("config.mu_strategy", self.mu_strategy, "monotone or adaptive")
         if self.hessian_approximation not in ("exact", "limited-memory"):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -136,3 +137,106 @@ class DecisionLayout:
             return np.array([values.flight_time_s])
         block = np.asarray(getattr(values, e.field)[e.knot], dtype=float)
         return block.reshape(e.size)
+
+
+@dataclass(frozen=True)
+class StageEntry:
+    """One block of the stage-form vector: a field of stage k's state or control."""
+
+    field: str  # q, v, com_pos_m, com_vel_mps, ang_mom, flight_time_s (state); v_next, grf_bw
+    stage: int
+    start: int
+    stop: int
+
+
+# The state of every stage, in vector order, and its size; then the controls.
+_STAGE_STATE: tuple[tuple[str, int], ...] = (
+    ("q", NQ),
+    ("v", NV),
+    ("com_pos_m", 3),
+    ("com_vel_mps", 3),
+    ("ang_mom", 3),
+    ("flight_time_s", 1),
+)
+STAGE_NX = sum(n for _, n in _STAGE_STATE)
+
+
+@dataclass(frozen=True)
+class StageLayout:
+    """The optimisation's own vector, in the stage form a Riccati-based solver (FATROP) needs.
+
+    Stage k holds the state x_k = (q_k, v_k, r_k, rd_k, h_k, T_FL) and, on every stage but the
+    last, the control u_k = (v_{k+1}, f_k): the velocity the interval ends with (the
+    semi-implicit Euler step moves q with it, which makes the step an explicit function of
+    x_k and u_k) and, on take-off intervals, the ground reaction forces in body weights.
+    The feet are not states: c_k = feet(q_k) wherever the problem needs them. The flight time
+    is a state carried unchanged from stage to stage (T_{k+1} = T_k), so that every stage
+    depends on its own neighbours only. Order: x_0, u_0, x_1, u_1, ..., x_{N-1}.
+    """
+
+    n_takeoff: int
+    n_flight: int
+
+    @property
+    def n_knots(self) -> int:
+        return self.n_takeoff + self.n_flight
+
+    def n_control(self, stage: int) -> int:
+        if stage >= self.n_knots - 1:
+            return 0
+        return NV + (N_FORCE if stage < self.n_takeoff - 1 else 0)
+
+    @cached_property
+    def entries(self) -> tuple[StageEntry, ...]:
+        out: list[StageEntry] = []
+        start = 0
+        for k in range(self.n_knots):
+            fields_k = list(_STAGE_STATE)
+            if self.n_control(k):
+                fields_k.append(("v_next", NV))
+            if k < self.n_takeoff - 1:
+                fields_k.append(("grf_bw", N_FORCE))
+            for name, n in fields_k:
+                out.append(StageEntry(name, k, start, start + n))
+                start += n
+        return tuple(out)
+
+    @property
+    def size(self) -> int:
+        return self.entries[-1].stop
+
+    def pack(self, values: DecisionValues) -> FloatArray:
+        """The stage vector of ``values`` (its feet are implied by q and not stored)."""
+        x = np.zeros(self.size)
+        for e in self.entries:
+            if e.field == "flight_time_s":
+                block: Any = values.flight_time_s
+            elif e.field == "v_next":
+                block = values.v[e.stage + 1]
+            elif e.field == "grf_bw":
+                block = values.grf_bw[e.stage].reshape(-1)
+            else:
+                block = getattr(values, e.field)[e.stage]
+            x[e.start : e.stop] = block
+        return x
+
+    def unpack(self, x: FloatArray, foot_pos_m: FloatArray) -> DecisionValues:
+        """The named quantities of stage vector ``x``; ``foot_pos_m`` (N, 4, 3): feet(q_k),
+        which the stage form does not store. The flight time is the first stage's (the
+        stages agree on it to the solver's tolerance)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.size,):
+            raise ValueError(f"stage vector of shape {x.shape}, this layout has {self.size}")
+        rows: dict[str, list[FloatArray]] = {}
+        for e in self.entries:
+            rows.setdefault(e.field, []).append(x[e.start : e.stop])
+        return DecisionValues(
+            q=np.array(rows["q"]),
+            v=np.array(rows["v"]),
+            com_pos_m=np.array(rows["com_pos_m"]),
+            com_vel_mps=np.array(rows["com_vel_mps"]),
+            ang_mom=np.array(rows["ang_mom"]),
+            foot_pos_m=np.asarray(foot_pos_m, dtype=float).reshape(self.n_knots, 4, 3).copy(),
+            grf_bw=np.array(rows["grf_bw"]).reshape(self.n_takeoff - 1, 4, 3),
+            flight_time_s=float(rows["flight_time_s"][0][0]),
+        )
