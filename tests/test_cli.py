@@ -255,6 +255,61 @@ def test_bench_to_reports_the_reference_jumps() -> None:
     assert r["samples"] == 0
 
 
+def test_bench_to_compares_solvers_on_the_same_jumps() -> None:
+    result = run_cli(
+        "bench", "to", "--samples", "0", "--solver", "ipopt,fatrop", "--reoptimise", "--json"
+    )
+    assert result.returncode == 0, result.stderr
+    r = json.loads(result.stdout.strip().splitlines()[-1])
+    assert r["solver"] == "ipopt" and set(r["solvers"]) == {"ipopt", "fatrop"}
+    for name, f in r["solvers"].items():
+        assert f["optimal_fraction"] == 1.0, name
+        assert 0 < f["evaluation_ms_per_iteration"] < f["ms_per_iteration"]
+        assert f["solver_ms_per_iteration"] > 0
+    assert r["solvers"]["fatrop"]["search_direction_ms_per_iteration"] > 0
+    assert r["solvers"]["ipopt"]["search_direction_ms_per_iteration"] is None
+    assert r["cost_agreement"]["fatrop"]["over_1e-4"] == 0
+    assert r["reoptimise_optimal_fraction"] > 0 and r["reoptimise_time_median_s"] > 0
+    assert "fatrop against ipopt" in result.stdout and "take-off re-optimisation" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("--solver", "knitro"), ("--solver", "ipopt")),
+        (("--solver", "ipopt,ipopt"), ("--solver", "distinct")),
+    ],
+)
+def test_bench_to_refuses_bad_solvers(args: tuple[str, ...], words: tuple[str, ...]) -> None:
+    assert_user_error(run_cli("bench", "to", "--samples", "0", *args), *words)
+
+
+def test_bench_labels_recomputes_shipped_rows() -> None:
+    result = run_cli(
+        "bench", "labels", "--rows", "3", "--seed", "5", "--max-iter", "200", "--workers", "1",
+        "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    r = json.loads(result.stdout.strip().splitlines()[-1])
+    assert r["rows"] == 3 and r["dataset_cap"] <= 200
+    assert 0.0 <= r["agreement"] <= 1.0
+    assert set(r["caps"]) == {"40", "60", "80", "100", "120", "150", "200"}
+    assert sum(r["status_now"].values()) == 3
+
+
+def test_bench_labels_refuses_a_cap_below_the_datasets() -> None:
+    assert_user_error(run_cli("bench", "labels", "--rows", "3", "--max-iter", "10"), "--max-iter")
+
+
+def test_jump_command_solves_with_fatrop() -> None:
+    args = ("--h-obs", "0.10", "--d-i", "0.25", "--psi-i", "0", "--d-f", "0.20", "--psi-f", "0")
+    result = run_cli("jump", *args, "--solver", "fatrop", "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["status"] == "optimal" and summary["solver"] == "fatrop"
+    assert summary["check"]["dynamics"] < 1e-6
+
+
 def test_jump_command_simulates_with_noise_video_and_plot(tmp_path: Path) -> None:
     video, plot = tmp_path / "jump.gif", tmp_path / "track.png"
     result = run_cli(

@@ -1,7 +1,7 @@
 """The offline dataset: deterministic samples, resumable shards, manifest checks, Dask, CLI.
 
 Samples come from the core region (``--region core``): over the whole space many jumps are
-infeasible and IPOPT runs to its 150-iteration cap (about 5 s) on each, too slow for a unit test.
+infeasible and the optimiser runs to its iteration cap (seconds) on each, too slow for a unit test.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import pytest
 from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.dataset import (
+    DATASET_MAX_ITER,
     DETERMINISTIC_COLUMNS,
     MAX_SAMPLES,
     SCHEMA,
@@ -217,7 +218,7 @@ def test_cli_refuses_a_file_as_out(tmp_path: Path) -> None:
 def test_manifest_refuses_rows_of_other_code(tmp_path: Path) -> None:
     out = tmp_path / "ds"
     manifest = prepare(out, 3, 0, CORE_REGION)
-    assert manifest["optimiser"] == {"solver": "ipopt", "max_iter": 150}
+    assert manifest["optimiser"] == {"solver": "ipopt", "max_iter": DATASET_MAX_ITER}
     assert len(manifest["pipeline_sha256"]) == 64
     path = out / "manifest.json"
     changed = {**manifest, "pipeline_sha256": "0" * 64}

@@ -105,9 +105,9 @@ def test_timing_splits_evaluation_from_the_solver(problem: JumpProblem) -> None:
 def test_unknown_solver_is_refused(problem: JumpProblem) -> None:
     with pytest.raises(InvalidInputError, match="solver"):
         problem.solve(REFERENCE_JUMPS["low"], solver="knitro")
-    with pytest.raises(InvalidInputError, match="config.solver"):
+    with pytest.raises(InvalidInputError, match=r"config\.solver"):
         JumpConfig(solver="snopt")
-    with pytest.raises(InvalidInputError, match="config.evaluation"):
+    with pytest.raises(InvalidInputError, match=r"config\.evaluation"):
         JumpConfig(evaluation="jit")
 
 
@@ -134,8 +134,8 @@ def test_compiled_and_interpreted_functions_agree(problem: JumpProblem, robot: R
         for name, fast in problem._parts.functions[solver].items():
             slow = interpreted._parts.functions[solver][name]
             args = [x, p] if fast.n_in() == 2 else [x, p, 0.7, lam_g]
-            for a, b in zip(fast(*args) if fast.n_out() > 1 else [fast(*args)],
-                            slow(*args) if slow.n_out() > 1 else [slow(*args)], strict=True):  # fmt: skip
+            outs = [f.call(args) for f in (fast, slow)]
+            for a, b in zip(*outs, strict=True):
                 np.testing.assert_allclose(
                     np.array(ca.DM(a).full()), np.array(ca.DM(b).full()), rtol=1e-9, atol=1e-9
                 )

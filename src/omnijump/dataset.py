@@ -65,12 +65,15 @@ DEFAULT_CHUNK = 8  # samples per task: small enough that a kill loses little wor
 # array may grow to.
 MAX_SAMPLES = 10_000_000
 IN_FLIGHT_PER_WORKER = 2  # tasks submitted ahead per worker: busy workers, bounded memory
-# IPOPT iteration cap of the dataset's solves. A cold solve that reaches an optimum takes 35
-# iterations (median) and 60 (p95) on the benchmark; the samples that fail run to the cap
-# (300 by default, 10-12 s each) and, being half of the full parameter space, dominated the
-# cost of a dataset. Past 150 iterations a jump is too slow to plan online anyway, so the
-# dataset labels it a failure of the optimisation (``max_iterations``).
-DATASET_MAX_ITER = 150
+# Iteration cap of the dataset's solves, set from `omnijump bench labels --rows 500 --max-iter
+# 500` (docs/DATASET.md): 500 rows of the shipped dataset solved again with the cap at 500.
+# Of the 97 rows the old optimiser stopped at its cap of 150, 28 reach an optimum if run on
+# (at 57 to 383 iterations) and not one of them lands in simulation; of all the optimal
+# solves none that converges after iteration 100 lands either. So a cap of 100 gives the same
+# 500 labels as 150 (99.4 % agreement with the shipped labels at both; 60 gives 99.0 %, 40
+# 97.0 %) for about a fifth less time per row. Past it a jump is labelled a failure of the
+# optimisation (``max_iterations``): too slow to plan online anyway.
+DATASET_MAX_ITER = 100
 # The source a label depends on: the optimiser, the jump simulator and the robot (package
 # re-export files excluded: they hold no behaviour, and later stages extend them).
 PIPELINE_FILES = (
@@ -387,7 +390,7 @@ def _manifest(
         "param_ranges": {n: [float(ranges[n][0]), float(ranges[n][1])] for n in PARAM_NAMES},
         "sampling": "numpy default_rng(SeedSequence([seed, index])).uniform(lo, hi)",
         "omnijump_version": __version__,
-        "optimiser": {"solver": "ipopt", "max_iter": dataset_config().max_iter},
+        "optimiser": {"solver": dataset_config().solver, "max_iter": dataset_config().max_iter},
         "pipeline_sha256": pipeline_sha256(),
         "robot_mjcf": str(mjcf),
         "robot_mjcf_sha256": robot_sha256(mjcf),
@@ -494,6 +497,9 @@ def generate(
         if n_tasks:
             if scheduler is None:
                 backend = "processes"
+                # Built here first, so that the jump optimisation's compiled functions are
+                # in the cache before the workers start (else each would compile them).
+                _problem(mjcf)
                 _run_local(tasks, min(n_workers, n_tasks), mjcf, seed, ranges, commit)
             else:
                 backend = "dask"

@@ -9,6 +9,7 @@ same jumps, machine and load.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -33,10 +34,15 @@ def bench_to(
     warm_start: str = "cold",
     warm_model_path: str | None = None,
     solvers: tuple[str, ...] | None = None,
+    reoptimise: bool = False,
 ) -> dict[str, Any]:
     """Solve the jumps with each of ``solvers`` in turn (default: the config's), on one
     problem, so that they are compared on the same jumps, machine and load. The top-level
-    figures are the first solver's; ``solvers`` holds each one's."""
+    figures are the first solver's; ``solvers`` holds each one's.
+
+    ``reoptimise``: each optimal jump is also solved again as the executor does at take-off,
+    from a robot standing a little off its planned stance (seeded: 2 cm and 3 deg standard
+    deviation, a drift of 0.05 m/s) with the planned jump as the warm start."""
     check_seed(seed)  # before the problem is built
     if warm_start not in WARM_STARTS:
         raise InvalidInputError("warm_start", warm_start, f"one of {WARM_STARTS}")
@@ -53,7 +59,7 @@ def bench_to(
     bar = Progress(len(jumps) * len(solvers), "solves", progress)
     rows: dict[str, list[dict[str, Any]]] = {s: [] for s in solvers}
     done = 0
-    for name, params in jumps:
+    for j, (name, params) in enumerate(jumps):
         guess = None
         predict_s = 0.0
         if model is not None:
@@ -61,11 +67,15 @@ def bench_to(
             guess = model.guess(params)
             predict_s = time.perf_counter() - t0
         for solver in solvers:
-            rows[solver].append(_solve_row(problem, name, params, solver, guess, predict_s))
+            # The same displaced stance for every solver on this jump.
+            rng = np.random.default_rng([seed, j]) if reoptimise else None
+            rows[solver].append(_solve_row(problem, name, params, solver, guess, predict_s, rng))
             done += 1
             bar.step(done)
     bar.close()
-    per_solver = {s: _figures(rows[s], model is not None) for s in solvers}
+    per_solver = {
+        s: _figures(rows[s], model is not None) | _reopt_figures(rows[s]) for s in solvers
+    }
     first = per_solver[solvers[0]]
     out: dict[str, Any] = {
         "machine": machine_info(),
@@ -88,6 +98,13 @@ def bench_to(
         "warm_start": warm_start,
         "solvers": per_solver,
     }
+    if reoptimise:
+        for key in (
+            "reoptimise_time_median_s",
+            "reoptimise_time_p95_s",
+            "reoptimise_optimal_fraction",
+        ):
+            out[key] = first[key]
     if model is not None:
         out["warm"] = first["warm"]
         out["warm_solve_time_median_s"] = first["warm"]["solve_time_median_s"]
@@ -104,6 +121,7 @@ def _solve_row(
     solver: str,
     guess: Any,
     predict_s: float,
+    reoptimise: np.random.Generator | None = None,
 ) -> dict[str, Any]:
     traj = problem.solve(params, solver=solver)
     timing = problem.last_timing() if traj.info.iterations > 0 else None
@@ -117,6 +135,8 @@ def _solve_row(
         "search_direction_s": timing.search_direction_s if timing else float("nan"),
         "params": params.to_dict(),
     }
+    if reoptimise is not None and traj.optimal:
+        row |= _reoptimise(problem, params, traj, solver, reoptimise)
     if guess is not None:
         warm = problem.solve(params, initial_guess_x=guess, solver=solver)
         row |= {
@@ -126,6 +146,44 @@ def _solve_row(
             "warm_predict_time_s": predict_s,
         }
     return row
+
+
+def _reoptimise(
+    problem: JumpProblem, params: Any, planned: Any, solver: str, rng: np.random.Generator
+) -> dict[str, Any]:
+    """The take-off re-optimisation from a state a little off the plan's, warm-started."""
+    dx, dy = rng.normal(0.0, 0.02, 2)
+    dyaw = rng.normal(0.0, math.radians(3.0))
+    actual = replace(params, d_i_m=params.d_i_m - dx, psi_i_rad=params.psi_i_rad + dyaw)
+    q0, v0 = problem.initial_state(actual)
+    q0 = q0.copy()
+    v0 = v0.copy()
+    q0[1] += dy
+    v0[:2] = rng.normal(0.0, 0.05, 2)
+    traj = problem.solve(actual, initial_state=(q0, v0), warm_start=planned, solver=solver)
+    return {
+        "reoptimise_status": traj.status,
+        "reoptimise_time_s": traj.info.solve_time_s,
+        "reoptimise_iterations": traj.info.iterations,
+    }
+
+
+def _reopt_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    done = [r for r in rows if "reoptimise_status" in r]
+    if not done:
+        return {}
+    times = np.array([r["reoptimise_time_s"] for r in done])
+    return {
+        "reoptimise_time_median_s": float(np.median(times)),
+        "reoptimise_time_p95_s": float(np.percentile(times, 95)),
+        "reoptimise_iterations_median": float(
+            np.median([r["reoptimise_iterations"] for r in done])
+        ),
+        "reoptimise_optimal_fraction": float(
+            np.mean([r["reoptimise_status"] == "optimal" for r in done])
+        ),
+        "reoptimised": len(done),
+    }
 
 
 def _figures(rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
@@ -271,6 +329,14 @@ def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
         lines.append(
             f"  {ref_name:<11} {ref['status']}, {ref['solve_time_s']:.3f} s, "
             f"{ref['iterations']} it, cost {ref['cost']:.6f}"
+        )
+    if "reoptimise_time_median_s" in r:
+        lines.append(
+            f"  take-off re-optimisation ({r['reoptimised']} jumps, from a displaced stance, "
+            f"warm from the planned jump): median {r['reoptimise_time_median_s']:.3f} s, p95 "
+            f"{r['reoptimise_time_p95_s']:.3f} s, iterations median "
+            f"{r['reoptimise_iterations_median']:.0f}, optimal "
+            f"{100 * r['reoptimise_optimal_fraction']:.1f} %"
         )
     w = r.get("warm")
     if w is not None:

@@ -64,8 +64,10 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "perturbation.motor_strength_frac": "--noise-motor",
     },
     "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
-    "bench": {  # bench to
+    "bench": {  # bench to, bench labels
         "solvers": "--solver",
+        "rows": "--rows",
+        "max_iter": "--max-iter",
         "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",
         "config.torque_limit_fraction": "--torque-fraction",
     },

@@ -16,6 +16,7 @@ def register(commands: Any) -> None:
     _add_sim(sub)
     _add_terrain(sub)
     _add_dataset(sub)
+    _add_labels(sub)
     _add_jfc(sub)
     _add_pia(sub)
     _add_planner(sub)
@@ -72,6 +73,12 @@ def _add_to(sub: Any) -> None:
         help="comma-separated NLP solvers, each on the same jumps: ipopt, fatrop "
         "(default: ipopt; the first is the one the top-level figures describe)",
     )
+    to.add_argument(
+        "--reoptimise",
+        action="store_true",
+        help="also re-optimise each jump as at take-off: from a displaced stance, warm from "
+        "the planned jump",
+    )
     to.add_argument("--json", action="store_true", help="end with one JSON object of results")
     to.set_defaults(handler=run_to)
 
@@ -112,6 +119,32 @@ def _add_dataset(sub: Any) -> None:
     ds.add_argument("--seed", type=int, default=0, help="seed of the samples")
     ds.add_argument("--json", action="store_true", help="end with one JSON object of results")
     ds.set_defaults(handler=run_dataset)
+
+
+def _add_labels(sub: Any) -> None:
+    lb = sub.add_parser(
+        "labels", help="today's labels against the shipped dataset's, and the iteration cap"
+    )
+    lb.add_argument("--rows", type=int, default=500, help="shipped rows computed again")
+    lb.add_argument("--seed", type=int, default=0, help="seed of the draw of rows")
+    lb.add_argument(
+        "--max-iter", type=int, default=500, help="iteration cap of the run (>= the dataset's)"
+    )
+    lb.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    lb.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    lb.set_defaults(handler=run_labels)
+
+
+def run_labels(args: argparse.Namespace) -> int:
+    from omnijump.bench.labels import bench_labels, format_labels
+
+    results = bench_labels(
+        rows=args.rows, seed=args.seed, max_iter=args.max_iter, workers=args.workers
+    )
+    print(format_labels(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
 
 
 def _add_jfc(sub: Any) -> None:
@@ -212,6 +245,7 @@ def run_to(args: argparse.Namespace) -> int:
         warm_start=args.warm_start,
         warm_model_path=args.warm_model,
         solvers=solvers,
+        reoptimise=args.reoptimise,
     )
     print(format_to(results))
     if args.json:

@@ -98,8 +98,8 @@ def run_jump(args: argparse.Namespace) -> int:
     print(f"jump {params.to_dict()}")
     print(f"  status          {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
     print(
-        f"  solve time      {s['solve_time_s']:.3f} s ({s['iterations']} iterations, "
-        f"{args.warm_start} start, problem built in {s['build_time_s']:.2f} s)"
+        f"  solve time      {s['solve_time_s']:.3f} s ({s['solver']}, {s['iterations']} "
+        f"iterations, {args.warm_start} start, problem built in {s['build_time_s']:.2f} s)"
     )
     if traj.n_knots:
         check = traj.check(problem.robot, config)

@@ -67,7 +67,7 @@ def compiler() -> str | None:
 
 def function_key(functions: list[ca.Function], cc: str) -> str:
     h = hashlib.sha256()
-    h.update(ca.__version__.encode())
+    h.update(str(ca.CasadiMeta.version()).encode())
     h.update(" ".join((cc, *CFLAGS)).encode())
     for f in functions:
         h.update(f.serialize().encode())

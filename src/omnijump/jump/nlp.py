@@ -49,49 +49,71 @@ def assemble(
     The parameter vector: terrain (4), friction (1), CoM references (3 per knot), yaw
     references (1 per knot), joint references (12 per knot), the stance's feet (12).
     """
-    N = stages.n_knots
-    starts = [min(e.start for e in stages.entries if e.stage == k) for k in range(N)]
-    nx = stages.size
-    n_p = 5 + N * (3 + 1 + N_JOINTS) + 12
-    x = ca.MX.sym("x", nx)
-    p = ca.MX.sym("p", n_p)
-    lam_f = ca.MX.sym("lam_f")
-    rows = [(fns[kind].n_next + fns[kind].n_g) for kind in kinds]
-    ng = int(sum(rows))
-    lam_g = ca.MX.sym("lam_g", ng)
+    a = _Assembly(stages, kinds, fns)
+    # The nlp itself (what nlpsol derives its structure and any function it is not given
+    # from) calls the stage functions as built; the solver's functions call ``implementation``.
+    interpreted = a.expressions(lambda f: f)
+    fast = a.expressions(implementation)
+    g_lb, g_ub = a.bounds()
+    return StageNlp(
+        nlp={"x": a.x, "p": a.p, "f": interpreted["f"], "g": interpreted["g"]},
+        g_lb=g_lb,
+        g_ub=g_ub,
+        equality=[bool(v) for v in g_lb == g_ub],
+        functions=a.solver_functions(fast),
+    )
 
-    def w_of(k: int) -> Any:
-        return x[starts[k] : (starts[k + 1] if k + 1 < N else nx)]
 
-    def p_of(k: int) -> Any:
-        com = 5 + 3 * k
-        yaw = 5 + 3 * N + k
-        joints = 5 + 4 * N + N_JOINTS * k
-        feet = n_p - 12
+class _Assembly:
+    """The symbols of the whole problem and the slices each stage reads."""
+
+    def __init__(
+        self, stages: StageLayout, kinds: list[StageKind], fns: dict[StageKind, StageFunctions]
+    ) -> None:
+        self.kinds, self.fns = kinds, fns
+        self.N = stages.n_knots
+        self.nx = stages.size
+        self.starts = [min(e.start for e in stages.entries if e.stage == k) for k in range(self.N)]
+        self.n_p = 5 + self.N * (3 + 1 + N_JOINTS) + 12
+        rows = [fns[kind].n_next + fns[kind].n_g for kind in kinds]
+        self.row0 = np.concatenate([[0], np.cumsum(rows)]).astype(int)
+        self.ng = int(self.row0[-1])
+        self.x = ca.MX.sym("x", self.nx)
+        self.p = ca.MX.sym("p", self.n_p)
+        self.lam_f = ca.MX.sym("lam_f")
+        self.lam_g = ca.MX.sym("lam_g", self.ng)
+
+    def w_of(self, k: int) -> Any:
+        stop = self.starts[k + 1] if k + 1 < self.N else self.nx
+        return self.x[self.starts[k] : stop]
+
+    def p_of(self, k: int) -> Any:
+        N, p = self.N, self.p
+        com, yaw, joints = 5 + 3 * k, 5 + 3 * N + k, 5 + 4 * N + N_JOINTS * k
+        feet = self.n_p - 12
         return ca.vertcat(
-            p[0:5], p[feet:n_p], p[com : com + 3], p[yaw], p[joints : joints + N_JOINTS]
+            p[0:5], p[feet : self.n_p], p[com : com + 3], p[yaw], p[joints : joints + N_JOINTS]
         )
 
-    def next_state(k: int) -> Any:
-        return x[starts[k + 1] : starts[k + 1] + STAGE_NX]
+    def lam_step(self, k: int) -> Any:
+        """The multipliers of the step constraint from stage k."""
+        return self.lam_g[self.row0[k] : self.row0[k] + self.fns[self.kinds[k]].n_next]
 
-    row0 = np.concatenate([[0], np.cumsum(rows)]).astype(int)
-
-    def build(impl: Implementation) -> dict[str, Any]:
-        """f, g, gradients, Jacobian and Hessian blocks with the stage functions ``impl``."""
+    def expressions(self, impl: Implementation) -> dict[str, Any]:
+        """f, g, gradients, Jacobian and Hessian, from the stage functions ``impl``."""
         cost, g_parts, grads, jac_blocks, hess_blocks, lgrads = 0, [], [], [], [], []
-        for k, kind in enumerate(kinds):
-            fn = fns[kind]
-            w, pk = w_of(k), p_of(k)
+        for k, kind in enumerate(self.kinds):
+            fn = self.fns[kind]
+            w, pk = self.w_of(k), self.p_of(k)
             F, G, c = impl(fn.eval)(w, pk)
             cost += c
             dF, dG = impl(fn.jac)(w, pk)
             _, dcost = impl(fn.grad)(w, pk)
-            lamF = lam_g[row0[k] : row0[k] + fn.n_next]
-            lamG = lam_g[row0[k] + fn.n_next : row0[k + 1]]
-            dL, d2L = impl(fn.hess)(w, pk, lam_f, lamF, lamG)
+            lamG = self.lam_g[self.row0[k] + fn.n_next : self.row0[k + 1]]
+            dL, d2L = impl(fn.hess)(w, pk, self.lam_f, self.lam_step(k), lamG)
             if fn.n_next:
-                g_parts += [next_state(k) - F, G]
+                next_state = self.x[self.starts[k + 1] : self.starts[k + 1] + STAGE_NX]
+                g_parts += [next_state - F, G]
                 jac_blocks.append(ca.vertcat(-dF, dG))
             else:
                 g_parts.append(G)
@@ -100,85 +122,62 @@ def assemble(
             hess_blocks.append(d2L)
             # x_k enters the previous step constraint as +x_k: its multiplier adds to dL/dx_k.
             if k > 0:
-                prev = kinds[k - 1]
-                lam_prev = lam_g[row0[k - 1] : row0[k - 1] + fns[prev].n_next]
-                dL = dL + ca.vertcat(lam_prev, ca.MX.zeros(fn.n_w - STAGE_NX))
+                dL = dL + ca.vertcat(self.lam_step(k - 1), ca.MX.zeros(fn.n_w - STAGE_NX))
             lgrads.append(dL)
-        identity = _step_identity(ng, nx, starts, kinds, fns, row0)
         return {
             "f": cost,
             "g": ca.vertcat(*g_parts),
             "grad_f": ca.vertcat(*grads),
-            "jac_g": ca.diagcat(*jac_blocks) + identity,
+            "jac_g": ca.diagcat(*jac_blocks) + self.step_identity(),
             "grad_l": ca.vertcat(*lgrads),
             "hess_l": ca.diagcat(*hess_blocks),
         }
 
-    interpreted = build(lambda f: f)
-    fast = build(implementation)
-    nlp = {"x": x, "p": p, "f": interpreted["f"], "g": interpreted["g"]}
+    def step_identity(self) -> ca.DM:
+        """The +I of each step constraint x_{k+1} - F_k on x_{k+1}'s columns."""
+        rows: list[int] = []
+        cols: list[int] = []
+        for k, kind in enumerate(self.kinds):
+            n = self.fns[kind].n_next
+            rows += [int(self.row0[k]) + i for i in range(n)]
+            cols += [self.starts[k + 1] + i for i in range(n)]
+        return ca.DM(ca.Sparsity.triplet(self.ng, self.nx, rows, cols), 1.0)
 
-    def fn(name: str, ins: list[Any], outs: list[Any], names_in: list[str], names_out: list[str]):
-        return ca.Function(name, ins, outs, names_in, names_out)
-
-    xp, xpl = [x, p], [x, p, lam_f, lam_g]
-    common = {
-        "nlp_f": fn("nlp_f", xp, [fast["f"]], ["x", "p"], ["f"]),
-        "nlp_g": fn("nlp_g", xp, [fast["g"]], ["x", "p"], ["g"]),
-        "nlp_jac_g": fn("nlp_jac_g", xp, [fast["g"], fast["jac_g"]], ["x", "p"], ["g", "jac_g_x"]),
-    }
-    lam_names = ["x", "p", "lam_f", "lam_g"]
-    functions = {
-        "fatrop": common
-        | {
-            "nlp_grad_f": fn("nlp_grad_f", xp, [fast["grad_f"]], ["x", "p"], ["grad_f_x"]),
-            "nlp_hess_l": fn(
+    def solver_functions(self, e: dict[str, Any]) -> dict[str, dict[str, ca.Function]]:
+        """nlpsol's cache for each solver, under the names and signatures it asks for."""
+        xp, xpl = [self.x, self.p], [self.x, self.p, self.lam_f, self.lam_g]
+        n_xp, n_xpl = ["x", "p"], ["x", "p", "lam_f", "lam_g"]
+        common = {
+            "nlp_f": ca.Function("nlp_f", xp, [e["f"]], n_xp, ["f"]),
+            "nlp_g": ca.Function("nlp_g", xp, [e["g"]], n_xp, ["g"]),
+            "nlp_jac_g": ca.Function("nlp_jac_g", xp, [e["g"], e["jac_g"]], n_xp, ["g", "jac_g_x"]),
+        }
+        fatrop = {
+            "nlp_grad_f": ca.Function("nlp_grad_f", xp, [e["grad_f"]], n_xp, ["grad_f_x"]),
+            "nlp_hess_l": ca.Function(
                 "nlp_hess_l",
                 xpl,
-                [fast["grad_l"], fast["hess_l"]],
-                lam_names,
+                [e["grad_l"], e["hess_l"]],
+                n_xpl,
                 ["grad_gamma_x", "hess_gamma_x_x"],
             ),
-        },
-        "ipopt": common
-        | {
-            "nlp_grad_f": fn(
-                "nlp_grad_f", xp, [fast["f"], fast["grad_f"]], ["x", "p"], ["f", "grad_f_x"]
+        }
+        ipopt = {
+            "nlp_grad_f": ca.Function(
+                "nlp_grad_f", xp, [e["f"], e["grad_f"]], n_xp, ["f", "grad_f_x"]
             ),
-            "nlp_hess_l": fn(
-                "nlp_hess_l", xpl, [ca.triu(fast["hess_l"])], lam_names, ["triu_hess_gamma_x_x"]
+            "nlp_hess_l": ca.Function(
+                "nlp_hess_l", xpl, [ca.triu(e["hess_l"])], n_xpl, ["triu_hess_gamma_x_x"]
             ),
-        },
-    }
-    g_lb, g_ub = [], []
-    for kind in kinds:
-        f_k = fns[kind]
-        g_lb += [np.zeros(f_k.n_next), f_k.g_lb]
-        g_ub += [np.zeros(f_k.n_next), f_k.g_ub]
-    lb, ub = np.concatenate(g_lb), np.concatenate(g_ub)
-    return StageNlp(
-        nlp=nlp,
-        g_lb=lb,
-        g_ub=ub,
-        equality=[bool(v) for v in lb == ub],
-        functions=functions,
-    )
+        }
+        return {"fatrop": common | fatrop, "ipopt": common | ipopt}
 
-
-def _step_identity(
-    ng: int,
-    nx: int,
-    starts: list[int],
-    kinds: list[StageKind],
-    fns: dict[StageKind, StageFunctions],
-    row0: FloatArray,
-) -> ca.DM:
-    """The +I of each step constraint x_{k+1} - F_k on x_{k+1}'s columns."""
-    rows: list[int] = []
-    cols: list[int] = []
-    for k, kind in enumerate(kinds):
-        n = fns[kind].n_next
-        rows += [int(row0[k]) + i for i in range(n)]
-        cols += [starts[k + 1] + i for i in range(n)] if n else []
-    sp = ca.Sparsity.triplet(ng, nx, rows, cols)
-    return ca.DM(sp, 1.0)
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Step rows: 0 = 0; stage rows: their kind's bounds."""
+        lb: list[FloatArray] = []
+        ub: list[FloatArray] = []
+        for kind in self.kinds:
+            f = self.fns[kind]
+            lb += [np.zeros(f.n_next), f.g_lb]
+            ub += [np.zeros(f.n_next), f.g_ub]
+        return np.concatenate(lb), np.concatenate(ub)
