@@ -36,14 +36,8 @@ from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
-from omnijump.robust.grid import (
-    Axis,
-    Grid,
-    NoiseScale,
-    cell_box_max_and_centre,
-    cell_max,
-    max_pyramid,
-)
+from omnijump.robust import kernels
+from omnijump.robust.grid import Axis, Grid, NoiseScale, cell_max, max_pyramid
 from omnijump.robust.physical import PhysicalSlice
 from omnijump.robust.terrain_set import TerrainSet
 
@@ -52,6 +46,7 @@ _MAX_SUBCELL_SPLITS = 160  # 40 halvings per axis
 # Pattern-search moves: along each axis, along each diagonal of the 4-cube, and 40 fixed
 # random directions: at a kink of the min of several parts the ascent runs along a ridge
 # that no axis or diagonal may follow.
+_CHILD_OFFSETS = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
 _RANDOM = np.random.default_rng(20071).normal(size=(40, 4))
 _DIRECTIONS = np.concatenate(
     [
@@ -99,6 +94,34 @@ class FeasibleActionSet:
                 self._terrain_pyramids.append(
                     (g, offsets.pop(), max_pyramid(cell_max(g.values), -np.inf))
                 )
+        object.__setattr__(self, "_packed", self._pack())
+        axis_arrays = tuple(
+            np.array([getattr(a, k) for a in self.axes]) for k in ("lo", "step", "hi")
+        )
+        object.__setattr__(self, "_axis_arrays", axis_arrays)
+
+    def _pack(self) -> kernels.PackedSet:
+        """The set as the compiled kernels read it (`kernels.pack_set`)."""
+        physical = None
+        if self.physical is not None:
+            (g0, g1), (w0, w1) = self.physical.grids, self.physical.weights
+            if g1.scale != g0.scale or g1.values.shape != g0.values.shape:
+                raise InvalidInputError("physical", "grids", "two slices on one grid and scale")
+            lo, step, top, top_cell, _, _, strides = g0._layout  # type: ignore[attr-defined]
+            v0, v1 = np.ascontiguousarray(g0.values), np.ascontiguousarray(g1.values)
+            strides = np.array(v0.strides, dtype=np.intp) // v0.itemsize
+            physical = (v0, v1, (w0, w1, g0.scale), (lo, step, top, top_cell, strides))
+        terrain = []
+        for g, offset, _ in self._terrain_pyramids:
+            lo, step, top, top_cell, _, _, _ = g._layout  # type: ignore[attr-defined]
+            values = np.ascontiguousarray(g.values, dtype=np.float64)
+            strides = np.array(values.strides, dtype=np.intp) // values.itemsize
+            dims = (g.dims[0], g.dims[1])
+            terrain.append((values, dims, offset, (lo, step, top, top_cell, strides), g.scale))
+        if len(terrain) not in (0, 3):
+            raise InvalidInputError("terrain", len(terrain), "three terrain grids")
+        box = (self.box_lo, self.box_hi, self.sigmas)
+        return kernels.pack_set(box, physical, terrain)
 
     @property
     def sigmas(self) -> FloatArray:
@@ -116,8 +139,11 @@ class FeasibleActionSet:
         return out
 
     def value(self, x: FloatArray) -> FloatArray:
-        """Signed distance (sigmas) of points (n, 4) to the boundary of the set."""
-        return np.asarray(np.min(np.stack(list(self.parts(x).values())), axis=0))
+        """Signed distance (sigmas) of points (n, 4) to the boundary of the set: the least
+        of `parts` (compiled, `kernels.set_value`)."""
+        x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
+        out: FloatArray = kernels.set_value(*self._packed, x)  # type: ignore[attr-defined]
+        return out
 
     # ------------------------------------------------------------ bounds
     def _box_max(self, lo: FloatArray, hi: FloatArray) -> FloatArray:
@@ -150,39 +176,28 @@ class FeasibleActionSet:
         """Upper bound of F over boxes within one classifier-grid cell along each axis, F at
         their centres, and per box the axes worth splitting (n, 4): those of the parts whose
         maximum over the box still exceeds their value at its centre by more than a quarter
-        of the tolerance (splitting elsewhere cannot close the gap)."""
-        mid = 0.5 * (lo + hi)
-        box_max = self._box_max(lo, hi)
-        box_mid = box_distance(mid, self.box_lo, self.box_hi, self.sigmas)
-        bound = box_max.copy()
-        centre = box_mid.copy()
-        useful = np.zeros(lo.shape, dtype=bool)
-        useful |= (box_max - box_mid > 0.25 * tolerance)[:, None]
-        parts: list[tuple[FloatArray, FloatArray, tuple[int, ...]]] = []
-        if self.physical is not None:
-            p_max, p_mid = self.physical.box_max_and_centre(lo, hi)
-            parts.append((p_max, p_mid, (0, 1, 2, 3)))
-        for g, offset, _ in self._terrain_pyramids:
-            if offset == 0:  # on the classifier's grid: the box lies within one of its cells
-                t_max, t_mid = cell_box_max_and_centre((g,), (1.0,), lo, hi)
-            else:
-                t_max, t_mid = g.max_over_boxes(lo, hi), g(mid)
-            parts.append((t_max, t_mid, g.dims))
-        for p_max, p_mid, dims in parts:
-            np.minimum(bound, p_max, out=bound)
-            np.minimum(centre, p_mid, out=centre)
-            gap = p_max - p_mid > 0.25 * tolerance
-            for d in dims:
-                useful[:, d] |= gap
+        of the tolerance (splitting elsewhere cannot close the gap).
+
+        Per part the bound is exact: the box term is a min of per-axis functions; the
+        classifier's field and the terrain grids on its grid are multilinear in the cell
+        and peak at a corner of the box (`grid.cell_box_max_and_centre`); terrain grids twice
+        as fine peak at a corner or on the grid line inside (`Grid.max_over_boxes`). The
+        loop over boxes is compiled (`kernels.box_bound`)."""
+        lo = np.ascontiguousarray(lo, dtype=np.float64)
+        hi = np.ascontiguousarray(hi, dtype=np.float64)
+        bound, centre, useful = kernels.box_bound(
+            *self._packed,  # type: ignore[attr-defined]
+            lo,
+            hi,
+            float(tolerance),
+        )
         return bound, centre, useful
 
     def block_extent(self, level: int, blocks: NDArray[np.intp]) -> tuple[FloatArray, FloatArray]:
         size = 1 << level
-        lo = np.empty(blocks.shape)
-        hi = np.empty(blocks.shape)
-        for k, ax in enumerate(self.axes):
-            lo[:, k] = ax.lo + blocks[:, k] * size * ax.step
-            hi[:, k] = np.minimum(ax.lo + (blocks[:, k] + 1) * size * ax.step, ax.hi)
+        ax_lo, ax_step, ax_hi = self._axis_arrays  # type: ignore[attr-defined]
+        lo: FloatArray = ax_lo + blocks * size * ax_step
+        hi: FloatArray = np.minimum(ax_lo + (blocks + 1) * size * ax_step, ax_hi)
         return lo, hi
 
     def cells_of(self, x: FloatArray) -> NDArray[np.intp]:
@@ -329,8 +344,7 @@ def _children(
     blocks: NDArray[np.intp], level: int, cell_lo: NDArray[np.intp], cell_hi: NDArray[np.intp]
 ) -> NDArray[np.intp]:
     """The 16 sub-blocks at ``level`` of each block, those overlapping the domain."""
-    offsets = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
-    kids = (2 * blocks[:, None, :] + offsets[None, :, :]).reshape(-1, 4)
+    kids = (2 * blocks[:, None, :] + _CHILD_OFFSETS[None, :, :]).reshape(-1, 4)
     ok = np.all((kids >= (cell_lo >> level)) & (kids <= (cell_hi >> level)), axis=1)
     out: NDArray[np.intp] = kids[ok]
     return out
@@ -365,20 +379,15 @@ def _polish(
 ) -> tuple[FloatArray, FloatArray]:
     """Pattern search (axis and diagonal moves) from several points at once, with steps
     halving from half a sigma down to the tolerance: better incumbents, cheaply."""
-    x, f = starts.copy(), values.copy()
-    sig = fa.sigmas
-    step = 0.5
-    while step >= tol:
-        for _ in range(2):
-            cand = np.clip(x[:, None, :] + step * _DIRECTIONS[None] * sig, dlo, dhi)
-            fc = fa.value(cand.reshape(-1, 4)).reshape(len(x), -1)
-            j = np.argmax(fc, axis=1)
-            better = fc[np.arange(len(x)), j] > f
-            if not better.any():
-                break
-            x[better] = cand[better, j[better]]
-            f[better] = fc[better, j[better]]
-        step *= 0.5
+    x, f = kernels.polish(
+        *fa._packed,  # type: ignore[attr-defined]
+        np.ascontiguousarray(starts, dtype=np.float64),
+        np.ascontiguousarray(values, dtype=np.float64),
+        np.asarray(dlo, dtype=np.float64),
+        np.asarray(dhi, dtype=np.float64),
+        float(tol),
+        _DIRECTIONS,
+    )
     return x, f
 
 

@@ -40,6 +40,7 @@ from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray, JumpFrame
+from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
 from omnijump.terrain.surfaces import Edge, Terrain
@@ -189,11 +190,22 @@ class ClearanceMap:
         self, poses: FloatArray, samples: FloatArray, cover_m: float
     ) -> FloatArray:
         """Clearance (m) of the footprint at each pose (n, 3): >= 0 means it fits."""
-        c = np.cos(poses[:, 2])[:, None]
-        s = np.sin(poses[:, 2])[:, None]
-        px = poses[:, 0:1] + c * samples[None, :, 0] - s * samples[None, :, 1]
-        py = poses[:, 1:2] + s * samples[None, :, 0] + c * samples[None, :, 1]
-        out: FloatArray = self(px, py).min(axis=1) - cover_m
+        poses = np.asarray(poses, dtype=np.float64)
+        # The compiled loop (`kernels.footprint_min`) does `__call__`'s arithmetic on every
+        # sample of every pose without the (poses x samples) temporaries.
+        least = kernels.footprint_min(
+            np.ascontiguousarray(self.values_m, dtype=np.float64),
+            np.ascontiguousarray(poses[:, 0]),
+            np.ascontiguousarray(poses[:, 1]),
+            np.cos(poses[:, 2]),
+            np.sin(poses[:, 2]),
+            np.ascontiguousarray(samples[:, 0], dtype=np.float64),
+            np.ascontiguousarray(samples[:, 1], dtype=np.float64),
+            float(self.x0_m),
+            float(self.y0_m),
+            float(self.res_m),
+        )
+        out: FloatArray = least - cover_m
         return out
 
 

@@ -1,0 +1,193 @@
+"""The compiled kernels (`omnijump.robust.kernels`) against numpy references on random inputs.
+
+Each reference is the numpy form the kernel replaced, written out here: the footprint
+clearance, F = min of the parts, the exact bound over boxes inside a cell, and the pattern
+search that polishes incumbents.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from omnijump.bench.pia import _pick_edge, random_crossing_scene
+from omnijump.geometry import FloatArray
+from omnijump.robust import FeasibleActionSet, JumpSelector, crossing_on_edge
+from omnijump.robust import pia as pia_module
+from omnijump.robust.grid import cell_box_max_and_centre
+from omnijump.robust.pia import box_distance
+from omnijump.robust.terrain_set import ClearanceMap, bilinear, footprint_samples
+from omnijump.terrain.heightmap import rasterize_scene
+from omnijump.terrain.segment import segment
+
+
+@pytest.fixture(scope="module")
+def sets() -> list[FeasibleActionSet]:
+    """J_FA at a few random crossings (walls beside some), as `bench pia` draws them."""
+    selector = JumpSelector(warm=False)
+    rng = np.random.default_rng(3)
+    out: list[FeasibleActionSet] = []
+    while len(out) < 3:
+        scene, normal_yaw = random_crossing_scene(rng)
+        terrain = segment(rasterize_scene(scene))
+        k = _pick_edge(terrain, normal_yaw)
+        if k is None:
+            continue
+        fa = selector.feasible_set(terrain, crossing_on_edge(terrain, k))
+        if fa is not None:
+            out.append(fa)
+    return out
+
+
+def footprint_reference(
+    cmap: ClearanceMap, poses: FloatArray, samples: FloatArray, cover: float
+) -> FloatArray:
+    c = np.cos(poses[:, 2])[:, None]
+    s = np.sin(poses[:, 2])[:, None]
+    px = poses[:, 0:1] + c * samples[None, :, 0] - s * samples[None, :, 1]
+    py = poses[:, 1:2] + s * samples[None, :, 0] + c * samples[None, :, 1]
+    tx, ty = (px - cmap.x0_m) / cmap.res_m, (py - cmap.y0_m) / cmap.res_m
+    out: FloatArray = bilinear(cmap.values_m, tx, ty).min(axis=1) - cover
+    return out
+
+
+def test_footprint_clearance_equals_its_numpy_form_to_the_bit() -> None:
+    rng = np.random.default_rng(0)
+    allowed = rng.random((60, 80)) < 0.9
+    allowed[20:40, 30:60] = True
+    cmap = ClearanceMap.from_mask(allowed, -0.5, 0.2, 0.02)
+    # Poses on the map, near it and well beyond it (the border value is used there).
+    poses = np.column_stack(
+        [rng.uniform(-1.0, 1.6, 500), rng.uniform(-0.5, 1.9, 500), rng.uniform(-7, 7, 500)]
+    )
+    for interior in (True, False):
+        samples, cover = footprint_samples(0.02, interior)
+        got = cmap.footprint_clearance(poses, samples, cover)
+        assert np.array_equal(got, footprint_reference(cmap, poses, samples, cover))
+    assert cmap.footprint_clearance(np.zeros((0, 3)), samples, cover).shape == (0,)
+
+
+def value_reference(fa: FeasibleActionSet, x: FloatArray) -> FloatArray:
+    return np.asarray(np.min(np.stack(list(fa.parts(x).values())), axis=0))
+
+
+def random_points(fa: FeasibleActionSet, rng: np.random.Generator, n: int) -> FloatArray:
+    """Points across the box and a little beyond it (clamped look-ups)."""
+    span = fa.box_hi - fa.box_lo
+    return rng.uniform(fa.box_lo - 0.05 * span, fa.box_hi + 0.05 * span, size=(n, 4))
+
+
+def test_set_value_equals_the_least_of_its_parts(sets: list[FeasibleActionSet]) -> None:
+    rng = np.random.default_rng(1)
+    for fa in sets:
+        x = random_points(fa, rng, 3000)
+        np.testing.assert_allclose(fa.value(x), value_reference(fa, x), rtol=0, atol=1e-12)
+        # One point alone, as a 1-D array.
+        assert fa.value(x[0]).shape == (1,)
+    # Without a terrain part or without a classifier part.
+    fa = sets[0]
+    for part in ({"terrain": None}, {"physical": None}):
+        other = FeasibleActionSet(
+            **{**{f: getattr(fa, f) for f in ("axes", "h_obs_m", "physical", "terrain")}, **part},
+            box_lo=fa.box_lo,
+            box_hi=fa.box_hi,
+            noise=fa.noise,
+        )
+        x = random_points(other, rng, 500)
+        np.testing.assert_allclose(other.value(x), value_reference(other, x), rtol=0, atol=1e-12)
+
+
+def box_bound_reference(
+    fa: FeasibleActionSet, lo: FloatArray, hi: FloatArray, tolerance: float
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """The numpy form of `FeasibleActionSet.box_bound` (exact bounds per part)."""
+    mid = 0.5 * (lo + hi)
+    box_max = fa._box_max(lo, hi)
+    box_mid = box_distance(mid, fa.box_lo, fa.box_hi, fa.sigmas)
+    bound, centre = box_max.copy(), box_mid.copy()
+    useful = np.zeros(lo.shape, dtype=bool)
+    useful |= (box_max - box_mid > 0.25 * tolerance)[:, None]
+    parts = []
+    if fa.physical is not None:
+        p_max, p_mid = cell_box_max_and_centre(fa.physical.grids, fa.physical.weights, lo, hi)
+        parts.append((p_max, p_mid, (0, 1, 2, 3)))
+    for g, offset, _ in fa._terrain_pyramids:
+        if offset == 0:
+            t_max, t_mid = cell_box_max_and_centre((g,), (1.0,), lo, hi)
+        else:
+            t_max, t_mid = g.max_over_boxes(lo, hi), g(mid)
+        parts.append((t_max, t_mid, g.dims))
+    for p_max, p_mid, dims in parts:
+        np.minimum(bound, p_max, out=bound)
+        np.minimum(centre, p_mid, out=centre)
+        gap = p_max - p_mid > 0.25 * tolerance
+        for d in dims:
+            useful[:, d] |= gap
+    return bound, centre, useful
+
+
+def random_boxes(
+    fa: FeasibleActionSet, rng: np.random.Generator, n: int
+) -> tuple[FloatArray, FloatArray]:
+    """Boxes each inside one classifier-grid cell, some flat along some axes."""
+    steps = np.array([a.step for a in fa.axes])
+    cells = np.column_stack([rng.integers(0, a.n - 1, n) for a in fa.axes])
+    cell_lo = np.array([a.lo for a in fa.axes]) + cells * steps
+    lo = cell_lo + rng.random((n, 4)) * steps
+    hi = lo + rng.random((n, 4)) * (cell_lo + steps - lo)
+    flat = rng.random((n, 4)) < 0.1
+    hi[flat] = lo[flat]
+    return lo, hi
+
+
+def test_box_bound_equals_its_numpy_form(sets: list[FeasibleActionSet]) -> None:
+    rng = np.random.default_rng(2)
+    for fa in sets:
+        lo, hi = random_boxes(fa, rng, 2000)
+        for tol in (0.1, 0.02):
+            bound, centre, useful = fa.box_bound(lo, hi, tol)
+            r_bound, r_centre, r_useful = box_bound_reference(fa, lo, hi, tol)
+            np.testing.assert_allclose(bound, r_bound, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(centre, r_centre, rtol=0, atol=1e-12)
+            assert np.array_equal(useful, r_useful)
+        # The bound is an upper bound: no point of a box exceeds it.
+        x = lo + rng.random(lo.shape) * (hi - lo)
+        assert np.all(fa.value(x) <= bound + 1e-9)
+
+
+def polish_reference(
+    fa: FeasibleActionSet, starts: FloatArray, values: FloatArray, dlo: FloatArray,
+    dhi: FloatArray, tol: float,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    x, f = starts.copy(), values.copy()
+    step = 0.5
+    while step >= tol:
+        for _ in range(2):
+            cand = np.clip(
+                x[:, None, :] + step * pia_module._DIRECTIONS[None] * fa.sigmas, dlo, dhi
+            )
+            fc = value_reference(fa, cand.reshape(-1, 4)).reshape(len(x), -1)
+            j = np.argmax(fc, axis=1)
+            better = fc[np.arange(len(x)), j] > f
+            if not better.any():
+                break
+            x[better] = cand[better, j[better]]
+            f[better] = fc[better, j[better]]
+        step *= 0.5
+    return x, f
+
+
+def test_polish_equals_its_numpy_form(sets: list[FeasibleActionSet]) -> None:
+    rng = np.random.default_rng(4)
+    for fa in sets:
+        starts = random_points(fa, rng, 5).clip(fa.box_lo, fa.box_hi)
+        f0 = fa.value(starts)
+        for tol in (0.1, 0.03):
+            x, f = pia_module._polish(fa, starts, f0, fa.box_lo, fa.box_hi, tol)
+            rx, rf = polish_reference(fa, starts, f0, fa.box_lo, fa.box_hi, tol)
+            np.testing.assert_allclose(f, rf, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(x, rx, rtol=0, atol=1e-9)
+            assert np.all(f >= f0)
+    assert math.isfinite(float(f.max()))
