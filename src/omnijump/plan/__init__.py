@@ -2,6 +2,7 @@
 
 plan_scene(scene, PlanOptions) -> PlanResult(plan: Plan | None, reason)   (omnijump.plan.api)
 make_plan(terrain, PlanTask, JumpSelector, PlanSettings) -> PlanResult  (omnijump.plan.search)
+PlanCache: what a replan reuses from earlier plans (both calls' cache=; omnijump.robust.reuse)
 plan_coarse(terrain, start, goal) -> CoarsePath                         (OMPL, omnijump.plan.coarse)
 Plan.save(path) / Plan.load(path), Plan.verify(terrain, selector) -> Verification
 """
@@ -19,6 +20,7 @@ from omnijump.plan.options import (
 )
 from omnijump.plan.plan import JumpSegment, Plan, Verification, WalkSegment
 from omnijump.plan.search import PlanResult, make_plan
+from omnijump.robust.reuse import PlanCache
 
 __all__ = [
     "JUMP_MODES",
@@ -28,6 +30,7 @@ __all__ = [
     "Forbidden",
     "JumpSegment",
     "Plan",
+    "PlanCache",
     "PlanOptions",
     "PlanResult",
     "PlanSettings",

@@ -10,6 +10,7 @@ from __future__ import annotations
 from omnijump.errors import InvalidInputError
 from omnijump.plan.options import PlanOptions
 from omnijump.plan.search import PlanResult, make_plan
+from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import JumpSelector
 from omnijump.terrain.heightmap import rasterize_scene
 from omnijump.terrain.scene_file import Scene
@@ -24,12 +25,15 @@ def plan_scene(
     terrain: Terrain | None = None,
     selector: JumpSelector | None = None,
     scene_name: str | None = None,
+    cache: PlanCache | None = None,
 ) -> PlanResult:
     """A plan across ``scene`` from its start to its goal (or those of ``options``).
 
     ``terrain`` defaults to the scene rasterised at the default resolution and segmented;
     without a scene (a height map or point cloud) it must be given, and ``options`` must
-    give the start and the goal. ``scene_name`` defaults to the scene's name.
+    give the start and the goal. ``scene_name`` defaults to the scene's name. ``cache``
+    (one `PlanCache` for all the plans of a run) lets a replan reuse what earlier plans
+    computed from cells that have not changed (`make_plan`).
     """
     options = options or PlanOptions()
     task = options.task(scene, scene_name)
@@ -37,7 +41,7 @@ def plan_scene(
         if scene is None:
             raise InvalidInputError("terrain", None, "a terrain, or a scene to segment")
         terrain = terrain_of(scene)
-    return make_plan(terrain, task, selector or JumpSelector(), options.settings)
+    return make_plan(terrain, task, selector or JumpSelector(), options.settings, cache=cache)
 
 
 def terrain_of(scene: Scene) -> Terrain:

@@ -39,6 +39,7 @@ from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
+from omnijump.robust.reuse import PlanCache, digest
 from omnijump.robust.terrain_set import ClearanceMap, bilinear
 from omnijump.terrain.surfaces import Terrain
 
@@ -143,8 +144,9 @@ class TerrainIndex:
     computed on a window around its surface: the work grows with the surfaces' areas,
     not with their number times the map's."""
 
-    def __init__(self, terrain: Terrain) -> None:
+    def __init__(self, terrain: Terrain, cache: PlanCache | None = None) -> None:
         self.terrain = terrain
+        self.cache = cache  # clearance windows of earlier plans (by their cells)
         hm = terrain.heightmap
         self.res = hm.resolution_m
         self.labels = terrain.labels
@@ -176,7 +178,15 @@ class TerrainIndex:
             x0, y0 = hm.origin_m[0] + 0.5 * self.res, hm.origin_m[1] + 0.5 * self.res
             rows, cols = self._window(sid)
             window = self.labels[rows, cols] == sid
-            values = ClearanceMap.from_mask(window, x0, y0, self.res).values_m
+
+            def make() -> NDArray[np.float64]:
+                return ClearanceMap.from_mask(window, x0, y0, self.res).values_m
+
+            if self.cache is None:
+                values = make()
+            else:  # the values depend on the window's cells alone (and the cell size)
+                key = digest(window, self.res)
+                values = self.cache.get_or_make("surface_clearance", key, make)
             self._maps[sid] = SurfaceClearance(values, rows, cols, x0, y0, self.res)
         return self._maps[sid]
 

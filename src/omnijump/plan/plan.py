@@ -35,6 +35,7 @@ from omnijump.files import FieldReader, atomic_write_text
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
 from omnijump.plan.coarse import CoarseConfig
+from omnijump.robust.reuse import PlanCache, digest
 from omnijump.robust.select import JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge, footprint_samples
 from omnijump.terrain.surfaces import Terrain
@@ -44,6 +45,10 @@ POSE_TOLERANCE_M = 1e-6
 GOAL_TOLERANCE_M = 0.05
 VERIFY_STEP_M = 0.02
 VERIFY_STEP_RAD = 0.05
+# A walk's clearance map covers its surfaces' cells and this much around them: every
+# footprint sample of a pose whose centre lies on them (the footprint's half diagonal,
+# 0.26 m) and more, where look-ups have the whole map's values.
+WALK_WINDOW_PAD_M = 0.4
 VERIFY_CHUNK = 4096  # poses whose footprints are checked at once
 MAX_VERIFY_POSES = 500_000  # 10 km of walking at 2 cm (some 10 s to check): beyond any plan
 JUMP_POSE_TOLERANCE_M = 0.005
@@ -276,22 +281,51 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
 
 
 def walk_map(
-    terrain: Terrain, surface: int, cache: dict[tuple[int, ...], ClearanceMap]
+    terrain: Terrain,
+    surface: int,
+    cache: dict[tuple[int, ...], ClearanceMap],
+    reuse: PlanCache | None = None,
 ) -> ClearanceMap:
     """Clearance of the cells a walk on ``surface`` may use: that surface and those within
-    a walk step of its height (kept in ``cache``)."""
+    a walk step of its height (kept in ``cache``, for this terrain; with ``reuse``, taken
+    from an earlier plan's map of the same cells where there is one)."""
 
     allowed_ids = walk_surfaces(terrain, surface)
     if allowed_ids not in cache:
         hm = terrain.heightmap
         res = hm.resolution_m
-        cache[allowed_ids] = ClearanceMap.from_mask(
-            np.isin(terrain.labels, allowed_ids),
-            hm.origin_m[0] + 0.5 * res,
-            hm.origin_m[1] + 0.5 * res,
-            res,
-        )
+        allowed = np.isin(terrain.labels, allowed_ids)
+        rows, cols = _padded_box(allowed, WALK_WINDOW_PAD_M / res)
+        x0, y0 = hm.origin_m[0] + 0.5 * res, hm.origin_m[1] + 0.5 * res
+
+        def make() -> ClearanceMap:
+            window = allowed[rows, cols]
+            return ClearanceMap.from_mask(window, x0, y0, res, cols.start, rows.start)
+
+        if reuse is None:
+            cache[allowed_ids] = make()
+        else:  # the same cells at the same place on a map with the same grid
+            key = digest(allowed[rows, cols], (rows.start, cols.start, x0, y0, res))
+            cache[allowed_ids] = reuse.get_or_make("walk_map", key, make)
     return cache[allowed_ids]
+
+
+def _padded_box(mask: NDArray[np.bool_], pad_cells: float) -> tuple[slice, slice]:
+    """Rows and columns of the mask's set cells' bounding box, padded, within the mask.
+
+    A clearance map on that window has the whole map's values at every cell of it: inside
+    the allowed cells the nearest other cell lies in the ring around them, outside them the
+    nearest allowed cell lies in the box. Beyond the window a look-up takes its border's
+    value, negative as the whole map's is there."""
+    ny, nx = mask.shape
+    rows_any, cols_any = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows_any) == 0:
+        return slice(0, ny), slice(0, nx)
+    pad = math.ceil(pad_cells) + 1
+    return (
+        slice(max(0, int(rows_any[0]) - pad), min(ny, int(rows_any[-1]) + 1 + pad)),
+        slice(max(0, int(cols_any[0]) - pad), min(nx, int(cols_any[-1]) + 1 + pad)),
+    )
 
 
 def walk_surfaces(terrain: Terrain, surface: int) -> tuple[int, ...]:

@@ -33,6 +33,7 @@ from omnijump.jump.params import JumpParams
 from omnijump.plan.coarse import CoarsePath, Forbidden, TerrainIndex, _Checker
 from omnijump.plan.options import PlanSettings, PlanTask
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
+from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
 from omnijump.terrain.surfaces import Terrain
@@ -48,6 +49,7 @@ class PlanContext:
     task: PlanTask
     settings: PlanSettings
     verify_cache: dict[tuple[int, ...], ClearanceMap]
+    reuse: PlanCache | None = None  # what earlier plans computed (`robust.reuse`)
 
 
 @dataclass(frozen=True)
@@ -197,7 +199,9 @@ def _jump_at(
     departure_yaw = ctx.task.goal_yaw_rad if last_jump else None
     for at in _slides(terrain, edge_k, point):
         crossing = crossing_on_edge(terrain, edge_k, at)
-        sel = selector.select(terrain, crossing, settings.method.value, seed=settings.seed)
+        sel = selector.select(
+            terrain, crossing, settings.method.value, seed=settings.seed, cache=ctx.reuse
+        )
         chosen = _choose(sel, arrival_yaw, selector.tolerance_sigma, departure_yaw)
         if chosen is not None:
             break
@@ -250,7 +254,8 @@ def _fits(ctx: PlanContext, walk: WalkSegment) -> bool:
     """Whether the footprint stays clear along the walk (`Plan.verify`'s check of it)."""
     if walk.surface < 0:
         return False
-    return walk_is_clear(walk_map(ctx.terrain, walk.surface, ctx.verify_cache), walk.waypoints)
+    cmap = walk_map(ctx.terrain, walk.surface, ctx.verify_cache, ctx.reuse)
+    return walk_is_clear(cmap, walk.waypoints)
 
 
 def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[tuple[float, float]]:
@@ -278,7 +283,7 @@ def _walk(
     """
     index = ctx.index
     sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
-    cmap = walk_map(ctx.terrain, sid, ctx.verify_cache) if sid >= 0 else None
+    cmap = walk_map(ctx.terrain, sid, ctx.verify_cache, ctx.reuse) if sid >= 0 else None
     poses: list[Pose] = [(float(xy[0][0]), float(xy[0][1]), float(first_yaw))]
     for i in range(len(xy) - 1):
         a, b = np.array(xy[i]), np.array(xy[i + 1])

@@ -33,6 +33,7 @@ from omnijump.plan.coarse import (
 from omnijump.plan.options import PlanSettings, PlanTask
 from omnijump.plan.plan import Plan
 from omnijump.plan.refine import Candidate, PlanContext, refine
+from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import JumpSelector
 from omnijump.terrain.surfaces import Terrain
 
@@ -52,9 +53,16 @@ def make_plan(
     task: PlanTask,
     selector: JumpSelector,
     settings: PlanSettings | None = None,
+    *,
+    cache: PlanCache | None = None,
 ) -> PlanResult:
-    """A verified walk-and-jump plan for ``task`` on ``terrain``, or why there is none."""
-    search = _Search(terrain, task, settings or PlanSettings())
+    """A verified walk-and-jump plan for ``task`` on ``terrain``, or why there is none.
+
+    ``cache``: what earlier plans computed (surfaces' clearance, walk maps, J_T and the
+    jumps selected, each keyed by the cells it was computed from: `robust.reuse`); a
+    replan on a map that changed elsewhere reuses them and adds its own. The plan is the
+    one made without it."""
+    search = _Search(terrain, task, settings or PlanSettings(), reuse=cache)
     try:
         search.ctx.index.prepare(search.settings.coarse.relaxed_radius_m, search.deadline_s)
     except PlanningTimeUpError:
@@ -88,13 +96,13 @@ class _Search:
     coarse: list[CoarsePath] = field(default_factory=list)
     rejected: list[str] = field(default_factory=list)  # crossings with an empty J_FA
     rejected_geometry: list[str] = field(default_factory=list)  # refined paths that failed
+    reuse: PlanCache | None = None
     out_of: str = ""  # what ended the search early: "time", "iterations" or "" (neither)
 
     def __post_init__(self) -> None:
         self.t0 = time.perf_counter()
-        self.ctx = PlanContext(
-            self.terrain, TerrainIndex(self.terrain), self.task, self.settings, {}
-        )
+        index = TerrainIndex(self.terrain, self.reuse)
+        self.ctx = PlanContext(self.terrain, index, self.task, self.settings, {}, self.reuse)
 
     @property
     def deadline_s(self) -> float:

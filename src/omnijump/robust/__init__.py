@@ -20,6 +20,7 @@ from omnijump.robust.pia import (
     dense_grid_max,
     pia_search,
 )
+from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import SELECTION_METHODS, JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import (
     DEFAULT_LANDING_SLIDE_M,
@@ -46,6 +47,7 @@ __all__ = [
     "NoiseScale",
     "PhysicalSlice",
     "PiaResult",
+    "PlanCache",
     "TerrainSet",
     "build_field",
     "build_terrain_set",

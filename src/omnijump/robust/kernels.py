@@ -127,10 +127,11 @@ def _bilinear_one(values, tx, ty):  # type: ignore[no-untyped-def]
 
 @_jit
 def footprint_min(  # type: ignore[no-untyped-def]
-    values, px, py, c, s, su, sv, x0, y0, res
+    values, px, py, c, s, su, sv, x0, y0, res, col0, row0
 ):
     """Per pose, the least bilinear value of ``values`` over the footprint samples (su, sv)
-    turned by (c, s) = (cos, sin) of its yaw and moved to (px, py)."""
+    turned by (c, s) = (cos, sin) of its yaw and moved to (px, py); ``values`` is a window
+    from column ``col0`` and row ``row0`` of a grid whose cell (0, 0) is centred on (x0, y0)."""
     n, m = len(px), len(su)
     out = np.empty(n)
     for k in range(n):
@@ -138,7 +139,7 @@ def footprint_min(  # type: ignore[no-untyped-def]
         for q in range(m):
             x = px[k] + c[k] * su[q] - s[k] * sv[q]
             y = py[k] + s[k] * su[q] + c[k] * sv[q]
-            v = _bilinear_one(values, (x - x0) / res, (y - y0) / res)
+            v = _bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
             best = min(best, v)
         out[k] = best
     return out
@@ -441,3 +442,84 @@ def _with_line(fp, ip, g, e, lo, hi, r):  # type: ignore[no-untyped-def]
     above = np.floor((a - fp[f + e]) / fp[f + 2 + e] + 1e-9) + 1.0
     line = fp[f + e] + above * fp[f + 2 + e]
     return a, (line if (line < b and line > a) else a), b
+
+
+@_jit
+def _lower_envelope(f, n, v, z, out):  # type: ignore[no-untyped-def]
+    """1-D squared distance transform (Felzenszwalb and Huttenlocher): ``out[p]`` =
+    min over q of (p - q)^2 + f[q], over the q where f is finite (inf where none is)."""
+    k = -1
+    for q in range(n):
+        if f[q] == np.inf:
+            continue
+        fq = f[q] + q * q
+        while k >= 0:
+            r = v[k]
+            s = (fq - (f[r] + r * r)) / (2.0 * (q - r))
+            if s <= z[k]:
+                k -= 1
+            else:
+                break
+        k += 1
+        v[k] = q
+        z[k] = (
+            -np.inf
+            if k == 0
+            else (fq - (f[v[k - 1]] + v[k - 1] * v[k - 1])) / (2.0 * (q - v[k - 1]))
+        )
+    if k < 0:
+        for p in range(n):
+            out[p] = np.inf
+        return
+    j = 0
+    for p in range(n):
+        while j < k and z[j + 1] < p:
+            j += 1
+        d = p - v[j]
+        out[p] = d * d + f[v[j]]
+
+
+@_jit
+def squared_edt(feature):  # type: ignore[no-untyped-def]
+    """Squared Euclidean distance (in cells) from every cell of a 2-D grid to the nearest
+    ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform,
+    the same integers `scipy.ndimage.distance_transform_edt` squares its distances from."""
+    ny, nx = feature.shape
+    g = np.empty((ny, nx))
+    m = max(ny, nx)
+    f = np.empty(m)
+    out1 = np.empty(m)
+    v = np.empty(m, dtype=np.intp)
+    z = np.empty(m + 1)
+    for j in range(nx):  # along each column
+        for i in range(ny):
+            f[i] = 0.0 if feature[i, j] else np.inf
+        _lower_envelope(f, ny, v, z, out1)
+        for i in range(ny):
+            g[i, j] = out1[i]
+    for i in range(ny):  # then along each row
+        for j in range(nx):
+            f[j] = g[i, j]
+        _lower_envelope(f, nx, v, z, out1)
+        for j in range(nx):
+            g[i, j] = out1[j]
+    return g
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel for the argument types the
+    library passes, so that the first plan or search does not pay for it."""
+    layout4 = (np.zeros(4), np.ones(4), np.ones(4), np.zeros(4, dtype=np.intp))
+    strides4 = np.array([8, 4, 2, 1], dtype=np.intp)
+    cells = np.zeros(16, dtype=np.int8)
+    layout2 = (np.zeros(2), np.ones(2), np.ones(2), np.zeros(2, dtype=np.intp))
+    grid2 = (np.zeros((2, 2)), (0, 1), 0, (*layout2, np.array([2, 1], dtype=np.intp)), 1.0)
+    box = (np.zeros(4), np.ones(4), np.ones(4))
+    ps = pack_set(box, (cells, cells, (1.0, 0.0, 0.1), (*layout4, strides4)), [grid2] * 3)
+    x = np.full((1, 4), 0.5)
+    set_value(*ps, x)
+    polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
+    box_bound(*ps, x, x, 0.1)
+    squared_edt(np.eye(3, dtype=np.bool_))
+    v = np.zeros(1)
+    footprint_min(np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)

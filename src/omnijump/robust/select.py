@@ -13,6 +13,7 @@ method optimised (negative: the jump lies outside J_FA).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -23,15 +24,18 @@ import numpy as np
 from omnijump.errors import InvalidInputError, check_seed
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
+from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, NoiseScale
 from omnijump.robust.physical import FeasibleField
 from omnijump.robust.pia import DEFAULT_TOLERANCE_SIGMA, FeasibleActionSet, PiaResult, pia_search
+from omnijump.robust.reuse import PlanCache, digest
 from omnijump.robust.terrain_set import (
     DEFAULT_LANDING_SLIDE_M,
     DEFAULT_MARGIN_M,
     Crossing,
     TerrainSet,
     build_terrain_set,
+    terrain_set_key,
 )
 from omnijump.terrain.surfaces import Terrain
 
@@ -107,9 +111,10 @@ class JumpSelector:
         warm: bool = True,
     ) -> None:
         self.field = feasible_field if feasible_field is not None else FeasibleField.load()
-        if warm:  # every height slice's max pyramid now (~0.4 s), not at a first jump
+        if warm:  # every height slice's max pyramid now (~0.4 s), not at a first jump,
             for k in range(self.field.axes[0].n):
                 self.field.pyramid(k)
+            kernels.warm_up()  # and the compiled kernels (loaded from the disk cache)
         self.noise = noise or self.field.noise
         if self.noise != self.field.noise:
             raise InvalidInputError(
@@ -127,8 +132,23 @@ class JumpSelector:
     def h_range_m(self) -> tuple[float, float]:
         return (self.field.axes[0].lo, self.field.axes[0].hi)
 
-    def terrain_set(self, terrain: Terrain, crossing: Crossing) -> TerrainSet:
-        return build_terrain_set(
+    def terrain_set(
+        self, terrain: Terrain, crossing: Crossing, cache: PlanCache | None = None
+    ) -> TerrainSet:
+        """J_T at the crossing; with a ``cache``, the one computed before from the same
+        cells around it (`robust.reuse`), if any."""
+        if cache is None:
+            return build_terrain_set(
+                terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_slide_m
+            )
+        key = self._terrain_key(terrain, crossing)
+        ts: TerrainSet = cache.get_or_make(
+            "terrain_set", key, lambda: self.terrain_set(terrain, crossing)
+        )
+        return dataclasses.replace(ts, crossing=crossing)
+
+    def _terrain_key(self, terrain: Terrain, crossing: Crossing) -> bytes:
+        return terrain_set_key(
             terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_slide_m
         )
 
@@ -151,13 +171,41 @@ class JumpSelector:
         )
 
     def select(
-        self, terrain: Terrain, crossing: Crossing, method: str = "pia", seed: int = 0
+        self,
+        terrain: Terrain,
+        crossing: Crossing,
+        method: str = "pia",
+        seed: int = 0,
+        cache: PlanCache | None = None,
     ) -> JumpSelection:
+        """The jump ``method`` picks at the crossing. With a ``cache``, a selection made
+        before at a crossing with the same J_T (the same cells around it, the same frame)
+        by the same method, seed and classifier is reused, and J_T is."""
         if method not in SELECTION_METHODS:
             raise InvalidInputError("method", method, f"one of {', '.join(SELECTION_METHODS)}")
         seed = check_seed(seed)
+        if cache is not None:
+            key = digest(
+                self._terrain_key(terrain, crossing), method, seed, self.tolerance_sigma,
+                self.field.jfc_sha256, crossing.h_obs_m,
+            )  # fmt: skip
+            found: JumpSelection | None = cache.get("selection", key)
+            if found is None:
+                found = self._select(terrain, crossing, method, seed, cache)
+                cache.put("selection", key, found)
+            return dataclasses.replace(found, crossing=crossing)
+        return self._select(terrain, crossing, method, seed, None)
+
+    def _select(
+        self,
+        terrain: Terrain,
+        crossing: Crossing,
+        method: str,
+        seed: int,
+        cache: PlanCache | None,
+    ) -> JumpSelection:
         t0 = time.perf_counter()
-        ts = self.terrain_set(terrain, crossing)
+        ts = self.terrain_set(terrain, crossing, cache)
         t1 = time.perf_counter()
         fa = self.feasible_set(terrain, crossing, ts)
         t2 = time.perf_counter()

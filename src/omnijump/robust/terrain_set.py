@@ -42,6 +42,7 @@ from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray, JumpFrame
 from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
+from omnijump.robust.reuse import digest
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
 from omnijump.terrain.surfaces import Edge, Terrain
 
@@ -161,29 +162,45 @@ class ClearanceMap:
     """Signed distance (m) to the nearest disallowed cell, on a window of the height map."""
 
     values_m: NDArray[np.float64]  # rows y, columns x, at cell centres
-    x0_m: float  # centre of column 0
+    x0_m: float  # centre of column 0 (of the grid the window was cut from)
     y0_m: float  # centre of row 0
     res_m: float
+    col0: int = 0  # the window's first column and row in that grid (0: the whole grid)
+    row0: int = 0
 
     @classmethod
     def from_mask(
-        cls, allowed: NDArray[np.bool_], x0_m: float, y0_m: float, res_m: float
+        cls,
+        allowed: NDArray[np.bool_],
+        x0_m: float,
+        y0_m: float,
+        res_m: float,
+        col0: int = 0,
+        row0: int = 0,
     ) -> ClearanceMap:
         if allowed.all():
             values = np.full(allowed.shape, 10.0)
         elif not allowed.any():
             values = np.full(allowed.shape, -10.0)
         else:
-            inside = ndimage.distance_transform_edt(allowed) * res_m
-            outside = ndimage.distance_transform_edt(~allowed) * res_m
+            # The exact transform (`kernels.squared_edt`: the distances
+            # `scipy.ndimage.distance_transform_edt` gives, to the bit, in a fraction of its
+            # time on these small grids).
+            allowed = np.ascontiguousarray(allowed, dtype=np.bool_)
+            inside = np.sqrt(kernels.squared_edt(~allowed)) * res_m
+            outside = np.sqrt(kernels.squared_edt(allowed)) * res_m
             # Centre-to-centre distances; the boundary between cells lies half a cell closer.
             values = np.where(allowed, inside - 0.5 * res_m, -(outside - 0.5 * res_m))
-        return cls(values, x0_m, y0_m, res_m)
+        return cls(values, x0_m, y0_m, res_m, col0, row0)
 
     def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
-        """Bilinear interpolation; beyond the window, the value at its border."""
+        """Bilinear interpolation; beyond the window, the value at its border. (The
+        window's offset is an integer subtracted after the division: the interpolation
+        weights are those of the whole grid's, to the bit.)"""
         return bilinear(
-            self.values_m, (x_m - self.x0_m) / self.res_m, (y_m - self.y0_m) / self.res_m
+            self.values_m,
+            (x_m - self.x0_m) / self.res_m - self.col0,
+            (y_m - self.y0_m) / self.res_m - self.row0,
         )
 
     def footprint_clearance(
@@ -204,6 +221,8 @@ class ClearanceMap:
             float(self.x0_m),
             float(self.y0_m),
             float(self.res_m),
+            float(self.col0),
+            float(self.row0),
         )
         out: FloatArray = least - cover_m
         return out
@@ -241,6 +260,61 @@ def _crop(
     return out
 
 
+def _window_masks(
+    terrain: Terrain,
+    crossing: Crossing,
+    axes: tuple[Axis, Axis, Axis, Axis],
+    margin_m: float,
+    landing_slide_m: float,
+) -> tuple[dict[str, NDArray[np.bool_]], float, float, float]:
+    """The cells each condition of J_T allows, on the window of the map around the crossing
+    that its footprints can reach, and the centre of the window's cell (0, 0)."""
+    _, _, ax_df, _ = axes
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    full, _ = footprint_samples(margin_m)
+    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
+    reach = (
+        max(axes[0].hi, ax_df.hi + k * ax_df.step)
+        + float(np.max(np.hypot(full[:, 0], full[:, 1])))
+        + 2 * res
+    )
+    rows, cols, on_map = _window(terrain, crossing, reach)
+    labels = _crop(terrain.labels, rows, cols, on_map, -3)
+    heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
+    x0 = hm.origin_m[0] + (cols.start + 0.5) * res
+    y0 = hm.origin_m[1] + (rows.start + 0.5) * res
+    edge = crossing.edge
+    masks = {
+        "takeoff": labels == edge.from_surface,
+        "landing": labels == edge.to_surface,
+        # Over the edge the body is above the landing surface: anything taller is in the way.
+        "sweep": heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M,
+    }
+    return masks, x0, y0, res
+
+
+def terrain_set_key(
+    terrain: Terrain,
+    crossing: Crossing,
+    axes: tuple[Axis, Axis, Axis, Axis],
+    noise: NoiseScale,
+    margin_m: float = DEFAULT_MARGIN_M,
+    landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
+) -> bytes:
+    """A digest of everything `build_terrain_set` reads: the three conditions' cells around
+    the crossing (masks: no surface ids), where they lie, the jump frame and the
+    parameters. Two crossings with one key have the same J_T (`robust.reuse`)."""
+    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, landing_slide_m)
+    fr = crossing.frame
+    frame = (*fr.origin_world_m, fr.yaw_rad, fr.takeoff_height_m, fr.landing_height_m)
+    grid = tuple((a.name, a.lo, a.hi, a.n) for a in axes)
+    return digest(
+        masks["takeoff"], masks["landing"], masks["sweep"], (x0, y0, res), frame, grid,
+        (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, landing_slide_m),
+    )  # fmt: skip
+
+
 @dataclass(frozen=True)
 class TerrainSet:
     """J_T of one crossing: three signed-distance grids (sigmas) and the parameter box."""
@@ -275,28 +349,10 @@ def build_terrain_set(
             "landing_slide_m", landing_slide_m, "a landing slide allowance in [0, 0.3] m"
         )
     ax_di, ax_pi, ax_df, ax_pf = axes
-    hm = terrain.heightmap
-    res = hm.resolution_m
     full, full_cover = footprint_samples(margin_m)
-    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
-    reach = (
-        max(ax_di.hi, ax_df.hi + k * ax_df.step)
-        + float(np.max(np.hypot(full[:, 0], full[:, 1])))
-        + 2 * res
-    )
-    rows, cols, on_map = _window(terrain, crossing, reach)
-    labels = _crop(terrain.labels, rows, cols, on_map, -3)
-    heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
-    x0 = hm.origin_m[0] + (cols.start + 0.5) * res
-    y0 = hm.origin_m[1] + (rows.start + 0.5) * res
-    edge = crossing.edge
     outline, outline_cover = footprint_samples(margin_m, interior=False)
-    masks = {
-        "takeoff": labels == edge.from_surface,
-        "landing": labels == edge.to_surface,
-        # Over the edge the body is above the landing surface: anything taller is in the way.
-        "sweep": heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M,
-    }
+    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
+    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, landing_slide_m)
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
     pts = {
         k: (full, full_cover) if has_islands(m) else (outline, outline_cover)
