@@ -191,3 +191,50 @@ def test_polish_equals_its_numpy_form(sets: list[FeasibleActionSet]) -> None:
             np.testing.assert_allclose(x, rx, rtol=0, atol=1e-9)
             assert np.all(f >= f0)
     assert math.isfinite(float(f.max()))
+
+
+def test_squared_edt_equals_scipys_transform_to_the_bit() -> None:
+    from scipy import ndimage
+
+    from omnijump.robust import kernels
+
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        ny, nx = (int(v) for v in rng.integers(1, 50, 2))
+        mask = rng.random((ny, nx)) < rng.uniform(0.02, 0.98)
+        if mask.all() or not mask.any():
+            assert np.all(np.isinf(kernels.squared_edt(np.zeros_like(mask))))
+            continue
+        ref = ndimage.distance_transform_edt(mask)  # from set cells to the nearest unset
+        assert np.array_equal(np.sqrt(kernels.squared_edt(~mask)), ref)
+
+
+def test_a_walk_map_on_its_window_is_the_whole_maps() -> None:
+    from omnijump.geometry import Box, Pose2
+    from omnijump.plan.plan import walk_map, walk_surfaces
+    from omnijump.terrain.scene_file import Bounds, Scene
+
+    boxes = (Box((1.0, 0.0, 0.1), (0.8, 1.2, 0.2), 0.4), Box((-0.5, 1.0, 0.3), (0.2, 1.0, 0.6), 0))
+    scene = Scene("w", boxes, Pose2(0, 0, 0), Bounds((-1.5, 2.5), (-1.5, 2.0)))
+    terrain = segment(rasterize_scene(scene))
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    rng = np.random.default_rng(6)
+    for sid in range(len(terrain.surfaces)):
+        window = walk_map(terrain, sid, {})
+        allowed = np.isin(terrain.labels, walk_surfaces(terrain, sid))
+        whole = ClearanceMap.from_mask(
+            allowed, hm.origin_m[0] + 0.5 * res, hm.origin_m[1] + 0.5 * res, res
+        )
+        x0, x1, y0, y1 = hm.extent_m
+        x, y = rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)
+        a, b = window(x, y), whole(x, y)
+        assert np.array_equal(np.sign(a), np.sign(b))
+        i, j, _ = hm.cell_index(x, y)
+        near = (
+            (j - window.col0 >= 1)
+            & (j - window.col0 < window.values_m.shape[1] - 1)
+            & (i - window.row0 >= 1)
+            & (i - window.row0 < window.values_m.shape[0] - 1)
+        )
+        assert near.any() and np.array_equal(a[near], b[near])
