@@ -238,3 +238,25 @@ def test_a_walk_map_on_its_window_is_the_whole_maps() -> None:
             & (i - window.row0 < window.values_m.shape[0] - 1)
         )
         assert near.any() and np.array_equal(a[near], b[near])
+
+
+def test_the_motion_check_equals_surface_at_and_valid() -> None:
+    """`TerrainIndex.segment` (compiled) against the numpy look-ups on random segments."""
+    from omnijump.geometry import Box, Pose2
+    from omnijump.plan.coarse import TerrainIndex
+    from omnijump.terrain.scene_file import Bounds, Scene
+
+    boxes = (Box((1.0, 0.2, 0.1), (0.8, 1.2, 0.2), 0.4), Box((-0.4, 1.0, 0.3), (0.2, 1.0, 0.6), 0))
+    scene = Scene("m", boxes, Pose2(0, 0, 0), Bounds((-1.5, 2.5), (-1.5, 2.0)))
+    index = TerrainIndex(segment(rasterize_scene(scene)))
+    x0, x1, y0, y1 = index.terrain.heightmap.extent_m
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        p0 = rng.uniform((x0 - 0.2, y0 - 0.2), (x1 + 0.2, y1 + 0.2))
+        p1 = p0 + rng.normal(0, 0.5, 2)
+        n = max(2, math.ceil(float(np.linalg.norm(p1 - p0)) / 0.02) + 1)
+        sid, ok = index.segment(p0, p1, n, 0.135)
+        t = np.linspace(0.0, 1.0, n)
+        pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
+        assert np.array_equal(sid, index.surface_at(pts[:, 0], pts[:, 1]))
+        assert np.array_equal(ok, index.valid(pts[:, 0], pts[:, 1], 0.135))

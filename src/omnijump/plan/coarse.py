@@ -39,6 +39,7 @@ from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
+from omnijump.plan import kernels
 from omnijump.robust.reuse import PlanCache, digest
 from omnijump.robust.terrain_set import ClearanceMap, bilinear
 from omnijump.terrain.surfaces import Terrain
@@ -154,6 +155,8 @@ class TerrainIndex:
         self._maps: dict[int, SurfaceClearance] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
         self._boxes: list[tuple[slice, slice] | None] | None = None
+        self._packed: tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]] | None = None
+        _warm_kernels()
 
     def _window(self, sid: int) -> tuple[slice, slice]:
         """Rows and columns of the surface's bounding box, padded, within the map."""
@@ -199,6 +202,34 @@ class TerrainIndex:
             self.map(sid)
         self.room(radius_m)
 
+    def segment(
+        self, p0: FloatArray, p1: FloatArray, n: int, radius_m: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        """`surface_at` and `valid` at ``n`` points from p0 to p1 (``np.linspace``'s), in
+        one compiled loop (`plan.kernels.segment_samples`)."""
+        if self._packed is None:
+            metas, flats, start = [], [], 0
+            for sid in range(len(self.terrain.surfaces)):
+                cm = self.map(sid)
+                values = np.ascontiguousarray(cm.values_m, dtype=np.float64)
+                metas.append((start, *values.shape, cm.rows.start, cm.cols.start))
+                flats.append(values.reshape(-1))
+                start += values.size
+            self._packed = (
+                np.concatenate(flats) if flats else np.zeros(1),
+                np.array(metas, dtype=np.intp).reshape(-1, 5),
+                np.ascontiguousarray(self.labels, dtype=np.intp),
+            )
+        maps, meta, labels = self._packed
+        hm = self.terrain.heightmap
+        ox, oy = hm.origin_m
+        sid, ok = kernels.segment_samples(
+            float(p0[0]), float(p0[1]), float(p1[0]), float(p1[1]), int(n),
+            float(ox), float(oy), float(self.res), labels, self.room(radius_m),
+            float(radius_m), maps, meta, ox + 0.5 * self.res, oy + 0.5 * self.res,
+        )  # fmt: skip
+        return sid, ok
+
     def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
         """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
         i, j, on = self.terrain.heightmap.cell_index(x, y)
@@ -243,6 +274,16 @@ class TerrainIndex:
         return self._rooms[key]
 
 
+_warmed = threading.Event()
+
+
+def _warm_kernels() -> None:
+    """Load the compiled motion check once per process, before a search's clock matters."""
+    if not _warmed.is_set():
+        kernels.warm_up()
+        _warmed.set()
+
+
 @dataclass
 class _Checker:
     index: TerrainIndex
@@ -265,15 +306,13 @@ class _Checker:
         pr = self.params
         length = float(np.linalg.norm(p1 - p0))
         n = max(2, math.ceil(length / pr.check_step_m) + 1)
-        t = np.linspace(0.0, 1.0, n)
-        pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
-        sid = self.index.surface_at(pts[:, 0], pts[:, 1])
+        # The samples of np.linspace(0, 1, n) along the motion: surfaces and room.
+        sid, valid = self.index.segment(p0, p1, n, pr.relaxed_radius_m)
         a, b = int(sid[0]), int(sid[-1])
         if a < 0 or b < 0:
             return None
         h = self.index.heights
         # Walk: every sample valid on its own surface, neighbouring surfaces a step apart.
-        valid = self.index.valid(pts[:, 0], pts[:, 1], pr.relaxed_radius_m)
         if valid.all():
             if a == b and (sid == a).all():
                 return ("walk", None)

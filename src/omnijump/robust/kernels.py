@@ -112,7 +112,7 @@ def _clip(v, lo, hi):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _bilinear_one(values, tx, ty):  # type: ignore[no-untyped-def]
+def bilinear_one(values, tx, ty):  # type: ignore[no-untyped-def]
     ny, nx = values.shape
     tx = _clip(tx, 0.0, nx - 1.0)
     ty = _clip(ty, 0.0, ny - 1.0)
@@ -139,7 +139,7 @@ def footprint_min(  # type: ignore[no-untyped-def]
         for q in range(m):
             x = px[k] + c[k] * su[q] - s[k] * sv[q]
             y = py[k] + s[k] * su[q] + c[k] * sv[q]
-            v = _bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
+            v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
             best = min(best, v)
         out[k] = best
     return out

@@ -1,0 +1,69 @@
+"""Compiled inner loop (numba) of the coarse planner's motion check.
+
+OMPL asks the motion validator thousands of times per plan whether a straight segment is a
+walk; the numpy form of the question (samples every 2 cm, the surface under each, the
+room around each: `coarse.TerrainIndex.surface_at` and `valid`) spent its time building
+arrays of a few dozen elements. `segment_samples` answers it for one segment in one loop
+with the same arithmetic (`np.linspace`'s samples, `HeightMap.cell_index`'s cells, the
+clearance windows' bilinear look-ups), so its answers are the numpy form's to the bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from omnijump.robust.kernels import bilinear_one
+
+_jit: Any = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def segment_samples(  # type: ignore[no-untyped-def]
+    p0x, p0y, p1x, p1y, n, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c
+):
+    """For ``n`` samples from p0 to p1 (as ``np.linspace(0, 1, n)`` places them): the
+    surface under each (-1 none, -2 obstacle, -3 off the map) and whether the disc of
+    ``radius`` about it lies on that surface (`TerrainIndex.valid`).
+
+    ``room`` is `TerrainIndex.room` for ``radius``; ``maps`` holds every surface's
+    clearance window, flat, and ``meta`` (surfaces, 5) where each starts, its rows and
+    columns, and its first row and column on the map; (x0c, y0c) is the centre of the
+    map's cell (0, 0)."""
+    ny, nx = labels.shape
+    sid = np.empty(n, dtype=np.intp)
+    ok = np.zeros(n, dtype=np.bool_)
+    dx, dy = p1x - p0x, p1y - p0y
+    step = 1.0 / (n - 1)
+    for k in range(n):
+        t = 1.0 if k == n - 1 else k * step
+        x, y = p0x + t * dx, p0y + t * dy
+        j = np.floor((x - ox) / res)
+        i = np.floor((y - oy) / res)
+        if not (i >= 0 and i < ny and j >= 0 and j < nx):
+            sid[k] = -3
+            continue
+        ii, jj = int(i), int(j)
+        s = labels[ii, jj]
+        sid[k] = s
+        verdict = room[ii, jj]
+        if verdict == 1:
+            ok[k] = True
+        elif verdict == 2:
+            start, h, w, row0, col0 = meta[s, 0], meta[s, 1], meta[s, 2], meta[s, 3], meta[s, 4]
+            values = maps[start : start + h * w].reshape((h, w))
+            tx = (x - x0c) / res - col0
+            ty = (y - y0c) / res - row0
+            ok[k] = bilinear_one(values, tx, ty) >= radius
+    return sid, ok
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) the kernel for the types the planner passes."""
+    one = np.zeros((1, 1), dtype=np.intp)
+    meta = np.zeros((1, 5), dtype=np.intp)
+    room = np.zeros((1, 1), dtype=np.int8)
+    maps = np.zeros(1)
+    segment_samples(0.0, 0.0, 0.0, 0.0, 2, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
