@@ -260,3 +260,18 @@ def test_the_motion_check_equals_surface_at_and_valid() -> None:
         pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
         assert np.array_equal(sid, index.surface_at(pts[:, 0], pts[:, 1]))
         assert np.array_equal(ok, index.valid(pts[:, 0], pts[:, 1], 0.135))
+
+
+def test_clearance_values_equal_their_scipy_form() -> None:
+    from scipy import ndimage
+
+    rng = np.random.default_rng(8)
+    for _ in range(40):
+        ny, nx = (int(v) for v in rng.integers(2, 60, 2))
+        allowed = rng.random((ny, nx)) < rng.uniform(0.05, 0.95)
+        allowed[0, 0], allowed[-1, -1] = True, False
+        res = 0.02
+        inside = ndimage.distance_transform_edt(allowed) * res
+        outside = ndimage.distance_transform_edt(~allowed) * res
+        ref = np.where(allowed, inside - 0.5 * res, -(outside - 0.5 * res))
+        assert np.array_equal(ClearanceMap.from_mask(allowed, 0.0, 0.0, res).values_m, ref)

@@ -482,28 +482,53 @@ def _lower_envelope(f, n, v, z, out):  # type: ignore[no-untyped-def]
 @_jit
 def squared_edt(feature):  # type: ignore[no-untyped-def]
     """Squared Euclidean distance (in cells) from every cell of a 2-D grid to the nearest
-    ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform,
-    the same integers `scipy.ndimage.distance_transform_edt` squares its distances from."""
+    ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform
+    (Meijster's two phases: the distance along each column by two scans, then the lower
+    envelope of parabolas along each row), the same integers whose roots
+    `scipy.ndimage.distance_transform_edt` returns."""
     ny, nx = feature.shape
-    g = np.empty((ny, nx))
-    m = max(ny, nx)
-    f = np.empty(m)
-    out1 = np.empty(m)
-    v = np.empty(m, dtype=np.intp)
-    z = np.empty(m + 1)
-    for j in range(nx):  # along each column
-        for i in range(ny):
-            f[i] = 0.0 if feature[i, j] else np.inf
-        _lower_envelope(f, ny, v, z, out1)
-        for i in range(ny):
-            g[i, j] = out1[i]
-    for i in range(ny):  # then along each row
+    far = ny + nx + 1  # more than any distance along a column: no feature in it
+    col = np.empty((ny, nx), dtype=np.intp)
+    for j in range(nx):
+        col[0, j] = 0 if feature[0, j] else far
+    for i in range(1, ny):  # down the rows, then back up: row by row, cache-friendly
         for j in range(nx):
-            f[j] = g[i, j]
+            col[i, j] = 0 if feature[i, j] else min(col[i - 1, j] + 1, far)
+    for i in range(ny - 2, -1, -1):
+        for j in range(nx):
+            col[i, j] = min(col[i, j], col[i + 1, j] + 1)
+    g = np.empty((ny, nx))
+    f = np.empty(nx)
+    out1 = np.empty(nx)
+    v = np.empty(nx, dtype=np.intp)
+    z = np.empty(nx + 1)
+    for i in range(ny):
+        for j in range(nx):
+            c = col[i, j]
+            f[j] = np.inf if c >= far else float(c * c)
         _lower_envelope(f, nx, v, z, out1)
         for j in range(nx):
             g[i, j] = out1[j]
     return g
+
+
+@_jit
+def clearance_values(allowed, res):  # type: ignore[no-untyped-def]
+    """`terrain_set.ClearanceMap.from_mask`'s values where both kinds of cell occur: the
+    distance (m) from each allowed cell to the nearest other, less half a cell, and minus
+    that from each other cell to the nearest allowed one."""
+    inside = squared_edt(~allowed)
+    outside = squared_edt(allowed)
+    ny, nx = allowed.shape
+    out = np.empty((ny, nx))
+    half = 0.5 * res
+    for i in range(ny):
+        for j in range(nx):
+            if allowed[i, j]:
+                out[i, j] = np.sqrt(inside[i, j]) * res - half
+            else:
+                out[i, j] = -(np.sqrt(outside[i, j]) * res - half)
+    return out
 
 
 def warm_up() -> None:
@@ -521,5 +546,6 @@ def warm_up() -> None:
     polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
     box_bound(*ps, x, x, 0.1)
     squared_edt(np.eye(3, dtype=np.bool_))
+    clearance_values(np.eye(3, dtype=np.bool_), 0.02)
     v = np.zeros(1)
     footprint_min(np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)

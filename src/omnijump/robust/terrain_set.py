@@ -183,14 +183,11 @@ class ClearanceMap:
         elif not allowed.any():
             values = np.full(allowed.shape, -10.0)
         else:
-            # The exact transform (`kernels.squared_edt`: the distances
-            # `scipy.ndimage.distance_transform_edt` gives, to the bit, in a fraction of its
-            # time on these small grids).
+            # Centre-to-centre distances by the exact transform, the boundary between cells
+            # half a cell closer (`kernels.clearance_values`: the values the scipy transform
+            # gives, to the bit, in a fraction of its time on these small grids).
             allowed = np.ascontiguousarray(allowed, dtype=np.bool_)
-            inside = np.sqrt(kernels.squared_edt(~allowed)) * res_m
-            outside = np.sqrt(kernels.squared_edt(allowed)) * res_m
-            # Centre-to-centre distances; the boundary between cells lies half a cell closer.
-            values = np.where(allowed, inside - 0.5 * res_m, -(outside - 0.5 * res_m))
+            values = kernels.clearance_values(allowed, float(res_m))
         return cls(values, x0_m, y0_m, res_m, col0, row0)
 
     def __call__(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
