@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 
 import numpy as np
@@ -129,3 +130,15 @@ def test_digest_tells_apart_what_differs() -> None:
         small.put("k", digest(i), i)
     assert small.size("k") == 2 and small.get("k", digest(0)) is None
     assert small.get("k", digest(2)) == 2
+
+
+def test_bench_planner_replan_json() -> None:
+    from tests.test_cli import run_cli
+
+    result = run_cli("bench", "planner", "--scenes", "2", "--seed", "0", "--replan", "--json")
+    assert result.returncode == 0, result.stderr
+    last = json.loads(result.stdout.strip().splitlines()[-1])
+    assert last["replans"] >= 1
+    assert last["replans_same_as_fresh"] == last["replans"]
+    assert last["replan_reused_median"] >= 1
+    assert "replans with a wall added away from the plan" in result.stdout

@@ -135,6 +135,12 @@ def _add_planner(sub: Any) -> None:
     pl.add_argument("--scenes", type=int, default=50, help="random scenes")
     pl.add_argument("--seed", type=int, default=0, help="seed of the scenes")
     pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
+    pl.add_argument(
+        "--replan",
+        action="store_true",
+        help="after each plan, replan with a wall added away from it, reusing the first "
+        "plan's cache, against a plan from scratch",
+    )
     pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pl.set_defaults(handler=run_planner)
 
@@ -289,7 +295,7 @@ def run_pia(args: argparse.Namespace) -> int:
 def run_planner(args: argparse.Namespace) -> int:
     from omnijump.bench.planner import bench_planner, format_planner
 
-    results = bench_planner(args.scenes, args.seed, args.time_limit_s)
+    results = bench_planner(args.scenes, args.seed, args.time_limit_s, args.replan)
     print(format_planner(results))
     if args.json:
         print(json.dumps(results))

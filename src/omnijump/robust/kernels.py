@@ -155,7 +155,8 @@ def _frac(x, lo, step, top, top_cell):  # type: ignore[no-untyped-def]
 
 @_jit
 def _interp4(p0, p1, fp, ip, x, k):  # type: ignore[no-untyped-def]
-    """The blended classifier slices at point ``x[k]`` (`PhysicalSlice.__call__`)."""
+    """The blended classifier slices at point ``x[k]`` (`PhysicalSlice.__call__`): the
+    weights are np.prod's products (axis 0 first), the corners added in their order."""
     i0, f0 = _frac(x[k, 0], fp[FP_P_LO], fp[FP_P_STEP], fp[FP_P_TOP], ip[IP_P_CELL])
     i1, f1 = _frac(x[k, 1], fp[FP_P_LO + 1], fp[FP_P_STEP + 1], fp[FP_P_TOP + 1], ip[IP_P_CELL + 1])
     i2, f2 = _frac(x[k, 2], fp[FP_P_LO + 2], fp[FP_P_STEP + 2], fp[FP_P_TOP + 2], ip[IP_P_CELL + 2])
@@ -163,18 +164,25 @@ def _interp4(p0, p1, fp, ip, x, k):  # type: ignore[no-untyped-def]
     s0, s1, s2, s3 = ip[IP_P_STRIDE], ip[IP_P_STRIDE + 1], ip[IP_P_STRIDE + 2], ip[IP_P_STRIDE + 3]
     base = i0 * s0 + i1 * s1 + i2 * s2 + i3 * s3
     w0, w1, quantum = fp[FP_WEIGHTS], fp[FP_WEIGHTS + 1], fp[FP_WEIGHTS + 2]
+    g0, g1, g2, g3 = 1.0 - f0, 1.0 - f1, 1.0 - f2, 1.0 - f3
+    # Products of the first two axes' factors, corner order (bit 0 fastest).
+    a0, a1, a2, a3 = g0 * g1, f0 * g1, g0 * f1, f0 * f1
+    o0, o1, o2, o3 = 0, s0, s1, s0 + s1
     acc = 0.0
-    for corner in range(16):
-        b0, b1, b2, b3 = corner & 1, (corner >> 1) & 1, (corner >> 2) & 1, (corner >> 3) & 1
-        # np.prod's order: axis 0 first.
-        w = (f0 if b0 else 1.0 - f0) * (f1 if b1 else 1.0 - f1)
-        w = w * (f2 if b2 else 1.0 - f2)
-        w = w * (f3 if b3 else 1.0 - f3)
-        off = base + b0 * s0 + b1 * s1 + b2 * s2 + b3 * s3
-        v = float(p0[off])
-        if w1 > 0:
-            v = w0 * v + w1 * float(p1[off])
-        acc += w * v
+    blend = w1 > 0
+    for hi in range(4):  # bits 2 and 3
+        b2, b3 = hi & 1, hi >> 1
+        e2 = f2 if b2 else g2
+        e3 = f3 if b3 else g3
+        off = base + b2 * s2 + b3 * s3
+        for lo in range(4):
+            a = a0 if lo == 0 else (a1 if lo == 1 else (a2 if lo == 2 else a3))
+            o = o0 if lo == 0 else (o1 if lo == 1 else (o2 if lo == 2 else o3))
+            w = (a * e2) * e3
+            v = float(p0[off + o])
+            if blend:
+                v = w0 * v + w1 * float(p1[off + o])
+            acc += w * v
     return acc * quantum
 
 
@@ -214,6 +222,21 @@ def _value_one(p0, p1, tv, fp, ip, x, k):  # type: ignore[no-untyped-def]
 
 
 @_jit
+def _value_above(p0, p1, tv, fp, ip, x, k, floor):  # type: ignore[no-untyped-def]
+    """F at ``x[k]`` where it exceeds ``floor``; where it does not, some value <= floor (the
+    parts are taken cheapest first and the rest skipped once their min is at the floor)."""
+    v = _box_distance(fp, x, k)
+    for g in range(ip[IP_N_T]):
+        if v <= floor:
+            return v
+        i = IP_TERRAIN + 8 * g
+        v = min(v, _interp2(tv, fp, ip, g, x[k, ip[i]], x[k, ip[i + 1]]))
+    if ip[IP_HAS_P] and v > floor:
+        v = min(v, _interp4(p0, p1, fp, ip, x, k))
+    return v
+
+
+@_jit
 def set_value(p0, p1, tv, fp, ip, x):  # type: ignore[no-untyped-def]
     """F at points ``x`` (n, 4): `FeasibleActionSet.value`."""
     out = np.empty(len(x))
@@ -244,7 +267,12 @@ def polish(p0, p1, tv, fp, ip, starts, values, dlo, dhi, tol, directions):  # ty
                         cand[j, d] = _clip(
                             x[i, d] + step * directions[j, d] * fp[FP_SIGMA + d], dlo[d], dhi[d]
                         )
-                    fj = _value_one(p0, p1, tv, fp, ip, cand, j)
+                    # Only a move better than the best so far matters: F exactly where it
+                    # is above that, else any value at or below it (the same choice).
+                    if j == 0:
+                        fj = _value_one(p0, p1, tv, fp, ip, cand, j)
+                    else:
+                        fj = _value_above(p0, p1, tv, fp, ip, cand, j, f_best)
                     if j == 0 or fj > f_best:
                         j_best, f_best = j, fj
                 best_f[i] = f_best
