@@ -187,7 +187,8 @@ class JumpSelector:
         if cache is not None:
             key = digest(
                 self._terrain_key(terrain, crossing), method, seed, self.tolerance_sigma,
-                self.field.jfc_sha256, crossing.h_obs_m,
+                self.field.jfc_sha256, tuple((a.lo, a.hi, a.n) for a in self.field.axes),
+                crossing.h_obs_m,
             )  # fmt: skip
             found: JumpSelection | None = cache.get("selection", key)
             if found is None:
