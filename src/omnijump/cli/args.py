@@ -12,6 +12,10 @@ from omnijump.errors import InputFileError, InvalidInputError, OmnijumpError
 FIELD_FLAGS: dict[str, str] = {
     "out": "--out",
     "video": "--video",
+    "video_size": "--video-size",
+    "record": "--record",
+    "port": "--port",
+    "input": "INPUT",
     "mjcf": "--mjcf",
     "samples": "--samples",
     "seed": "--seed",

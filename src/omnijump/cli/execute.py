@@ -33,6 +33,15 @@ def register(commands: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the noise draws")
     p.add_argument("--speed-mps", type=float, default=0.25, help="walking speed (<= 0.6)")
     p.add_argument("--video", type=Path, default=None, help="animation of the run (.mp4/.gif)")
+    p.add_argument(
+        "--video-size", default="1280x720", help="the video's WIDTHxHEIGHT in pixels (1280x720)"
+    )
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="the run's file (.npz) for omnijump view: states, plan, scene, planned CoM",
+    )
     p.add_argument("--json", action="store_true", help="end with one JSON object")
     p.set_defaults(handler=run_execute)
 
@@ -40,12 +49,14 @@ def register(commands: Any) -> None:
 def run_execute(args: argparse.Namespace) -> int:
     # MuJoCo, CasADi and the planner load here, not at ``omnijump --help``.
     from omnijump.execute import PlanExecutor
+    from omnijump.execute.record import RunRecord
+    from omnijump.files import check_output_path
     from omnijump.plan import Plan
     from omnijump.robot import load_robot
     from omnijump.sim import Perturbation
     from omnijump.terrain import load_scene, rasterize_scene, segment
     from omnijump.viz.run_video import render_run
-    from omnijump.viz.sim_video import check_video_path
+    from omnijump.viz.sim_video import check_video_path, parse_video_size
     from omnijump.walk.tracker import MAX_SPEED_MPS
 
     # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
@@ -58,8 +69,11 @@ def run_execute(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             "--speed-mps", args.speed_mps, f"a speed in [0.05, {MAX_SPEED_MPS}]"
         )
+    video_size = parse_video_size(args.video_size)
     if args.video is not None:
         check_video_path(args.video)
+    if args.record is not None:
+        check_output_path(args.record, "record", suffixes=(".npz",))
     plan = Plan.load(args.plan)
     scene = load_scene(args.scene)
     # A plan run on another scene walks into walls: check it against this one first.
@@ -78,9 +92,13 @@ def run_execute(args: argparse.Namespace) -> int:
         f"{result.sim_time_s:.1f} s simulated in {result.wall_time_s:.1f} s"
     )
     summary = result.to_dict()
+    if args.record is not None:
+        record = RunRecord.of_run(robot, plan, scene, result, executor.nominal).save(args.record)
+        print(f"run file: {record} (omnijump view {record})")
+        summary["record"] = str(record)
     if args.video is not None:
         try:
-            video = render_run(robot, result, scene, args.video)
+            video = render_run(robot, result, scene, args.video, plan=plan, size=video_size)
         except OutputFileError:  # a full disk: the run's result is still worth its line
             if args.json:
                 print(json.dumps(summary))

@@ -50,6 +50,9 @@ def register(commands: Any) -> None:
         "--video", type=Path, default=None, help="animation of the simulation (.gif or .mp4)"
     )
     parser.add_argument(
+        "--video-size", default="1280x720", help="the video's WIDTHxHEIGHT in pixels (1280x720)"
+    )
+    parser.add_argument(
         "--sim-plot", type=Path, default=None, help="tracked against planned plot (.png)"
     )
     parser.add_argument(
@@ -135,11 +138,15 @@ def run_jump(args: argparse.Namespace) -> int:
 
                 print(f"  tracking plot   {plot_tracking(traj, sim, args.sim_plot)}")
             if args.video is not None:
-                from omnijump.viz.sim_video import render_video
+                from omnijump.viz.sim_video import parse_video_size, render_video
 
                 t0 = time.perf_counter()
                 boxes = jump_scene_boxes(params.h_obs_m)
-                path = render_video(problem.robot, sim.t_s, sim.qpos, args.video, boxes=boxes)
+                width, height = parse_video_size(args.video_size)
+                path = render_video(
+                    problem.robot, sim.t_s, sim.qpos, args.video,
+                    boxes=boxes, width=width, height=height,
+                )  # fmt: skip
                 print(f"  video           {path} ({time.perf_counter() - t0:.1f} s to render)")
     if args.json:
         print(json.dumps(s))
@@ -151,8 +158,9 @@ def run_jump(args: argparse.Namespace) -> int:
 def _check_outputs(args: argparse.Namespace) -> None:
     """Every output path writable, before the solve (`check_output_path`)."""
     from omnijump.files import check_output_path
-    from omnijump.viz.sim_video import VIDEO_SUFFIXES
+    from omnijump.viz.sim_video import VIDEO_SUFFIXES, parse_video_size
 
+    parse_video_size(args.video_size)
     outputs = [
         ("--out", args.out, (".npz",)),
         ("--plot", args.plot, (".png",)),

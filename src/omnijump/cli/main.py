@@ -23,6 +23,7 @@ from omnijump.cli import (
     plan,
     robot,
     terrain,
+    view,
     walk,
     warmstart,
 )
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.register(commands)
     walk.register(commands)
     execute.register(commands)
+    view.register(commands)
     return parser
 
 

@@ -30,6 +30,9 @@ def register(commands: Any) -> None:
     p.add_argument("--from", dest="start", default=None, help="start pose x,y,yaw (no scene)")
     p.add_argument("--speed-mps", type=float, default=0.25, help="walking speed (<= 0.6)")
     p.add_argument("--video", type=Path, default=None, help="animation (.mp4 or .gif)")
+    p.add_argument(
+        "--video-size", default="1280x720", help="the video's WIDTHxHEIGHT in pixels (1280x720)"
+    )
     p.add_argument("--json", action="store_true", help="end with one JSON object")
     p.set_defaults(handler=run_walk)
 
@@ -42,6 +45,7 @@ def _pose(text: str, flag: str) -> tuple[float, float, float]:
 def run_walk(args: argparse.Namespace) -> int:
     from omnijump.robot import load_robot
     from omnijump.sim.scene import build_scene
+    from omnijump.viz.sim_video import parse_video_size
     from omnijump.walk.tracker import MAX_SPEED_MPS, walk_path
 
     target = _pose(args.to, "--to")
@@ -49,6 +53,7 @@ def run_walk(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             "--speed-mps", args.speed_mps, f"a speed in [0.05, {MAX_SPEED_MPS}]"
         )
+    video_size = parse_video_size(args.video_size)
     if args.video is not None:
         check_output_path(args.video, "--video", suffixes=(".mp4", ".gif"))
     robot = load_robot()
@@ -89,7 +94,7 @@ def run_walk(args: argparse.Namespace) -> int:
         try:
             video = render_video(
                 robot, res.t_s, res.qpos, args.video,
-                boxes=boxes, fps=20, width=480, height=360, distance_m=2.2,
+                boxes=boxes, fps=20, width=video_size[0], height=video_size[1], distance_m=2.2,
             )  # fmt: skip
         except OutputFileError:  # a full disk: the walk's result is still worth its line
             if args.json:

@@ -10,6 +10,7 @@ from typing import Any
 
 from omnijump.demo.record import DemoRecord
 from omnijump.execute import PlanExecutor
+from omnijump.execute.record import RunRecord
 from omnijump.jump import JumpProblem
 from omnijump.plan import (
     JumpSegment,
@@ -155,8 +156,11 @@ def execute_course(robot: Robot, problem: JumpProblem, scene: Scene, rec: DemoRe
     for stage, seconds in result.stage_times_s.items():
         rec.timings_s[f"run_{stage}"] = seconds
     rec.timings_s["run_total"] = result.wall_time_s
+    # The run's file: `omnijump view OUT` replays it in 3-D (states, plan, scene, CoM paths).
+    RunRecord.of_run(robot, plan, scene, result, executor.nominal).save(rec.out / "run.npz")
     with rec.timed("render_run_video"):
-        rec.image("course_run_video", render_run(robot, result, scene, rec.out / "run.mp4"))
+        video = render_run(robot, result, scene, rec.out / "run.mp4", plan=plan)
+        rec.image("course_run_video", video)
     lines.append(
         ("  reached the goal" if result.success else f"  failed: {result.failure_reason}")
         + f": {result.jumps_ok}/{result.n_jumps} jumps landed, {result.sim_time_s:.1f} s "

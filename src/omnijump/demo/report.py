@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -21,14 +22,29 @@ def write_report(
     ``robot_text`` the robot's summary as printed.
     """
     atomic_write_text(out / "report.json", json.dumps(report, indent=2))
-    return atomic_write_text(out / "report.md", "\n".join(_markdown(report, sections, robot_text)))
+    return atomic_write_text(
+        out / "report.md", "\n".join(_markdown(out, report, sections, robot_text))
+    )
 
 
 def _indented(lines: list[str]) -> str:
     return "\n".join(f"    {line}" for line in lines) + "\n"
 
 
-def _markdown(report: dict[str, Any], sections: dict[str, list[str]], robot_text: str) -> list[str]:
+def _viewer_line(out: Path) -> list[str]:
+    """How to see the run in 3-D (`omnijump view`), where the demo wrote its run file."""
+    if not (out / "run.npz").is_file():
+        return []
+    return [
+        "In 3-D, in a browser (terrain, plan, footprints, the robot along the run with a "
+        "time slider, planned and realised CoM): "
+        f"`omnijump view {shlex.quote(str(out.resolve()))}`\n"
+    ]
+
+
+def _markdown(
+    out: Path, report: dict[str, Any], sections: dict[str, list[str]], robot_text: str
+) -> list[str]:
     images: dict[str, str] = report["images"]
     plan, run, check = report["course_plan"], report["course_run"], report["symbolic_check"]
     outcome = (
@@ -43,6 +59,7 @@ def _markdown(report: dict[str, Any], sections: dict[str, list[str]], robot_text
         f"landed, {run.get('sim_time_s', 0.0):.1f} s simulated.\n",
         f"Video of the run: [{images.get('course_run_video', '(none)')}]"
         f"({images.get('course_run_video', '')})\n",
+        *_viewer_line(out),
         "## The course\n",
         _indented(sections["scan"]),
         _indented(sections["plan"]),

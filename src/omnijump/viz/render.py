@@ -20,7 +20,7 @@ from omnijump.geometry import Box
 from omnijump.robot.model import Robot
 from omnijump.sim.scene import scene_spec
 
-_MAX_SIDE_PX = 4096
+MAX_SIDE_PX = 4096
 
 
 def _add_texture(
@@ -42,13 +42,15 @@ def _add_texture(
 
 
 def viewing_model(
-    robot: Robot, width: int, height: int, boxes: Sequence[Box] = ()
+    robot: Robot, width: int, height: int, boxes: Sequence[Box] = (), shadow_px: int = 4096
 ) -> mujoco.MjModel:
-    """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size."""
+    """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size
+    and a shadow map of ``shadow_px`` squared (the software renderer's largest cost per
+    frame: videos use a smaller one than stills)."""
     spec = scene_spec(robot, boxes)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
-    spec.visual.quality.shadowsize = 4096
+    spec.visual.quality.shadowsize = shadow_px
     _add_texture(
         spec,
         "sky",
@@ -84,9 +86,9 @@ def viewing_model(
 
 def check_image_size(width: int, height: int) -> None:
     for name, value in (("width", width), ("height", height)):
-        if not 16 <= value <= _MAX_SIDE_PX:
+        if not 16 <= value <= MAX_SIDE_PX:
             raise InvalidInputError(
-                name, value, f"an integer number of pixels in 16..{_MAX_SIDE_PX}"
+                name, value, f"an integer number of pixels in 16..{MAX_SIDE_PX}"
             )
 
 

@@ -6,10 +6,12 @@ H.264 at ``fps`` frames per second; GIF needs nothing beyond Pillow.
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -20,9 +22,63 @@ from omnijump.errors import InvalidInputError
 from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import Box, FloatArray
 from omnijump.robot.model import Robot
-from omnijump.viz.render import check_image_size, open_renderer, viewing_model
+from omnijump.viz.render import MAX_SIDE_PX, check_image_size, open_renderer, viewing_model
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
+DEFAULT_VIDEO_SIZE = (1280, 720)  # omnijump's videos: 720p
+# 2048 px shadow maps: at 1280 x 720 a frame renders in 0.18 s against 0.32 s with the
+# stills' 4096 (MuJoCo's software renderer, this 2-core machine), the shadows as sharp to see.
+VIDEO_SHADOW_PX = 2048
+FOLLOW_TIME_CONSTANT_S = 0.5  # of the camera's smoothing of the CoM it follows
+
+
+@dataclass(frozen=True)
+class OverlayLines:
+    """Line segments (k, 2, 3) drawn into a video's world, coloured ``rgba`` (0..1),
+    ``width_m`` thick."""
+
+    segments_world_m: FloatArray
+    rgba: tuple[float, float, float, float]
+    width_m: float = 0.012
+
+
+def parse_video_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` (e.g. ``1280x720``) as (width, height), each in the renderer's range."""
+    parts = str(text).lower().split("x")
+    try:
+        width, height = (int(v) for v in parts)
+    except ValueError:
+        raise InvalidInputError(
+            "video_size", text, "WIDTHxHEIGHT in pixels, e.g. 1280x720"
+        ) from None
+    for value in (width, height):
+        if not 16 <= value <= MAX_SIDE_PX:
+            raise InvalidInputError(
+                "video_size", text, f"WIDTHxHEIGHT, each side in 16..{MAX_SIDE_PX} pixels"
+            )
+    return width, height
+
+
+def add_overlay(scene: mujoco.MjvScene, overlay: Sequence[OverlayLines]) -> None:
+    """Append ``overlay``'s segments to a scene about to be rendered (user geoms: they
+    neither collide nor cast shadows); those beyond the scene's room are left out."""
+    for lines in overlay:
+        rgba = np.asarray(lines.rgba, dtype=np.float32)
+        for a, b in np.asarray(lines.segments_world_m, dtype=float):
+            if scene.ngeom >= scene.maxgeom or np.allclose(a, b):
+                continue
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(
+                geom,
+                mujoco.mjtGeom.mjGEOM_CAPSULE,
+                np.zeros(3),
+                np.zeros(3),
+                np.eye(3).ravel(),
+                rgba,
+            )
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, lines.width_m, a, b)
+            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+            scene.ngeom += 1
 
 
 def check_video_path(path: str | Path) -> Path:
@@ -91,15 +147,20 @@ def render_video(
     *,
     boxes: Sequence[Box] = (),
     fps: int = 30,
-    width: int = 640,
-    height: int = 480,
+    width: int = DEFAULT_VIDEO_SIZE[0],
+    height: int = DEFAULT_VIDEO_SIZE[1],
     azimuth_deg: float = 120.0,
     elevation_deg: float = -15.0,
     distance_m: float = 1.6,
+    overlay: Sequence[OverlayLines] = (),
+    follow_height: bool = False,
 ) -> Path:
     """Render a trace of states (times ``t_s``, rows of ``qpos``) to a GIF or MP4 file.
 
-    The camera follows the CoM horizontally at a fixed height, so steps stay in view.
+    The camera follows the CoM, smoothed over about half a second so that the trot's sway
+    does not shake the picture: horizontally always, in height where ``follow_height``
+    (multi-level courses; otherwise at the trace's mean height). ``overlay``: lines drawn
+    into the world (a plan's path), as thin capsules.
     """
     out = check_video_path(out_path)
     check_image_size(width, height)
@@ -108,7 +169,7 @@ def render_video(
     t_s, qpos = np.asarray(t_s, dtype=float), np.asarray(qpos, dtype=float)
     if t_s.ndim != 1 or t_s.size < 2 or qpos.shape != (t_s.size, robot.model.nq):
         raise InvalidInputError("qpos", qpos.shape, f"({t_s.size}, {robot.model.nq}) states")
-    model = viewing_model(robot, width, height, boxes)
+    model = viewing_model(robot, width, height, boxes, shadow_px=VIDEO_SHADOW_PX)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -118,12 +179,18 @@ def render_video(
     look_z = float(np.mean(qpos[:, 2]))
     frames: list[np.ndarray] = []
     renderer = open_renderer(model, width, height)
+    blend = 1.0 - math.exp(-1.0 / (FOLLOW_TIME_CONSTANT_S * fps))
+    look: FloatArray | None = None
     try:
         for i in rows:
             data.qpos[:] = qpos[i]
             mujoco.mj_forward(model, data)
-            camera.lookat[:] = [*data.subtree_com[robot.trunk_id][:2], look_z]
+            com = np.array(data.subtree_com[robot.trunk_id], dtype=float)
+            target = com if follow_height else np.array([com[0], com[1], look_z])
+            look = target if look is None else look + blend * (target - look)
+            camera.lookat[:] = look
             renderer.update_scene(data, camera=camera)
+            add_overlay(renderer.scene, overlay)
             frames.append(renderer.render().copy())
     finally:
         renderer.close()

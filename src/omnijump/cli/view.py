@@ -1,0 +1,41 @@
+"""``omnijump view``: a scene, a plan, a jump or a run in 3-D, in a browser (viser)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+DEFAULT_PORT = 8080  # omnijump.view.server.DEFAULT_PORT, without importing viser at --help
+
+
+def register(commands: Any) -> None:
+    p = commands.add_parser(
+        "view",
+        help="an interactive 3-D view of a scene, plan, jump or run in a web browser",
+        description="Serves a 3-D view on localhost and prints its address: the terrain "
+        "(boxes and the segmented surfaces, one colour each), the plan's walks and jumps, "
+        "take-off and landing footprints, the robot (its MJCF geometry) along a run or a jump "
+        "with a time slider and play/pause, and for executed runs the planned and realised "
+        "CoM paths. INPUT: a scene (.yaml), a plan (.json; --scene gives its terrain), a jump "
+        "trajectory (.npz from omnijump jump --out), a run file (.npz from omnijump execute "
+        "--record) or a run's output folder (omnijump demo --out). Ctrl-C stops it; a port "
+        "in use is refused (exit 2).",
+    )
+    p.add_argument("input", type=Path, help="scene, plan, trajectory, run file or run folder")
+    p.add_argument("--scene", type=Path, default=None, help="the scene of a plan (.yaml)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="localhost port (8080)")
+    p.set_defaults(handler=run_view)
+
+
+def run_view(args: argparse.Namespace) -> int:
+    # viser, MuJoCo and the planner load here, not at ``omnijump --help``.
+    from omnijump.robot import load_robot
+    from omnijump.view import check_port, view
+
+    check_port(args.port)  # a taken port fails before the model loads
+    try:
+        view(load_robot(), args.input, scene_path=args.scene, port=args.port)
+    except KeyboardInterrupt:  # Ctrl-C is how a viewer ends: the server is stopped by now
+        print("viewer stopped")
+    return 0
