@@ -14,6 +14,7 @@ from tests.test_cli import assert_user_error, run_cli
 from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
+from omnijump.execute.record import RunRecord
 from omnijump.geometry import JumpFrame
 from omnijump.plan import JumpSegment, Plan, PlanOptions, PlanSettings, plan_scene
 from omnijump.robot import Robot
@@ -123,9 +124,23 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
 
 def test_execute_cli_runs_a_plan_to_its_goal(tmp_path: Path, lateral_plan: Plan) -> None:
     plan = lateral_plan.save(tmp_path / "plan.json")
-    result = run_cli("execute", str(plan), "--scene", str(SCENES / "lateral-jump.yaml"), "--json")
+    scene = str(SCENES / "lateral-jump.yaml")
+    record = tmp_path / "run.npz"
+    result = run_cli("execute", str(plan), "--scene", scene, "--record", str(record), "--json")
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
+    # The run's file, for omnijump view: the states, the plan, the scene, the CoM paths.
+    run = RunRecord.load(record)
+    assert run.success and Path(summary["record"]).resolve() == record.resolve()
+    assert run.plan.jumps == 1 and run.scene == load_scene(scene)
+    assert run.qpos.shape[0] == run.t_s.size > 100 and len(run.jump_windows_s) == 1
+    assert run.t_s[-1] == pytest.approx(summary["sim_time_s"], abs=0.05)
+    # The planned CoM path starts at the plan's start and climbs onto the 20 cm platform;
+    # the realised one ends within the goal tolerance of the plan's end.
+    planned = run.planned_com_world_m
+    assert np.allclose(planned[0, :2], lateral_plan.start[:2], atol=1e-6)
+    assert planned[-1, 2] - planned[0, 2] == pytest.approx(0.2, abs=0.01)
+    assert math.dist(run.qpos[-1][:2], lateral_plan.goal) <= 0.1
     assert summary["success"] is True and summary["failure_reason"] is None
     assert summary["jumps"] == summary["jumps_ok"] == 1
     jump = summary["jump_details"][0]
@@ -150,6 +165,13 @@ def test_execute_cli_rejects_bad_input(tmp_path: Path, lateral_plan: Plan) -> No
     assert_user_error(
         run_cli("execute", str(plan), "--scene", scene, "--video", str(tmp_path / "v.avi")),
         "--video",
+    )
+    assert_user_error(
+        run_cli("execute", str(plan), "--scene", scene, "--video-size", "1280"), "--video-size"
+    )
+    assert_user_error(
+        run_cli("execute", str(plan), "--scene", scene, "--record", str(tmp_path / "r.txt")),
+        "--record",
     )
     # A plan for the lateral-jump scene walks through the two-jumps scene's platforms.
     other = str(SCENES / "two-jumps.yaml")

@@ -27,15 +27,14 @@ from omnijump.robot import Robot
 from omnijump.terrain import load_scene
 from omnijump.view import (
     PortInUseError,
-    Viewer,
     ViewContent,
+    Viewer,
     check_port,
     load_view_input,
     start_viewer,
 )
 from omnijump.view.content import standing_qpos
 from omnijump.view.robot_geoms import robot_meshes
-from omnijump.viz.plan_path import plan_lines
 
 SCENES = Path(__file__).parent.parent / "scenes"
 LATERAL = SCENES / "lateral-jump.yaml"
@@ -198,15 +197,15 @@ def test_bad_inputs_are_refused_with_what_was_expected(
     with pytest.raises(InvalidInputError, match="output folder"):
         load_view_input(robot, tmp_path)  # a folder with nothing to show
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(InvalidInputError, match="readable .npz"):
+    with pytest.raises(InvalidInputError, match=r"readable \.npz"):
         load_view_input(robot, tmp_path / "bad.npz")
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(InvalidInputError, match="other.npz"):
+    with pytest.raises(InvalidInputError, match=r"other\.npz"):
         load_view_input(robot, tmp_path / "other.npz")
     broken = dict(np.load(jump_file))
     broken["meta"] = np.array(json.dumps({"format": "omnijump_run", "version": 1}))
     np.savez(tmp_path / "run.npz", **broken)
-    with pytest.raises(RunFileError, match="run.npz"):
+    with pytest.raises(RunFileError, match=r"run\.npz"):
         load_view_input(robot, tmp_path / "run.npz")
 
 
@@ -215,13 +214,13 @@ def test_a_port_in_use_is_refused_clearly() -> None:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = int(taken.getsockname()[1])
-        with pytest.raises(PortInUseError, match=f"{port} on 127.0.0.1 is in use"):
+        with pytest.raises(PortInUseError, match=rf"{port} on 127\.0\.0\.1 is in use"):
             check_port(port)
         result = run_cli("view", str(LATERAL), "--port", str(port))
     assert_user_error(result, "--port", "in use")
     assert len(result.stderr.strip().splitlines()) == 1
     for bad in (0, 70000):
-        with pytest.raises(InvalidInputError, match="1..65535"):
+        with pytest.raises(InvalidInputError, match=r"1\.\.65535"):
             check_port(bad)
 
 
@@ -250,5 +249,4 @@ def test_view_cli_prints_its_address_serves_the_page_and_stops_on_ctrl_c() -> No
             proc.wait()
     assert proc.returncode == 0, err
     assert "viewer stopped" in out and "Traceback" not in err
-    with socket.socket() as again:  # the port is free again
-        again.bind(("127.0.0.1", port))
+    check_port(port)  # free again

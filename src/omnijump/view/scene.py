@@ -244,14 +244,19 @@ def _seek(slider: Any, t_s: float) -> Any:
 
 
 def _aim_camera(view: ViewerScene) -> None:
-    """Look at the robot's start from behind and above, far enough to see the scene."""
+    """Look down at the robot's start (55 deg, from the -y side), from 1.5 to 3 m away as
+    the world is large: over walls, near enough to see the robot; the mouse does the rest."""
     content = view.content
     assert view._poser is not None
     look = view._poser.com(content.motion.qpos[0])
-    span = 1.5
+    span = 2.0
     if content.boxes:
         corners = np.array([b.center_m for b in content.boxes])
-        span = float(np.clip(np.ptp(corners[:, :2], axis=0).max(), 1.5, 4.0))
-    eye = look + np.array([-0.35 * span, -0.9 * span, 0.55 * span])
+        span = float(np.ptp(np.vstack([corners[:, :2], look[None, :2]]), axis=0).max())
+    distance = float(np.clip(0.6 * span, 1.5, 3.0))
+    elevation = math.radians(55.0)
+    eye = look + distance * np.array(
+        [-0.3 * math.cos(elevation), -0.95 * math.cos(elevation), math.sin(elevation)]
+    )
     view.server.initial_camera.position = (float(eye[0]), float(eye[1]), float(eye[2]))
     view.server.initial_camera.look_at = (float(look[0]), float(look[1]), float(look[2]))

@@ -6,7 +6,6 @@ H.264 at ``fps`` frames per second; GIF needs nothing beyond Pillow.
 
 from __future__ import annotations
 
-import math
 import signal
 import subprocess
 import tempfile
@@ -29,7 +28,7 @@ DEFAULT_VIDEO_SIZE = (1280, 720)  # omnijump's videos: 720p
 # 2048 px shadow maps: at 1280 x 720 a frame renders in 0.18 s against 0.32 s with the
 # stills' 4096 (MuJoCo's software renderer, this 2-core machine), the shadows as sharp to see.
 VIDEO_SHADOW_PX = 2048
-FOLLOW_TIME_CONSTANT_S = 0.5  # of the camera's smoothing of the CoM it follows
+FOLLOW_WINDOW_S = 0.5  # the camera follows the CoM averaged over this much video time
 
 
 @dataclass(frozen=True)
@@ -139,6 +138,35 @@ def _write_mp4(frames: Sequence[np.ndarray], tmp: Path, fps: int) -> None:
             raise OSError(f"the video encoder stopped ({why}{': ' + said[-1] if said else ''})")
 
 
+def _camera_targets(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    robot: Robot,
+    qpos: FloatArray,
+    fps: int,
+    follow_height: bool,
+) -> FloatArray:
+    """Where the camera looks in each frame: the CoM averaged over a centred window of
+    ``FOLLOW_WINDOW_S`` (the whole trace is known: no lag, and the trot's sway smoothed
+    out), at the trace's mean height unless ``follow_height``."""
+    com = np.zeros((len(qpos), 3))
+    for k, row in enumerate(qpos):
+        data.qpos[:] = row
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        com[k] = data.subtree_com[robot.trunk_id]
+    half = min(round(0.5 * FOLLOW_WINDOW_S * fps), len(com) - 1)
+    # Ends mirrored through the first and last point: a steady walk is followed to its ends.
+    before = 2 * com[0] - com[half:0:-1]
+    after = 2 * com[-1] - com[-2 : -half - 2 : -1]
+    padded = np.concatenate([before, com, after])
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    smooth = np.column_stack([np.convolve(padded[:, j], kernel, mode="valid") for j in range(3)])
+    if not follow_height:
+        smooth[:, 2] = float(np.mean(qpos[:, 2]))
+    return smooth
+
+
 def render_video(
     robot: Robot,
     t_s: FloatArray,
@@ -157,10 +185,10 @@ def render_video(
 ) -> Path:
     """Render a trace of states (times ``t_s``, rows of ``qpos``) to a GIF or MP4 file.
 
-    The camera follows the CoM, smoothed over about half a second so that the trot's sway
-    does not shake the picture: horizontally always, in height where ``follow_height``
-    (multi-level courses; otherwise at the trace's mean height). ``overlay``: lines drawn
-    into the world (a plan's path), as thin capsules.
+    The camera follows the CoM, averaged over half a second so that the trot's sway does
+    not shake the picture: horizontally always, in height where ``follow_height``
+    (multi-level courses; otherwise at the trace's mean height, as it always did).
+    ``overlay``: lines drawn into the world (a plan's path), as thin capsules.
     """
     out = check_video_path(out_path)
     check_image_size(width, height)
@@ -176,19 +204,14 @@ def render_video(
     camera.azimuth, camera.elevation, camera.distance = azimuth_deg, elevation_deg, distance_m
     frame_times = np.arange(t_s[0], t_s[-1] + 1e-9, 1.0 / fps)
     rows = np.clip(np.searchsorted(t_s, frame_times), 0, t_s.size - 1)
-    look_z = float(np.mean(qpos[:, 2]))
+    look = _camera_targets(model, data, robot, qpos[rows], fps, follow_height)
     frames: list[np.ndarray] = []
     renderer = open_renderer(model, width, height)
-    blend = 1.0 - math.exp(-1.0 / (FOLLOW_TIME_CONSTANT_S * fps))
-    look: FloatArray | None = None
     try:
-        for i in rows:
+        for k, i in enumerate(rows):
             data.qpos[:] = qpos[i]
             mujoco.mj_forward(model, data)
-            com = np.array(data.subtree_com[robot.trunk_id], dtype=float)
-            target = com if follow_height else np.array([com[0], com[1], look_z])
-            look = target if look is None else look + blend * (target - look)
-            camera.lookat[:] = look
+            camera.lookat[:] = look[k]
             renderer.update_scene(data, camera=camera)
             add_overlay(renderer.scene, overlay)
             frames.append(renderer.render().copy())
