@@ -7,10 +7,12 @@ import sys
 import time
 from pathlib import Path
 
+import imageio
 import numpy as np
 import pytest
 from PIL import Image
 
+from omnijump.execute.record import RunRecord
 from omnijump.robot.model import default_mjcf_path
 
 
@@ -123,8 +125,12 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert run["success"] is True, run["failure_reason"]
     assert run["jumps_ok"] == run["jumps"] == 2
     assert (out / "run.mp4").stat().st_size > 10_000
+    assert imageio.get_reader(out / "run.mp4").get_meta_data()["size"] == (1280, 720)
     text = (out / "report.md").read_text()
     assert "reached the goal" in text and "run.mp4" in text and "Timing" in text
+    # The run's file, and the command that opens it in the 3-D viewer.
+    assert RunRecord.load(out / "run.npz").success
+    assert f"`omnijump view {out.resolve()}`" in text
 
 
 def test_demo_refuses_a_file_as_folder(tmp_path: Path) -> None:
@@ -260,7 +266,8 @@ def test_jump_command_simulates_with_noise_video_and_plot(tmp_path: Path) -> Non
     result = run_cli(
         *("jump", "--h-obs", "0.10", "--d-i", "0.25", "--psi-i", "0", "--d-f", "0.20"),
         *("--psi-f", "0", "--simulate", "--noise-pos-m", "0.03", "--noise-yaw-rad", "0.087"),
-        *("--seed", "1", "--video", str(video), "--sim-plot", str(plot), "--json"),
+        *("--seed", "1", "--video", str(video), "--video-size", "240x160"),
+        *("--sim-plot", str(plot), "--json"),
     )
     assert result.returncode in (0, 1), result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
@@ -270,6 +277,8 @@ def test_jump_command_simulates_with_noise_video_and_plot(tmp_path: Path) -> Non
     assert summary["sim_noise"]["pos_x_m"][0] != 0.0
     assert len(summary["sim_peak_torque_nm"]) == 12
     assert video.stat().st_size > 1000 and plot.stat().st_size > 1000
+    with Image.open(video) as gif:
+        assert gif.size == (240, 160)
 
 
 @pytest.mark.parametrize(

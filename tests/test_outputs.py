@@ -155,6 +155,7 @@ WRITERS = {
     "plan --out": ["plan", str(SCENE), "--out", "{bad}.json"],
     "plan --plot": ["plan", str(SCENE), "--out", "{ok}.json", "--plot", "{bad}.png"],
     "execute --video": ["execute", "{ok}.json", "--scene", str(SCENE), "--video", "{bad}.mp4"],
+    "execute --record": ["execute", "{ok}.json", "--scene", str(SCENE), "--record", "{bad}.npz"],
     "walk --video": ["walk", "--to", "0.5,0,0", "--video", "{bad}.gif"],
     "terrain show --out": ["terrain", "show", str(SCENE), "--out", "{bad}.png"],
     "terrain map --out": ["terrain", "map", str(SCENE), "--out", "{bad}.npz"],

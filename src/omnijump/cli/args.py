@@ -15,7 +15,6 @@ FIELD_FLAGS: dict[str, str] = {
     "video_size": "--video-size",
     "record": "--record",
     "port": "--port",
-    "input": "INPUT",
     "mjcf": "--mjcf",
     "samples": "--samples",
     "seed": "--seed",
