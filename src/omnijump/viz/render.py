@@ -42,15 +42,21 @@ def _add_texture(
 
 
 def viewing_model(
-    robot: Robot, width: int, height: int, boxes: Sequence[Box] = (), shadow_px: int = 4096
+    robot: Robot,
+    width: int,
+    height: int,
+    boxes: Sequence[Box] = (),
+    shadow_px: int = 4096,
+    multisamples: int = 4,
 ) -> mujoco.MjModel:
-    """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size
-    and a shadow map of ``shadow_px`` squared (the software renderer's largest cost per
-    frame: videos use a smaller one than stills)."""
+    """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size,
+    a shadow map of ``shadow_px`` squared and ``multisamples`` per pixel (0: none). Both are
+    the software renderer's largest costs per frame: videos use less than stills."""
     spec = scene_spec(robot, boxes)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = shadow_px
+    spec.visual.quality.offsamples = multisamples
     _add_texture(
         spec,
         "sky",

@@ -25,9 +25,12 @@ from omnijump.viz.render import MAX_SIDE_PX, check_image_size, open_renderer, vi
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 DEFAULT_VIDEO_SIZE = (1280, 720)  # omnijump's videos: 720p
-# 2048 px shadow maps: at 1280 x 720 a frame renders in 0.18 s against 0.32 s with the
-# stills' 4096 (MuJoCo's software renderer, this 2-core machine), the shadows as sharp to see.
+# Videos render with 2048 px shadow maps and no multisampling: at 1280 x 720 a frame of the
+# demo course took 0.32 s with the stills' 4096 px and 4 samples, 0.18 s with 2048 px, and
+# half again without multisampling (0.72 -> 0.39 s with the machine loaded); at 720p the
+# shadows look as sharp and the edges' steps are a pixel (docs/BENCHMARKS.md).
 VIDEO_SHADOW_PX = 2048
+VIDEO_MULTISAMPLES = 0
 FOLLOW_WINDOW_S = 0.5  # the camera follows the CoM averaged over this much video time
 
 
@@ -197,7 +200,9 @@ def render_video(
     t_s, qpos = np.asarray(t_s, dtype=float), np.asarray(qpos, dtype=float)
     if t_s.ndim != 1 or t_s.size < 2 or qpos.shape != (t_s.size, robot.model.nq):
         raise InvalidInputError("qpos", qpos.shape, f"({t_s.size}, {robot.model.nq}) states")
-    model = viewing_model(robot, width, height, boxes, shadow_px=VIDEO_SHADOW_PX)
+    model = viewing_model(
+        robot, width, height, boxes, shadow_px=VIDEO_SHADOW_PX, multisamples=VIDEO_MULTISAMPLES
+    )
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
