@@ -54,7 +54,7 @@ def test_overlay_lines_are_drawn_into_the_world(robot: Robot, tmp_path: Path) ->
     qpos[:, 0] = np.linspace(0.0, 1.0, 16)
     t = np.linspace(0.0, 1.0, 16)
     line = OverlayLines(np.array([[[-0.5, 0.35, 0.01], [1.5, 0.35, 0.01]]]), (0.9, 0.1, 0.8, 1.0))
-    kw = {"fps": 5, "width": 160, "height": 120, "azimuth_deg": -90.0, "elevation_deg": -35.0}
+    kw = {"fps": 5, "width": 320, "height": 240, "azimuth_deg": -90.0, "elevation_deg": -35.0}
     with_line = render_video(robot, t, qpos, tmp_path / "a.gif", overlay=[line], **kw)
     without = render_video(robot, t, qpos, tmp_path / "b.gif", **kw)
     columns = []
@@ -63,11 +63,11 @@ def test_overlay_lines_are_drawn_into_the_world(robot: Robot, tmp_path: Path) ->
             a.seek(k)
             b.seek(k)
             fa, fb = np.asarray(a.convert("RGB")), np.asarray(b.convert("RGB"))
-            assert magenta(fa) > 30 and magenta(fb) == 0
+            assert magenta(fa) > 100 and magenta(fb) == 0
             columns.append(float(np.median(np.nonzero(hips(fb))[1])))
-    # The robot walked 1 m across the picture (90 px from a still camera: 1.6 m away, 45 deg
-    # of view over 120 px); the camera kept it about where it was (the lit hips move a bit).
-    assert abs(columns[1] - columns[0]) < 30
+    # The robot walked 1 m across the picture (180 px from a still camera: 1.6 m away, 45 deg
+    # of view over 240 px); the camera kept it about where it was (the lit hips move a bit).
+    assert abs(columns[1] - columns[0]) < 40
 
 
 def test_a_plans_overlay_has_its_walks_jumps_and_footprints() -> None:
