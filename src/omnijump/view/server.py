@@ -41,7 +41,7 @@ def check_port(port: int) -> int:
         try:
             probe.bind((HOST, port))
         except OSError as exc:
-            if exc.errno in (errno.EADDRINUSE, errno.EACCES):
+            if exc.errno == errno.EADDRINUSE:
                 raise PortInUseError(port) from None
             raise InvalidInputError(
                 "port", port, f"a port this user may open ({exc.strerror})"
