@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -37,5 +39,10 @@ def run_view(args: argparse.Namespace) -> int:
     try:
         view(load_robot(), args.input, scene_path=args.scene, port=args.port)
     except KeyboardInterrupt:  # Ctrl-C is how a viewer ends: the server is stopped by now
-        print("viewer stopped")
+        print("viewer stopped", flush=True)
+        # viser's event-loop threads are not daemons, and on a loaded machine one can
+        # outlive the server's bounded stop(); the interpreter would then wait for it at
+        # exit (seen: > 20 s). The viewer has nothing left to write: leave at once.
+        sys.stderr.flush()
+        os._exit(0)
     return 0

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from omnijump.geometry import FloatArray
 from omnijump.robot import Robot
 
-IntArray = NDArray[np.int32]
+FaceArray = NDArray[np.int32]  # triangle vertex indices
 _SEGMENTS = 16  # around a round shape
 
 
@@ -28,11 +28,11 @@ class GeomMesh:
     geom_id: int
     name: str
     vertices: FloatArray
-    faces: IntArray
+    faces: FaceArray
     color: tuple[int, int, int]
 
 
-def _revolved(profile: FloatArray) -> tuple[FloatArray, IntArray]:
+def _revolved(profile: FloatArray) -> tuple[FloatArray, FaceArray]:
     """A closed surface of revolution about z from a profile of (radius, z) rows (the first
     and last radius 0)."""
     angles = np.linspace(0.0, 2 * math.pi, _SEGMENTS, endpoint=False)
@@ -61,7 +61,7 @@ def _sphere_profile(radius: float, z0: float, z1: float, n: int = 8) -> FloatArr
     return np.asarray(lower + upper, dtype=float)
 
 
-def _box(half: FloatArray) -> tuple[FloatArray, IntArray]:
+def _box(half: FloatArray) -> tuple[FloatArray, FaceArray]:
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
     faces = np.array(
         [
@@ -73,7 +73,7 @@ def _box(half: FloatArray) -> tuple[FloatArray, IntArray]:
     return corners * half, faces
 
 
-def geom_shape(model: mujoco.MjModel, g: int) -> tuple[FloatArray, IntArray] | None:
+def geom_shape(model: mujoco.MjModel, g: int) -> tuple[FloatArray, FaceArray] | None:
     """Triangles of geom ``g`` in its frame, or None for a shape the viewer does not draw
     (planes, height fields)."""
     size = np.asarray(model.geom_size[g], dtype=float)
