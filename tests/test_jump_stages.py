@@ -70,7 +70,7 @@ def test_stage_layout_round_trips_the_decision_values(
 def test_constraint_jacobian_is_in_the_block_form_fatrop_reads(problem: JumpProblem) -> None:
     # Step rows: -dF/dw_k then +I on x_{k+1}, row j ending in x_{k+1}[j]; stage rows depend
     # on their own stage only. FATROP's structure detection found every stage.
-    solver = problem._solver("fatrop", False)
+    solver = problem._solver("fatrop", "cold")
     problem.solve(REFERENCE_JUMPS["low"], solver="fatrop")
     stats = solver.stats()
     assert stats["N"] == problem.config.n_knots - 1

@@ -97,8 +97,13 @@ class JumpConfig:
     # update needs fewer linear solves per iteration than the adaptive one for the same
     # optima, and the exact Hessian far fewer iterations than a limited-memory one.
     tol: float = 1e-6
-    # The barrier parameter the interior point starts from: cold, and from a warm start.
+    # The barrier parameter the interior point starts from: cold (the heuristic guess), from
+    # a close primal guess (the learned warm start) and warm (a solved jump with its duals).
+    # From the learned guess, 1e-3 / 1e-4 / 1e-5 took a median of 13 / 12 / 12 iterations
+    # (p95 20 / 20 / 17) and 97 / 93 / 87 ms on the 32 solvable jumps of `bench to --samples
+    # 50 --seed 11`, all optimal (one run, alternating per jump, 2026-12-15 22:53 UTC).
     mu_init: float = 1e-3
+    guess_mu_init: float = 1e-5
     warm_mu_init: float = 1e-5
     max_iter: int = 300
     linear_solver: str = "mumps"

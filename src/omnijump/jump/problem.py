@@ -111,7 +111,7 @@ class JumpProblem:
         self._nx, self._ng = self.stages.size, int(self._g_lb.size)
         # feet(q) of every knot at once (the stage form does not store them).
         self._feet_rows = self.kin.foot_pos.map(cfg.n_knots)
-        self._solvers: dict[tuple[str, bool], Any] = {}
+        self._solvers: dict[tuple[str, str], Any] = {}
         self._last: tuple[str, dict[str, Any], float] | None = None
 
     def _fixed_bounds(self) -> tuple[FloatArray, FloatArray]:
@@ -150,7 +150,7 @@ class JumpProblem:
             ub[e.start : e.stop] = hi
         return lb, ub
 
-    def _ipopt_options(self, warm: bool) -> dict[str, Any]:
+    def _ipopt_options(self, start: str) -> dict[str, Any]:
         cfg = self.config
         ipopt: dict[str, Any] = {
             "print_level": 0,
@@ -168,8 +168,8 @@ class JumpProblem:
             "mumps_scaling": 0,
         }
         if cfg.mu_strategy == "monotone":
-            ipopt["mu_init"] = cfg.mu_init
-        if warm:
+            ipopt["mu_init"] = cfg.guess_mu_init if start == "guess" else cfg.mu_init
+        if start == "warm":
             ipopt |= {
                 "warm_start_init_point": "yes",
                 "warm_start_bound_push": 1e-6,
@@ -179,16 +179,16 @@ class JumpProblem:
             }
         return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
 
-    def _fatrop_options(self, warm: bool) -> dict[str, Any]:
+    def _fatrop_options(self, start: str) -> dict[str, Any]:
         cfg = self.config
         fatrop: dict[str, Any] = {"print_level": 0, "tol": cfg.tol, "max_iter": cfg.max_iter}
         # FATROP (as CasADi ships it) starts from a primal guess only and computes its own
         # multipliers: a warm start is a close primal point with a small barrier parameter,
         # and the point is not pushed away from the bounds it sits on.
-        if warm:
+        if start == "warm":
             fatrop |= {"mu_init": cfg.warm_mu_init, "bound_push": 1e-6, "bound_frac": 1e-6}
         else:
-            fatrop |= {"mu_init": cfg.mu_init}
+            fatrop |= {"mu_init": cfg.guess_mu_init if start == "guess" else cfg.mu_init}
         return {
             "fatrop": fatrop,
             "structure_detection": "auto",
@@ -198,10 +198,14 @@ class JumpProblem:
             "error_on_fail": False,
         }
 
-    def _solver(self, backend: str, warm: bool) -> Any:
-        key = (backend, warm)
+    def _solver(self, backend: str, start: str) -> Any:
+        """The nlpsol of ``backend`` for a ``start``: "cold" (the heuristic guess), "guess"
+        (a close primal guess, e.g. the learned one) or "warm" (a solved trajectory)."""
+        key = (backend, start)
         if key not in self._solvers:
-            opts = self._fatrop_options(warm) if backend == "fatrop" else self._ipopt_options(warm)
+            opts = (
+                self._fatrop_options(start) if backend == "fatrop" else self._ipopt_options(start)
+            )
             opts["cache"] = self._parts.functions[backend]
             self._solvers[key] = ca.nlpsol(f"jump_{backend}", backend, self._parts.nlp, opts)
         return self._solvers[key]
@@ -265,10 +269,13 @@ class JumpProblem:
         if "x0" in args:
             args["x0"] = np.clip(args["x0"], lbx, ubx)
         bounds = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": self._g_lb, "ubg": self._g_ub}
-        sol, info = self._run(backend, warm is not None, bounds, args)
+        start = "warm" if warm is not None else ("guess" if initial_guess_x is not None else "cold")
+        sol, info = self._run(backend, start, bounds, args)
         if backend == "fatrop" and info.status != "optimal" and cfg.fallback_to_ipopt:
             first = info
-            sol, info = self._run("ipopt", False, bounds, {"x0": args["x0"]})
+            sol, info = self._run(
+                "ipopt", "guess" if start != "cold" else "cold", bounds, {"x0": args["x0"]}
+            )
             info = replace(
                 info,
                 solver="fatrop+ipopt",
@@ -279,11 +286,11 @@ class JumpProblem:
         return self._trajectory(params, terrain, np.array(sol["x"]).ravel(), sol, info)
 
     def _run(
-        self, backend: str, warm: bool, bounds: dict[str, Any], start: dict[str, Any]
+        self, backend: str, start: str, bounds: dict[str, Any], x0: dict[str, Any]
     ) -> tuple[dict[str, Any], SolveInfo]:
-        nlpsol = self._solver(backend, warm)
+        nlpsol = self._solver(backend, start)
         t0 = time.perf_counter()
-        sol = nlpsol(**bounds, **start)
+        sol = nlpsol(**bounds, **x0)
         solve_time = time.perf_counter() - t0
         stats = nlpsol.stats()
         raw = str(stats.get("return_status", "unknown"))
@@ -297,7 +304,7 @@ class JumpProblem:
             solve_time_s=solve_time,
             build_time_s=self.build_time_s,
             cost=float(sol["f"]),
-            warm_started=warm,
+            warm_started=start == "warm",
         )
         return sol, info
 
