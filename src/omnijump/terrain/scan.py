@@ -145,13 +145,142 @@ def _quat_yaw_pitch(yaw: float, pitch: float) -> FloatArray:
     return out
 
 
-def _has_room(scene: Scene, yaw_rad: float, under_m: float) -> bool:
-    """Whether the robot, turned in place to ``yaw_rad``, stands clear of every taller box."""
-    foot = footprint_world_m(Pose2(scene.start.x_m, scene.start.y_m, yaw_rad))
+def _has_room(scene: Scene, pose: Pose2, under_m: float) -> bool:
+    """Whether the robot, turned in place to ``pose``, stands clear of every taller box."""
+    foot = footprint_world_m(pose)
     return not any(
         scene.ground_height_m + b.top_m > under_m + STEP_TOLERANCE_M and foot.intersects(fp)
         for b, fp in zip(scene.boxes, scene.box_footprints_world_m(), strict=True)
     )
+
+
+class Scanner:
+    """The depth camera in one scene's world, compiled once: `scan` looks around from any
+    standing pose (the start's scan is `scan_scene`; the robot's scans as it moves use the
+    same camera at each stop).
+
+    ``pose_error`` (x, y, yaw) is the error of the pose the robot believes it has: the points
+    are placed as if seen from the true pose moved by it (a state estimator's drift)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        robot: Robot | None = None,
+        camera: DepthCamera | None = None,
+        poses: ScanPoses | None = None,
+    ) -> None:
+        self.scene = scene
+        self.robot = robot if robot is not None else load_robot()
+        self.camera = camera if camera is not None else DepthCamera()
+        self.poses = poses if poses is not None else ScanPoses()
+        self.model = scene_spec(
+            self.robot, scene.boxes, ground_height_m=scene.ground_height_m
+        ).compile()
+        self.model.geom_group[terrain_geom_ids(self.model)] = RAY_GROUP
+        self.data = mujoco.MjData(self.model)
+
+    def _place(self, pose: Pose2, base_z_m: float, yaw: float, pitch: float) -> None:
+        self.data.qpos[:] = self.robot.stand_qpos
+        self.data.qpos[:3] = (pose.x_m, pose.y_m, base_z_m)
+        self.data.qpos[3:NQ_BASE] = _quat_yaw_pitch(yaw, pitch)
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def scan(
+        self,
+        pose: Pose2,
+        rng: np.random.Generator,
+        pose_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> Scan:
+        """Scan from the robot standing at ``pose`` (on the surface under it); the cloud's
+        viewpoint is the trunk centre."""
+        scene, robot, camera, model, data = (
+            self.scene, self.robot, self.camera, self.model, self.data,
+        )  # fmt: skip
+        groups = np.zeros(6, dtype=np.uint8)
+        groups[RAY_GROUP] = 1
+        trunk = robot.trunk_id
+        under_m = scene.surface_height_m(pose.x_m, pose.y_m)
+        base_z_m = under_m + float(robot.stand_qpos[2])
+        dirs_cam = camera.ray_directions_camera()
+        c, s = math.cos(camera.mount_pitch_rad), math.sin(camera.mount_pitch_rad)
+        R_mount = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # pitch down about y
+        mount = np.asarray(camera.mount_pos_trunk_m)
+        n = len(dirs_cam)
+        geom_id = np.zeros(n, dtype=np.int32)
+        dist = np.zeros(n)
+        chunks: list[FloatArray] = []
+        cams: list[FloatArray] = []
+        returns = flying = 0
+        headings = [
+            pose.yaw_rad + dyaw
+            for dyaw in self.poses.yaw_offsets_rad
+            if _has_room(scene, Pose2(pose.x_m, pose.y_m, pose.yaw_rad + dyaw), under_m)
+        ]
+        for pitch in self.poses.pitch_rad:
+            for yaw in headings:
+                self._place(pose, base_z_m, yaw, pitch)
+                R = data.xmat[trunk].reshape(3, 3)
+                cam = data.xpos[trunk] + R @ mount
+                dirs = dirs_cam @ (R @ R_mount).T
+                mujoco.mj_multiRay(
+                    model, data, cam, dirs.ravel(), groups, 1, -1, geom_id, dist, None, n,
+                    camera.max_range_m,
+                )  # fmt: skip
+                hit = (geom_id >= 0) & (dist >= camera.min_range_m) & (dist <= camera.max_range_m)
+                r = dist[hit]
+                measured = r + rng.normal(0.0, 1.0, r.size) * camera.noise_std_m(r)
+                fly = rng.random(r.size) < camera.outlier_fraction
+                measured[fly] = rng.uniform(camera.min_range_m, r[fly])
+                ok = (measured >= camera.min_range_m) & (measured <= camera.max_range_m)
+                chunks.append(cam + dirs[hit][ok] * measured[ok, None])
+                cams.append(cam.copy())
+                returns += int(np.count_nonzero(ok))
+                flying += int(np.count_nonzero(fly & ok))
+
+        # The footprint under the standing robot, at its feet's soles (robot's own kinematics).
+        self._place(pose, base_z_m, pose.yaw_rad, 0.0)
+        sole_z_m = (
+            float(np.mean([data.site_xpos[i][2] for i in robot.foot_site_ids]))
+            - robot.foot_radius_m
+        )
+        hx, hy = ROBOT_FOOTPRINT_HALF_M
+        u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
+        cy, sy = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        foot = np.stack(
+            [
+                pose.x_m + cy * u.ravel() - sy * v.ravel(),
+                pose.y_m + sy * u.ravel() + cy * v.ravel(),
+                np.full(u.size, sole_z_m),
+            ],
+            axis=1,
+        )
+        chunks.append(foot)
+        points = np.concatenate(chunks)
+        viewpoint = np.array([pose.x_m, pose.y_m, base_z_m])
+        if any(pose_error):
+            points = _moved(points, (pose.x_m, pose.y_m), pose_error)
+            viewpoint = _moved(viewpoint[None, :], (pose.x_m, pose.y_m), pose_error)[0]
+        cloud = PointCloud(points, (float(viewpoint[0]), float(viewpoint[1]), base_z_m))
+        return Scan(
+            cloud=cloud,
+            rays=n * len(cams),
+            returns=returns,
+            flying_pixels=flying,
+            footprint_points=len(foot),
+            camera_positions_world_m=np.array(cams),
+        )
+
+
+def _moved(
+    points: FloatArray, about_xy: tuple[float, float], error: tuple[float, float, float]
+) -> FloatArray:
+    """Points turned by ``error[2]`` about ``about_xy`` and shifted by ``error[:2]``."""
+    c, s = math.cos(error[2]), math.sin(error[2])
+    out = np.array(points, dtype=float)
+    dx, dy = points[:, 0] - about_xy[0], points[:, 1] - about_xy[1]
+    out[:, 0] = about_xy[0] + c * dx - s * dy + error[0]
+    out[:, 1] = about_xy[1] + s * dx + c * dy + error[1]
+    return out
 
 
 def scan_scene(
@@ -163,86 +292,5 @@ def scan_scene(
 ) -> Scan:
     """Scan ``scene`` from its start pose; the cloud's viewpoint is the trunk centre."""
     seed = check_seed(seed)
-    robot = robot if robot is not None else load_robot()
-    camera = camera if camera is not None else DepthCamera()
-    poses = poses if poses is not None else ScanPoses()
-    rng = np.random.default_rng(seed)
-    model = scene_spec(robot, scene.boxes, ground_height_m=scene.ground_height_m).compile()
-    model.geom_group[terrain_geom_ids(model)] = RAY_GROUP
-    groups = np.zeros(6, dtype=np.uint8)
-    groups[RAY_GROUP] = 1
-    data = mujoco.MjData(model)
-    trunk = robot.trunk_id
-
-    stand = robot.stand_qpos
-    base_z_m = scene.surface_height_m(scene.start.x_m, scene.start.y_m) + float(stand[2])
-    dirs_cam = camera.ray_directions_camera()
-    c, s = math.cos(camera.mount_pitch_rad), math.sin(camera.mount_pitch_rad)
-    R_mount = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # pitch down about y
-    mount = np.asarray(camera.mount_pos_trunk_m)
-    n = len(dirs_cam)
-    geom_id = np.zeros(n, dtype=np.int32)
-    dist = np.zeros(n)
-    chunks: list[FloatArray] = []
-    cams: list[FloatArray] = []
-    returns = flying = 0
-    under_m = scene.surface_height_m(scene.start.x_m, scene.start.y_m)
-    headings = [
-        scene.start.yaw_rad + dyaw
-        for dyaw in poses.yaw_offsets_rad
-        if _has_room(scene, scene.start.yaw_rad + dyaw, under_m)
-    ]
-    for pitch in poses.pitch_rad:
-        for yaw in headings:
-            data.qpos[:] = stand
-            data.qpos[:3] = (scene.start.x_m, scene.start.y_m, base_z_m)
-            data.qpos[3:NQ_BASE] = _quat_yaw_pitch(yaw, pitch)
-            mujoco.mj_kinematics(model, data)
-            R = data.xmat[trunk].reshape(3, 3)
-            cam = data.xpos[trunk] + R @ mount
-            dirs = dirs_cam @ (R @ R_mount).T
-            mujoco.mj_multiRay(
-                model, data, cam, dirs.ravel(), groups, 1, -1, geom_id, dist, None, n,
-                camera.max_range_m,
-            )  # fmt: skip
-            hit = (geom_id >= 0) & (dist >= camera.min_range_m) & (dist <= camera.max_range_m)
-            r = dist[hit]
-            measured = r + rng.normal(0.0, 1.0, r.size) * camera.noise_std_m(r)
-            fly = rng.random(r.size) < camera.outlier_fraction
-            measured[fly] = rng.uniform(camera.min_range_m, r[fly])
-            ok = (measured >= camera.min_range_m) & (measured <= camera.max_range_m)
-            chunks.append(cam + dirs[hit][ok] * measured[ok, None])
-            cams.append(cam.copy())
-            returns += int(np.count_nonzero(ok))
-            flying += int(np.count_nonzero(fly & ok))
-
-    # The footprint under the standing robot, at its feet's soles (robot's own kinematics).
-    data.qpos[:] = stand
-    data.qpos[:3] = (scene.start.x_m, scene.start.y_m, base_z_m)
-    data.qpos[3:NQ_BASE] = _quat_yaw_pitch(scene.start.yaw_rad, 0.0)
-    mujoco.mj_kinematics(model, data)
-    sole_z_m = (
-        float(np.mean([data.site_xpos[i][2] for i in robot.foot_site_ids])) - robot.foot_radius_m
-    )
-    hx, hy = ROBOT_FOOTPRINT_HALF_M
-    u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
-    cy, sy = math.cos(scene.start.yaw_rad), math.sin(scene.start.yaw_rad)
-    foot = np.stack(
-        [
-            scene.start.x_m + cy * u.ravel() - sy * v.ravel(),
-            scene.start.y_m + sy * u.ravel() + cy * v.ravel(),
-            np.full(u.size, sole_z_m),
-        ],
-        axis=1,
-    )
-    chunks.append(foot)
-    viewpoint = (scene.start.x_m, scene.start.y_m, base_z_m)
-    cloud = PointCloud(np.concatenate(chunks), viewpoint)
-    return Scan(
-        cloud=cloud,
-        rays=n * len(cams),
-        returns=returns,
-        flying_pixels=flying,
-        footprint_points=len(foot),
-        camera_positions_world_m=np.array(cams),
-    )
+    scanner = Scanner(scene, robot, camera, poses)
+    return scanner.scan(scene.start, np.random.default_rng(seed))

@@ -151,11 +151,13 @@ def _grow(
     h: NDArray[np.float64],
     surface_h: NDArray[np.float64],
     p: SegmentConfig,
+    known: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.int32]:
-    """Breadth-first growth of the surfaces into unlabelled cells (module docstring, stage 3)."""
+    """Breadth-first growth of the surfaces into unlabelled cells (module docstring, stage 3);
+    cells outside ``known`` are never grown into."""
     _ny, _nx = labels.shape
     for _ in range(p.max_grow_steps):
-        free = labels < 0
+        free = labels < 0 if known is None else (labels < 0) & known
         if not free.any():
             break
         changed = False
@@ -213,20 +215,33 @@ def _neighbours(labels: NDArray[np.int32], lab: int, reach: int) -> set[int]:
     return {int(v) for v in found if v >= 0 and v != lab}
 
 
-def segment(heightmap: HeightMap, params: SegmentConfig | None = None) -> Terrain:
-    """Segment a height map into flat surfaces, edges and obstacles (module docstring)."""
+def segment(
+    heightmap: HeightMap,
+    params: SegmentConfig | None = None,
+    known: NDArray[np.bool_] | None = None,
+) -> Terrain:
+    """Segment a height map into flat surfaces, edges and obstacles (module docstring).
+
+    ``known`` (a map fused from scans, `omnijump.terrain.fusion`): the cells whose height
+    was seen; every other cell joins no surface (nothing stands or lands there), and its
+    height only bounds what a jump flies over.
+    """
     p = params if params is not None else SegmentConfig()
+    if known is not None and np.asarray(known).shape != heightmap.shape:
+        raise InvalidInputError("known", np.asarray(known).shape, f"shape {heightmap.shape}")
     t = {"start": time.perf_counter()}
     h = np.asarray(heightmap.heights_m)
     res = heightmap.resolution_m
     origin = heightmap.origin_m
 
     flat = flat_cells(h, res, p.max_slope)
+    if known is not None:
+        flat &= np.asarray(known, dtype=bool)
     t["flat"] = time.perf_counter()
     labels, n = _cluster_blocks(h, flat, res, p)
     t["dbscan"] = time.perf_counter()
     surface_h = _medians(h, labels, n)
-    labels = _grow(labels, h, surface_h, p)
+    labels = _grow(labels, h, surface_h, p, known)
     labels = _largest_pieces(labels, n)
     t["grow"] = time.perf_counter()
 

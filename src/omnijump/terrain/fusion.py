@@ -1,0 +1,154 @@
+"""A map built as the robot moves: its depth scans fused into one world-frame height map.
+
+Each scan (`omnijump.terrain.scan.Scanner.scan`, a cloud in the world frame placed by the
+robot's pose) goes through the point-cloud stack's statistical outlier filter
+(`pointcloud.remove_outliers`) and is thinned to one point per ``voxel_m`` voxel; the
+kept points of every scan so far are rasterised together by the stack's gridding
+(`pointcloud.heightmap_from_cloud`: the median height of each cell's points) over a fixed
+grid (the area the robot maps). A cell with points is *observed*; a cell is *known* when it
+is observed or lies in a sampling gap between observed cells (the observed mask closed by a
+disc of ``gap_m``: the gaps between a far scan's rays, not the shadow behind a box, which is
+wider). Unknown cells keep the gridding's nearest-neighbour fill as their height (what a
+jump over them assumes) and are never part of a surface: `FusedMap.terrain` segments with
+``known`` (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from omnijump.errors import InvalidInputError
+from omnijump.terrain.heightmap import (
+    DEFAULT_RESOLUTION_M,
+    BoolArray,
+    HeightMap,
+    check_resolution,
+    grid_shape,
+)
+from omnijump.terrain.pointcloud import (
+    MIN_POINTS,
+    PointCloud,
+    heightmap_from_cloud,
+    remove_outliers,
+)
+from omnijump.terrain.segment import SegmentConfig, segment
+from omnijump.terrain.surfaces import Terrain
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Cell size, the voxel each scan is thinned to, the widest sampling gap taken as known
+    and the outlier filter's neighbours and threshold (`pointcloud.remove_outliers`)."""
+
+    resolution_m: float = DEFAULT_RESOLUTION_M
+    voxel_m: float = 0.01
+    gap_m: float = 0.04
+    outlier_k: int = 8
+    outlier_std_ratio: float = 2.5
+
+    def __post_init__(self) -> None:
+        check_resolution(self.resolution_m)
+        for name, lo, hi in (("voxel_m", 0.001, 0.5), ("gap_m", 0.0, 1.0)):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
+                raise InvalidInputError(f"fusion.{name}", v, f"a length in [{lo}, {hi}] m")
+        if not isinstance(self.outlier_k, int) or self.outlier_k < 0:
+            raise InvalidInputError("fusion.outlier_k", self.outlier_k, "an integer >= 0")
+
+
+@dataclass(frozen=True)
+class FusedMap:
+    """The fused height map (``observed``: cells with points), the known cells, and counts."""
+
+    heightmap: HeightMap
+    known: BoolArray
+    scans: int
+    points: int
+
+    @property
+    def cells_known(self) -> int:
+        return int(np.count_nonzero(self.known))
+
+    def known_at(self, x_m: float, y_m: float) -> bool:
+        i, j, inside = self.heightmap.cell_index(x_m, y_m)
+        return bool(inside and self.known[int(i), int(j)])
+
+    def terrain(self, config: SegmentConfig | None = None) -> Terrain:
+        """The map segmented with its unknown cells on no surface."""
+        return segment(self.heightmap, config, known=self.known)
+
+
+@dataclass
+class MapFusion:
+    """Scans fused over the rectangle ``x_m`` x ``y_m`` (see the module docstring)."""
+
+    x_m: tuple[float, float]
+    y_m: tuple[float, float]
+    config: FusionConfig = field(default_factory=FusionConfig)
+    _points: list[np.ndarray] = field(default_factory=list, repr=False)
+    scans: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.x_m[0] < self.x_m[1] and self.y_m[0] < self.y_m[1]):
+            raise InvalidInputError("bounds_m", (self.x_m, self.y_m), "intervals with low < high")
+        grid_shape(self.x_m, self.y_m, self.config.resolution_m)  # refuses grids too large
+
+    def add(self, cloud: PointCloud) -> int:
+        """Fuse one scan (world frame); returns the points it kept."""
+        pts = cloud.points_world_m
+        c = self.config
+        if c.outlier_k > 0:
+            pts = pts[remove_outliers(pts, c.outlier_k, c.outlier_std_ratio)]
+        inside = (
+            (pts[:, 0] >= self.x_m[0])
+            & (pts[:, 0] < self.x_m[1])
+            & (pts[:, 1] >= self.y_m[0])
+            & (pts[:, 1] < self.y_m[1])
+        )
+        pts = pts[inside]
+        if len(pts):
+            v = np.floor(pts / c.voxel_m).astype(np.int64)
+            _, first = np.unique(v, axis=0, return_index=True)
+            pts = pts[np.sort(first)]
+            self._points.append(pts)
+        self.scans += 1
+        return len(pts)
+
+    @property
+    def points(self) -> int:
+        return sum(len(p) for p in self._points)
+
+    def fused(self) -> FusedMap:
+        """The map of every scan so far (a map of nothing known before enough points)."""
+        c = self.config
+        ny, nx = grid_shape(self.x_m, self.y_m, c.resolution_m)
+        if self.points < MIN_POINTS:
+            flat = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]))
+            none = np.zeros((ny, nx), dtype=bool)
+            return FusedMap(HeightMap(flat.heights_m, c.resolution_m, flat.origin_m, none),
+                            none, self.scans, self.points)  # fmt: skip
+        cloud = PointCloud(np.concatenate(self._points))
+        grid = heightmap_from_cloud(
+            cloud, c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0
+        ).heightmap
+        observed = np.asarray(grid.observed)
+        reach = round(c.gap_m / c.resolution_m)
+        if reach > 0:
+            disc = _disc(reach)
+            # Closing: a gap narrower than the disc between observed cells is filled; the
+            # padding keeps the map's border from eroding what was seen there.
+            padded = np.pad(observed, reach + 1, mode="edge")
+            closed = ndimage.binary_closing(padded, structure=disc)
+            known = closed[reach + 1 : -reach - 1, reach + 1 : -reach - 1] | observed
+        else:
+            known = observed.copy()
+        return FusedMap(grid, known, self.scans, self.points)
+
+
+def _disc(radius: int) -> BoolArray:
+    r = np.arange(-radius, radius + 1)
+    return np.asarray(r[:, None] ** 2 + r[None, :] ** 2 <= radius**2)
