@@ -2,6 +2,7 @@
 
 from omnijump.execute.executor import (
     ExecutionResult,
+    ExecutionRun,
     JumpReport,
     PlanExecutor,
 )
@@ -9,6 +10,7 @@ from omnijump.execute.jump_control import Landing, run_jump
 
 __all__ = [
     "ExecutionResult",
+    "ExecutionRun",
     "JumpReport",
     "Landing",
     "PlanExecutor",

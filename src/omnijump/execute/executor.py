@@ -254,6 +254,14 @@ class PlanExecutor:
         return self._jump(model, data, seg, index, (0.0, 0.0, 0.0), scale, None, square=False)
 
     # ------------------------------------------------------------------ plans
+    def start_run(
+        self, start: PoseTuple, perturbation: Perturbation | None = None, *, max_jumps: int = 0
+    ) -> ExecutionRun:
+        """One simulation from ``start`` that runs segments as they are given (`ExecutionRun`):
+        a plan's, or those of plans made as the run goes on. ``max_jumps``: how many take-off
+        offsets to draw (later jumps take none)."""
+        return ExecutionRun(self, start, perturbation or Perturbation(), max_jumps)
+
     def execute(
         self,
         plan: Plan,
@@ -262,71 +270,114 @@ class PlanExecutor:
         log: Callable[[str], None] | None = None,
     ) -> ExecutionResult:
         """Run ``plan`` from its start in one simulation; stop at the first failure."""
-        say = log if log is not None else (lambda _msg: None)
         started = time.perf_counter()
-        times: dict[str, float] = {"optimise_planned_jumps": self.prepare(plan)}
-        perturbation = perturbation if perturbation is not None else Perturbation()
-        draw = draw_perturbation(perturbation, plan.jumps, velocity=False)
-        robot = self.robot
-        model, data = self._world(draw.friction_scale)
-        motor_scale = np.asarray(draw.motor_scale)
-        trace = Trace(every=self.trace_every)
-        z0 = self.scene.surface_height_m(plan.start[0], plan.start[1])
-        place_standing(robot, model, data, plan.start, z0)
-        reports: list[JumpReport] = []
-        windows: list[tuple[float, float]] = []
-        reason: str | None = None
-        walk_wall = 0.0
-        reopt = 0.0
-        jump_wall = 0.0
-        k = 0
+        prepare_s = self.prepare(plan)
+        run = self.start_run(plan.start, perturbation, max_jumps=plan.jumps)
+        run.run_plan(plan, log=log)
+        result = run.result(plan.goal, started, plan.jumps)
+        result.stage_times_s = {"optimise_planned_jumps": prepare_s} | result.stage_times_s
+        return result
+
+
+class ExecutionRun:
+    """The robot in one MuJoCo world, segment after segment (`PlanExecutor.start_run`)."""
+
+    def __init__(
+        self, executor: PlanExecutor, start: PoseTuple, perturbation: Perturbation, max_jumps: int
+    ) -> None:
+        self.executor = executor
+        self.draw = draw_perturbation(perturbation, max_jumps, velocity=False)
+        self.max_jumps = max_jumps
+        self.model, self.data = executor._world(self.draw.friction_scale)
+        self.motor_scale = np.asarray(self.draw.motor_scale)
+        self.trace = Trace(every=executor.trace_every)
+        z0 = executor.scene.surface_height_m(start[0], start[1])
+        place_standing(executor.robot, self.model, self.data, start, z0)
+        self.reports: list[JumpReport] = []
+        self.windows: list[tuple[float, float]] = []
+        self.failure: str | None = None
+        self.times = {"walk_sim": 0.0, "reoptimise_jumps": 0.0, "jump_sim": 0.0}
+        self.walks = 0
+        self.last_walk = ""
+
+    def pose(self) -> PoseTuple:
+        """The robot's CoM (x, y) and yaw now (the simulator's state)."""
+        com = self.data.subtree_com[self.executor.robot.trunk_id]
+        return (float(com[0]), float(com[1]), _yaw(self.data))
+
+    def walk(self, seg: WalkSegment, label: str = "") -> bool:
+        """Walk ``seg``; False (and ``failure`` set) when the robot fell or did not arrive."""
+        ex = self.executor
+        run = walk_on(
+            ex.robot, self.model, self.data, list(seg.waypoints), ex.speed_mps,
+            ground_height_m=seg.height_m, settle_s=0.3 if self.walks == 0 else 0.0,
+            trace=self.trace, motor_scale=self.motor_scale,
+        )  # fmt: skip
+        self.walks += 1
+        self.times["walk_sim"] += run.wall_time_s
+        if not run.done:
+            self.failure = f"walk {label or self.walks}: " + (
+                "the robot fell" if run.fallen else "did not reach its end in time"
+            )
+        self.last_walk = "done" if run.done else ("fell" if run.fallen else "did not arrive")
+        return run.done
+
+    def jump(self, seg: JumpSegment) -> JumpReport:
+        """Square up, re-optimise and do the jump ``seg``; ``failure`` set if it failed."""
+        k = len(self.reports)
+        offset = self.draw.takeoff_offset(k) if k < self.max_jumps else (0.0, 0.0, 0.0)
+        t0 = time.perf_counter()
+        t_sim = float(self.data.time)
+        report = self.executor._jump(
+            self.model, self.data, seg, k, offset, self.motor_scale, self.trace
+        )
+        self.times["jump_sim"] += time.perf_counter() - t0 - report.solve_time_s
+        self.times["reoptimise_jumps"] += report.solve_time_s
+        self.windows.append((t_sim, float(self.data.time)))
+        self.reports.append(report)
+        if not report.ok:
+            self.failure = report.failure_reason
+        return report
+
+    def run_plan(self, plan: Plan, *, log: Callable[[str], None] | None = None) -> bool:
+        """Every segment of ``plan`` in turn; stops at the first failure."""
+        say = log if log is not None else (lambda _msg: None)
+        n = len(plan.segments)
         for i, seg in enumerate(plan.segments):
             if isinstance(seg, WalkSegment):
-                run = walk_on(
-                    robot, model, data, list(seg.waypoints), self.speed_mps,
-                    ground_height_m=seg.height_m, settle_s=0.3 if i == 0 else 0.0, trace=trace,
-                    motor_scale=motor_scale,
-                )  # fmt: skip
-                walk_wall += run.wall_time_s
-                com = data.subtree_com[robot.trunk_id]
+                ok = self.walk(seg, str(i + 1))
+                x, y, yaw = self.pose()
                 say(
-                    f"walk {i + 1}/{len(plan.segments)} on surface {seg.surface}: "
-                    + ("done" if run.done else ("fell" if run.fallen else "did not arrive"))
-                    + f", at ({com[0]:.3f}, {com[1]:.3f}, {_yaw(data):+.3f} rad), "
-                    f"t = {data.time:.1f} s"
+                    f"walk {i + 1}/{n} on surface {seg.surface}: {self.last_walk}, at "
+                    f"({x:.3f}, {y:.3f}, {yaw:+.3f} rad), t = {self.data.time:.1f} s"
                 )
-                if not run.done:
-                    reason = f"walk {i + 1}: " + (
-                        "the robot fell" if run.fallen else "did not reach its end in time"
-                    )
-                    break
             else:
-                t0 = time.perf_counter()
-                t_sim = float(data.time)
-                report = self._jump(model, data, seg, k, draw.takeoff_offset(k), motor_scale, trace)
-                jump_wall += time.perf_counter() - t0 - report.solve_time_s
-                windows.append((t_sim, float(data.time)))
-                reopt += report.solve_time_s
-                reports.append(report)
+                report = self.jump(seg)
+                ok = report.ok
                 say(
-                    f"jump {k + 1}/{plan.jumps}: re-optimised ({report.status}, "
+                    f"jump {report.index + 1}/{plan.jumps}: re-optimised ({report.status}, "
                     f"{report.solve_time_s:.2f} s), "
                     + ("landed" if report.ok else f"failed: {report.failure_reason}")
                 )
-                k += 1
-                if not report.ok:
-                    reason = report.failure_reason
-                    break
-        com = data.subtree_com[robot.trunk_id]
-        final = (float(com[0]), float(com[1]), _yaw(data))
-        if reason is None and math.dist(final[:2], plan.goal) > GOAL_TOLERANCE_M:
-            reason = f"ended {math.dist(final[:2], plan.goal):.3f} m from the goal"
-        times |= {"walk_sim": walk_wall, "reoptimise_jumps": reopt, "jump_sim": jump_wall}
+            if not ok:
+                return False
+        return True
+
+    def result(
+        self, goal: tuple[float, float], started_s: float, n_jumps: int | None = None
+    ) -> ExecutionResult:
+        """How the run ended against ``goal`` (``started_s``: its perf_counter start;
+        ``n_jumps``: the jumps it was to make, default those it made)."""
+        final = self.pose()
+        reason = self.failure
+        if reason is None and math.dist(final[:2], goal) > GOAL_TOLERANCE_M:
+            reason = f"ended {math.dist(final[:2], goal):.3f} m from the goal"
         return ExecutionResult(
-            success=reason is None, failure_reason=reason, jumps=reports,
-            n_jumps=plan.jumps, wall_time_s=time.perf_counter() - started,
-            sim_time_s=float(data.time), final_pose=final, stage_times_s=times, trace=trace,
-            jump_windows_s=windows,
+            success=reason is None, failure_reason=reason, jumps=list(self.reports),
+            n_jumps=len(self.reports) if n_jumps is None else n_jumps,
+            wall_time_s=time.perf_counter() - started_s, sim_time_s=float(self.data.time),
+            final_pose=final, stage_times_s=dict(self.times), trace=self.trace,
+            jump_windows_s=list(self.windows),
         )  # fmt: skip
 
 

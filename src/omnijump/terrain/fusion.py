@@ -62,12 +62,17 @@ class FusionConfig:
 
 @dataclass(frozen=True)
 class FusedMap:
-    """The fused height map (``observed``: cells with points), the known cells, and counts."""
+    """The fused height map (its ``observed`` flags: the known cells), and counts."""
 
     heightmap: HeightMap
-    known: BoolArray
+    cells_with_points: int
     scans: int
     points: int
+
+    @property
+    def known(self) -> BoolArray:
+        assert self.heightmap.observed is not None
+        return self.heightmap.observed
 
     @property
     def cells_known(self) -> int:
@@ -101,8 +106,6 @@ class MapFusion:
         """Fuse one scan (world frame); returns the points it kept."""
         pts = cloud.points_world_m
         c = self.config
-        if c.outlier_k > 0:
-            pts = pts[remove_outliers(pts, c.outlier_k, c.outlier_std_ratio)]
         inside = (
             (pts[:, 0] >= self.x_m[0])
             & (pts[:, 0] < self.x_m[1])
@@ -111,9 +114,16 @@ class MapFusion:
         )
         pts = pts[inside]
         if len(pts):
-            v = np.floor(pts / c.voxel_m).astype(np.int64)
-            _, first = np.unique(v, axis=0, return_index=True)
+            # One point per voxel (the first), then the outlier filter on those: the filter
+            # judges one point per voxel of its own anyway.
+            v = np.floor((pts - pts.min(axis=0)) / c.voxel_m).astype(np.int64)
+            if v.max() >= 1 << 21:
+                raise InvalidInputError("cloud", "too wide", "a scan within 20 km")
+            keys = (v[:, 0] << 42) | (v[:, 1] << 21) | v[:, 2]
+            _, first = np.unique(keys, return_index=True)
             pts = pts[np.sort(first)]
+            if c.outlier_k > 0:
+                pts = pts[remove_outliers(pts, c.outlier_k, c.outlier_std_ratio, c.voxel_m)]
             self._points.append(pts)
         self.scans += 1
         return len(pts)
@@ -127,10 +137,9 @@ class MapFusion:
         c = self.config
         ny, nx = grid_shape(self.x_m, self.y_m, c.resolution_m)
         if self.points < MIN_POINTS:
-            flat = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]))
             none = np.zeros((ny, nx), dtype=bool)
-            return FusedMap(HeightMap(flat.heights_m, c.resolution_m, flat.origin_m, none),
-                            none, self.scans, self.points)  # fmt: skip
+            empty = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]), none)
+            return FusedMap(empty, 0, self.scans, self.points)
         cloud = PointCloud(np.concatenate(self._points))
         grid = heightmap_from_cloud(
             cloud, c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0
@@ -146,7 +155,8 @@ class MapFusion:
             known = closed[reach + 1 : -reach - 1, reach + 1 : -reach - 1] | observed
         else:
             known = observed.copy()
-        return FusedMap(grid, known, self.scans, self.points)
+        known_map = HeightMap(grid.heights_m, c.resolution_m, grid.origin_m, known)
+        return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points)
 
 
 def _disc(radius: int) -> BoolArray:

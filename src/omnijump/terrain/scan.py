@@ -245,15 +245,22 @@ class Scanner:
         )
         hx, hy = ROBOT_FOOTPRINT_HALF_M
         u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
-        cy, sy = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        foot = np.stack(
-            [
-                pose.x_m + cy * u.ravel() - sy * v.ravel(),
-                pose.y_m + sy * u.ravel() + cy * v.ravel(),
-                np.full(u.size, sole_z_m),
-            ],
-            axis=1,
-        )
+        u, v = u.ravel(), v.ravel()
+        # The feet stood there at every heading the robot turned to (and at its own).
+        soles = []
+        for yaw in {pose.yaw_rad, *headings}:
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            soles.append(
+                np.stack(
+                    [
+                        pose.x_m + cy * u - sy * v,
+                        pose.y_m + sy * u + cy * v,
+                        np.full(u.size, sole_z_m),
+                    ],
+                    axis=1,
+                )  # fmt: skip
+            )
+        foot = np.concatenate(soles)
         chunks.append(foot)
         points = np.concatenate(chunks)
         viewpoint = np.array([pose.x_m, pose.y_m, base_z_m])

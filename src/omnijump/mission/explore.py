@@ -1,0 +1,143 @@
+"""Where to go while the goal is unseen, and when a new map calls for a new plan.
+
+**Exploring.** A goal whose cell lies on no known surface cannot be planned to. The robot
+then plans to a *viewpoint*: on each surface of the map, the cell with room for the
+standing robot facing any way (``room_m`` from the surface's border) nearest the goal, not within
+``visited_radius_m`` of a place it has already scanned from. Viewpoints from which the
+camera can look down on the goal's area come first (the surface's height plus the camera's
+height above it clears the highest height the map holds within ``goal_area_m`` of the goal
+by ``view_margin_m``: a step's top above the camera is never seen), then the rest; within
+each group, the nearest to the goal first. The robot plans to the first viewpoint a plan
+reaches, scans at every stop on the way, and plans again (to the goal once its surface is
+seen); it gives up when no viewpoint is left or after the run's replanning budget.
+
+**Replanning** (`map_change`): after each scan the map is segmented again and the plan's
+remaining part is read on it (`transfer.transfer_plan`) and verified (`Plan.verify`):
+a walk or a footprint that lost its support, an edge that moved or vanished, a jump no
+longer in J_FA: replan. So does a surface of at least ``min_area_m2`` that the plan's map
+did not hold (half of it or more new), and, while exploring, the goal's surface coming into
+view or ``min_area_m2`` more of the map becoming known.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+from shapely.ops import unary_union
+
+from omnijump.mission.transfer import label_at, transfer_plan
+from omnijump.plan.plan import JumpSegment, Plan, Segment
+from omnijump.terrain.fusion import FusedMap
+from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M
+from omnijump.terrain.surfaces import Terrain
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """The exploration's and the replanning's thresholds (module docstring)."""
+
+    # The standing footprint's half diagonal and a margin: room to stand facing any way.
+    room_m: float = math.hypot(*ROBOT_FOOTPRINT_HALF_M) + 0.03
+    visited_radius_m: float = 0.4
+    goal_area_m: float = 0.3
+    view_margin_m: float = 0.05
+    min_area_m2: float = 0.1
+    max_viewpoints: int = 4
+
+
+def viewpoints(
+    terrain: Terrain,
+    goal_xy: tuple[float, float],
+    eye_height_m: float,
+    visited: Sequence[tuple[float, float]],
+    config: ExploreConfig | None = None,
+) -> list[tuple[float, float]]:
+    """The places to explore from, best first (module docstring)."""
+    c = config or ExploreConfig()
+    hm = terrain.heightmap
+    res = hm.resolution_m
+    xs, ys = hm.cell_centers_x_m(), hm.cell_centers_y_m()
+    gx, gy = goal_xy
+    dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy)
+    near_goal = dist <= c.goal_area_m
+    goal_top = float(hm.heights_m[near_goal].max()) if near_goal.any() else -math.inf
+    free = np.ones(hm.shape, dtype=bool)
+    for vx, vy in visited:
+        free &= np.hypot(xs[None, :] - vx, ys[:, None] - vy) > c.visited_radius_m
+    ranked: list[tuple[bool, float, tuple[float, float]]] = []
+    for s in terrain.surfaces:
+        mask = np.asarray(terrain.labels == s.id)
+        room = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * res
+        ok = (room >= c.room_m) & free
+        if not ok.any():
+            continue
+        d = np.where(ok, dist, np.inf)
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        sees = s.height_m + eye_height_m >= goal_top + c.view_margin_m
+        ranked.append((not sees, float(d[i, j]), (float(xs[j]), float(ys[i]))))
+    ranked.sort(key=lambda r: (r[0], r[1]))
+    return [xy for _, _, xy in ranked[: c.max_viewpoints]]
+
+
+@dataclass(frozen=True)
+class MapChange:
+    """Why the new map calls for a new plan (empty: it does not)."""
+
+    reasons: tuple[str, ...]
+
+    @property
+    def replan(self) -> bool:
+        return bool(self.reasons)
+
+
+def remaining_plan(plan: Plan, segments: Sequence[Segment]) -> Plan | None:
+    """``plan`` from ``segments`` on (None when nothing is left)."""
+    if not segments:
+        return None
+    first = segments[0]
+    start = first.takeoff if isinstance(first, JumpSegment) else first.waypoints[0]
+    return replace(plan, start=start, segments=tuple(segments))
+
+
+def map_change(
+    rest: Plan | None,
+    planned_on: tuple[FusedMap, Terrain],
+    now: tuple[FusedMap, Terrain],
+    goal_xy: tuple[float, float],
+    exploring: bool,
+    selector: Any | None = None,
+    config: ExploreConfig | None = None,
+) -> MapChange:
+    """Whether the map ``now`` changes what ``rest`` (the plan's part still to do, made on
+    the map ``planned_on``) relies on (module docstring); ``selector`` checks its jumps
+    in J_FA (None: left out)."""
+    c = config or ExploreConfig()
+    (old_map, old), (new_map, new) = planned_on, now
+    reasons: list[str] = []
+    if rest is not None:
+        moved = transfer_plan(rest, new)
+        if isinstance(moved, str):
+            reasons.append(f"the plan lost its support: {moved}")
+        else:
+            check = moved.verify(new, selector, check_jfa=selector is not None)
+            if not check.ok:
+                reasons.append(f"the plan lost its support: {check.problems[0]}")
+    before = unary_union([s.polygon_world_m for s in old.surfaces])
+    for s in new.surfaces:
+        if s.area_m2 < c.min_area_m2:
+            continue
+        fresh = s.polygon_world_m.difference(before).area
+        if fresh >= 0.5 * s.area_m2:
+            reasons.append(f"a surface appeared at {s.height_m:.2f} m ({s.area_m2:.2f} m2)")
+    if exploring:
+        if label_at(new, *goal_xy) >= 0:
+            reasons.append("the goal's surface is seen")
+        gained_m2 = (new_map.cells_known - old_map.cells_known) * new_map.heightmap.resolution_m**2
+        if gained_m2 >= c.min_area_m2:
+            reasons.append(f"{gained_m2:.2f} m2 more of the map is known")
+    return MapChange(tuple(reasons))
