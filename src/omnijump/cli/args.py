@@ -36,6 +36,9 @@ FIELD_FLAGS: dict[str, str] = {
     "max_attempts": "--max-attempts",
     "coarse_iterations": "--coarse-iterations",
     "resolution_m": "--resolution",
+    "max_replans": "--max-replans",
+    "pose_noise_m": "--pose-noise-m",
+    "pose_noise_rad": "--pose-noise-rad",
     # One sigma for both axes: a plan's take-offs face every way, so no axis is special.
     "perturbation.pos_x_m": "--noise-pos-m",
     "perturbation.pos_y_m": "--noise-pos-m",

@@ -22,6 +22,7 @@ from omnijump.cli import (
     jump,
     plan,
     robot,
+    run,
     terrain,
     walk,
     warmstart,
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.register(commands)
     walk.register(commands)
     execute.register(commands)
+    run.register(commands)
     return parser
 
 

@@ -2,21 +2,24 @@
 
 **Exploring.** A goal whose cell lies on no known surface cannot be planned to. The robot
 then plans to a *viewpoint*: on each surface of the map, the cell with room for the
-standing robot facing any way (``room_m`` from the surface's border) nearest the goal, not within
-``visited_radius_m`` of a place it has already scanned from. Viewpoints from which the
-camera can look down on the goal's area come first (the surface's height plus the camera's
-height above it clears the highest height the map holds within ``goal_area_m`` of the goal
-by ``view_margin_m``: a step's top above the camera is never seen), then the rest; within
-each group, the nearest to the goal first. The robot plans to the first viewpoint a plan
-reaches, scans at every stop on the way, and plans again (to the goal once its surface is
-seen); it gives up when no viewpoint is left or after the run's replanning budget.
+standing robot facing any way (``room_m`` from the surface's border) nearest the goal, not
+within ``visited_radius_m`` of a place it has already scanned from. Viewpoints from which
+the camera can look down on the goal's area come first: the surface's height plus the
+camera's height above it clears by ``view_margin_m`` the highest point seen on the rim of
+the unknown region around the goal (`hidden_top_m`: whatever hides the goal is at least
+that high, and a top above the camera is never seen). Then the rest; within each group,
+the nearest to the goal first. The robot plans to the first viewpoint a plan reaches,
+scans at every stop on the way, and plans again (to the goal once its surface is seen);
+it gives up when no viewpoint is left or after the run's replanning budget.
 
 **Replanning** (`map_change`): after each scan the map is segmented again and the plan's
 remaining part is read on it (`transfer.transfer_plan`) and verified (`Plan.verify`):
 a walk or a footprint that lost its support, an edge that moved or vanished, a jump no
 longer in J_FA: replan. So does a surface of at least ``min_area_m2`` that the plan's map
 did not hold (half of it or more new), and, while exploring, the goal's surface coming into
-view or ``min_area_m2`` more of the map becoming known.
+view (on no surface of the plan's map, on one now) or a viewpoint appearing that is at least
+``visited_radius_m`` nearer the goal than the plan's (the map grows at every stop: a new
+plan for each bit of it would only shuffle the robot).
 """
 
 from __future__ import annotations
@@ -50,7 +53,32 @@ class ExploreConfig:
     max_viewpoints: int = 4
 
 
+def hidden_top_m(fused: FusedMap, goal_xy: tuple[float, float], config: ExploreConfig) -> float:
+    """The least height that hides the goal: the highest point seen on the rim of the
+    unknown region around the goal (a cell known: the highest point within
+    ``goal_area_m``)."""
+    hm = fused.heightmap
+    top = fused.top_heights_m
+    if top is None:
+        return -math.inf
+    i, j, inside = hm.cell_index(*goal_xy)
+    if not bool(inside):
+        return -math.inf
+    unknown = ~fused.known
+    if unknown[int(i), int(j)]:
+        pieces, _ = ndimage.label(unknown)
+        region = pieces == pieces[int(i), int(j)]
+        rim = ndimage.binary_dilation(region, iterations=2) & ~region
+    else:
+        xs, ys = hm.cell_centers_x_m(), hm.cell_centers_y_m()
+        rim = np.hypot(xs[None, :] - goal_xy[0], ys[:, None] - goal_xy[1]) <= config.goal_area_m
+    seen = top[rim]
+    seen = seen[np.isfinite(seen)]
+    return float(seen.max()) if seen.size else -math.inf
+
+
 def viewpoints(
+    fused: FusedMap,
     terrain: Terrain,
     goal_xy: tuple[float, float],
     eye_height_m: float,
@@ -64,8 +92,7 @@ def viewpoints(
     xs, ys = hm.cell_centers_x_m(), hm.cell_centers_y_m()
     gx, gy = goal_xy
     dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy)
-    near_goal = dist <= c.goal_area_m
-    goal_top = float(hm.heights_m[near_goal].max()) if near_goal.any() else -math.inf
+    goal_top = hidden_top_m(fused, goal_xy, c)
     free = np.ones(hm.shape, dtype=bool)
     for vx, vy in visited:
         free &= np.hypot(xs[None, :] - vx, ys[:, None] - vy) > c.visited_radius_m
@@ -104,20 +131,29 @@ def remaining_plan(plan: Plan, segments: Sequence[Segment]) -> Plan | None:
     return replace(plan, start=start, segments=tuple(segments))
 
 
+@dataclass(frozen=True)
+class Exploring:
+    """What an exploring plan heads for, and what ranks viewpoints (`viewpoints`)."""
+
+    target_xy: tuple[float, float]
+    eye_height_m: float
+    visited: Sequence[tuple[float, float]]
+
+
 def map_change(
     rest: Plan | None,
     planned_on: tuple[FusedMap, Terrain],
     now: tuple[FusedMap, Terrain],
     goal_xy: tuple[float, float],
-    exploring: bool,
+    exploring: Exploring | None = None,
     selector: Any | None = None,
     config: ExploreConfig | None = None,
 ) -> MapChange:
     """Whether the map ``now`` changes what ``rest`` (the plan's part still to do, made on
-    the map ``planned_on``) relies on (module docstring); ``selector`` checks its jumps
-    in J_FA (None: left out)."""
+    the map ``planned_on``) relies on (module docstring); ``exploring``: the plan heads for
+    a viewpoint; ``selector`` checks the jumps in J_FA (None: left out)."""
     c = config or ExploreConfig()
-    (old_map, old), (new_map, new) = planned_on, now
+    (_, old), (new_map, new) = planned_on, now
     reasons: list[str] = []
     if rest is not None:
         moved = transfer_plan(rest, new)
@@ -134,10 +170,13 @@ def map_change(
         fresh = s.polygon_world_m.difference(before).area
         if fresh >= 0.5 * s.area_m2:
             reasons.append(f"a surface appeared at {s.height_m:.2f} m ({s.area_m2:.2f} m2)")
-    if exploring:
-        if label_at(new, *goal_xy) >= 0:
-            reasons.append("the goal's surface is seen")
-        gained_m2 = (new_map.cells_known - old_map.cells_known) * new_map.heightmap.resolution_m**2
-        if gained_m2 >= c.min_area_m2:
-            reasons.append(f"{gained_m2:.2f} m2 more of the map is known")
+    if exploring is not None:
+        if label_at(new, *goal_xy) >= 0 and label_at(old, *goal_xy) < 0:
+            reasons.append("the goal's surface came into view")
+        best = viewpoints(new_map, new, goal_xy, exploring.eye_height_m, exploring.visited, c)
+        now_m = math.dist(exploring.target_xy, goal_xy)
+        if best and math.dist(best[0], goal_xy) <= now_m - c.visited_radius_m:
+            reasons.append(
+                f"a viewpoint {now_m - math.dist(best[0], goal_xy):.2f} m nearer the goal"
+            )
     return MapChange(tuple(reasons))

@@ -27,6 +27,7 @@ from omnijump.geometry import Pose2, PoseTuple
 from omnijump.mission.bodies import Body, KinematicBody, SimBody, walk_pieces
 from omnijump.mission.explore import (
     ExploreConfig,
+    Exploring,
     MapChange,
     map_change,
     remaining_plan,
@@ -183,6 +184,7 @@ class _Mission:
         self.plans: list[PlanRecord] = []
         self.snapshots: list[Snapshot] = []
         self.replans = 0
+        self.failure: str | None = None
         self.map: FusedMap
         self.terrain: Terrain
 
@@ -224,7 +226,12 @@ class _Mission:
         tries += [
             ("explore", xy, None)
             for xy in viewpoints(
-                self.terrain, self.goal, self.eye_height_m, self.visited, self.o.explore
+                self.map,
+                self.terrain,
+                self.goal,
+                self.eye_height_m,
+                self.visited,
+                self.o.explore,
             )
         ]
         o = self.o
@@ -292,8 +299,9 @@ class _Mission:
                 return False
             self.scan("landing" if isinstance(seg, JumpSegment) else "stop")
             rest = remaining_plan(plan, steps[k + 1 :])
+            heading = Exploring(plan.goal, self.eye_height_m, self.visited) if exploring else None
             change = map_change(
-                rest, planned_on, (self.map, self.terrain), self.goal, exploring,
+                rest, planned_on, (self.map, self.terrain), self.goal, heading,
                 self.selector, self.o.explore,
             )  # fmt: skip
             if change.replan and rest is not None:
@@ -302,7 +310,6 @@ class _Mission:
         return True
 
     def run(self) -> bool:
-        self.failure: str | None = None
         self.scan("start")
         planned = self.plan("start")
         while planned is not None:

@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from omnijump.geometry import JumpFrame, wrap_angle_rad
+from omnijump.geometry import JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.plan.plan import JumpSegment, Plan, Segment, WalkSegment
 from omnijump.terrain.surfaces import Edge, Terrain
 
@@ -67,9 +67,7 @@ def transfer_plan(
     return replace(plan, segments=tuple(out))
 
 
-def _walk_surface(
-    terrain: Terrain, waypoints: tuple[tuple[float, float, float], ...]
-) -> int | None:
+def _walk_surface(terrain: Terrain, waypoints: tuple[PoseTuple, ...]) -> int | None:
     first = label_at(terrain, waypoints[0][0], waypoints[0][1])
     if first >= 0:
         return first

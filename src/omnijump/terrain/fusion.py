@@ -22,6 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
+from omnijump.geometry import FloatArray
 from omnijump.terrain.heightmap import (
     DEFAULT_RESOLUTION_M,
     BoolArray,
@@ -35,6 +36,7 @@ from omnijump.terrain.pointcloud import (
     heightmap_from_cloud,
     remove_outliers,
 )
+from omnijump.terrain.scene_file import MAX_COORD_M
 from omnijump.terrain.segment import SegmentConfig, segment
 from omnijump.terrain.surfaces import Terrain
 
@@ -68,6 +70,7 @@ class FusedMap:
     cells_with_points: int
     scans: int
     points: int
+    top_heights_m: FloatArray | None = None  # the highest point in each cell (NaN: none)
 
     @property
     def known(self) -> BoolArray:
@@ -95,6 +98,7 @@ class MapFusion:
     y_m: tuple[float, float]
     config: FusionConfig = field(default_factory=FusionConfig)
     _points: list[np.ndarray] = field(default_factory=list, repr=False)
+    _keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
     scans: int = 0
 
     def __post_init__(self) -> None:
@@ -124,9 +128,23 @@ class MapFusion:
             pts = pts[np.sort(first)]
             if c.outlier_k > 0:
                 pts = pts[remove_outliers(pts, c.outlier_k, c.outlier_std_ratio, c.voxel_m)]
+            # Voxels an earlier scan filled keep their point: revisits add only what is new.
+            held = self._voxel_keys(pts)
+            new = ~np.isin(held, self._keys, assume_unique=False)
+            pts = pts[new]
+            self._keys = np.union1d(self._keys, held[new])
             self._points.append(pts)
         self.scans += 1
         return len(pts)
+
+    def _voxel_keys(self, pts: FloatArray) -> np.ndarray:
+        """One int64 per voxel of the map's fixed grid (x, y from the map's corner; z from
+        -1 km, as scene heights are bounded)."""
+        vox = self.config.voxel_m
+        v = np.floor((pts - np.array([self.x_m[0], self.y_m[0], -MAX_COORD_M])) / vox).astype(
+            np.int64
+        )
+        return np.asarray((v[:, 0] << 42) | (v[:, 1] << 21) | np.minimum(v[:, 2], (1 << 21) - 1))
 
     @property
     def points(self) -> int:
@@ -156,7 +174,11 @@ class MapFusion:
         else:
             known = observed.copy()
         known_map = HeightMap(grid.heights_m, c.resolution_m, grid.origin_m, known)
-        return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points)
+        i, j, inside = grid.cell_index(cloud.points_world_m[:, 0], cloud.points_world_m[:, 1])
+        top = np.full(ny * nx, -np.inf)
+        np.maximum.at(top, (i * nx + j)[inside], cloud.points_world_m[inside, 2])
+        top_m = np.where(np.isfinite(top), top, np.nan).reshape(ny, nx)
+        return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points, top_m)
 
 
 def _disc(radius: int) -> BoolArray:

@@ -250,16 +250,9 @@ class Scanner:
         soles = []
         for yaw in {pose.yaw_rad, *headings}:
             cy, sy = math.cos(yaw), math.sin(yaw)
-            soles.append(
-                np.stack(
-                    [
-                        pose.x_m + cy * u - sy * v,
-                        pose.y_m + sy * u + cy * v,
-                        np.full(u.size, sole_z_m),
-                    ],
-                    axis=1,
-                )  # fmt: skip
-            )
+            xs = pose.x_m + cy * u - sy * v
+            ys = pose.y_m + sy * u + cy * v
+            soles.append(np.stack([xs, ys, np.full(u.size, sole_z_m)], axis=1))
         foot = np.concatenate(soles)
         chunks.append(foot)
         points = np.concatenate(chunks)
