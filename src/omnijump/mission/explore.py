@@ -2,8 +2,9 @@
 
 **Exploring.** A goal whose cell lies on no known surface cannot be planned to. The robot
 then plans to a *viewpoint*: on each surface of the map, the cell with room for the
-standing robot facing any way (``room_m`` from the surface's border) nearest the goal, not
-within ``visited_radius_m`` of a place it has already scanned from. Viewpoints from which
+standing robot facing any way (``room_m`` from the surface's border; or ``narrow_room_m``,
+facing along a corridor, where such a cell is ``visited_radius_m`` nearer) nearest the goal,
+not within ``visited_radius_m`` of a place it has already scanned from. Viewpoints from which
 the camera can look down on the goal's area come first: the surface's height plus the
 camera's height above it clears by ``view_margin_m`` the highest point seen on the rim of
 the unknown region around the goal (`hidden_top_m`: whatever hides the goal is at least
@@ -46,6 +47,9 @@ class ExploreConfig:
 
     # The standing footprint's half diagonal and a margin: room to stand facing any way.
     room_m: float = math.hypot(*ROBOT_FOOTPRINT_HALF_M) + 0.03
+    # Where a surface has no such room (a corridor): the half width and a margin, room to
+    # stand facing along it.
+    narrow_room_m: float = ROBOT_FOOTPRINT_HALF_M[1] + 0.03
     visited_radius_m: float = 0.4
     goal_area_m: float = 0.3
     view_margin_m: float = 0.05
@@ -100,13 +104,20 @@ def viewpoints(
     for s in terrain.surfaces:
         mask = np.asarray(terrain.labels == s.id)
         room = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * res
-        ok = (room >= c.room_m) & free
-        if not ok.any():
+        best = None
+        for need in (c.room_m, c.narrow_room_m):
+            d = np.where((room >= need) & free, dist, np.inf)
+            k = int(np.argmin(d))
+            # A narrow spot only when it is well nearer the goal than a roomy one.
+            if np.isfinite(d.flat[k]) and (
+                best is None or d.flat[k] < best[0] - c.visited_radius_m
+            ):
+                best = (float(d.flat[k]), k)
+        if best is None:
             continue
-        d = np.where(ok, dist, np.inf)
-        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        i, j = np.unravel_index(best[1], dist.shape)
         sees = s.height_m + eye_height_m >= goal_top + c.view_margin_m
-        ranked.append((not sees, float(d[i, j]), (float(xs[j]), float(ys[i]))))
+        ranked.append((not sees, best[0], (float(xs[j]), float(ys[i]))))
     ranked.sort(key=lambda r: (r[0], r[1]))
     return [xy for _, _, xy in ranked[: c.max_viewpoints]]
 

@@ -6,11 +6,13 @@ robot's pose) goes through the point-cloud stack's statistical outlier filter
 kept points of every scan so far are rasterised together by the stack's gridding
 (`pointcloud.heightmap_from_cloud`: the median height of each cell's points) over a fixed
 grid (the area the robot maps). A cell with points is *observed*; a cell is *known* when it
-is observed or lies in a sampling gap between observed cells (the observed mask closed by a
-disc of ``gap_m``: the gaps between a far scan's rays, not the shadow behind a box, which is
-wider). Unknown cells keep the gridding's nearest-neighbour fill as their height (what a
-jump over them assumes) and are never part of a surface: `FusedMap.terrain` segments with
-``known`` (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
+is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
+of radius ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the camera,
+is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree within
+``level_m`` (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
+keep the gridding's nearest-neighbour fill as their height (what a jump over them assumes)
+and are never part of a surface: `FusedMap.terrain` segments with ``known``
+(`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
 """
 
 from __future__ import annotations
@@ -48,13 +50,14 @@ class FusionConfig:
 
     resolution_m: float = DEFAULT_RESOLUTION_M
     voxel_m: float = 0.01
-    gap_m: float = 0.04
+    gap_m: float = 0.10
+    level_m: float = 0.03
     outlier_k: int = 8
     outlier_std_ratio: float = 2.5
 
     def __post_init__(self) -> None:
         check_resolution(self.resolution_m)
-        for name, lo, hi in (("voxel_m", 0.001, 0.5), ("gap_m", 0.0, 1.0)):
+        for name, lo, hi in (("voxel_m", 0.001, 0.5), ("gap_m", 0.0, 1.0), ("level_m", 0.0, 1.0)):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
                 raise InvalidInputError(f"fusion.{name}", v, f"a length in [{lo}, {hi}] m")
@@ -160,19 +163,13 @@ class MapFusion:
             return FusedMap(empty, 0, self.scans, self.points)
         cloud = PointCloud(np.concatenate(self._points))
         grid = heightmap_from_cloud(
-            cloud, c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0
-        ).heightmap
+            cloud, c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0,
+            fill_radius_m=max(c.gap_m, c.resolution_m),
+        ).heightmap  # fmt: skip
         observed = np.asarray(grid.observed)
-        reach = round(c.gap_m / c.resolution_m)
-        if reach > 0:
-            disc = _disc(reach)
-            # Closing: a gap narrower than the disc between observed cells is filled; the
-            # padding keeps the map's border from eroding what was seen there.
-            padded = np.pad(observed, reach + 1, mode="edge")
-            closed = ndimage.binary_closing(padded, structure=disc)
-            known = closed[reach + 1 : -reach - 1, reach + 1 : -reach - 1] | observed
-        else:
-            known = observed.copy()
+        known = observed | _level_gaps(
+            observed, np.asarray(grid.heights_m), round(c.gap_m / c.resolution_m), c.level_m
+        )
         known_map = HeightMap(grid.heights_m, c.resolution_m, grid.origin_m, known)
         i, j, inside = grid.cell_index(cloud.points_world_m[:, 0], cloud.points_world_m[:, 1])
         top = np.full(ny * nx, -np.inf)
@@ -184,3 +181,21 @@ class MapFusion:
 def _disc(radius: int) -> BoolArray:
     r = np.arange(-radius, radius + 1)
     return np.asarray(r[:, None] ** 2 + r[None, :] ** 2 <= radius**2)
+
+
+def _level_gaps(
+    observed: BoolArray, heights_m: FloatArray, reach: int, level_m: float
+) -> BoolArray:
+    """Unobserved cells in a gap between observed cells (the observed mask closed by a disc
+    of ``reach`` cells) where every observed cell within the disc lies within ``level_m``
+    of the others: a gap in one flat stretch, not at a step or an edge."""
+    if reach <= 0:
+        return np.zeros_like(observed)
+    disc = _disc(reach)
+    # Closing, padded so that the map's border does not erode what was seen there.
+    pad = reach + 1
+    closed = ndimage.binary_closing(np.pad(observed, pad, mode="edge"), structure=disc)
+    closed = closed[pad:-pad, pad:-pad]
+    hi = ndimage.maximum_filter(np.where(observed, heights_m, -np.inf), footprint=disc)
+    lo = ndimage.minimum_filter(np.where(observed, heights_m, np.inf), footprint=disc)
+    return np.asarray(closed & ~observed & (hi - lo <= level_m))

@@ -190,9 +190,13 @@ class Scanner:
         pose: Pose2,
         rng: np.random.Generator,
         pose_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        footprint_margin_m: float = 0.0,
     ) -> Scan:
         """Scan from the robot standing at ``pose`` (on the surface under it); the cloud's
-        viewpoint is the trunk centre."""
+        viewpoint is the trunk centre. The footprint's points reach ``footprint_margin_m``
+        past the footprint (ground known otherwise: where the robot was put down)."""
+        if not (math.isfinite(footprint_margin_m) and 0.0 <= footprint_margin_m <= 0.5):
+            raise InvalidInputError("footprint_margin_m", footprint_margin_m, "in [0, 0.5] m")
         scene, robot, camera, model, data = (
             self.scene, self.robot, self.camera, self.model, self.data,
         )  # fmt: skip
@@ -243,7 +247,7 @@ class Scanner:
             float(np.mean([data.site_xpos[i][2] for i in robot.foot_site_ids]))
             - robot.foot_radius_m
         )
-        hx, hy = ROBOT_FOOTPRINT_HALF_M
+        hx, hy = (h + footprint_margin_m for h in ROBOT_FOOTPRINT_HALF_M)
         u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
         u, v = u.ravel(), v.ravel()
         # The feet stood there at every heading the robot turned to (and at its own).
