@@ -70,7 +70,7 @@ class MissionOptions:
     scan_poses: ScanPoses = MISSION_SCAN_POSES
     # The ground the robot is put down on at the start is known a little past its footprint
     # (in a corridor it cannot turn to look beside itself; later stops were seen on the way).
-    start_known_margin_m: float = 0.05
+    start_known_margin_m: float = 0.10
 
     def __post_init__(self) -> None:
         if self.execution not in EXECUTIONS:
