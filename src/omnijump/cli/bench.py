@@ -21,6 +21,7 @@ def register(commands: Any) -> None:
     _add_planner(sub)
     _add_robustness(sub)
     _add_walk(sub)
+    _add_scans(sub)
 
 
 def _add_kinematics(sub: Any) -> None:
@@ -137,6 +138,21 @@ def _add_planner(sub: Any) -> None:
     pl.add_argument("--time-limit-s", type=float, default=2.0, help="per plan")
     pl.add_argument("--json", action="store_true", help="end with one JSON object of results")
     pl.set_defaults(handler=run_planner)
+
+
+def _add_scans(sub: Any) -> None:
+    sc = sub.add_parser(
+        "scans",
+        help="plans from the robot's own scans (omnijump run), verified on the ground truth",
+    )
+    sc.add_argument("--scenes", type=Path, nargs="+", default=None, help="scenes (.yaml)")
+    sc.add_argument("--seed", type=int, default=0, help="seed of the scans and the planner")
+    sc.add_argument(
+        "--execution", choices=("kinematic", "sim"), default="kinematic",
+        help="kinematic: place the robot at each segment's end; sim: MuJoCo",
+    )  # fmt: skip
+    sc.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    sc.set_defaults(handler=run_scans)
 
 
 def _add_robustness(sub: Any) -> None:
@@ -291,6 +307,17 @@ def run_planner(args: argparse.Namespace) -> int:
 
     results = bench_planner(args.scenes, args.seed, args.time_limit_s)
     print(format_planner(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def run_scans(args: argparse.Namespace) -> int:
+    from omnijump.bench.scans import bench_scans, default_scenes, format_scans
+
+    scenes = list(args.scenes) if args.scenes is not None else default_scenes()
+    results = bench_scans(scenes, args.seed, args.execution)
+    print(format_scans(results))
     if args.json:
         print(json.dumps(results))
     return 0

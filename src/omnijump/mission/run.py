@@ -342,6 +342,8 @@ def run_mission(
 ) -> MissionResult:
     """Reach ``scene``'s goal planning only on what the robot has scanned (module docstring)."""
     started = time.perf_counter()
+    if scene.goal is None:
+        raise InvalidInputError("goal", None, "a scene with a goal")
     options = options or MissionOptions()
     robot = robot if robot is not None else load_robot()
     m = _Mission(scene, options, robot, log, executor)

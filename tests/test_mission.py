@@ -1,0 +1,210 @@
+"""Maps from the robot's own scans, replanning on map changes, and ``omnijump run``."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests.test_cli import assert_user_error, run_cli
+
+from omnijump.cli.main import main
+from omnijump.geometry import Box, Pose2
+from omnijump.mission import MissionOptions, map_change, run_mission, transfer_plan, viewpoints
+from omnijump.mission.explore import Exploring
+from omnijump.mission.transfer import label_at
+from omnijump.plan import Plan, PlanSettings, PlanTask, WalkSegment, make_plan
+from omnijump.robot import Robot
+from omnijump.robust import JumpSelector
+from omnijump.terrain import HeightMap, load_scene, rasterize_scene, segment
+from omnijump.terrain.fusion import FusedMap, MapFusion
+from omnijump.terrain.scan import Scanner
+from omnijump.terrain.scene_file import Bounds, Scene
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+def _step_scene() -> Scene:
+    """A small scene: a 0.10 m step 0.9 m ahead, the goal on it."""
+    return Scene(
+        "step", (Box((1.4, 0.0, 0.05), (1.0, 1.2, 0.10)),), Pose2(0.0, 0.0, 0.0),
+        Bounds((-0.8, 2.2), (-1.0, 1.0)), Pose2(1.5, 0.0, 0.0),
+    )  # fmt: skip
+
+
+def _fused_from_start(scene: Scene, robot: Robot) -> FusedMap:
+    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
+    fusion.add(Scanner(scene, robot).scan(scene.start, np.random.default_rng(0)).cloud)
+    return fusion.fused()
+
+
+def test_fusion_keeps_the_unseen_unknown_and_the_seen_true(robot: Robot) -> None:
+    # A 0.6 m wall in front of the robot: the ground behind it is in its shadow.
+    scene = Scene(
+        "wall", (Box((1.0, 0.0, 0.3), (0.2, 1.0, 0.6)),), Pose2(0.0, 0.0, 0.0),
+        Bounds((-1.0, 3.0), (-1.5, 1.5)), Pose2(2.0, 0.0, 0.0),
+    )  # fmt: skip
+    fused = _fused_from_start(scene, robot)
+    hm = fused.heightmap
+    assert hm.observed is not None and fused.known is hm.observed
+    assert 0 < fused.cells_with_points <= fused.cells_known < hm.heights_m.size
+    for x in (1.4, 1.8):  # behind the wall: never seen, on no surface
+        assert not fused.known_at(x, 0.0)
+        assert label_at(fused.terrain(), x, 0.0) < 0
+    # Seen cells away from the wall's edges hold the true height within a cell's worth.
+    truth = rasterize_scene(scene, hm.resolution_m)
+    interior = np.ones(hm.shape, dtype=bool)
+    xs = hm.cell_centers_x_m()
+    interior[:, (xs > 0.8) & (xs < 1.2)] = False
+    err = np.abs(hm.heights_m - truth.heights_m)[fused.known & interior]
+    assert err.size > 5000 and np.percentile(err, 99) < hm.resolution_m
+    # A second scan from another place only adds what is new and knows more.
+    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
+    scanner = Scanner(scene, robot)
+    rng = np.random.default_rng(0)
+    fusion.add(scanner.scan(scene.start, rng).cloud)
+    first = fusion.fused()
+    fusion.add(scanner.scan(Pose2(1.0, 1.0, 0.0), rng).cloud)
+    second = fusion.fused()
+    assert second.cells_known > first.cells_known and second.scans == 2
+    assert second.known_at(1.6, 0.0)
+
+
+def test_unknown_cells_join_no_surface() -> None:
+    heights = np.zeros((40, 60))
+    known = np.ones_like(heights, dtype=bool)
+    known[:, 30:] = False
+    hm = HeightMap(heights, 0.02, (0.0, 0.0), known)
+    everything = segment(hm)
+    seen = segment(hm, known=known)
+    assert np.all(everything.labels[:, 30:] >= 0)
+    assert np.all(seen.labels[:, 30:] < 0) and np.all(seen.labels[5:-5, 5:25] == 0)
+
+
+def _flat(known_cols: int, step_from: int | None = None) -> tuple[FusedMap, object]:
+    heights = np.zeros((60, 150))
+    if step_from is not None:
+        heights[:, step_from:] = 0.12
+    known = np.zeros_like(heights, dtype=bool)
+    known[:, :known_cols] = True
+    hm = HeightMap(heights, 0.02, (0.0, 0.0), known)
+    fused = FusedMap(hm, int(known.sum()), 1, 1000)
+    return fused, fused.terrain()
+
+
+def test_the_map_changes_that_call_for_a_new_plan() -> None:
+    old_map, old = _flat(100)
+    walk = WalkSegment(0, 0.0, ((0.4, 0.6, 0.0), (1.2, 0.6, 0.0), (1.6, 0.6, 0.0)))
+    plan = Plan("flat", walk.waypoints[0], (1.6, 0.6), (walk,))
+    same = transfer_plan(plan, old)
+    assert isinstance(same, Plan) and same.segments == plan.segments
+    assert plan.verify(old, check_jfa=False).ok
+    # The same map again: nothing to replan.
+    assert not map_change(plan, (old_map, old), (old_map, old), (2.5, 0.6)).replan
+    # The walk's far end turns out to be a step up: its footprint lost its support.
+    step_map, step = _flat(150, step_from=85)
+    change = map_change(plan, (old_map, old), (step_map, step), (2.5, 0.6))
+    assert change.replan and any("lost its support" in r for r in change.reasons)
+    assert any("a surface appeared at 0.12 m" in r for r in change.reasons)
+    # Exploring towards an unseen goal: its surface coming into view calls for a plan to it.
+    more_map, more = _flat(150)
+    heading = Exploring((1.6, 0.6), 0.32, [(0.4, 0.6)])
+    change = map_change(plan, (old_map, old), (more_map, more), (2.8, 0.6), heading)
+    assert "the goal's surface came into view" in change.reasons
+    # ... which, without exploring, a plan that still holds does not need.
+    assert not map_change(plan, (old_map, old), (more_map, more), (2.8, 0.6)).replan
+
+
+def test_viewpoints_prefer_a_place_that_sees_over_what_hides_the_goal(robot: Robot) -> None:
+    scene = load_scene(SCENES / "staircase.yaml")
+    fused = _fused_from_start(scene, robot)
+    terrain = fused.terrain()
+    goal = (scene.goal.x_m, scene.goal.y_m)  # type: ignore[union-attr]
+    assert label_at(terrain, *goal) < 0  # the top step is not seen from the start
+    best = viewpoints(fused, terrain, goal, 0.32, [(0.0, 0.0)])
+    assert best
+    # The first viewpoint is on the first step (0.12 m): from the ground beside the stairs
+    # the camera (0.32 m up) cannot look onto a top that hides the goal at 0.3 m or more.
+    x, y = best[0]
+    assert abs(scene.surface_height_m(x, y) - 0.12) < 1e-6
+
+
+def test_a_plan_made_on_scans_is_read_and_verified_on_the_ground_truth(robot: Robot) -> None:
+    scene = _step_scene()
+    fused = _fused_from_start(scene, robot)
+    terrain = fused.terrain()
+    selector = JumpSelector()
+    task = PlanTask((0.0, 0.0, 0.0), (1.2, 0.0))
+    result = make_plan(
+        terrain, task, selector, PlanSettings(time_limit_s=20, coarse_iterations=3000)
+    )
+    assert result.plan is not None and result.plan.jumps == 1, result.reason
+    truth = segment(rasterize_scene(scene))
+    moved = transfer_plan(result.plan, truth)
+    assert isinstance(moved, Plan)
+    assert moved.verify(truth, selector).ok
+    # On a terrain without the step the jump has no edge to name.
+    flat = segment(rasterize_scene(Scene("flat", (), scene.start, scene.bounds, scene.goal)))
+    assert isinstance(transfer_plan(result.plan, flat), str)
+
+
+def test_run_cli_fast_reaches_the_goal_with_the_json_keys(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "step.yaml"
+    path.write_text(
+        "omnijump_scene: 1\nname: step\nbounds_m: {x: [-0.8, 2.2], y: [-1.0, 1.0]}\n"
+        "boxes:\n  - center_m: [1.4, 0.0, 0.05]\n    size_m: [1.0, 1.2, 0.10]\n"
+        "start: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}\ngoal: {x_m: 1.5, y_m: 0.0}\n"
+    )
+    out = tmp_path / "report"
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(path), "--fast", "--json", "--out", str(out), "--seed", "1"])
+    assert info.value.code == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert report["success"] is True and report["planned_from"] == "scans"
+    for key in ("replans", "map_cells_known", "wall_time_s", "stage_times_s", "scans"):
+        assert key in report
+    assert {"scan", "fuse", "segment", "plan", "execute"} <= set(report["stage_times_s"])
+    assert report["plans_verified_on_truth"] == report["plans_made"] >= 1
+    assert (out / "report.md").is_file() and (out / "final_plan.png").is_file()
+    assert (out / "map_1.png").is_file() and (out / "plan.json").is_file()
+
+
+def test_run_cli_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # One in a new process (the one-line error, exit 2), the rest in this one.
+    assert_user_error(run_cli("run", str(tmp_path / "missing.yaml")), "missing.yaml")
+    nogoal = tmp_path / "nogoal.yaml"
+    nogoal.write_text(
+        "omnijump_scene: 1\nname: n\nbounds_m: {x: [-1, 1], y: [-1, 1]}\nboxes: []\n"
+        "start: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}\n"
+    )
+    stairs = str(SCENES / "staircase.yaml")
+    for args, word in (
+        (["--seed", "-1"], "--seed"),
+        (["--max-replans", "-2"], "--max-replans"),
+        (["--pose-noise-m", "nan"], "--pose-noise-m"),
+    ):
+        with pytest.raises(SystemExit) as info:
+            main(["run", stairs, *args])
+        assert info.value.code == 2 and word in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(nogoal)])
+    assert info.value.code == 2 and "goal" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_staircase_is_reached_by_replanning_kinematically() -> None:
+    # About 10 s alone (more under load); the default run has the small step scene's.
+    scene = load_scene(SCENES / "staircase.yaml")
+    result = run_mission(scene, MissionOptions(execution="kinematic"))
+    assert result.success, result.failure_reason
+    assert result.replans >= 1  # its top step is not seen from the start
+    ok, made = result.truth_verified
+    assert made >= 2 and ok >= made - 1
+
+
+@pytest.mark.slow
+def test_a_small_scene_is_reached_in_mujoco_from_scans() -> None:
+    result = run_mission(_step_scene(), MissionOptions(execution="sim"))
+    assert result.success, result.failure_reason
+    assert result.execution is not None and result.execution["jumps_ok"] >= 1
