@@ -185,6 +185,16 @@ class Scanner:
         self.data.qpos[3:NQ_BASE] = _quat_yaw_pitch(yaw, pitch)
         mujoco.mj_kinematics(self.model, self.data)
 
+    def _ground_below(self, x_m: float, y_m: float, groups: np.ndarray) -> float:
+        """The terrain's height under (x, y) by a ray straight down from above it all."""
+        top = self.scene.ground_height_m + max((b.top_m for b in self.scene.boxes), default=0.0)
+        start = np.array([x_m, y_m, top + 1.0])
+        geom = np.zeros(1, dtype=np.int32)
+        d = mujoco.mj_ray(
+            self.model, self.data, start, np.array([0.0, 0.0, -1.0]), groups, 1, -1, geom
+        )
+        return float(start[2] - d) if d >= 0 else math.nan
+
     def scan(
         self,
         pose: Pose2,
@@ -247,16 +257,23 @@ class Scanner:
             float(np.mean([data.site_xpos[i][2] for i in robot.foot_site_ids]))
             - robot.foot_radius_m
         )
-        hx, hy = (h + footprint_margin_m for h in ROBOT_FOOTPRINT_HALF_M)
+        hx0, hy0 = ROBOT_FOOTPRINT_HALF_M
+        hx, hy = hx0 + footprint_margin_m, hy0 + footprint_margin_m
         u, v = np.meshgrid(np.arange(-hx, hx + 1e-9, 0.02), np.arange(-hy, hy + 1e-9, 0.02))
         u, v = u.ravel(), v.ravel()
-        # The feet stood there at every heading the robot turned to (and at its own).
+        ring = (np.abs(u) > hx0 + 1e-9) | (np.abs(v) > hy0 + 1e-9)
+        # The feet stood there at every heading the robot turned to (and at its own); the
+        # margin past the footprint is the ground straight below each point.
         soles = []
         for yaw in {pose.yaw_rad, *headings}:
             cy, sy = math.cos(yaw), math.sin(yaw)
             xs = pose.x_m + cy * u - sy * v
             ys = pose.y_m + sy * u + cy * v
-            soles.append(np.stack([xs, ys, np.full(u.size, sole_z_m)], axis=1))
+            zs = np.full(u.size, sole_z_m)
+            for k in np.flatnonzero(ring):
+                zs[k] = self._ground_below(float(xs[k]), float(ys[k]), groups)
+            keep = np.isfinite(zs)
+            soles.append(np.stack([xs[keep], ys[keep], zs[keep]], axis=1))
         foot = np.concatenate(soles)
         chunks.append(foot)
         points = np.concatenate(chunks)
