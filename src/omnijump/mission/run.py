@@ -68,9 +68,10 @@ class MissionOptions:
     fusion: FusionConfig = field(default_factory=FusionConfig)
     explore: ExploreConfig = field(default_factory=ExploreConfig)
     scan_poses: ScanPoses = MISSION_SCAN_POSES
-    # The ground the robot is put down on at the start is known a little past its footprint
-    # (in a corridor it cannot turn to look beside itself; later stops were seen on the way).
-    start_known_margin_m: float = 0.10
+    # The ground within this of the standing robot's footprint is known at each stop (the
+    # terrain straight below: what its feet and legs tell a legged robot's elevation map;
+    # the camera's blind zone beside it, in a corridor where it cannot turn to look).
+    known_margin_m: float = 0.10
 
     def __post_init__(self) -> None:
         if self.execution not in EXECUTIONS:
@@ -204,7 +205,7 @@ class _Mission:
                 o.pose_noise_m, o.pose_noise_m, o.pose_noise_rad))
             if o.pose_noise_m > 0 or o.pose_noise_rad > 0 else (0.0, 0.0, 0.0)
         )  # fmt: skip
-        margin = self.o.start_known_margin_m if where == "start" else 0.0
+        margin = self.o.known_margin_m
         scan = self.scanner.scan(Pose2(x, y, yaw), self.rng, (err[0], err[1], err[2]), margin)
         self._timed("scan", t0)
         t0 = time.perf_counter()
