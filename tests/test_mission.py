@@ -8,6 +8,7 @@ import pytest
 from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.cli.main import main
+from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box, Pose2
 from omnijump.mission import MissionOptions, map_change, run_mission, transfer_plan, viewpoints
 from omnijump.mission.explore import Exploring
@@ -17,7 +18,7 @@ from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
 from omnijump.terrain import HeightMap, load_scene, rasterize_scene, segment
 from omnijump.terrain.fusion import FusedMap, MapFusion
-from omnijump.terrain.scan import Scanner
+from omnijump.terrain.scan import DepthCamera, Scanner
 from omnijump.terrain.scene_file import Bounds, Scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -208,3 +209,21 @@ def test_a_small_scene_is_reached_in_mujoco_from_scans() -> None:
     result = run_mission(_step_scene(), MissionOptions(execution="sim"))
     assert result.success, result.failure_reason
     assert result.execution is not None and result.execution["jumps_ok"] >= 1
+
+
+def test_a_pose_error_moves_the_scan_rigidly(robot: Robot) -> None:
+    scene = _step_scene()
+    scanner = Scanner(scene, robot, DepthCamera(width_px=32, height_px=20))
+    true = scanner.scan(scene.start, np.random.default_rng(5)).cloud.points_world_m
+    moved = scanner.scan(
+        scene.start, np.random.default_rng(5), (0.1, -0.05, 0.0)
+    ).cloud.points_world_m
+    assert np.allclose(moved[:, :2] - true[:, :2], (0.1, -0.05)) and np.allclose(
+        moved[:, 2], true[:, 2]
+    )
+    turned = scanner.scan(scene.start, np.random.default_rng(5), (0.0, 0.0, 0.1))
+    r_true = np.hypot(true[:, 0], true[:, 1])
+    r_turned = np.hypot(*turned.cloud.points_world_m[:, :2].T)
+    assert np.allclose(r_true, r_turned)  # turned about the robot, at the origin
+    with pytest.raises(InvalidInputError, match="footprint_margin_m"):
+        scanner.scan(scene.start, np.random.default_rng(5), footprint_margin_m=-1.0)
