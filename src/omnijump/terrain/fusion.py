@@ -9,10 +9,24 @@ grid (the area the robot maps). A cell with points is *observed*; a cell is *kno
 is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
 of radius ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the camera,
 is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree within
-``level_m`` (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
+``level_m`` (each disc radius from 2 cells up is tried, the smallest that closes a gap judging
+it) (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
 keep the gridding's nearest-neighbour fill as their height (what a jump over them assumes)
 and are never part of a surface: `FusedMap.terrain` segments with ``known``
 (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
+
+A cell beside a step's face also holds points of the face (a vertical column of points; at a
+face on a cell border, the camera's noise puts half of them in the cell on the other side),
+and their median is neither the ground nor the top. So each cell is split into 2 x 2
+half-cell columns: in a cell whose points span more than ``level_m`` (a step within it), the
+points of columns that span more than ``level_m`` themselves (a face) are left out of its
+height, as long as one column of the cell is level (`_face_points`). The cell then takes the
+height of its level part, the support surface a foot finds there. A cell with no level
+column (all its points on a face) is split by the face's side (`_side_of_face`): its points
+lying off the cell's centre by a quarter cell or more, towards a neighbour cell, put the face
+on that cell's border; if that neighbour is higher than the face's foot, the cell is the
+ground before the face (its lowest point), if lower, the solid behind it (its highest point).
+Otherwise the cell keeps the median of all its points.
 """
 
 from __future__ import annotations
@@ -162,20 +176,86 @@ class MapFusion:
             empty = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]), none)
             return FusedMap(empty, 0, self.scans, self.points)
         cloud = PointCloud(np.concatenate(self._points))
+        faces, no_level = _face_points(cloud.points_world_m, (self.x_m[0], self.y_m[0]), c)
         grid = heightmap_from_cloud(
-            cloud, c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0,
+            PointCloud(cloud.points_world_m[~faces]), c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0,
             fill_radius_m=max(c.gap_m, c.resolution_m),
         ).heightmap  # fmt: skip
         observed = np.asarray(grid.observed)
+        heights = _side_of_face(grid, cloud.points_world_m[no_level], c.level_m)
         known = observed | _level_gaps(
-            observed, np.asarray(grid.heights_m), round(c.gap_m / c.resolution_m), c.level_m
+            observed, heights, round(c.gap_m / c.resolution_m), c.level_m
         )
-        known_map = HeightMap(grid.heights_m, c.resolution_m, grid.origin_m, known)
+        known_map = HeightMap(heights, c.resolution_m, grid.origin_m, known)
         i, j, inside = grid.cell_index(cloud.points_world_m[:, 0], cloud.points_world_m[:, 1])
         top = np.full(ny * nx, -np.inf)
         np.maximum.at(top, (i * nx + j)[inside], cloud.points_world_m[inside, 2])
         top_m = np.where(np.isfinite(top), top, np.nan).reshape(ny, nx)
         return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points, top_m)
+
+
+def _face_points(
+    pts: FloatArray, origin_m: tuple[float, float], c: FusionConfig
+) -> tuple[BoolArray, BoolArray]:
+    """The points of a face inside a cell that spans a step (the module docstring): those of
+    half-cell columns spanning more than ``level_m`` in a cell that spans more and has a
+    level column; and the points of the cells that span more and have none."""
+    half = 0.5 * c.resolution_m
+    sj = np.floor((pts[:, 0] - origin_m[0]) / half).astype(np.int64)
+    si = np.floor((pts[:, 1] - origin_m[1]) / half).astype(np.int64)
+    z = pts[:, 2]
+
+    def spread(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        groups, inverse = np.unique(keys, return_inverse=True)
+        lo = np.full(len(groups), np.inf)
+        hi = np.full(len(groups), -np.inf)
+        np.minimum.at(lo, inverse, z)
+        np.maximum.at(hi, inverse, z)
+        return hi - lo, inverse
+
+    width = int(max(sj.max(initial=0), 0)) + 2
+    column_span, column_of = spread(si * width + sj)
+    cell_keys = (si // 2) * width + (sj // 2)
+    cell_span, cell_of = spread(cell_keys)
+    steep_column = column_span[column_of] > c.level_m
+    level_in_cell = np.zeros(len(cell_span), dtype=bool)
+    np.logical_or.at(level_in_cell, cell_of, ~steep_column)
+    steep_cell = cell_span[cell_of] > c.level_m
+    return (
+        np.asarray(steep_column & steep_cell & level_in_cell[cell_of]),
+        np.asarray(steep_cell & ~level_in_cell[cell_of]),
+    )
+
+
+def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> FloatArray:
+    """The grid's heights, with each cell whose points (``pts``) all lie on a face set to
+    the side of the face its centre is on (the module docstring)."""
+    heights = np.array(grid.heights_m, dtype=float)
+    observed = np.asarray(grid.observed)
+    if not len(pts):
+        return heights
+    res = grid.resolution_m
+    i, j, inside = grid.cell_index(pts[:, 0], pts[:, 1])
+    ny, nx = grid.shape
+    cells, cell_of = np.unique((i * nx + j)[inside], return_inverse=True)
+    pts = pts[inside]
+    for k, cell in enumerate(cells):
+        p = pts[cell_of == k]
+        ci, cj = divmod(int(cell), nx)
+        off_x = float(p[:, 0].mean()) - (grid.origin_m[0] + (cj + 0.5) * res)
+        off_y = float(p[:, 1].mean()) - (grid.origin_m[1] + (ci + 0.5) * res)
+        di = int(np.sign(off_y)) if abs(off_y) >= 0.25 * res else 0
+        dj = int(np.sign(off_x)) if abs(off_x) >= 0.25 * res else 0
+        ni, nj = ci + di, cj + dj
+        if (di, dj) == (0, 0) or not (0 <= ni < ny and 0 <= nj < nx and observed[ni, nj]):
+            continue
+        across = grid.heights_m[ni, nj]
+        lo, hi = float(p[:, 2].min()), float(p[:, 2].max())
+        if across > lo + level_m:
+            heights[ci, cj] = lo
+        elif across < hi - level_m:
+            heights[ci, cj] = hi
+    return heights
 
 
 def _disc(radius: int) -> BoolArray:
@@ -187,15 +267,18 @@ def _level_gaps(
     observed: BoolArray, heights_m: FloatArray, reach: int, level_m: float
 ) -> BoolArray:
     """Unobserved cells in a gap between observed cells (the observed mask closed by a disc
-    of ``reach`` cells) where every observed cell within the disc lies within ``level_m``
-    of the others: a gap in one flat stretch, not at a step or an edge."""
-    if reach <= 0:
-        return np.zeros_like(observed)
-    disc = _disc(reach)
-    # Closing, padded so that the map's border does not erode what was seen there.
-    pad = reach + 1
-    closed = ndimage.binary_closing(np.pad(observed, pad, mode="edge"), structure=disc)
-    closed = closed[pad:-pad, pad:-pad]
-    hi = ndimage.maximum_filter(np.where(observed, heights_m, -np.inf), footprint=disc)
-    lo = ndimage.minimum_filter(np.where(observed, heights_m, np.inf), footprint=disc)
-    return np.asarray(closed & ~observed & (hi - lo <= level_m))
+    of at most ``reach`` cells) where every observed cell within that disc lies within
+    ``level_m`` of the others: a gap in one flat stretch, not at a step or an edge."""
+    gaps = np.zeros_like(observed)
+    # Each disc from 2 cells up to ``reach``: a small gap beside a wall is closed by a disc
+    # too small to reach the wall, whose heights then agree.
+    for radius in range(min(2, reach), reach + 1):
+        disc = _disc(radius)
+        # Closing, padded so that the map's border does not erode what was seen there.
+        pad = radius + 1
+        closed = ndimage.binary_closing(np.pad(observed, pad, mode="edge"), structure=disc)
+        closed = closed[pad:-pad, pad:-pad]
+        hi = ndimage.maximum_filter(np.where(observed, heights_m, -np.inf), footprint=disc)
+        lo = ndimage.minimum_filter(np.where(observed, heights_m, np.inf), footprint=disc)
+        gaps |= closed & ~observed & (hi - lo <= level_m)
+    return np.asarray(gaps)
