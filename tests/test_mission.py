@@ -227,3 +227,35 @@ def test_a_pose_error_moves_the_scan_rigidly(robot: Robot) -> None:
     assert np.allclose(r_true, r_turned)  # turned about the robot, at the origin
     with pytest.raises(InvalidInputError, match="footprint_margin_m"):
         scanner.scan(scene.start, np.random.default_rng(5), footprint_margin_m=-1.0)
+
+
+def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) -> None:
+    # A 0.44 m corridor between a 0.6 m wall and a 0.2 m platform whose face (y = 0.14) lies
+    # on a cell border; the robot starts 3.5 cm from the face. The camera's noise puts face
+    # points in the ground cell beside it: that cell must still be the ground (its level
+    # part), the cell behind the face not, and a walk along the corridor must be planned.
+    from omnijump.mission.run import MISSION_SCAN_POSES
+
+    scene = Scene(
+        "corridor",
+        (Box((1.25, 0.54, 0.10), (3.5, 0.80, 0.20)), Box((1.25, -0.40, 0.30), (3.5, 0.20, 0.60))),
+        Pose2(0.0, -0.03, 0.0), Bounds((-1.0, 3.0), (-1.2, 1.6)), Pose2(2.0, 0.54, 0.0),
+    )  # fmt: skip
+    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
+    scan = Scanner(scene, robot, poses=MISSION_SCAN_POSES).scan(
+        scene.start, np.random.default_rng(0), footprint_margin_m=0.1
+    )
+    fusion.add(scan.cloud)
+    fused = fusion.fused()
+    terrain = fused.terrain()
+    ground = label_at(terrain, 0.0, -0.03)
+    assert ground >= 0
+    hm = fused.heightmap
+    for x in np.arange(0.05, 1.0, 0.1):
+        assert label_at(terrain, x, 0.13) == ground, x  # the cell before the face
+        i, j, _ = hm.cell_index(x, 0.13)
+        assert abs(hm.heights_m[i, j]) < 0.01
+        assert label_at(terrain, x, 0.15) != ground  # the cell behind it
+    task = PlanTask((0.0, -0.03, 0.0), (0.8, -0.05), None, scene.name)
+    result = make_plan(terrain, task, None, PlanSettings(seed=0, time_limit_s=20.0))
+    assert result.found, result.reason

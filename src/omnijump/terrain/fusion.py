@@ -22,7 +22,7 @@ half-cell columns: in a cell whose points span more than ``level_m`` (a step wit
 points of columns that span more than ``level_m`` themselves (a face) are left out of its
 height, as long as one column of the cell is level (`_face_points`). The cell then takes the
 height of its level part, the support surface a foot finds there. A cell with no level
-column (all its points on a face) is split by the face's side (`_side_of_face`): its points
+column (all its points on a face), or whose level columns disagree, is split by the face's side (`_side_of_face`): its points
 lying off the cell's centre by a quarter cell or more, towards a neighbour cell, put the face
 on that cell's border; if that neighbour is higher than the face's foot, the cell is the
 ground before the face (its lowest point), if lower, the solid behind it (its highest point).
@@ -199,7 +199,8 @@ def _face_points(
 ) -> tuple[BoolArray, BoolArray]:
     """The points of a face inside a cell that spans a step (the module docstring): those of
     half-cell columns spanning more than ``level_m`` in a cell that spans more and has a
-    level column; and the points of the cells that span more and have none."""
+    level column; and the points of the cells that span more and have none, or level columns
+    that disagree by more than ``level_m``."""
     half = 0.5 * c.resolution_m
     sj = np.floor((pts[:, 0] - origin_m[0]) / half).astype(np.int64)
     si = np.floor((pts[:, 1] - origin_m[1]) / half).astype(np.int64)
@@ -221,15 +222,22 @@ def _face_points(
     level_in_cell = np.zeros(len(cell_span), dtype=bool)
     np.logical_or.at(level_in_cell, cell_of, ~steep_column)
     steep_cell = cell_span[cell_of] > c.level_m
+    # The level columns of a cell may disagree (the foot of a face, partly seen, looks level):
+    # such a cell goes to the side of its face too.
+    level_lo = np.full(len(cell_span), np.inf)
+    level_hi = np.full(len(cell_span), -np.inf)
+    np.minimum.at(level_lo, cell_of[~steep_column], z[~steep_column])
+    np.maximum.at(level_hi, cell_of[~steep_column], z[~steep_column])
+    disagree = (level_hi - level_lo > c.level_m)[cell_of]
     return (
         np.asarray(steep_column & steep_cell & level_in_cell[cell_of]),
-        np.asarray(steep_cell & ~level_in_cell[cell_of]),
+        np.asarray(steep_cell & (~level_in_cell[cell_of] | disagree)),
     )
 
 
 def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> FloatArray:
-    """The grid's heights, with each cell whose points (``pts``) all lie on a face set to
-    the side of the face its centre is on (the module docstring)."""
+    """The grid's heights, with each cell of ``pts`` (cells whose points lie on a face) set
+    to the side of the face its centre is on (the module docstring)."""
     heights = np.array(grid.heights_m, dtype=float)
     observed = np.asarray(grid.observed)
     if not len(pts):
