@@ -9,8 +9,8 @@ grid (the area the robot maps). A cell with points is *observed*; a cell is *kno
 is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
 of radius ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the camera,
 is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree within
-``level_m`` (each disc radius from 2 cells up is tried, the smallest that closes a gap judging
-it) (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
+``level_m`` (each disc radius from 2 cells up is tried: a gap is known if one of them closes
+it with level heights around) (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
 keep the gridding's nearest-neighbour fill as their height (what a jump over them assumes)
 and are never part of a surface: `FusedMap.terrain` segments with ``known``
 (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
@@ -22,8 +22,8 @@ half-cell columns: in a cell whose points span more than ``level_m`` (a step wit
 points of columns that span more than ``level_m`` themselves (a face) are left out of its
 height, as long as one column of the cell is level (`_face_points`). The cell then takes the
 height of its level part, the support surface a foot finds there. A cell with no level
-column (all its points on a face), or whose level columns disagree, is split by the face's side (`_side_of_face`): its points
-lying off the cell's centre by a quarter cell or more, towards a neighbour cell, put the face
+column (all its points on a face), or whose level columns disagree, is split by the face's
+side (`_side_of_face`): its points lying off the cell's centre by a quarter cell or more, towards a neighbour cell, put the face
 on that cell's border; if that neighbour is higher than the face's foot, the cell is the
 ground before the face (its lowest point), if lower, the solid behind it (its highest point).
 Otherwise the cell keeps the median of all its points.
@@ -178,8 +178,8 @@ class MapFusion:
         cloud = PointCloud(np.concatenate(self._points))
         faces, no_level = _face_points(cloud.points_world_m, (self.x_m[0], self.y_m[0]), c)
         grid = heightmap_from_cloud(
-            PointCloud(cloud.points_world_m[~faces]), c.resolution_m, bounds_m=(self.x_m, self.y_m), outlier_k=0,
-            fill_radius_m=max(c.gap_m, c.resolution_m),
+            PointCloud(cloud.points_world_m[~faces]), c.resolution_m,
+            bounds_m=(self.x_m, self.y_m), outlier_k=0, fill_radius_m=max(c.gap_m, c.resolution_m),
         ).heightmap  # fmt: skip
         observed = np.asarray(grid.observed)
         heights = _side_of_face(grid, cloud.points_world_m[no_level], c.level_m)
