@@ -7,13 +7,13 @@ kept points of every scan so far are rasterised together by the stack's gridding
 (`pointcloud.heightmap_from_cloud`: the median height of each cell's points) over a fixed
 grid (the area the robot maps). A cell with points is *observed*; a cell is *known* when it
 is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
-of radius ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the camera,
-is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree within
-``level_m`` (each disc radius from 2 cells up is tried: a gap is known if one of them closes
-it with level heights around) (so a gap at a step or beside a box, a shadow, stays unknown). Unknown cells
-keep the gridding's nearest-neighbour fill as their height (what a jump over them assumes)
-and are never part of a surface: `FusedMap.terrain` segments with ``known``
-(`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
+of radius at most ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the
+camera, is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree
+within ``level_m``. Each radius from 2 cells up is tried, so a small gap beside a wall is
+closed by a disc that does not reach the wall; a gap at a step or beside a box, a shadow,
+stays unknown. Unknown cells keep the gridding's nearest-neighbour fill as their height (what
+a jump over them assumes) and are never part of a surface: `FusedMap.terrain` segments with
+``known`` (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
 
 A cell beside a step's face also holds points of the face (a vertical column of points; at a
 face on a cell border, the camera's noise puts half of them in the cell on the other side),
@@ -22,11 +22,14 @@ half-cell columns: in a cell whose points span more than ``level_m`` (a step wit
 points of columns that span more than ``level_m`` themselves (a face) are left out of its
 height, as long as one column of the cell is level (`_face_points`). The cell then takes the
 height of its level part, the support surface a foot finds there. A cell with no level
-column (all its points on a face), or whose level columns disagree, is split by the face's
-side (`_side_of_face`): its points lying off the cell's centre by a quarter cell or more, towards a neighbour cell, put the face
-on that cell's border; if that neighbour is higher than the face's foot, the cell is the
-ground before the face (its lowest point), if lower, the solid behind it (its highest point).
-Otherwise the cell keeps the median of all its points.
+column (all its points on a face), or whose level columns disagree (the foot of a face, seen
+only a few centimetres up, looks level), is put on one side of its face (`_side_of_face`):
+if its points' mean lies a quarter cell or more off the cell's centre, the face is on that
+border; if the neighbour cell across it is higher than the cell's lowest point by more than
+``level_m``, the cell is the ground before the face (its lowest point), if lower than its
+highest point by as much, the solid behind the face (its highest point). Otherwise the cell
+keeps its median. Either way a cell is classified by the side of the face its centre is on,
+as a rasterised scene classifies it.
 """
 
 from __future__ import annotations
