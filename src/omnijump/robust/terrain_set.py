@@ -17,7 +17,8 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
 - **sweep** (psi_i, psi_f): when the CoM passes over the edge the body overhangs both sides,
   turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
   must be clear of everything taller than the landing surface (a wall beside the landing
-  spot, the side of a nook) at **every** yaw in between. The flight before and after the
+  spot, the side of a nook) at **every** yaw in between. The landing surface's own cells
+  are never in the way (on a scanned map they lie up to its ``height_tol_m`` off its height). The flight before and after the
   crossing lies over the two surfaces the take-off and landing checks cleared.
 
 Each condition is a clearance in metres (how far the grown footprint stays inside the
@@ -282,8 +283,10 @@ def build_terrain_set(
     masks = {
         "takeoff": labels == edge.from_surface,
         "landing": labels == edge.to_surface,
-        # Over the edge the body is above the landing surface: anything taller is in the way.
-        "sweep": heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M,
+        # Over the edge the body is above the landing surface: anything taller is in the way
+        # (but not the landing surface's own cells, which a scanned map gives some noise).
+        "sweep": (heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M)
+        | (labels == edge.to_surface),
     }
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
     pts = {

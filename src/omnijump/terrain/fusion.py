@@ -15,6 +15,12 @@ stays unknown. Unknown cells keep the gridding's nearest-neighbour fill as their
 a jump over them assumes) and are never part of a surface: `FusedMap.terrain` segments with
 ``known`` (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
 
+Each voxel keeps the point measured nearest (the camera's range noise grows with the square
+of the range: 2 cm at 1.9 m against 3 mm at 0.5 m), and a cell's height uses only the points
+measured at most ``range_ratio`` times as far as its nearest (`_precise`): a face seen from
+far away scatters its points a few centimetres into the cells before it, which a scan from
+closer does not hit (they are air), so without this they would stay.
+
 A cell beside a step's face also holds points of the face (a vertical column of points; at a
 face on a cell border, the camera's noise puts half of them in the cell on the other side),
 and their median is neither the ground nor the top. So each cell is split into 2 x 2
@@ -26,10 +32,11 @@ column (all its points on a face), or whose level columns disagree (the foot of 
 only a few centimetres up, looks level), is put on one side of its face (`_side_of_face`):
 if its points' mean lies a quarter cell or more off the cell's centre, the face is on that
 border; if the neighbour cell across it is higher than the cell's lowest point by more than
-``level_m``, the cell is the ground before the face (its lowest point), if lower than its
-highest point by as much, the solid behind the face (its highest point). Otherwise the cell
-keeps its median. Either way a cell is classified by the side of the face its centre is on,
-as a rasterised scene classifies it.
+``level_m``, the cell is the ground before the face (the median of its points within
+``level_m`` of its lowest), if lower than its highest point by as much, the solid behind the
+face (the median of those within ``level_m`` of its highest). Otherwise the cell keeps its
+median. Either way a cell is classified by the side of the face its centre is on, as a
+rasterised scene classifies it.
 """
 
 from __future__ import annotations
@@ -62,8 +69,9 @@ from omnijump.terrain.surfaces import Terrain
 
 @dataclass(frozen=True)
 class FusionConfig:
-    """Cell size, the voxel each scan is thinned to, the widest sampling gap taken as known
-    and the outlier filter's neighbours and threshold (`pointcloud.remove_outliers`)."""
+    """Cell size, the voxel each scan is thinned to, the widest sampling gap taken as known,
+    the outlier filter's neighbours and threshold (`pointcloud.remove_outliers`), and how
+    much farther than a cell's nearest measurement a point may be measured and still count."""
 
     resolution_m: float = DEFAULT_RESOLUTION_M
     voxel_m: float = 0.01
@@ -71,6 +79,7 @@ class FusionConfig:
     level_m: float = 0.03
     outlier_k: int = 8
     outlier_std_ratio: float = 2.5
+    range_ratio: float = 2.0
 
     def __post_init__(self) -> None:
         check_resolution(self.resolution_m)
@@ -78,6 +87,9 @@ class FusionConfig:
             v = getattr(self, name)
             if not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
                 raise InvalidInputError(f"fusion.{name}", v, f"a length in [{lo}, {hi}] m")
+        r = self.range_ratio
+        if not isinstance(r, int | float) or not (math.isfinite(r) and r >= 1.0):
+            raise InvalidInputError("fusion.range_ratio", r, "a ratio >= 1")
         if not isinstance(self.outlier_k, int) or self.outlier_k < 0:
             raise InvalidInputError("fusion.outlier_k", self.outlier_k, "an integer >= 0")
 
@@ -117,7 +129,8 @@ class MapFusion:
     x_m: tuple[float, float]
     y_m: tuple[float, float]
     config: FusionConfig = field(default_factory=FusionConfig)
-    _points: list[np.ndarray] = field(default_factory=list, repr=False)
+    _points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    _ranges: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
     _keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
     scans: int = 0
 
@@ -137,6 +150,7 @@ class MapFusion:
             & (pts[:, 1] < self.y_m[1])
         )
         pts = pts[inside]
+        kept = 0
         if len(pts):
             # One point per voxel (the first), then the outlier filter on those: the filter
             # judges one point per voxel of its own anyway.
@@ -148,14 +162,26 @@ class MapFusion:
             pts = pts[np.sort(first)]
             if c.outlier_k > 0:
                 pts = pts[remove_outliers(pts, c.outlier_k, c.outlier_std_ratio, c.voxel_m)]
-            # Voxels an earlier scan filled keep their point: revisits add only what is new.
+            eye = cloud.viewpoint_world_m
+            ranges = (
+                np.linalg.norm(pts - np.asarray(eye), axis=1)
+                if eye is not None
+                else np.zeros(len(pts))
+            )
+            # Each voxel of the map keeps its nearest measurement (the range noise grows with
+            # the range): a revisit adds what is new and replaces what it sees closer.
             held = self._voxel_keys(pts)
-            new = ~np.isin(held, self._keys, assume_unique=False)
-            pts = pts[new]
-            self._keys = np.union1d(self._keys, held[new])
-            self._points.append(pts)
+            n_old = len(self._keys)
+            all_keys = np.concatenate([self._keys, held])
+            all_ranges = np.concatenate([self._ranges, ranges])
+            order = np.lexsort((all_ranges, all_keys))  # stable: on a tie the older stays
+            first_of = np.r_[True, all_keys[order][1:] != all_keys[order][:-1]]
+            keep = order[first_of]
+            kept = int(np.count_nonzero(keep >= n_old))
+            self._points = np.concatenate([self._points, pts])[keep]
+            self._ranges, self._keys = all_ranges[keep], all_keys[keep]
         self.scans += 1
-        return len(pts)
+        return kept
 
     def _voxel_keys(self, pts: FloatArray) -> np.ndarray:
         """One int64 per voxel of the map's fixed grid (x, y from the map's corner; z from
@@ -168,7 +194,7 @@ class MapFusion:
 
     @property
     def points(self) -> int:
-        return sum(len(p) for p in self._points)
+        return len(self._points)
 
     def fused(self) -> FusedMap:
         """The map of every scan so far (a map of nothing known before enough points)."""
@@ -178,7 +204,8 @@ class MapFusion:
             none = np.zeros((ny, nx), dtype=bool)
             empty = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]), none)
             return FusedMap(empty, 0, self.scans, self.points)
-        cloud = PointCloud(np.concatenate(self._points))
+        precise = _precise(self._points, self._ranges, (self.x_m[0], self.y_m[0]), (ny, nx), c)
+        cloud = PointCloud(self._points[precise])
         faces, no_level = _face_points(cloud.points_world_m, (self.x_m[0], self.y_m[0]), c)
         grid = heightmap_from_cloud(
             PointCloud(cloud.points_world_m[~faces]), c.resolution_m,
@@ -195,6 +222,24 @@ class MapFusion:
         np.maximum.at(top, (i * nx + j)[inside], cloud.points_world_m[inside, 2])
         top_m = np.where(np.isfinite(top), top, np.nan).reshape(ny, nx)
         return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points, top_m)
+
+
+def _precise(
+    pts: FloatArray,
+    ranges_m: FloatArray,
+    origin_m: tuple[float, float],
+    shape: tuple[int, int],
+    c: FusionConfig,
+) -> BoolArray:
+    """The points measured at most ``range_ratio`` times as far as the nearest one in their
+    cell (the module docstring)."""
+    ny, nx = shape
+    j = np.clip(np.floor((pts[:, 0] - origin_m[0]) / c.resolution_m).astype(np.int64), 0, nx - 1)
+    i = np.clip(np.floor((pts[:, 1] - origin_m[1]) / c.resolution_m).astype(np.int64), 0, ny - 1)
+    flat = i * nx + j
+    nearest = np.full(ny * nx, np.inf)
+    np.minimum.at(nearest, flat, ranges_m)
+    return np.asarray(ranges_m <= c.range_ratio * nearest[flat] + 1e-9)
 
 
 def _face_points(
@@ -261,11 +306,12 @@ def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> FloatArra
         if (di, dj) == (0, 0) or not (0 <= ni < ny and 0 <= nj < nx and observed[ni, nj]):
             continue
         across = grid.heights_m[ni, nj]
-        lo, hi = float(p[:, 2].min()), float(p[:, 2].max())
+        z = p[:, 2]
+        lo, hi = float(z.min()), float(z.max())
         if across > lo + level_m:
-            heights[ci, cj] = lo
+            heights[ci, cj] = float(np.median(z[z <= lo + level_m]))
         elif across < hi - level_m:
-            heights[ci, cj] = hi
+            heights[ci, cj] = float(np.median(z[z >= hi - level_m]))
     return heights
 
 
