@@ -18,8 +18,9 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
   turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
   must be clear of everything taller than the landing surface (a wall beside the landing
   spot, the side of a nook) at **every** yaw in between. The landing surface's own cells
-  are never in the way (on a scanned map they lie up to its ``height_tol_m`` off its height). The flight before and after the
-  crossing lies over the two surfaces the take-off and landing checks cleared.
+  are never in the way (on a scanned map they lie up to its ``height_tol_m`` off its
+  height). The flight before and after the crossing lies over the two surfaces the take-off
+  and landing checks cleared.
 
 Each condition is a clearance in metres (how far the grown footprint stays inside the
 allowed cells) sampled on a grid of its two parameters, then turned into a signed distance
