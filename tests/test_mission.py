@@ -259,3 +259,29 @@ def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) 
     task = PlanTask((0.0, -0.03, 0.0), (0.8, -0.05), None, scene.name)
     result = make_plan(terrain, task, None, PlanSettings(seed=0, time_limit_s=20.0))
     assert result.found, result.reason
+
+
+def test_a_landing_surfaces_own_noisy_cells_do_not_block_the_sweep() -> None:
+    # On a scanned map a surface's cells lie some millimetres off its height; one of the
+    # landing surface's cells 1.5 cm high beside the crossing must not shrink J_T's sweep.
+    import dataclasses
+
+    from omnijump.robust.terrain_set import crossing_on_edge
+
+    scene = _step_scene()
+    terrain = segment(rasterize_scene(scene, 0.02))
+    k = next(
+        i for i, e in enumerate(terrain.edges) if e.to_surface is not None and e.height_diff_m > 0
+    )
+    crossing = crossing_on_edge(terrain, k)
+    selector = JumpSelector()
+    clean = selector.terrain_set(terrain, crossing).sweep.values
+    heights = np.array(terrain.heightmap.heights_m)
+    x, y = crossing.point_world_m
+    i, j, _ = terrain.heightmap.cell_index(x + 0.03 * crossing.frame.normal_world[0], y)
+    assert terrain.labels[i, j] == terrain.edges[k].to_surface
+    heights[i, j] += 0.015
+    noisy = dataclasses.replace(
+        terrain, heightmap=dataclasses.replace(terrain.heightmap, heights_m=heights)
+    )
+    assert np.array_equal(selector.terrain_set(noisy, crossing).sweep.values, clean)
