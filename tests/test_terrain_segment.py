@@ -199,3 +199,37 @@ def test_sigmoid_fit_on_edges_is_the_canonical_frame(segmented: dict) -> None:  
             half_width_m=0.2,
         )
         assert turned.terrain.d == pytest.approx(math.tan(0.2), abs=0.03)
+
+
+def test_a_step_at_the_jump_limit_is_judged_to_within_the_maps_height_noise() -> None:
+    # A scanned map: cells with ~1 mm of noise. A step whose measured difference comes out a
+    # hair above a limit (the planner's 0.25 m, segmentation's 0.30 m) is still within it;
+    # 1 cm above is not; a noiseless (rasterised) map has no noise, and a ramp's slope is none.
+    from omnijump.plan.coarse import CoarseConfig
+    from omnijump.plan.search import reachable_surfaces
+    from omnijump.terrain import HeightMap, segment
+    from omnijump.terrain.surfaces import Terrain
+
+    rng = np.random.default_rng(0)
+    x = (np.arange(150) + 0.5) * 0.02
+
+    def step(step_m: float, noise_m: float) -> Terrain:
+        h = np.where(x[None, :] >= 1.5, step_m, 0.0) * np.ones((100, 1))
+        return segment(HeightMap(h + rng.normal(0.0, noise_m, h.shape), 0.02, (0.0, 0.0)))
+
+    def climbs(t: Terrain) -> bool:  # the planner: is the upper surface reachable?
+        return len(reachable_surfaces(t, t.surface_at(0.5, 1.0).id, CoarseConfig())) == 2  # type: ignore[union-attr]
+
+    def jumpable(t: Terrain) -> bool:  # segmentation's edges (0.30 m)
+        ups = [e for e in t.edges if e.to_surface is not None and e.height_diff_m > 0]
+        return bool(ups) and all(e.jumpable for e in ups)
+
+    assert step(0.25, 0.0).height_noise_m == 0.0
+    at_limit = step(0.2504, 0.001)
+    assert 0.0005 < at_limit.height_noise_m < 0.003
+    assert at_limit.surfaces[1].height_m - at_limit.surfaces[0].height_m > 0.25
+    assert climbs(at_limit) and not climbs(step(0.26, 0.001))
+    assert climbs(step(0.25, 0.0)) and not climbs(step(0.2504, 0.0))
+    assert jumpable(step(0.3004, 0.001)) and not jumpable(step(0.31, 0.001))
+    ramp = HeightMap(np.ones((100, 1)) * (0.05 * x[None, :]), 0.02, (0.0, 0.0))
+    assert segment(ramp).height_noise_m < 1e-9

@@ -274,7 +274,10 @@ class _Checker:
         if a == b:
             return None
         dh = h[b] - h[a]
-        if not (pr.max_walk_step_m < dh <= pr.max_jump_height_m):
+        # To within the map's height noise: a scanned step at the limit measures a hair above.
+        if not (
+            pr.max_walk_step_m < dh <= pr.max_jump_height_m + self.index.terrain.height_noise_m
+        ):
             return None  # a drop or too high
         if not (valid[0] and valid[-1]):
             return None

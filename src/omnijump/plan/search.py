@@ -208,13 +208,14 @@ class _Search:
 
 def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseConfig) -> set[int]:
     """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
-    step either way, or a jump up of at most ``max_jump_height_m`` (a necessary condition:
+    step either way, or a jump up of at most ``max_jump_height_m`` (to within the map's
+    ``height_noise_m``; a necessary condition:
     room on the surfaces is checked by the planner)."""
     ways: dict[int, set[int]] = {}  # one pass over the edges: no surfaces x edges loop
     for e in terrain.edges:
         dh = e.height_diff_m
         if e.to_surface is not None and (
-            abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m
+            abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m + terrain.height_noise_m
         ):
             ways.setdefault(e.from_surface, set()).add(e.to_surface)
     seen = {start_surface}
@@ -236,7 +237,7 @@ def _why_unreachable(
     if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
         return f"unreachable: the goal has less than {pr.relaxed_radius_m} m of room on its surface"
     ups = [e for e in terrain.edges if e.to_surface == sid]
-    if ups and all(e.height_diff_m > pr.max_jump_height_m for e in ups):
+    if ups and all(e.height_diff_m > pr.max_jump_height_m + terrain.height_noise_m for e in ups):
         return (
             f"too high: every way onto the goal's surface climbs more than {pr.max_jump_height_m} m"
         )

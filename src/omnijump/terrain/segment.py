@@ -250,11 +250,13 @@ def segment(
     min_cells = p.min_area_m2 / res**2
     kept = [lab for lab in range(n) if cells[lab] > 0 and cells[lab] >= min_cells]
     surface_h = _medians(h, labels, n)
+    noise = height_noise(h, labels)
+    max_jump = p.max_jump_height_m + noise
     reach = max(1, math.ceil(p.probe_m / res))
     too_tall = set()
     for lab in kept:
         around = [nb for nb in _neighbours(labels, lab, reach) if nb in kept]
-        if around and all(surface_h[lab] - surface_h[nb] > p.max_jump_height_m for nb in around):
+        if around and all(surface_h[lab] - surface_h[nb] > max_jump for nb in around):
             too_tall.add(lab)
     surfaces_old = sorted((lab for lab in kept if lab not in too_tall), key=lambda lab: -cells[lab])
     remap = np.full(n + 1, -1, dtype=np.int32)  # index lab + 1 so that -1 maps to -1
@@ -263,7 +265,7 @@ def segment(
     final = remap[labels + 1]
     heights_new = surface_h[surfaces_old] if surfaces_old else np.zeros(0)
 
-    obstacles, final = _obstacles(final, h, heights_new, reach, res, origin, p)
+    obstacles, final = _obstacles(final, h, heights_new, reach, res, origin, p, noise)
     t["classify"] = time.perf_counter()
 
     simplify = 1.5 * res if p.simplify_m is None else p.simplify_m
@@ -286,7 +288,7 @@ def segment(
             probe_m=p.probe_m,
             min_edge_height_m=p.min_edge_height_m,
             min_edge_length_m=p.min_edge_length_m,
-            max_jump_height_m=p.max_jump_height_m,
+            max_jump_height_m=max_jump,
         )
     t["edges"] = time.perf_counter()
     final.setflags(write=False)
@@ -296,7 +298,27 @@ def segment(
     # A cell joined its surface within height_tol_m of it, or came with a block within
     # height_step_m of its neighbours; heights are recomputed after growth.
     tol = p.height_tol_m + p.height_step_m
-    return Terrain(heightmap, tuple(surfaces), tuple(edges), tuple(obstacles), final, tol, timings)
+    return Terrain(
+        heightmap, tuple(surfaces), tuple(edges), tuple(obstacles), final, tol, timings, noise
+    )
+
+
+def height_noise(h: NDArray[np.float64], labels: NDArray[np.int32]) -> float:
+    """The map's height noise: 1.4826 times the median absolute deviation (for Gaussian
+    noise, about its standard deviation) of each surface cell from the median of its 3 x 3
+    neighbourhood, over the cells whose neighbourhood lies on their own surface (local, so a
+    ramp's slope is no noise), times sqrt(2) (a difference of two heights). A height
+    difference is compared with the highest jump to within it. On a rasterised scene it is 0
+    (every cell is exact); on a scanned map about a millimetre (the camera's range noise,
+    reduced by each cell's median): a 0.25 m step, measured 0.3 mm higher, is then not "too
+    high" for a 0.25 m limit, while a 0.26 m one still is."""
+    inner = (ndimage.minimum_filter(labels, size=3) == ndimage.maximum_filter(labels, size=3)) & (
+        labels >= 0
+    )
+    if not inner.any():
+        return 0.0
+    dev = np.abs(h - ndimage.median_filter(h, size=3))[inner]
+    return float(math.sqrt(2.0) * 1.4826 * np.median(dev))
 
 
 def _obstacles(
@@ -307,8 +329,10 @@ def _obstacles(
     res: float,
     origin: tuple[float, float],
     p: SegmentConfig,
+    noise_m: float = 0.0,
 ) -> tuple[list[Obstacle], NDArray[np.int32]]:
-    """Cells off every surface that stand more than a jump above all surfaces around them."""
+    """Cells off every surface that stand more than a jump (to within the map's height noise,
+    ``noise_m``) above all surfaces around them."""
     off = labels < 0
     comps, n = ndimage.label(off, structure=np.ones((3, 3), dtype=bool))
     obstacles: list[Obstacle] = []
@@ -327,7 +351,7 @@ def _obstacles(
         around = np.unique(labels[win][ring])
         around = around[around >= 0]
         base = float(surface_h[around].max()) if around.size else -np.inf
-        tall = comp & (h[win] > base + p.max_jump_height_m)
+        tall = comp & (h[win] > base + p.max_jump_height_m + noise_m)
         if not tall.any() or not around.size:
             continue
         sub = labels[win]

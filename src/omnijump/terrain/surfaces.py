@@ -142,6 +142,10 @@ class Terrain:
     labels: NDArray[np.int32]  # per cell: surface id, -1 none, -2 obstacle
     height_tol_m: float  # how far a surface's cells may lie from its height
     timings_s: dict[str, float] = field(default_factory=dict)
+    # The map's height noise: a measured height difference is compared with a limit (the
+    # highest jump) to within this (`omnijump.terrain.segment.height_noise`); 0 on a
+    # rasterised scene, whose heights are exact.
+    height_noise_m: float = 0.0
 
     def surface(self, surface_id: int) -> Surface:
         return self.surfaces[surface_id]
