@@ -34,8 +34,10 @@ if its points' mean lies a quarter cell or more off the cell's centre, the face 
 border; if the neighbour cell across it is higher than the cell's lowest point by more than
 ``level_m``, the cell is the ground before the face (the median of its points within
 ``level_m`` of its lowest), if lower than its highest point by as much, the solid behind the
-face (the median of those within ``level_m`` of its highest). Otherwise the cell keeps its
-median. Either way a cell is classified by the side of the face its centre is on, as a
+face (the median of those within ``level_m`` of its highest). A cell with level columns
+that this leaves undecided takes the level part nearest the median of its 8 neighbours
+(`_nearest_to_around`: a camera's flying pixel, alone in a column, looks level too), and
+one with none keeps its median. Either way a cell is classified by the side of the face its centre is on, as a
 rasterised scene classifies it.
 """
 
@@ -206,13 +208,19 @@ class MapFusion:
             return FusedMap(empty, 0, self.scans, self.points)
         precise = _precise(self._points, self._ranges, (self.x_m[0], self.y_m[0]), (ny, nx), c)
         cloud = PointCloud(self._points[precise])
-        faces, no_level = _face_points(cloud.points_world_m, (self.x_m[0], self.y_m[0]), c)
+        faces, no_level, disagree = _face_points(
+            cloud.points_world_m, (self.x_m[0], self.y_m[0]), c
+        )
         grid = heightmap_from_cloud(
             PointCloud(cloud.points_world_m[~faces]), c.resolution_m,
             bounds_m=(self.x_m, self.y_m), outlier_k=0, fill_radius_m=max(c.gap_m, c.resolution_m),
         ).heightmap  # fmt: skip
         observed = np.asarray(grid.observed)
-        heights = _side_of_face(grid, cloud.points_world_m[no_level], c.level_m)
+        pts = cloud.points_world_m
+        heights, decided = _side_of_face(grid, pts[no_level | disagree], c.level_m)
+        i, j, _ = grid.cell_index(pts[:, 0], pts[:, 1])
+        rest = disagree & ~faces & ~decided[i, j]  # level points of cells not yet decided
+        heights = _nearest_to_around(grid, heights, pts[rest], c.level_m)
         known = observed | _level_gaps(
             observed, heights, round(c.gap_m / c.resolution_m), c.level_m
         )
@@ -244,11 +252,11 @@ def _precise(
 
 def _face_points(
     pts: FloatArray, origin_m: tuple[float, float], c: FusionConfig
-) -> tuple[BoolArray, BoolArray]:
+) -> tuple[BoolArray, BoolArray, BoolArray]:
     """The points of a face inside a cell that spans a step (the module docstring): those of
     half-cell columns spanning more than ``level_m`` in a cell that spans more and has a
-    level column; and the points of the cells that span more and have none, or level columns
-    that disagree by more than ``level_m``."""
+    level column; the points of the cells that span more and have none; and the points of
+    the cells whose level columns disagree by more than ``level_m``."""
     half = 0.5 * c.resolution_m
     sj = np.floor((pts[:, 0] - origin_m[0]) / half).astype(np.int64)
     si = np.floor((pts[:, 1] - origin_m[1]) / half).astype(np.int64)
@@ -279,17 +287,19 @@ def _face_points(
     disagree = (level_hi - level_lo > c.level_m)[cell_of]
     return (
         np.asarray(steep_column & steep_cell & level_in_cell[cell_of]),
-        np.asarray(steep_cell & (~level_in_cell[cell_of] | disagree)),
+        np.asarray(steep_cell & ~level_in_cell[cell_of]),
+        np.asarray(steep_cell & level_in_cell[cell_of] & disagree),
     )
 
 
-def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> FloatArray:
+def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> tuple[FloatArray, BoolArray]:
     """The grid's heights, with each cell of ``pts`` (cells whose points lie on a face) set
-    to the side of the face its centre is on (the module docstring)."""
+    to the side of the face its centre is on (the module docstring), and the cells so set."""
     heights = np.array(grid.heights_m, dtype=float)
     observed = np.asarray(grid.observed)
+    decided = np.zeros(grid.shape, dtype=bool)
     if not len(pts):
-        return heights
+        return heights, decided
     res = grid.resolution_m
     i, j, inside = grid.cell_index(pts[:, 0], pts[:, 1])
     ny, nx = grid.shape
@@ -310,9 +320,39 @@ def _side_of_face(grid: HeightMap, pts: FloatArray, level_m: float) -> FloatArra
         lo, hi = float(z.min()), float(z.max())
         if across > lo + level_m:
             heights[ci, cj] = float(np.median(z[z <= lo + level_m]))
+            decided[ci, cj] = True
         elif across < hi - level_m:
             heights[ci, cj] = float(np.median(z[z >= hi - level_m]))
-    return heights
+            decided[ci, cj] = True
+    return heights, decided
+
+
+def _nearest_to_around(
+    grid: HeightMap, heights: FloatArray, pts: FloatArray, level_m: float
+) -> FloatArray:
+    """``heights`` with each cell of ``pts`` (the level columns' points of a cell whose level
+    columns disagree) set to the level part nearest the median of its 8 neighbours' heights:
+    the median of its points within ``level_m`` of the point nearest that median."""
+    if not len(pts):
+        return heights
+    out = np.array(heights, dtype=float)
+    observed = np.asarray(grid.observed)
+    i, j, inside = grid.cell_index(pts[:, 0], pts[:, 1])
+    nx = grid.shape[1]
+    cells, cell_of = np.unique((i * nx + j)[inside], return_inverse=True)
+    z_all = pts[inside, 2]
+    for k, cell in enumerate(cells):
+        ci, cj = divmod(int(cell), nx)
+        rows, cols = slice(max(ci - 1, 0), ci + 2), slice(max(cj - 1, 0), cj + 2)
+        around = np.where(observed[rows, cols], heights[rows, cols], np.nan)
+        around[min(ci, 1), min(cj, 1)] = np.nan  # not the cell itself
+        if np.all(np.isnan(around)):
+            continue
+        target = float(np.nanmedian(around))
+        z = z_all[cell_of == k]
+        near = float(z[np.argmin(np.abs(z - target))])
+        out[ci, cj] = float(np.median(z[np.abs(z - near) <= level_m]))
+    return out
 
 
 def _disc(radius: int) -> BoolArray:
