@@ -37,8 +37,8 @@ border; if the neighbour cell across it is higher than the cell's lowest point b
 face (the median of those within ``level_m`` of its highest). A cell with level columns
 that this leaves undecided takes the level part nearest the median of its 8 neighbours
 (`_nearest_to_around`: a camera's flying pixel, alone in a column, looks level too), and
-one with none keeps its median. Either way a cell is classified by the side of the face its centre is on, as a
-rasterised scene classifies it.
+one with none keeps its median. Either way a cell is classified by the side of the face its
+centre is on, as a rasterised scene classifies it.
 """
 
 from __future__ import annotations
