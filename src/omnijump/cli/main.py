@@ -22,6 +22,7 @@ from omnijump.cli import (
     jump,
     plan,
     robot,
+    run,
     terrain,
     view,
     walk,
@@ -55,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     walk.register(commands)
     execute.register(commands)
     view.register(commands)
+    run.register(commands)
     return parser
 
 
