@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import replace
 from typing import Any
 
@@ -183,6 +184,7 @@ def _reopt_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
             np.mean([r["reoptimise_status"] == "optimal" for r in done])
         ),
         "reoptimised": len(done),
+        "reoptimise_statuses": dict(Counter(r["reoptimise_status"] for r in done)),
     }
 
 
@@ -336,7 +338,7 @@ def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
             f"warm from the planned jump): median {r['reoptimise_time_median_s']:.3f} s, p95 "
             f"{r['reoptimise_time_p95_s']:.3f} s, iterations median "
             f"{r['reoptimise_iterations_median']:.0f}, optimal "
-            f"{100 * r['reoptimise_optimal_fraction']:.1f} %"
+            f"{100 * r['reoptimise_optimal_fraction']:.1f} % ({r['reoptimise_statuses']})"
         )
     w = r.get("warm")
     if w is not None:
