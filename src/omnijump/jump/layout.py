@@ -113,23 +113,8 @@ class DecisionLayout:
 
     def unpack(self, x: FloatArray) -> DecisionValues:
         """The named quantities of decision vector ``x`` (copies)."""
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.size,):
-            raise ValueError(f"decision vector of shape {x.shape}, this layout has {self.size}")
-        rows: dict[str, list[FloatArray]] = {}
-        for e in self.entries:
-            rows.setdefault(e.field, []).append(x[e.start : e.stop])
-        N = self.n_knots
-        return DecisionValues(
-            q=np.array(rows["q"]),
-            v=np.array(rows["v"]),
-            com_pos_m=np.array(rows["com_pos_m"]),
-            com_vel_mps=np.array(rows["com_vel_mps"]),
-            ang_mom=np.array(rows["ang_mom"]),
-            foot_pos_m=np.array(rows["foot_pos_m"]).reshape(N, 4, 3),
-            grf_bw=np.array(rows["grf_bw"]).reshape(self.n_intervals_takeoff, 4, 3),
-            flight_time_s=float(rows["flight_time_s"][0][0]),
-        )
+        rows = _rows_by_field(self.entries, x, self.size, "decision vector")
+        return _values(rows, np.array(rows["foot_pos_m"]), self.n_knots, self.n_takeoff)
 
     @staticmethod
     def _value(values: DecisionValues, e: DecisionEntry) -> FloatArray:
@@ -224,19 +209,35 @@ class StageLayout:
         """The named quantities of stage vector ``x``; ``foot_pos_m`` (N, 4, 3): feet(q_k),
         which the stage form does not store. The flight time is the first stage's (the
         stages agree on it to the solver's tolerance)."""
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.size,):
-            raise ValueError(f"stage vector of shape {x.shape}, this layout has {self.size}")
-        rows: dict[str, list[FloatArray]] = {}
-        for e in self.entries:
-            rows.setdefault(e.field, []).append(x[e.start : e.stop])
-        return DecisionValues(
-            q=np.array(rows["q"]),
-            v=np.array(rows["v"]),
-            com_pos_m=np.array(rows["com_pos_m"]),
-            com_vel_mps=np.array(rows["com_vel_mps"]),
-            ang_mom=np.array(rows["ang_mom"]),
-            foot_pos_m=np.asarray(foot_pos_m, dtype=float).reshape(self.n_knots, 4, 3).copy(),
-            grf_bw=np.array(rows["grf_bw"]).reshape(self.n_takeoff - 1, 4, 3),
-            flight_time_s=float(rows["flight_time_s"][0][0]),
-        )
+        rows = _rows_by_field(self.entries, x, self.size, "stage vector")
+        feet = np.array(foot_pos_m, dtype=float)
+        return _values(rows, feet, self.n_knots, self.n_takeoff)
+
+
+def _rows_by_field(
+    entries: tuple[DecisionEntry, ...] | tuple[StageEntry, ...], x: FloatArray, size: int, what: str
+) -> dict[str, list[FloatArray]]:
+    """Each field's blocks of ``x``, in vector order (views)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (size,):
+        raise ValueError(f"{what} of shape {x.shape}, this layout has {size}")
+    rows: dict[str, list[FloatArray]] = {}
+    for e in entries:
+        rows.setdefault(e.field, []).append(x[e.start : e.stop])
+    return rows
+
+
+def _values(
+    rows: dict[str, list[FloatArray]], foot_pos_m: FloatArray, n_knots: int, n_takeoff: int
+) -> DecisionValues:
+    """The named quantities (copies) of a vector's blocks; the flight time is its first copy."""
+    return DecisionValues(
+        q=np.array(rows["q"]),
+        v=np.array(rows["v"]),
+        com_pos_m=np.array(rows["com_pos_m"]),
+        com_vel_mps=np.array(rows["com_vel_mps"]),
+        ang_mom=np.array(rows["ang_mom"]),
+        foot_pos_m=foot_pos_m.reshape(n_knots, 4, 3),
+        grf_bw=np.array(rows["grf_bw"]).reshape(n_takeoff - 1, 4, 3),
+        flight_time_s=float(rows["flight_time_s"][0][0]),
+    )
