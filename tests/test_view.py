@@ -226,7 +226,8 @@ def test_a_port_in_use_is_refused_clearly() -> None:
 
 def test_view_cli_prints_its_address_serves_the_page_and_stops_on_ctrl_c() -> None:
     port = free_port()
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    # faulthandler: a child that does not stop dumps its threads' stacks on SIGABRT below.
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONFAULTHANDLER": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "omnijump", "view", str(LATERAL), "--port", str(port)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
@@ -242,7 +243,13 @@ def test_view_cli_prints_its_address_serves_the_page_and_stops_on_ctrl_c() -> No
         with urllib.request.urlopen(f"http://localhost:{port}/", timeout=10) as page:
             assert page.status == 200 and b"<html" in page.read(2000).lower()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
+        try:
+            out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            # Seen in 2 of 4 full runs on a busy machine, never alone: say where it hung.
+            proc.send_signal(signal.SIGABRT)
+            out, err = proc.communicate(timeout=20)
+            pytest.fail(f"the viewer did not stop on Ctrl-C within 60 s; its stacks:\n{err}")
     finally:
         if proc.poll() is None:
             proc.kill()
