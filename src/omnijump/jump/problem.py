@@ -43,8 +43,6 @@ from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.jump.trajectory import JumpTrajectory, SolveInfo
 from omnijump.robot import Robot, SymbolicKinematics, load_robot
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
-
 _IPOPT_STATUS = {
     "Solve_Succeeded": "optimal",
     "Solved_To_Acceptable_Level": "acceptable",
@@ -250,7 +248,7 @@ class JumpProblem:
         if pre is not None:
             return JumpTrajectory.failed(params, terrain, cfg.mu, pre[0], pre[1], self.build_time_s)
 
-        warm = self._warm_values(warm_start, backend)
+        warm = self._warm_values(warm_start)
         args: dict[str, Any]
         if warm is not None:
             args = warm
@@ -324,9 +322,7 @@ class JumpProblem:
             iterations=int(stats.get("iter_count", 0)),
         )
 
-    def _warm_values(
-        self, warm_start: JumpTrajectory | None, backend: str
-    ) -> dict[str, Any] | None:
+    def _warm_values(self, warm_start: JumpTrajectory | None) -> dict[str, Any] | None:
         """The solver's start from a solved trajectory of this problem, or None."""
         if warm_start is None or warm_start.solution_x is None:
             return None

@@ -369,6 +369,6 @@ class StageBuilder:
             cost += cfg.w_force * ca.sumsqr(s.f - share)
         if s.v_next is None:
             return cost
-        # The flight time's weight, once (on the first stage's copy would do; every stage
-        # carries the same T_FL, so each takes its share).
+        # w_flight_time T_FL once in all: each of the N - 1 stages with a control carries a
+        # copy of T_FL (all equal) and takes its share.
         return cost + cfg.w_flight_time * s.t_fl / (cfg.n_knots - 1)
