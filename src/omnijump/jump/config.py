@@ -24,6 +24,19 @@ class JumpConfig:
     n_takeoff: int = 8
     n_flight: int = 8
     takeoff_time_s: float = 0.25
+    # Landing: n_landing intervals of equal length over landing_time_s after touchdown, the
+    # feet fixed where they touched, ending at rest over (d_f, 0) with yaw psi_f.
+    n_landing: int = 6
+    landing_time_s: float = 0.30
+    # The CoM at touchdown lies at most this far before the rest point along the jump (and
+    # as far to either side): the region between them is what the terrain must hold clear
+    # (robust J_T, docs/ROBUST.md).
+    landing_travel_max_m: float = 0.15
+    # Swing-leg retraction: each foot's horizontal speed at touchdown, so that it plants
+    # instead of skating.
+    touchdown_foot_speed_max_mps: float = 0.3
+    # At rest: every base and joint rate, and the CoM velocity, within this.
+    rest_speed_max_mps: float = 0.05
     flight_time_min_s: float = 0.12
     flight_time_max_s: float = 0.80
 

@@ -210,6 +210,16 @@ class JumpTrajectory:
         return int(np.flatnonzero(self.phase == 0)[-1])
 
     @property
+    def touchdown_index(self) -> int:
+        """The touchdown knot: the last one of the flight (phase 1)."""
+        return int(np.flatnonzero(self.phase == 1)[-1])
+
+    @property
+    def has_landing(self) -> bool:
+        """Whether the plan goes on past touchdown to rest (phase 2 knots, issue 21)."""
+        return bool(np.any(self.phase == 2))
+
+    @property
     def peak_torque_per_joint_nm(self) -> FloatArray:
         """Largest |tau| of each of the 12 joints (FR abad, hip, knee, FL ...) over the knots."""
         if self.n_knots == 0:
