@@ -345,29 +345,3 @@ def test_slices_plot(lateral: Terrain, selector: JumpSelector, tmp_path: Path) -
         assert out.stat().st_size > 10_000
     with pytest.raises(InvalidInputError, match="png"):
         plot_selection(selector.select(lateral, crossing), lateral, tmp_path / "x.jpg")
-
-
-def test_landing_slide_keeps_the_rest_pose_off_the_back_wall(selector: JumpSelector) -> None:
-    """A landing comes to rest past d_f: J_T's landing term keeps the footprint clear over the
-    slide, so in the nook the deepest side-on landing moves back from the wall by it."""
-    from omnijump.robust import build_terrain_set
-
-    t = terrain_of("rotational-jump")
-    k = next(
-        k for k, e in enumerate(t.edges) if e.to_surface is not None and e.height_diff_m > 0.15
-    )
-    crossing = crossing_on_edge(t, k)
-    ax_df, ax_pf = selector.axes[2], selector.axes[3]
-    side_on = int(np.argmin(np.abs(ax_pf.points() + math.pi / 2)))
-
-    def deepest_landing_m(slide_m: float) -> float:
-        ts = build_terrain_set(t, crossing, selector.axes, NOISE, landing_slide_m=slide_m)
-        assert ts.landing_slide_m == slide_m
-        clear = ts.landing.values[:, side_on] > 0
-        assert clear.any()
-        return float(ax_df.points()[np.flatnonzero(clear).max()])
-
-    no_slide, slid = deepest_landing_m(0.0), deepest_landing_m(0.075)
-    assert no_slide - slid == pytest.approx(0.075, abs=ax_df.step + 1e-9)
-    with pytest.raises(InvalidInputError, match="landing_slide_m"):
-        build_terrain_set(t, crossing, selector.axes, NOISE, landing_slide_m=-0.1)

@@ -57,7 +57,7 @@ def test_jump_select_sagittal_finds_nothing_in_the_corridor(edge: str) -> None:
         (["--edge", "3", "--crossing", "1.1,0.9"], "crossing"),
         (["--edge", "3", "--out", "x.jpg"], "--out"),
         (["--edge", "3", "--margin-m", "-1"], "--margin-m: expected"),
-        (["--edge", "3", "--landing-slide-m", "0.5"], "--landing-slide-m: expected"),
+        (["--edge", "3", "--landing-slide-m", "0.05"], "unrecognized arguments: --landing-slide-m"),
         (["--edge", "3", "--tolerance-sigma", "0"], "--tolerance-sigma: expected"),
     ],
 )

@@ -22,7 +22,6 @@ FIELD_FLAGS: dict[str, str] = {
     "repeats": "--repeats",
     "batch": "--batch",
     "margin_m": "--margin-m",
-    "landing_slide_m": "--landing-slide-m",
     "tolerance_sigma": "--tolerance-sigma",
     "noise.sigma_d_m": "--sigma-d-m",
     "noise.sigma_yaw_rad": "--sigma-yaw-rad",

@@ -227,12 +227,6 @@ def register_select(commands: Any) -> None:
         "--margin-m", type=float, default=None, help="footprint margin (default 0.02 m)"
     )
     parser.add_argument(
-        "--landing-slide-m",
-        type=float,
-        default=None,
-        help="how far past d_f the landing footprint must stay clear (default 0.075 m)",
-    )
-    parser.add_argument(
         "--tolerance-sigma",
         type=float,
         default=None,
@@ -258,7 +252,6 @@ def run_select(args: argparse.Namespace) -> int:
     from omnijump.cli.args import parse_numbers
     from omnijump.files import check_output_path
     from omnijump.robust import (
-        DEFAULT_LANDING_SLIDE_M,
         DEFAULT_MARGIN_M,
         DEFAULT_TOLERANCE_SIGMA,
         FeasibleField,
@@ -292,9 +285,6 @@ def run_select(args: argparse.Namespace) -> int:
         FeasibleField.load(args.field),
         warm=False,  # one jump: only its height's pyramids are needed
         margin_m=DEFAULT_MARGIN_M if args.margin_m is None else args.margin_m,
-        landing_slide_m=DEFAULT_LANDING_SLIDE_M
-        if args.landing_slide_m is None
-        else args.landing_slide_m,
         tolerance_sigma=DEFAULT_TOLERANCE_SIGMA
         if args.tolerance_sigma is None
         else args.tolerance_sigma,

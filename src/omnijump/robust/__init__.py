@@ -23,7 +23,6 @@ from omnijump.robust.pia import (
 from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import SELECTION_METHODS, JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import (
-    DEFAULT_LANDING_SLIDE_M,
     DEFAULT_MARGIN_M,
     Crossing,
     TerrainSet,
@@ -32,7 +31,6 @@ from omnijump.robust.terrain_set import (
 )
 
 __all__ = [
-    "DEFAULT_LANDING_SLIDE_M",
     "DEFAULT_MARGIN_M",
     "DEFAULT_TOLERANCE_SIGMA",
     "FREE_PARAMS",

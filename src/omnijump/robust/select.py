@@ -30,11 +30,11 @@ from omnijump.robust.physical import FeasibleField
 from omnijump.robust.pia import DEFAULT_TOLERANCE_SIGMA, FeasibleActionSet, PiaResult, pia_search
 from omnijump.robust.reuse import PlanCache, digest
 from omnijump.robust.terrain_set import (
-    DEFAULT_LANDING_SLIDE_M,
     DEFAULT_MARGIN_M,
     Crossing,
     TerrainSet,
     build_terrain_set,
+    landing_travel,
     terrain_set_key,
 )
 from omnijump.terrain.surfaces import Terrain
@@ -106,7 +106,7 @@ class JumpSelector:
         feasible_field: FeasibleField | None = None,
         noise: NoiseScale | None = None,
         margin_m: float = DEFAULT_MARGIN_M,
-        landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
+        landing_travel_m: float | None = None,
         tolerance_sigma: float = DEFAULT_TOLERANCE_SIGMA,
         warm: bool = True,
     ) -> None:
@@ -121,7 +121,9 @@ class JumpSelector:
                 "noise", self.noise.to_dict(), f"the field's noise {self.field.noise.to_dict()}"
             )
         self.margin_m = margin_m
-        self.landing_slide_m = landing_slide_m
+        # How far before and beside the rest point the touchdown may lie (J_T's landing
+        # term); None: the optimiser's own (`JumpConfig.landing_travel_max_m`).
+        self.landing_travel_m = landing_travel(landing_travel_m)
         self.tolerance_sigma = tolerance_sigma
         axes = self.field.axes
         self.axes: tuple[Axis, Axis, Axis, Axis] = (axes[1], axes[2], axes[3], axes[4])
@@ -139,7 +141,7 @@ class JumpSelector:
         cells around it (`robust.reuse`), if any."""
         if cache is None:
             return build_terrain_set(
-                terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_slide_m
+                terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_travel_m
             )
         key = self._terrain_key(terrain, crossing)
         ts: TerrainSet = cache.get_or_make(
@@ -149,7 +151,7 @@ class JumpSelector:
 
     def _terrain_key(self, terrain: Terrain, crossing: Crossing) -> bytes:
         return terrain_set_key(
-            terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_slide_m
+            terrain, crossing, self.axes, self.noise, self.margin_m, self.landing_travel_m
         )
 
     def feasible_set(

@@ -8,12 +8,19 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
 - **take-off** (d_i, psi_i): the standing footprint (`ROBOT_FOOTPRINT_HALF_M`, the 0.44 m x
   0.27 m rectangle about the CoM that covers the trunk and the stance feet) grown by
   ``margin_m`` (default 2 cm) lies on cells of the take-off surface;
-- **landing** (d_f, psi_f): the grown footprint lies on cells of the landing surface, at
-  d_f and everywhere up to ``landing_slide_m`` further along the jump: the landing
-  controller absorbs the impact but does not brake, so the robot comes to rest past d_f
-  (a median 13.5 cm in the seed-0 dataset, 2 to 13 cm in the executed runs of the demo
-  course; a wall behind the landing spot was the commonest failure there). The default is
-  smaller than the median, a compromise with landing spots only 0.46 m deep (docs/EXECUTION.md);
+- **landing** (d_f, psi_f): d_f and psi_f are the REST pose, where the optimiser's landing
+  phase brings the CoM to a stop over (d_f, 0) facing psi_f, the feet planted where they
+  touched down (`JumpConfig`, docs/JUMP_OPTIMISATION.md). What the terrain must hold from
+  touchdown to rest is two things. The rest footprint (trunk and feet at the standing
+  posture), grown by ``margin_m``, lies on cells of the landing surface: the feet are on it
+  from touchdown on. And the body swept between touchdown and rest is clear: the touchdown
+  CoM lies in the box x in [d_f - travel, d_f], |y| <= travel of the jump frame
+  (``landing_travel_m``, `JumpConfig.landing_travel_max_m`), so the grown footprint at yaw
+  psi_f translated over that box must be clear of everything taller than the landing surface
+  (as for the sweep below: it may overhang the edge, above the lower take-off surface). The
+  swept footprint keeps psi_f: the planted feet hold the trunk's yaw to the rest stance's.
+  The box lies before d_f, never past it: nothing is allowed for a slide beyond the rest
+  point (the fixed 7.5 cm "slide allowance" this replaces, for landings that did not brake);
 - **sweep** (psi_i, psi_f): when the CoM passes over the edge the body overhangs both sides,
   turned somewhere between psi_i and psi_f; the grown footprint centred on the crossing point
   must be clear of everything taller than the landing surface (a wall beside the landing
@@ -32,6 +39,7 @@ disallowed cell. J_T is the product of the three sets with the box of parameter 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -39,9 +47,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from scipy.spatial import ConvexHull
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray, JumpFrame
+from omnijump.jump.config import JumpConfig
 from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
 from omnijump.robust.reuse import digest
@@ -49,8 +59,12 @@ from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
 from omnijump.terrain.surfaces import Edge, Terrain
 
 DEFAULT_MARGIN_M = 0.02
-DEFAULT_LANDING_SLIDE_M = 0.075
 SAMPLE_SPACING_M = 0.03
+# Along an outline (no islands: the usual case) samples are cheap, and a footprint fits only
+# where its samples clear half a spacing: 1 cm spacing costs 0.5 cm of clearance, where 3 cm
+# cost 1.5 cm, which is what a ledge 0.36 m deep leaves a side-on robot (0.27 m wide, 2 cm
+# margins).
+OUTLINE_SPACING_M = 0.01
 CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
 
 
@@ -120,8 +134,9 @@ def footprint_samples(margin_m: float, interior: bool = True) -> tuple[FloatArra
     hx, hy = ROBOT_FOOTPRINT_HALF_M
     hx += margin_m
     hy += margin_m
-    nx = math.ceil(2 * hx / SAMPLE_SPACING_M) + 1
-    ny = math.ceil(2 * hy / SAMPLE_SPACING_M) + 1
+    spacing = SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M
+    nx = math.ceil(2 * hx / spacing) + 1
+    ny = math.ceil(2 * hy / spacing) + 1
     u, v = np.meshgrid(np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny), indexing="ij")
     keep = np.ones(u.shape, dtype=bool)
     if not interior:
@@ -226,6 +241,25 @@ class ClearanceMap:
         out: FloatArray = least - cover_m
         return out
 
+    def region_clearances(
+        self, poses: FloatArray, regions: list[tuple[FloatArray, float]]
+    ) -> NDArray[np.float64]:
+        """Clearance (m) of each region (samples, covering radius) at each pose: shape
+        (poses, regions). `footprint_clearance` per region, the arrays made once."""
+        poses = np.asarray(poses, dtype=np.float64)
+        values = np.ascontiguousarray(self.values_m, dtype=np.float64)
+        px = np.ascontiguousarray(poses[:, 0])
+        py = np.ascontiguousarray(poses[:, 1])
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        grid = (float(self.x0_m), float(self.y0_m), float(self.res_m))
+        offset = (float(self.col0), float(self.row0))
+        out = np.empty((len(poses), len(regions)))
+        for j, (samples, cover) in enumerate(regions):
+            su = np.ascontiguousarray(samples[:, 0], dtype=np.float64)
+            sv = np.ascontiguousarray(samples[:, 1], dtype=np.float64)
+            out[:, j] = kernels.footprint_min(values, px, py, c, s, su, sv, *grid, *offset) - cover
+        return out
+
 
 def _window(
     terrain: Terrain, crossing: Crossing, radius_m: float
@@ -259,12 +293,36 @@ def _crop(
     return out
 
 
+def landing_travel(landing_travel_m: float | None) -> float:
+    """The touchdown box's reach (m): ``None`` is the optimiser's (`JumpConfig`), so that
+    J_T holds the region the landing phase may use; a value is checked."""
+    if landing_travel_m is None:
+        return JumpConfig().landing_travel_max_m
+    if not (math.isfinite(landing_travel_m) and 0.0 <= landing_travel_m <= 0.3):
+        raise InvalidInputError(
+            "landing_travel_m", landing_travel_m, "a touchdown-to-rest travel in [0, 0.3] m"
+        )
+    return float(landing_travel_m)
+
+
+def _travel_steps(travel_m: float, ax_df: Axis) -> tuple[int, FloatArray, float]:
+    """How the touchdown box is sampled: k steps of the d_f grid back from d_f (k * step >=
+    travel), the lateral offsets (every `SAMPLE_SPACING_M` or less across [-travel,
+    travel]) and the radius the translations sampled so cover."""
+    k = math.ceil(travel_m / ax_df.step - 1e-9)
+    ny = math.ceil(2 * travel_m / SAMPLE_SPACING_M - 1e-9) + 1
+    offsets = np.linspace(-travel_m, travel_m, ny)
+    dy = 2 * travel_m / (ny - 1) if ny > 1 else 0.0
+    cover = 0.5 * math.hypot(ax_df.step if k > 0 else 0.0, dy)
+    return k, offsets, cover
+
+
 def _window_masks(
     terrain: Terrain,
     crossing: Crossing,
     axes: tuple[Axis, Axis, Axis, Axis],
     margin_m: float,
-    landing_slide_m: float,
+    travel_m: float,
 ) -> tuple[dict[str, NDArray[np.bool_]], float, float, float]:
     """The cells each condition of J_T allows, on the window of the map around the crossing
     that its footprints can reach, and the centre of the window's cell (0, 0)."""
@@ -272,9 +330,12 @@ def _window_masks(
     hm = terrain.heightmap
     res = hm.resolution_m
     full, _ = footprint_samples(margin_m)
-    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
+    k = math.ceil(travel_m / ax_df.step - 1e-9)
+    # The farthest CoM: a take-off, a rest pose, or a touchdown up to k steps before the
+    # nearest rest pose (behind the edge for short d_f) and travel to the side.
+    df_reach = max(ax_df.hi, abs(ax_df.lo - k * ax_df.step))
     reach = (
-        max(axes[0].hi, ax_df.hi + k * ax_df.step)
+        max(axes[0].hi, math.hypot(df_reach, travel_m))
         + float(np.max(np.hypot(full[:, 0], full[:, 1])))
         + 2 * res
     )
@@ -301,18 +362,19 @@ def terrain_set_key(
     axes: tuple[Axis, Axis, Axis, Axis],
     noise: NoiseScale,
     margin_m: float = DEFAULT_MARGIN_M,
-    landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
+    landing_travel_m: float | None = None,
 ) -> bytes:
     """A digest of everything `build_terrain_set` reads: the three conditions' cells around
     the crossing (masks: no surface ids), where they lie, the jump frame and the
     parameters. Two crossings with one key have the same J_T (`robust.reuse`)."""
-    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, landing_slide_m)
+    travel = landing_travel(landing_travel_m)
+    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
     fr = crossing.frame
     frame = (*fr.origin_world_m, fr.yaw_rad, fr.takeoff_height_m, fr.landing_height_m)
     grid = tuple((a.name, a.lo, a.hi, a.n) for a in axes)
     return digest(
         masks["takeoff"], masks["landing"], masks["sweep"], (x0, y0, res), frame, grid,
-        (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, landing_slide_m),
+        (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, travel),
     )  # fmt: skip
 
 
@@ -322,11 +384,11 @@ class TerrainSet:
 
     crossing: Crossing
     takeoff: Grid  # over (d_i, psi_i): dims (0, 1)
-    landing: Grid  # over (d_f, psi_f): dims (2, 3)
+    landing: Grid  # over (d_f, psi_f): dims (2, 3); the rest pose and touchdown-to-rest
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
     margin_m: float
     noise: NoiseScale
-    landing_slide_m: float
+    landing_travel_m: float  # the touchdown box's reach before and beside the rest point
 
     @property
     def terms(self) -> tuple[Grid, ...]:
@@ -339,43 +401,37 @@ def build_terrain_set(
     axes: tuple[Axis, Axis, Axis, Axis],
     noise: NoiseScale | None = None,
     margin_m: float = DEFAULT_MARGIN_M,
-    landing_slide_m: float = DEFAULT_LANDING_SLIDE_M,
+    landing_travel_m: float | None = None,
 ) -> TerrainSet:
-    """J_T on ``axes`` (d_i, psi_i, d_f, psi_f), in the grids' parameter units."""
+    """J_T on ``axes`` (d_i, psi_i, d_f, psi_f), in the grids' parameter units.
+    ``landing_travel_m``: how far before (and beside) the rest point the touchdown CoM may
+    lie; None: the optimiser's `JumpConfig.landing_travel_max_m`."""
     noise = noise or NoiseScale()
     if not (math.isfinite(margin_m) and 0.0 <= margin_m <= 0.2):
         raise InvalidInputError("margin_m", margin_m, "a footprint margin in [0, 0.2] m")
-    if not (math.isfinite(landing_slide_m) and 0.0 <= landing_slide_m <= 0.3):
-        raise InvalidInputError(
-            "landing_slide_m", landing_slide_m, "a landing slide allowance in [0, 0.3] m"
-        )
+    travel = landing_travel(landing_travel_m)
     ax_di, ax_pi, ax_df, ax_pf = axes
     full, full_cover = footprint_samples(margin_m)
     outline, outline_cover = footprint_samples(margin_m, interior=False)
-    k = math.ceil(landing_slide_m / ax_df.step - 1e-9)  # d_f steps the landing slide covers
-    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, landing_slide_m)
+    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
-    pts = {
-        k: (full, full_cover) if has_islands(m) else (outline, outline_cover)
-        for k, m in masks.items()
-    }
+    islands = {k: has_islands(m) for k, m in masks.items()}
+    pts = {k: (full, full_cover) if islands[k] else (outline, outline_cover) for k in masks}
     fr = crossing.frame
-    c, s = fr.normal_world
     ox, oy = fr.origin_world_m
 
     def side(d_points: FloatArray, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
-        d, psi = np.meshgrid(d_points, yaw_axis.points(), indexing="ij")
-        poses = np.column_stack(
-            [ox + sign * d.ravel() * c, oy + sign * d.ravel() * s, fr.yaw_rad + psi.ravel()]
-        )
-        return maps[which].footprint_clearance(poses, *pts[which]).reshape(d.shape)
+        return pose_grid_clearance(maps[which], pts[which], fr, d_points, yaw_axis, sign)
 
     takeoff_c = side(ax_di.points(), ax_pi, -1.0, "takeoff")
-    # The landing slide: the axis continued by k steps past its end (k steps cover the slide,
-    # rounded up), then for each d_f the least clearance over it and the k points beyond.
-    d_slid = ax_df.lo + ax_df.step * np.arange(ax_df.n + k, dtype=np.float64)
-    landing_c = side(d_slid, ax_pf, +1.0, "landing")
-    landing_c = np.min([landing_c[j : j + ax_df.n] for j in range(k + 1)], axis=0)
+    # Landing, from touchdown to rest: the rest footprint on the landing surface, and the
+    # footprint (at psi_f) over the touchdown box clear of what stands taller.
+    rest_c = side(ax_df.points(), ax_pf, +1.0, "landing")
+    if islands["sweep"]:
+        swept_c = swept_by_translations(maps["sweep"], full, full_cover, fr, ax_df, ax_pf, travel)
+    else:
+        swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel)
+    landing_c = np.minimum(rest_c, swept_c)
     # The sweep: the clearance at the crossing point for each yaw on a grid holding both
     # yaw axes' points, then the least clearance over every yaw between psi_i and psi_f.
     step = min(ax_pi.step, ax_pf.step)
@@ -407,5 +463,101 @@ def build_terrain_set(
         sweep=grid(sweep_c, (ax_pi, ax_pf), (1, 3)),
         margin_m=margin_m,
         noise=noise,
-        landing_slide_m=landing_slide_m,
+        landing_travel_m=travel,
     )
+
+
+@functools.lru_cache(maxsize=1024)
+def swept_outline(psi_rad: float, margin_m: float, travel_m: float) -> tuple[FloatArray, float]:
+    """Points along the outline of the region the grown footprint at yaw ``psi_rad`` sweeps
+    over the touchdown box [-travel, 0] x [-travel, travel] (jump frame, about the rest
+    CoM), and the radius they cover along it. The region is the Minkowski sum of the turned
+    rectangle and the box: convex, the hull of the sums of their corners. (Read-only and
+    cached: every crossing asks for the same yaws.)"""
+    hx, hy = ROBOT_FOOTPRINT_HALF_M
+    hx += margin_m
+    hy += margin_m
+    c, s = math.cos(psi_rad), math.sin(psi_rad)
+    rect = np.array(
+        [(c * u - s * v, s * u + c * v) for u, v in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
+    )
+    box = np.array(
+        [(0.0, travel_m), (-travel_m, travel_m), (-travel_m, -travel_m), (0.0, -travel_m)]
+    )
+    corners = (rect[:, None, :] + box[None, :, :]).reshape(-1, 2)
+    hull = corners[ConvexHull(corners).vertices]
+    ends = np.roll(hull, -1, axis=0)
+    lengths = np.hypot(*(ends - hull).T)
+    counts = np.maximum(np.ceil(lengths / OUTLINE_SPACING_M - 1e-9).astype(int), 1)
+    pts = [
+        a + (b - a) * (np.arange(n)[:, None] / n)
+        for a, b, n in zip(hull, ends, counts, strict=True)
+    ]
+    out = np.concatenate(pts)
+    out.setflags(write=False)
+    return out, 0.5 * float(np.max(lengths / counts))
+
+
+def swept_by_outline(
+    sweep: ClearanceMap, fr: JumpFrame, ax_df: Axis, ax_pf: Axis, margin_m: float, travel_m: float
+) -> NDArray[np.float64]:
+    """The swept region's clearance on (d_f, psi_f) from its outline (`swept_outline`):
+    where no disallowed region is enclosed by allowed cells, a region whose outline is clear
+    is clear."""
+    c, s = fr.normal_world
+    ox, oy = fr.origin_world_m
+    d = ax_df.points()
+    # Poses at the rest CoMs with the frame's yaw: the samples are in the jump frame.
+    poses = np.column_stack([ox + d * c, oy + d * s, np.full(len(d), fr.yaw_rad)])
+    regions = [swept_outline(float(psi), margin_m, travel_m) for psi in ax_pf.points()]
+    return sweep.region_clearances(poses, regions)
+
+
+def swept_by_translations(
+    cmap: ClearanceMap,
+    samples: FloatArray,
+    cover_m: float,
+    fr: JumpFrame,
+    ax_df: Axis,
+    ax_pf: Axis,
+    travel_m: float,
+) -> NDArray[np.float64]:
+    """The swept region's clearance on (d_f, psi_f) as the least over footprints (``samples``
+    across the whole rectangle where there are islands) at sampled touchdown CoMs: the d_f
+    axis continued k steps back (negative d_f: behind the edge) times lateral offsets; for
+    each d_f the least over it and the k points before it, less the radius the sampled
+    translations cover."""
+    back, offsets, cover = _travel_steps(travel_m, ax_df)
+    d_back = ax_df.lo + ax_df.step * np.arange(-back, ax_df.n, dtype=np.float64)
+    at_box = np.min(
+        [
+            pose_grid_clearance(cmap, (samples, cover_m), fr, d_back, ax_pf, 1.0, float(y))
+            for y in offsets
+        ],
+        axis=0,
+    )
+    out: NDArray[np.float64] = (
+        np.min([at_box[j : j + ax_df.n] for j in range(back + 1)], axis=0) - cover
+    )
+    return out
+
+
+def pose_grid_clearance(
+    cmap: ClearanceMap,
+    samples: tuple[FloatArray, float],
+    fr: JumpFrame,
+    d_points: FloatArray,
+    yaw_axis: Axis,
+    sign: float,
+    lateral_m: float = 0.0,
+) -> NDArray[np.float64]:
+    """The footprint's clearance at CoMs ``sign * d`` along the jump frame's normal (and
+    ``lateral_m`` along its y), turned by each yaw of ``yaw_axis``: shape (d, yaw)."""
+    c, s = fr.normal_world
+    ox, oy = fr.origin_world_m
+    d, psi = np.meshgrid(d_points, yaw_axis.points(), indexing="ij")
+    x = sign * d.ravel()
+    poses = np.column_stack(
+        [ox + x * c - lateral_m * s, oy + x * s + lateral_m * c, fr.yaw_rad + psi.ravel()]
+    )
+    return cmap.footprint_clearance(poses, *samples).reshape(d.shape)
