@@ -124,8 +124,12 @@ def _fmt(p: tuple[float, float]) -> str:
     return f"({p[0]:.2f}, {p[1]:.2f})"
 
 
-def footprint_samples(margin_m: float, interior: bool = True) -> tuple[FloatArray, float]:
-    """Points across the grown footprint (body frame) and the radius they cover.
+def footprint_samples(
+    margin_m: float, interior: bool = True, spacing_m: float | None = None
+) -> tuple[FloatArray, float]:
+    """Points across the grown footprint (body frame) and the radius they cover, every
+    ``spacing_m`` or less (default `SAMPLE_SPACING_M` across, `OUTLINE_SPACING_M` along an
+    outline).
 
     ``interior=False``: the rectangle's outline only. That suffices where no disallowed
     region lies wholly inside the allowed one (no islands): a footprint whose outline lies
@@ -134,7 +138,7 @@ def footprint_samples(margin_m: float, interior: bool = True) -> tuple[FloatArra
     hx, hy = ROBOT_FOOTPRINT_HALF_M
     hx += margin_m
     hy += margin_m
-    spacing = SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M
+    spacing = spacing_m or (SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M)
     nx = math.ceil(2 * hx / spacing) + 1
     ny = math.ceil(2 * hy / spacing) + 1
     u, v = np.meshgrid(np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny), indexing="ij")
@@ -412,16 +416,21 @@ def build_terrain_set(
     travel = landing_travel(landing_travel_m)
     ax_di, ax_pi, ax_df, ax_pf = axes
     full, full_cover = footprint_samples(margin_m)
-    outline, outline_cover = footprint_samples(margin_m, interior=False)
+    outline = footprint_samples(margin_m, interior=False)
     masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
     islands = {k: has_islands(m) for k, m in masks.items()}
-    pts = {k: (full, full_cover) if islands[k] else (outline, outline_cover) for k in masks}
     fr = crossing.frame
     ox, oy = fr.origin_world_m
 
+    def clear(which: str, poses: FloatArray) -> FloatArray:
+        if islands[which]:
+            return maps[which].footprint_clearance(poses, full, full_cover)
+        return maps[which].footprint_clearance(poses, *outline)
+
     def side(d_points: FloatArray, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
-        return pose_grid_clearance(maps[which], pts[which], fr, d_points, yaw_axis, sign)
+        poses, shape = grid_poses(fr, d_points, yaw_axis, sign)
+        return clear(which, poses).reshape(shape)
 
     takeoff_c = side(ax_di.points(), ax_pi, -1.0, "takeoff")
     # Landing, from touchdown to rest: the rest footprint on the landing surface, and the
@@ -430,7 +439,7 @@ def build_terrain_set(
     if islands["sweep"]:
         swept_c = swept_by_translations(maps["sweep"], full, full_cover, fr, ax_df, ax_pf, travel)
     else:
-        swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel)
+        swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel, rest_c)
     landing_c = np.minimum(rest_c, swept_c)
     # The sweep: the clearance at the crossing point for each yaw on a grid holding both
     # yaw axes' points, then the least clearance over every yaw between psi_i and psi_f.
@@ -439,7 +448,7 @@ def build_terrain_set(
     hi = max(ax_pi.hi, ax_pf.hi)
     yaws = np.arange(lo, hi + 0.5 * step, step)
     at_edge = np.column_stack([np.full(len(yaws), ox), np.full(len(yaws), oy), fr.yaw_rad + yaws])
-    g = maps["sweep"].footprint_clearance(at_edge, *pts["sweep"])
+    g = clear("sweep", at_edge)
     ki = np.clip(np.rint((ax_pi.points() - lo) / step).astype(int), 0, len(yaws) - 1)
     kf = np.clip(np.rint((ax_pf.points() - lo) / step).astype(int), 0, len(yaws) - 1)
     sweep_c = np.empty((ax_pi.n, ax_pf.n))
@@ -499,18 +508,36 @@ def swept_outline(psi_rad: float, margin_m: float, travel_m: float) -> tuple[Flo
 
 
 def swept_by_outline(
-    sweep: ClearanceMap, fr: JumpFrame, ax_df: Axis, ax_pf: Axis, margin_m: float, travel_m: float
+    sweep: ClearanceMap,
+    fr: JumpFrame,
+    ax_df: Axis,
+    ax_pf: Axis,
+    margin_m: float,
+    travel_m: float,
+    at_most: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """The swept region's clearance on (d_f, psi_f) from its outline (`swept_outline`):
     where no disallowed region is enclosed by allowed cells, a region whose outline is clear
-    is clear."""
+    is clear. With ``at_most`` (d_f, psi_f), only where it may come out below that: elsewhere
+    a lower bound no smaller than ``at_most`` stands in (the map's value at the rest CoM less
+    sqrt(2) times the outline's reach: the bilinear map changes by at most 1 per metre along
+    each axis), so ``min(at_most, result)`` is exact where the region is mostly far from
+    anything tall, at a fraction of the work."""
     c, s = fr.normal_world
     ox, oy = fr.origin_world_m
     d = ax_df.points()
     # Poses at the rest CoMs with the frame's yaw: the samples are in the jump frame.
     poses = np.column_stack([ox + d * c, oy + d * s, np.full(len(d), fr.yaw_rad)])
-    regions = [swept_outline(float(psi), margin_m, travel_m) for psi in ax_pf.points()]
-    return sweep.region_clearances(poses, regions)
+    at_rest = sweep(poses[:, 0], poses[:, 1])
+    out = np.empty((ax_df.n, ax_pf.n))
+    for j, psi in enumerate(ax_pf.points()):
+        pts, cover = swept_outline(float(psi), margin_m, travel_m)
+        bound = at_rest - math.sqrt(2.0) * float(np.max(np.hypot(pts[:, 0], pts[:, 1]))) - cover
+        need = np.ones(ax_df.n, dtype=bool) if at_most is None else bound < at_most[:, j]
+        out[:, j] = bound
+        if need.any():
+            out[need, j] = sweep.region_clearances(poses[need], [(pts, cover)])[:, 0]
+    return out
 
 
 def swept_by_translations(
@@ -542,6 +569,22 @@ def swept_by_translations(
     return out
 
 
+def grid_poses(
+    fr: JumpFrame, d_points: FloatArray, yaw_axis: Axis, sign: float, lateral_m: float = 0.0
+) -> tuple[FloatArray, tuple[int, int]]:
+    """World poses (n, 3) of CoMs at ``sign * d`` along the jump frame's normal (and
+    ``lateral_m`` along its y), turned by each yaw of ``yaw_axis``, and the grid's shape
+    (d, yaw) they ravel."""
+    c, s = fr.normal_world
+    ox, oy = fr.origin_world_m
+    d, psi = np.meshgrid(d_points, yaw_axis.points(), indexing="ij")
+    x = sign * d.ravel()
+    poses = np.column_stack(
+        [ox + x * c - lateral_m * s, oy + x * s + lateral_m * c, fr.yaw_rad + psi.ravel()]
+    )
+    return poses, (d.shape[0], d.shape[1])
+
+
 def pose_grid_clearance(
     cmap: ClearanceMap,
     samples: tuple[FloatArray, float],
@@ -551,13 +594,6 @@ def pose_grid_clearance(
     sign: float,
     lateral_m: float = 0.0,
 ) -> NDArray[np.float64]:
-    """The footprint's clearance at CoMs ``sign * d`` along the jump frame's normal (and
-    ``lateral_m`` along its y), turned by each yaw of ``yaw_axis``: shape (d, yaw)."""
-    c, s = fr.normal_world
-    ox, oy = fr.origin_world_m
-    d, psi = np.meshgrid(d_points, yaw_axis.points(), indexing="ij")
-    x = sign * d.ravel()
-    poses = np.column_stack(
-        [ox + x * c - lateral_m * s, oy + x * s + lateral_m * c, fr.yaw_rad + psi.ravel()]
-    )
-    return cmap.footprint_clearance(poses, *samples).reshape(d.shape)
+    """The footprint's clearance on a (d, yaw) grid of `grid_poses`."""
+    poses, shape = grid_poses(fr, d_points, yaw_axis, sign, lateral_m)
+    return cmap.footprint_clearance(poses, *samples).reshape(shape)
