@@ -58,12 +58,14 @@ def test_only_a_turning_jump_fits(selector: JumpSelector) -> None:
     p = jumps[0].params
     assert p.h_obs_m == pytest.approx(0.20, abs=0.01)
     # Take-off from the corridor, 0.44 m wide for a footprint 0.48 x 0.31 m with margins:
-    # turned at most asin-bound ~30 deg (the front may reach into the gap before the ledge).
-    assert abs(p.psi_i_rad) < math.radians(32)
-    # Rest on the 0.36 m ledge: side-on within ~6 deg (0.48 sin(e) + 0.31 cos(e) <= 0.36).
+    # wholly inside it, turned at most 17.5 deg (0.48 sin(a) + 0.31 cos(a) <= 0.44); the
+    # front may reach a little way into the gap before the ledge.
+    assert abs(p.psi_i_rad) < math.radians(20)
+    # Rest on the 0.36 m ledge: side-on within 6.2 deg (0.48 sin(e) + 0.31
+    # cos(e) <= 0.36 for e off side-on).
     assert abs(abs(p.psi_f_rad) - math.pi / 2) < math.radians(6.5)
-    turn = abs(p.psi_f_rad - p.psi_i_rad)
-    assert math.radians(55) < turn < math.radians(125)
+    turn = abs(p.psi_f_rad - p.psi_i_rad)  # so the turn in the air is 90 -+ (6 + 20) deg
+    assert math.radians(64) < turn < math.radians(116)
     assert jumps[0].gamma_sigma >= 0
 
 
