@@ -188,3 +188,44 @@ def test_the_swept_outline_is_the_footprint_grown_by_the_box() -> None:
     none, _ = swept_outline(0.0, 0.02, 0.0)  # no travel: the footprint's outline
     assert np.abs(none[:, 0]).max() == pytest.approx(hx + 0.02)
     assert np.abs(none[:, 1]).max() == pytest.approx(hy + 0.02)
+
+
+@pytest.mark.parametrize(
+    ("name", "point"),
+    [("ledge-turn", (1.70, 0.0)), ("rotational-jump", (0.44, 0.0)), ("lateral-jump", None)],
+)
+def test_the_fine_outline_where_needed_gives_the_fine_outline_s_sets(
+    selector: JumpSelector,
+    monkeypatch: pytest.MonkeyPatch,
+    name: str,
+    point: tuple[float, float] | None,
+) -> None:
+    """J_T evaluates the 1 cm outline only where signs are open or next to a sign change
+    (`lazy_outline_clearance`); its signed distances equal those of the 1 cm outline at
+    every grid point, and differ from the 3 cm outline's."""
+    import omnijump.robust.terrain_set as ts_module
+
+    t = terrain_of(name)
+    k = up_edge(t, 0.1)
+    crossing = crossing_on_edge(t, k, point)
+    lazy = build_terrain_set(t, crossing, selector.axes, NOISE)
+    fine_share = []
+
+    def eager(coarse, fine_at, cover, other=None):  # type: ignore[no-untyped-def]
+        every = np.ones(coarse.shape, dtype=bool)
+        fine_share.append(coarse.size)
+        v = fine_at(every).reshape(coarse.shape)
+        return v if other is None else np.minimum(v, other)
+
+    monkeypatch.setattr(ts_module, "lazy_outline_clearance", eager)
+    full = build_terrain_set(t, crossing, selector.axes, NOISE)
+    assert fine_share  # the outline path was taken
+    for part in ("takeoff", "landing", "sweep"):
+        assert np.array_equal(getattr(lazy, part).values, getattr(full, part).values), part
+
+    def coarse_only(coarse, fine_at, cover, other=None):  # type: ignore[no-untyped-def]
+        return coarse if other is None else np.minimum(coarse, other)
+
+    monkeypatch.setattr(ts_module, "lazy_outline_clearance", coarse_only)
+    rough = build_terrain_set(t, crossing, selector.axes, NOISE)
+    assert not np.array_equal(rough.landing.values, full.landing.values)

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,7 +65,8 @@ SAMPLE_SPACING_M = 0.03
 # where its samples clear half a spacing: 1 cm spacing costs 0.5 cm of clearance, where 3 cm
 # cost 1.5 cm, which is what a ledge 0.36 m deep leaves a side-on robot (0.27 m wide, 2 cm
 # margins).
-OUTLINE_SPACING_M = 0.01
+OUTLINE_SUBDIVIDE = 3
+OUTLINE_SPACING_M = SAMPLE_SPACING_M / OUTLINE_SUBDIVIDE
 CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
 
 
@@ -124,23 +126,26 @@ def _fmt(p: tuple[float, float]) -> str:
     return f"({p[0]:.2f}, {p[1]:.2f})"
 
 
+@functools.lru_cache(maxsize=64)
 def footprint_samples(
-    margin_m: float, interior: bool = True, spacing_m: float | None = None
+    margin_m: float, interior: bool = True, subdivide: int = OUTLINE_SUBDIVIDE
 ) -> tuple[FloatArray, float]:
     """Points across the grown footprint (body frame) and the radius they cover, every
-    ``spacing_m`` or less (default `SAMPLE_SPACING_M` across, `OUTLINE_SPACING_M` along an
-    outline).
+    `SAMPLE_SPACING_M` or less.
 
-    ``interior=False``: the rectangle's outline only. That suffices where no disallowed
-    region lies wholly inside the allowed one (no islands): a footprint whose outline lies
-    in the allowed region then encloses only allowed cells.
+    ``interior=False``: the rectangle's outline only, each spacing cut into ``subdivide``
+    (the points of ``subdivide=1`` are among them). That suffices where no disallowed region
+    lies wholly inside the allowed one (no islands): a footprint whose outline lies in the
+    allowed region then encloses only allowed cells. (Read-only and cached: every J_T asks
+    for the same.)
     """
     hx, hy = ROBOT_FOOTPRINT_HALF_M
     hx += margin_m
     hy += margin_m
-    spacing = spacing_m or (SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M)
-    nx = math.ceil(2 * hx / spacing) + 1
-    ny = math.ceil(2 * hy / spacing) + 1
+    nx = math.ceil(2 * hx / SAMPLE_SPACING_M) + 1
+    ny = math.ceil(2 * hy / SAMPLE_SPACING_M) + 1
+    if not interior:
+        nx, ny = subdivide * (nx - 1) + 1, subdivide * (ny - 1) + 1
     u, v = np.meshgrid(np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny), indexing="ij")
     keep = np.ones(u.shape, dtype=bool)
     if not interior:
@@ -149,7 +154,51 @@ def footprint_samples(
         cover = 0.5 * max(2 * hx / (nx - 1), 2 * hy / (ny - 1))
     else:
         cover = 0.5 * math.hypot(2 * hx / (nx - 1), 2 * hy / (ny - 1))
-    return np.column_stack([u[keep], v[keep]]), cover
+    pts = np.column_stack([u[keep], v[keep]])
+    pts.setflags(write=False)
+    return pts, cover
+
+
+def lazy_outline_clearance(
+    coarse: NDArray[np.float64],
+    fine_at: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
+    fine_cover_m: float,
+    other: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """min(fine, other) on a grid, with the fine outline (`OUTLINE_SUBDIVIDE` times the
+    coarse one's points, among them the coarse ones) evaluated only where the result needs
+    it: `grid.signed_distance` reads a grid's signs and, of its values, only those next to a
+    sign change. From the coarse value C the fine one lies in [C - 0.83 c, C + 2 c] (c the
+    fine cover): its samples include the coarse ones, each of the others lies within 2 c of
+    one, and the bilinear map changes by at most sqrt(2) per metre. So where that interval
+    (with ``other``) settles the sign the coarse value stands in, except next to a sign
+    change; the signed distances are those of the fine outline everywhere."""
+    k = OUTLINE_SUBDIVIDE
+    lo = coarse - (2 * math.sqrt(2.0) - (k - 1)) * fine_cover_m  # (k - 1) c = C's extra cover
+    hi = coarse + (k - 1) * fine_cover_m
+    o = np.full(coarse.shape, np.inf) if other is None else other
+    out = np.minimum(coarse, o)
+    lo, hi = np.minimum(lo, o), np.minimum(hi, o)
+    done = lo == hi  # ``other`` decides
+    todo = ~done & (lo < 0) & (hi >= 0)  # the sign is open
+
+    def refine(mask: NDArray[np.bool_]) -> None:
+        if mask.any():
+            out[mask] = np.minimum(fine_at(mask), o[mask])
+            done[mask] = True
+
+    refine(todo)
+    inside = out >= 0
+    nxt = np.zeros(coarse.shape, dtype=bool)
+    for axis in range(coarse.ndim):
+        change = np.diff(inside, axis=axis)
+        lead = [slice(None)] * coarse.ndim
+        trail = [slice(None)] * coarse.ndim
+        lead[axis], trail[axis] = slice(None, -1), slice(1, None)
+        nxt[tuple(lead)] |= change
+        nxt[tuple(trail)] |= change
+    refine(nxt & ~done)
+    return out
 
 
 def has_islands(allowed: NDArray[np.bool_]) -> bool:
@@ -416,6 +465,7 @@ def build_terrain_set(
     travel = landing_travel(landing_travel_m)
     ax_di, ax_pi, ax_df, ax_pf = axes
     full, full_cover = footprint_samples(margin_m)
+    coarse = footprint_samples(margin_m, interior=False, subdivide=1)
     outline = footprint_samples(margin_m, interior=False)
     masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
     maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
@@ -428,19 +478,42 @@ def build_terrain_set(
             return maps[which].footprint_clearance(poses, full, full_cover)
         return maps[which].footprint_clearance(poses, *outline)
 
-    def side(d_points: FloatArray, yaw_axis: Axis, sign: float, which: str) -> NDArray[np.float64]:
+    def side(
+        d_points: FloatArray, yaw_axis: Axis, sign: float, which: str
+    ) -> tuple[NDArray[np.float64], Callable[[NDArray[np.bool_]], NDArray[np.float64]] | None]:
+        """The clearance on the (d, yaw) grid, and where it is the coarse outline's (no
+        islands) the fine outline's at a mask of it (`lazy_outline_clearance`)."""
         poses, shape = grid_poses(fr, d_points, yaw_axis, sign)
-        return clear(which, poses).reshape(shape)
+        if islands[which]:
+            return clear(which, poses).reshape(shape), None
+        cmap = maps[which]
 
-    takeoff_c = side(ax_di.points(), ax_pi, -1.0, "takeoff")
+        def fine_at(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+            return cmap.footprint_clearance(poses[mask.ravel()], *outline)
+
+        return cmap.footprint_clearance(poses, *coarse).reshape(shape), fine_at
+
+    def settle(
+        vals: NDArray[np.float64],
+        fine_at: Callable[[NDArray[np.bool_]], NDArray[np.float64]] | None,
+        other: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        if fine_at is None:
+            return vals if other is None else np.minimum(vals, other)
+        return lazy_outline_clearance(vals, fine_at, outline[1], other)
+
+    takeoff_c = settle(*side(ax_di.points(), ax_pi, -1.0, "takeoff"))
     # Landing, from touchdown to rest: the rest footprint on the landing surface, and the
     # footprint (at psi_f) over the touchdown box clear of what stands taller.
-    rest_c = side(ax_df.points(), ax_pf, +1.0, "landing")
+    rest_c, rest_fine = side(ax_df.points(), ax_pf, +1.0, "landing")
     if islands["sweep"]:
         swept_c = swept_by_translations(maps["sweep"], full, full_cover, fr, ax_df, ax_pf, travel)
     else:
-        swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel, rest_c)
-    landing_c = np.minimum(rest_c, swept_c)
+        # Skipped where it cannot fall below the rest term: the fine outline's at most
+        # (k - 1) fine covers above the coarse one.
+        rest_hi = rest_c if rest_fine is None else rest_c + (OUTLINE_SUBDIVIDE - 1) * outline[1]
+        swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel, rest_hi)
+    landing_c = settle(rest_c, rest_fine, swept_c)
     # The sweep: the clearance at the crossing point for each yaw on a grid holding both
     # yaw axes' points, then the least clearance over every yaw between psi_i and psi_f.
     step = min(ax_pi.step, ax_pf.step)
@@ -529,15 +602,26 @@ def swept_by_outline(
     # Poses at the rest CoMs with the frame's yaw: the samples are in the jump frame.
     poses = np.column_stack([ox + d * c, oy + d * s, np.full(len(d), fr.yaw_rad)])
     at_rest = sweep(poses[:, 0], poses[:, 1])
-    out = np.empty((ax_df.n, ax_pf.n))
-    for j, psi in enumerate(ax_pf.points()):
-        pts, cover = swept_outline(float(psi), margin_m, travel_m)
-        bound = at_rest - math.sqrt(2.0) * float(np.max(np.hypot(pts[:, 0], pts[:, 1]))) - cover
-        need = np.ones(ax_df.n, dtype=bool) if at_most is None else bound < at_most[:, j]
-        out[:, j] = bound
-        if need.any():
-            out[need, j] = sweep.region_clearances(poses[need], [(pts, cover)])[:, 0]
+    regions, reach, cover = _swept_outlines(tuple(ax_pf.points().tolist()), margin_m, travel_m)
+    out = at_rest[:, None] - math.sqrt(2.0) * reach[None, :] - cover[None, :]
+    need = np.ones(out.shape, dtype=bool) if at_most is None else out < at_most
+    for j in np.flatnonzero(need.any(axis=0)):
+        rows = need[:, j]
+        out[rows, j] = sweep.region_clearances(poses[rows], [regions[j]])[:, 0]
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _swept_outlines(
+    psis: tuple[float, ...], margin_m: float, travel_m: float
+) -> tuple[list[tuple[FloatArray, float]], FloatArray, FloatArray]:
+    """`swept_outline` at each yaw, how far each reaches from the rest CoM and its cover."""
+    regions = [swept_outline(psi, margin_m, travel_m) for psi in psis]
+    reach = np.array([float(np.max(np.hypot(pts[:, 0], pts[:, 1]))) for pts, _ in regions])
+    cover = np.array([c for _, c in regions])
+    reach.setflags(write=False)
+    cover.setflags(write=False)
+    return regions, reach, cover
 
 
 def swept_by_translations(
