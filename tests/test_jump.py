@@ -3,6 +3,7 @@
 import itertools
 from pathlib import Path
 
+import casadi as ca
 import mujoco
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from omnijump.jump import (
     SigmoidTerrain,
     TrajectoryFileError,
 )
+from omnijump.jump.layout import DecisionLayout
 from omnijump.jump.mirror import (
     mirror_euler_state,
     mirror_points,
@@ -53,10 +55,12 @@ def test_reference_jump_is_optimal_and_checks_itself(
     assert check.landing < TOL
     assert check.clearance < TOL
     assert cfg.flight_time_min_s <= traj.flight_time_s <= cfg.flight_time_max_s
-    assert np.all(traj.grf_n[traj.phase == 1] == 0.0)
+    # No force on the flight's intervals (the touchdown knot's is the landing's first).
+    assert np.all(traj.grf_n[traj.liftoff_index : traj.touchdown_index] == 0.0)
     # The jump really leaves the ground and lands on the step.
     assert traj.com_pos_m[:, 2].max() > traj.params.h_obs_m + 0.2
-    np.testing.assert_allclose(traj.foot_pos_m[-1, :, 2], traj.params.h_obs_m + 0.019, atol=TOL)
+    td = traj.touchdown_index
+    np.testing.assert_allclose(traj.foot_pos_m[td:, :, 2], traj.params.h_obs_m + 0.019, atol=TOL)
     # Joint limits and torque-speed limits.
     lo, hi = problem.robot.joint_range_rad.T
     assert np.all(traj.q[:, 6:] >= lo - TOL) and np.all(traj.q[:, 6:] <= hi + TOL)
@@ -205,8 +209,8 @@ def test_decision_layout_unpacks_the_solution_it_packs(
     np.testing.assert_array_equal(layout.pack(vals), traj.solution_x)
     np.testing.assert_array_equal(vals.q, traj.q)
     np.testing.assert_array_equal(vals.foot_pos_m, traj.foot_pos_m)
-    n_to = problem.config.n_takeoff
-    np.testing.assert_array_equal(vals.grf_bw * problem.weight_n, traj.grf_n[: n_to - 1])
+    forced = list(layout.force_intervals)
+    np.testing.assert_array_equal(vals.grf_bw * problem.weight_n, traj.grf_n[forced])
     assert vals.flight_time_s == traj.flight_time_s
     # The blocks tile the vector with no gap or overlap.
     entries = layout.entries
@@ -220,3 +224,52 @@ def test_reference_does_not_know_the_problem() -> None:
 
     source = Path(reference.__file__).read_text()
     assert "omnijump.jump.problem" not in source
+
+
+@pytest.mark.parametrize("name", list(REFERENCE_JUMPS))
+def test_the_landing_phase_brakes_to_rest_on_the_feet_that_touched(
+    name: str, solved: dict[str, JumpTrajectory], problem: JumpProblem
+) -> None:
+    traj, cfg = solved[name], problem.config
+    td = traj.touchdown_index
+    assert traj.has_landing and traj.n_knots == td + 1 + cfg.n_landing
+    assert np.all(traj.phase[td + 1 :] == 2)
+    # The rest pose is the jump's (d_f, 0, psi_f), at rest.
+    p = traj.params
+    np.testing.assert_allclose(traj.com_pos_m[-1, :2], (p.d_f_m, 0.0), atol=TOL)
+    assert traj.q[-1, 5] == pytest.approx(p.psi_f_rad, abs=TOL)
+    assert np.abs(traj.v[-1]).max() <= cfg.rest_speed_max_mps + TOL
+    assert np.abs(traj.com_vel_mps[-1]).max() <= cfg.rest_speed_max_mps + TOL
+    # Feet planted where they touched, which was slow along the ground (retraction).
+    still = traj.foot_pos_m[td:] - traj.foot_pos_m[td]
+    assert np.abs(still).max() < TOL
+    q, v = ca.SX.sym("q", 18), ca.SX.sym("v", 18)
+    foot_vel = ca.Function("fv", [q, v], [ca.jtimes(ca.vec(problem.kin.foot_pos(q)), q, v)])
+    vel = np.array(foot_vel(traj.q[td], traj.v[td])).reshape(4, 3)
+    assert np.abs(vel[:, :2]).max() <= cfg.touchdown_foot_speed_max_mps + TOL
+    # Touchdown short of the rest point by at most the landing travel.
+    assert p.d_f_m - cfg.landing_travel_max_m - TOL <= traj.com_pos_m[td, 0] <= p.d_f_m + TOL
+    # The ground brakes the fall: it pushes up during the landing.
+    assert traj.grf_n[td:-1, :, 2].sum(axis=1).min() > 0.0
+
+
+def test_a_guess_up_to_touchdown_is_completed_by_the_landing(
+    solved: dict[str, JumpTrajectory], problem: JumpProblem
+) -> None:
+    # A learned warm start trained before the landing phase predicts the vector up to
+    # touchdown: the problem completes it and solves.
+    traj = solved["forward"]
+    assert traj.solution_x is not None
+    short = traj.solution_x[: problem.layout.n_to_touchdown]
+    again = problem.solve(traj.params, initial_guess_x=short)
+    assert again.optimal
+    assert again.info.cost == pytest.approx(traj.info.cost, rel=1e-3)
+    with pytest.raises(InvalidInputError, match="initial_guess_x"):
+        problem.solve(traj.params, initial_guess_x=short[:-1])
+
+
+def test_layout_without_landing_is_the_prefix_of_the_one_with() -> None:
+    old, new = DecisionLayout(8, 8), DecisionLayout(8, 8, 6)
+    assert new.n_to_touchdown == old.size
+    assert new.entries[: len(old.entries)] == old.entries
+    assert new.force_intervals == tuple(range(7)) + tuple(range(15, 21))

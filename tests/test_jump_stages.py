@@ -211,6 +211,14 @@ def test_stage_kinds_cover_the_knots() -> None:
     assert [k.name for k in kinds[: cfg.n_takeoff]] == (
         ["push_first"] + ["push"] * (cfg.n_takeoff - 2) + ["liftoff"]
     )
-    assert kinds[-1].name == "touchdown" and kinds[-1].n_control == 0
-    assert {k.name for k in kinds[cfg.n_takeoff : -1]} == {"flight"}
-    assert StageLayout(cfg.n_takeoff, cfg.n_flight).n_control(0) == kinds[0].n_control
+    td = cfg.touchdown_index
+    assert {k.name for k in kinds[cfg.n_takeoff : td]} == {"flight"}
+    assert kinds[td].name == "touchdown" and kinds[td].landing
+    assert {k.name for k in kinds[td + 1 : -1]} == {"land"}
+    assert kinds[-1].name == "rest" and kinds[-1].n_control == 0
+    stages = StageLayout(cfg.n_takeoff, cfg.n_flight, cfg.n_landing)
+    assert [stages.n_control(k) for k in range(cfg.n_knots)] == [k.n_control for k in kinds]
+    # Without a landing phase the last knot is touchdown, as before issue 21.
+    old = JumpConfig(n_landing=0)
+    assert StageKind.of(old, old.n_knots - 1).name == "touchdown"
+    assert StageKind.of(old, old.n_knots - 1).n_control == 0

@@ -14,9 +14,11 @@ class JumpConfig:
 
     Time: ``n_takeoff`` knots over the fixed ``takeoff_time_s`` (all feet on the ground,
     knot ``n_takeoff - 1`` is lift-off), then ``n_flight`` intervals of equal length over the
-    flight time T_FL, a decision variable in ``flight_time_bounds_s``; the last knot is
-    touchdown. (The paper's dt = T_FL / (N_FL - 1) over N_FL intervals makes the flight last
-    N_FL / (N_FL - 1) T_FL; here the flight intervals add up to T_FL exactly.)
+    flight time T_FL, a decision variable in ``flight_time_bounds_s``, ending at touchdown
+    (``touchdown_index``); then ``n_landing`` intervals over the fixed ``landing_time_s`` with
+    the feet where they touched; the last knot is rest (``n_landing == 0``: touchdown). (The
+    paper's dt = T_FL / (N_FL - 1) over N_FL intervals makes the flight last N_FL / (N_FL - 1)
+    T_FL; here the flight intervals add up to T_FL exactly.)
     """
 
     # 8 + 8 knots: as reliable as 10 + 10 and faster (`omnijump bench to --samples 25` with
@@ -118,6 +120,10 @@ class JumpConfig:
     mu_init: float = 1e-3
     guess_mu_init: float = 1e-5
     warm_mu_init: float = 1e-5
+    # FATROP warm (a primal start only, jump/problem.py): with the landing phase 1e-5 took
+    # 96 iterations against 55 cold on a neighbouring jump, 1e-4 25 and 1e-3 33 (IPOPT: 14,
+    # 22, 15; one jump, tests/test_jump_stages.py's, 2026-12-18).
+    fatrop_warm_mu_init: float = 1e-4
     max_iter: int = 300
     linear_solver: str = "mumps"
     mu_strategy: str = "monotone"
@@ -134,6 +140,13 @@ class JumpConfig:
             raise InvalidInputError(
                 "config.n_takeoff/n_flight", (self.n_takeoff, self.n_flight), "3 to 100 each"
             )
+        if not 0 <= self.n_landing <= 100:
+            raise InvalidInputError("config.n_landing", self.n_landing, "0 (no landing) to 100")
+        if self.landing_time_s <= 0:
+            raise InvalidInputError("config.landing_time_s", self.landing_time_s, "> 0")
+        for name in ("landing_travel_max_m", "touchdown_foot_speed_max_mps", "rest_speed_max_mps"):
+            if getattr(self, name) <= 0:
+                raise InvalidInputError(f"config.{name}", getattr(self, name), "> 0")
         if not 0 < self.flight_time_min_s < self.flight_time_max_s:
             raise InvalidInputError(
                 "config.flight_time_min_s/max_s",
@@ -163,7 +176,15 @@ class JumpConfig:
 
     @property
     def n_knots(self) -> int:
-        return self.n_takeoff + self.n_flight
+        return self.n_takeoff + self.n_flight + self.n_landing
+
+    @property
+    def touchdown_index(self) -> int:
+        return self.n_takeoff + self.n_flight - 1
+
+    @property
+    def dt_landing_s(self) -> float:
+        return self.landing_time_s / self.n_landing if self.n_landing else float("nan")
 
     @property
     def dt_takeoff_s(self) -> float:

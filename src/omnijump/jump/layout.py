@@ -3,8 +3,11 @@
 Per knot k, in this order: the kinematic state q_k, v_k (Euler layout), the CoM r_k, its
 velocity rd_k, the centroidal angular momentum h_k and the four feet c_k; after knot k of
 the take-off (k < n_takeoff - 1) that interval's ground reaction forces f_k (in body
-weights); after the last take-off knot the flight time T_FL. The order is the one IPOPT has
-always seen: changing it changes the iterates (the sparse factorisation's pivoting).
+weights); after the last take-off knot the flight time T_FL; after the touchdown knot and
+each landing knot but the last (rest) that landing interval's forces. The order is the one
+IPOPT has always seen: changing it changes the iterates (the sparse factorisation's
+pivoting). Without a landing phase (``n_landing == 0``) the vector is the one of before; with
+it, that vector is its prefix up to the touchdown knot's forces (``n_to_touchdown``).
 """
 
 from __future__ import annotations
@@ -61,24 +64,40 @@ class DecisionValues:
     com_vel_mps: FloatArray  # (N, 3)
     ang_mom: FloatArray  # (N, 3)
     foot_pos_m: FloatArray  # (N, 4, 3)
-    grf_bw: FloatArray  # (n_takeoff - 1, 4, 3), in body weights
+    grf_bw: FloatArray  # (n_force_intervals, 4, 3), in body weights: take-off, then landing
     flight_time_s: float
+
+
+def force_intervals(n_takeoff: int, n_flight: int, n_landing: int) -> tuple[int, ...]:
+    """The intervals with ground forces: the take-off's, then the landing's (from touchdown)."""
+    touchdown = n_takeoff + n_flight - 1
+    return tuple(range(n_takeoff - 1)) + tuple(range(touchdown, touchdown + n_landing))
 
 
 @dataclass(frozen=True)
 class DecisionLayout:
-    """The decision vector's layout for ``n_takeoff`` + ``n_flight`` knots."""
+    """The decision vector's layout for ``n_takeoff`` + ``n_flight`` + ``n_landing`` knots."""
 
     n_takeoff: int
     n_flight: int
+    n_landing: int = 0
 
     @property
     def n_knots(self) -> int:
-        return self.n_takeoff + self.n_flight
+        return self.n_takeoff + self.n_flight + self.n_landing
 
     @property
     def n_intervals_takeoff(self) -> int:
         return self.n_takeoff - 1
+
+    @cached_property
+    def force_intervals(self) -> tuple[int, ...]:
+        return force_intervals(self.n_takeoff, self.n_flight, self.n_landing)
+
+    @property
+    def n_to_touchdown(self) -> int:
+        """The size of the vector up to the touchdown knot: the layout without landing."""
+        return DecisionLayout(self.n_takeoff, self.n_flight).size
 
     @cached_property
     def entries(self) -> tuple[DecisionEntry, ...]:
@@ -94,7 +113,7 @@ class DecisionLayout:
         for k in range(self.n_knots):
             for field, sym, n in _KNOT_FIELDS:
                 add(field, k, f"{sym}{k}", n)
-            if k < self.n_takeoff - 1:
+            if k in self.force_intervals:
                 add("grf_bw", k, f"f{k}", N_FORCE)
             if k == self.n_takeoff - 1:
                 add("flight_time_s", -1, "T_FL", 1)
@@ -114,13 +133,13 @@ class DecisionLayout:
     def unpack(self, x: FloatArray) -> DecisionValues:
         """The named quantities of decision vector ``x`` (copies)."""
         rows = _rows_by_field(self.entries, x, self.size, "decision vector")
-        return _values(rows, np.array(rows["foot_pos_m"]), self.n_knots, self.n_takeoff)
+        return _values(rows, np.array(rows["foot_pos_m"]), self.n_knots)
 
-    @staticmethod
-    def _value(values: DecisionValues, e: DecisionEntry) -> FloatArray:
+    def _value(self, values: DecisionValues, e: DecisionEntry) -> FloatArray:
         if e.field == "flight_time_s":
             return np.array([values.flight_time_s])
-        block = np.asarray(getattr(values, e.field)[e.knot], dtype=float)
+        row = self.force_intervals.index(e.knot) if e.field == "grf_bw" else e.knot
+        block = np.asarray(getattr(values, e.field)[row], dtype=float)
         return block.reshape(e.size)
 
 
@@ -161,15 +180,20 @@ class StageLayout:
 
     n_takeoff: int
     n_flight: int
+    n_landing: int = 0
 
     @property
     def n_knots(self) -> int:
-        return self.n_takeoff + self.n_flight
+        return self.n_takeoff + self.n_flight + self.n_landing
+
+    @cached_property
+    def force_intervals(self) -> tuple[int, ...]:
+        return force_intervals(self.n_takeoff, self.n_flight, self.n_landing)
 
     def n_control(self, stage: int) -> int:
         if stage >= self.n_knots - 1:
             return 0
-        return NV + (N_FORCE if stage < self.n_takeoff - 1 else 0)
+        return NV + (N_FORCE if stage in self.force_intervals else 0)
 
     @cached_property
     def entries(self) -> tuple[StageEntry, ...]:
@@ -179,7 +203,7 @@ class StageLayout:
             fields_k = list(_STAGE_STATE)
             if self.n_control(k):
                 fields_k.append(("v_next", NV))
-            if k < self.n_takeoff - 1:
+            if k in self.force_intervals:
                 fields_k.append(("grf_bw", N_FORCE))
             for name, n in fields_k:
                 out.append(StageEntry(name, k, start, start + n))
@@ -199,7 +223,7 @@ class StageLayout:
             elif e.field == "v_next":
                 block = values.v[e.stage + 1]
             elif e.field == "grf_bw":
-                block = values.grf_bw[e.stage].reshape(-1)
+                block = values.grf_bw[self.force_intervals.index(e.stage)].reshape(-1)
             else:
                 block = getattr(values, e.field)[e.stage]
             x[e.start : e.stop] = block
@@ -211,7 +235,7 @@ class StageLayout:
         stages agree on it to the solver's tolerance)."""
         rows = _rows_by_field(self.entries, x, self.size, "stage vector")
         feet = np.array(foot_pos_m, dtype=float)
-        return _values(rows, feet, self.n_knots, self.n_takeoff)
+        return _values(rows, feet, self.n_knots)
 
 
 def _rows_by_field(
@@ -228,7 +252,7 @@ def _rows_by_field(
 
 
 def _values(
-    rows: dict[str, list[FloatArray]], foot_pos_m: FloatArray, n_knots: int, n_takeoff: int
+    rows: dict[str, list[FloatArray]], foot_pos_m: FloatArray, n_knots: int
 ) -> DecisionValues:
     """The named quantities (copies) of a vector's blocks; the flight time is its first copy."""
     return DecisionValues(
@@ -238,6 +262,6 @@ def _values(
         com_vel_mps=np.array(rows["com_vel_mps"]),
         ang_mom=np.array(rows["ang_mom"]),
         foot_pos_m=foot_pos_m.reshape(n_knots, 4, 3),
-        grf_bw=np.array(rows["grf_bw"]).reshape(n_takeoff - 1, 4, 3),
+        grf_bw=np.array(rows["grf_bw"]).reshape(-1, 4, 3),
         flight_time_s=float(rows["flight_time_s"][0][0]),
     )

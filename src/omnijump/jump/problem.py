@@ -33,7 +33,7 @@ from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
 from omnijump.jump.compiled import stage_evaluation
 from omnijump.jump.config import JumpConfig
-from omnijump.jump.layout import NQ, NV, DecisionLayout, StageLayout
+from omnijump.jump.layout import NQ, NV, DecisionLayout, DecisionValues, StageLayout
 from omnijump.jump.nlp import assemble
 from omnijump.jump.params import JumpParams
 from omnijump.jump.reference import JumpReference, build_reference, initial_guess
@@ -71,8 +71,9 @@ class JumpProblem:
         self.robot = robot if robot is not None else load_robot()
         self.config = config if config is not None else JumpConfig()
         self.kin = SymbolicKinematics(self.robot, "euler")
-        self.layout = DecisionLayout(self.config.n_takeoff, self.config.n_flight)
-        self.stages = StageLayout(self.config.n_takeoff, self.config.n_flight)
+        knots = (self.config.n_takeoff, self.config.n_flight, self.config.n_landing)
+        self.layout = DecisionLayout(*knots)
+        self.stages = StageLayout(*knots)
         self.mass_kg = self.robot.total_mass_kg
         self.weight_n = self.mass_kg * 9.81
         self.foot_radius_m = self.robot.foot_radius_m
@@ -86,6 +87,12 @@ class JumpProblem:
     def n_decision(self) -> int:
         """The size of the decision values' vector (``DecisionLayout``: warm starts, files)."""
         return self.layout.size
+
+    @property
+    def n_decision_to_touchdown(self) -> int:
+        """The decision values' vector up to touchdown: what a guess may hold (the landing is
+        then completed by the heuristic, ``solve``)."""
+        return self.layout.n_to_touchdown
 
     @property
     def n_variables(self) -> int:
@@ -184,7 +191,7 @@ class JumpProblem:
         # multipliers: a warm start is a close primal point with a small barrier parameter,
         # and the point is not pushed away from the bounds it sits on.
         if start == "warm":
-            fatrop |= {"mu_init": cfg.warm_mu_init, "bound_push": 1e-6, "bound_frac": 1e-6}
+            fatrop |= {"mu_init": cfg.fatrop_warm_mu_init, "bound_push": 1e-6, "bound_frac": 1e-6}
         else:
             fatrop |= {"mu_init": cfg.guess_mu_init if start == "guess" else cfg.mu_init}
         return {
@@ -254,12 +261,16 @@ class JumpProblem:
             args = warm
         elif initial_guess_x is not None:
             guess = np.asarray(initial_guess_x, dtype=float).ravel()
-            if guess.shape != (self.layout.size,) or not np.all(np.isfinite(guess)):
+            sizes = {self.layout.size, self.layout.n_to_touchdown}
+            if guess.size not in sizes or not np.all(np.isfinite(guess)):
                 raise InvalidInputError(
                     "initial_guess_x",
                     guess.shape,
-                    f"{self.layout.size} finite numbers (this problem)",
+                    f"{self.layout.size} finite numbers (this problem), or the "
+                    f"{self.layout.n_to_touchdown} up to touchdown",
                 )
+            if guess.size != self.layout.size:
+                guess = self._landing_completed(guess, initial_guess(cfg, self.kin, ref, q0, v0))
             args = {"x0": np.clip(self.stages.pack(self.layout.unpack(guess)), lbx, ubx)}
         else:
             guess_values = initial_guess(cfg, self.kin, ref, q0, v0)
@@ -322,6 +333,19 @@ class JumpProblem:
             iterations=int(stats.get("iter_count", 0)),
         )
 
+    def _landing_completed(self, to_touchdown: FloatArray, heuristic: DecisionValues) -> FloatArray:
+        """A guess up to touchdown (e.g. a learned warm start trained before the landing
+        phase) completed by the heuristic landing, moved to start where the guess touches."""
+        full = self.layout.pack(heuristic)
+        full[: to_touchdown.size] = to_touchdown
+        vals = self.layout.unpack(full)
+        td = self.config.touchdown_index
+        shift = vals.com_pos_m[td] - heuristic.com_pos_m[td]
+        vals.com_pos_m[td + 1 :] += shift
+        vals.q[td + 1 :, :3] += shift
+        vals.foot_pos_m[td + 1 :] += shift
+        return self.layout.pack(vals)
+
     def _warm_values(self, warm_start: JumpTrajectory | None) -> dict[str, Any] | None:
         """The solver's start from a solved trajectory of this problem, or None."""
         if warm_start is None or warm_start.solution_x is None:
@@ -382,7 +406,8 @@ class JumpProblem:
         rd0 = np.array(self.kin.com_vel(q0, v0)).ravel()
         for b in (lo, hi):
             b.q[0], b.v[0], b.com_vel_mps[0] = q0, v0, rd0
-            # Landing set: CoM over (d_f, 0), yaw psi_f (feet on the surface: constraints).
+            # Landing set (rest, or touchdown without a landing phase): CoM over (d_f, 0),
+            # yaw psi_f (feet on the surface: constraints of the touchdown stage).
             b.com_pos_m[-1, :2] = (params.d_f_m, 0.0)
             b.q[-1, 5] = params.psi_f_rad
         # ... at a standing height, upright.
@@ -390,6 +415,17 @@ class JumpProblem:
         hi.com_pos_m[-1, 2] = terrain.a_m + cfg.landing_com_height_max_m
         lo.q[-1, 3:5] = -cfg.landing_tilt_max_rad
         hi.q[-1, 3:5] = cfg.landing_tilt_max_rad
+        if cfg.n_landing:
+            # Touchdown at most landing_travel_max_m before the rest point along the jump
+            # and to either side: what the terrain must hold between them (robust J_T).
+            td, travel = cfg.touchdown_index, cfg.landing_travel_max_m
+            lo.com_pos_m[td, :2] = (params.d_f_m - travel, -travel)
+            hi.com_pos_m[td, :2] = (params.d_f_m, travel)
+            # At rest: the last interval's velocities (v_N-1, bounded where chosen) and the
+            # CoM's. (v of the last stage equals it by the step constraint.)
+            rest = cfg.rest_speed_max_mps
+            lo.v[-1], hi.v[-1] = -rest, rest
+            lo.com_vel_mps[-1], hi.com_vel_mps[-1] = -rest, rest
         return self.stages.pack(lo), self.stages.pack(hi)
 
     def _trajectory(
@@ -402,10 +438,9 @@ class JumpProblem:
         feet = np.array(self._feet_rows(q.T)).T.reshape(N, 4, 3)
         vals = self.stages.unpack(xs, feet)
         t_fl = vals.flight_time_s
-        dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
-        t = np.concatenate([[0.0], np.cumsum(dt)])
+        t = np.concatenate([[0.0], np.cumsum(interval_lengths_s(cfg, t_fl))])
         grf = np.zeros((N, 4, 3))
-        grf[: n_to - 1] = vals.grf_bw * self.weight_n
+        grf[list(self.stages.force_intervals)] = vals.grf_bw * self.weight_n
         return JumpTrajectory.from_solution(
             robot=self.robot,
             kin=self.kin,
@@ -414,6 +449,7 @@ class JumpProblem:
             mu=cfg.mu,
             t_s=t,
             n_takeoff=n_to,
+            n_landing=cfg.n_landing,
             q=vals.q,
             v=vals.v,
             com_pos_m=vals.com_pos_m,
@@ -427,6 +463,15 @@ class JumpProblem:
             solution_lam_x=np.array(sol["lam_x"]).ravel(),
             solution_lam_g=np.array(sol["lam_g"]).ravel(),
         )
+
+
+def interval_lengths_s(cfg: JumpConfig, flight_time_s: float) -> FloatArray:
+    """The N - 1 intervals' lengths: take-off, flight (T_FL / n_flight), landing."""
+    return np.array(
+        [cfg.dt_takeoff_s] * (cfg.n_takeoff - 1)
+        + [flight_time_s / cfg.n_flight] * cfg.n_flight
+        + [cfg.dt_landing_s] * cfg.n_landing
+    )
 
 
 @dataclass(frozen=True)

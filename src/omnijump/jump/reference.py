@@ -2,7 +2,10 @@
 
 As in the paper: a ballistic CoM trajectory and a yaw interpolated linearly from the initial
 to the final orientation. The take-off CoM reference is a cubic from rest to the lift-off
-state; joints go from the initial posture to the landing posture over the flight.
+state; joints go from the initial posture to the landing posture over the flight. With a
+landing phase the flight touches down short of the rest point by the distance a cubic from
+the touchdown velocity to rest covers (half the landing time at the touchdown speed), and a
+cubic brings the CoM to rest over (d_f, 0).
 
 Physics only: the guess comes back as named quantities (``DecisionValues``); where they sit
 in the decision vector is ``DecisionLayout``'s business.
@@ -17,7 +20,7 @@ import numpy as np
 
 from omnijump.geometry import FloatArray
 from omnijump.jump.config import JumpConfig
-from omnijump.jump.layout import DecisionValues
+from omnijump.jump.layout import DecisionValues, force_intervals
 from omnijump.jump.params import JumpParams
 from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.robot import SymbolicKinematics
@@ -69,12 +72,17 @@ def build_reference(
 
     # Ballistic flight from lift-off to touchdown over an apex that clears the step.
     lift = np.array([com0[0] + 0.03, 0.0, com0[2] + LIFTOFF_RISE_M])
-    touch = np.array([params.d_f_m, 0.0, z_land])
-    apex = max(lift[2] + 0.03, touch[2] + 0.03, terrain.a_m + EDGE_CLEARANCE_M)
-    vz = math.sqrt(2 * G * (apex - lift[2]))
-    t_fl = vz / G + math.sqrt(2 * (apex - touch[2]) / G)
-    t_fl = float(np.clip(t_fl, cfg.flight_time_min_s + 1e-3, cfg.flight_time_max_s - 1e-3))
-    v_lift = (touch - lift - 0.5 * np.array([0, 0, -G]) * t_fl**2) / t_fl
+    rest = np.array([params.d_f_m, 0.0, z_land])
+    touch = rest.copy()
+    for _ in range(3 if cfg.n_landing else 1):  # the braking distance depends on the speed
+        apex = max(lift[2] + 0.03, touch[2] + 0.03, terrain.a_m + EDGE_CLEARANCE_M)
+        vz = math.sqrt(2 * G * (apex - lift[2]))
+        t_fl = vz / G + math.sqrt(2 * (apex - touch[2]) / G)
+        t_fl = float(np.clip(t_fl, cfg.flight_time_min_s + 1e-3, cfg.flight_time_max_s - 1e-3))
+        v_lift = (touch - lift - 0.5 * np.array([0, 0, -G]) * t_fl**2) / t_fl
+        if cfg.n_landing:
+            brake = min(0.5 * cfg.landing_time_s * v_lift[0], 0.8 * cfg.landing_travel_max_m)
+            touch = rest - np.array([max(brake, 0.0), 0.0, 0.0])
 
     s_to = np.linspace(0.0, 1.0, n_to)
     com_to, vel_to = _hermite(com0, np.zeros(3), lift, v_lift, cfg.takeoff_time_s, s_to)
@@ -83,12 +91,24 @@ def build_reference(
     vel_fl = v_lift + np.array([0, 0, -G]) * t_flight[:, None]
     com = np.vstack([com_to, com_fl])
     com_vel = np.vstack([vel_to, vel_fl])
+    if cfg.n_landing:
+        s_land = np.linspace(0.0, 1.0, cfg.n_landing + 1)[1:]
+        com_la, vel_la = _hermite(
+            com[-1], com_vel[-1], rest, np.zeros(3), cfg.landing_time_s, s_land
+        )
+        com, com_vel = np.vstack([com, com_la]), np.vstack([com_vel, vel_la])
 
     yaw0 = q0[5]
     yaw = np.concatenate(
-        [np.full(n_to, yaw0), np.linspace(yaw0, params.psi_f_rad, cfg.n_flight + 1)[1:]]
+        [
+            np.full(n_to, yaw0),
+            np.linspace(yaw0, params.psi_f_rad, cfg.n_flight + 1)[1:],
+            np.full(cfg.n_landing, params.psi_f_rad),
+        ]
     )
-    blend = np.concatenate([np.zeros(n_to), np.linspace(0.0, 1.0, cfg.n_flight + 1)[1:]])
+    blend = np.concatenate(
+        [np.zeros(n_to), np.linspace(0.0, 1.0, cfg.n_flight + 1)[1:], np.ones(cfg.n_landing)]
+    )
     joints = (1 - blend)[:, None] * q0[6:] + blend[:, None] * landing_joints
 
     return JumpReference(
@@ -107,7 +127,11 @@ def initial_guess(
     N, n_to = cfg.n_knots, cfg.n_takeoff
     com, com_vel, yaw, joints = ref.com_m, ref.com_vel_mps, ref.yaw_rad, ref.joints_rad
     t_fl = ref.flight_time_s
-    dt = np.array([cfg.dt_takeoff_s] * (n_to - 1) + [t_fl / cfg.n_flight] * cfg.n_flight)
+    dt = np.array(
+        [cfg.dt_takeoff_s] * (n_to - 1)
+        + [t_fl / cfg.n_flight] * cfg.n_flight
+        + [cfg.dt_landing_s] * cfg.n_landing
+    )
     q = np.zeros((N, q0.size))
     q[0] = q0
     for k in range(1, N):
@@ -120,11 +144,13 @@ def initial_guess(
     v[1:] = np.diff(q, axis=0) / dt[:, None]  # backward differences, as the integration
     v[0] = v0
     weight_share = np.tile([0.0, 0.0, 0.25], 4)
-    grf_bw = np.zeros((n_to - 1, 12))
-    for k in range(n_to - 1):
+    intervals = force_intervals(cfg.n_takeoff, cfg.n_flight, cfg.n_landing)
+    grf_bw = np.zeros((len(intervals), 12))
+    for i, k in enumerate(intervals):
         acc = (com_vel[k + 1] - com_vel[k]) / (0.5 * dt[k] if k == 0 else dt[k])  # half kick
         total_bw = (acc + np.array([0.0, 0.0, 9.81])) / 9.81
-        grf_bw[k] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
+        total_bw[2] = max(total_bw[2], 0.0)  # the ground only pushes
+        grf_bw[i] = np.tile(total_bw / 4.0, 4) if np.all(np.isfinite(total_bw)) else weight_share
     return DecisionValues(
         q=q,
         v=v,
@@ -132,6 +158,6 @@ def initial_guess(
         com_vel_mps=com_vel,
         ang_mom=np.array([np.array(kin.centroidal_momentum(q[k], v[k])).ravel() for k in range(N)]),
         foot_pos_m=np.array([np.array(kin.foot_pos(q[k])).T for k in range(N)]),
-        grf_bw=grf_bw.reshape(n_to - 1, 4, 3),
+        grf_bw=grf_bw.reshape(-1, 4, 3),
         flight_time_s=t_fl,
     )

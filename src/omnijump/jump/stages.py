@@ -42,39 +42,52 @@ class StageKind:
     """What a stage holds; stages of one kind share their functions."""
 
     first: bool  # k == 0: the step from the true initial velocity is a half kick
-    takeoff: bool  # interval k is on the ground: forces, friction, torques
+    takeoff: bool  # interval k is on the ground before lift-off: forces, friction, torques
     feet_fixed: bool  # 1 <= k < n_takeoff: the feet stay where they stand
     knot_clearance: bool  # k >= 1: the body clear of the terrain at the knot
     feet_clearance: bool  # in flight before touchdown: the feet clear too
     midpoint: bool  # clearance half-way to the next knot
-    last: bool  # touchdown: no control and no step; the landing set
+    last: bool  # no control and no step: rest (touchdown without a landing phase)
+    touchdown: bool = False  # the landing set on the feet, and their speed as they touch
+    landing: bool = False  # interval k is after touchdown: forces, limits, feet kept still
 
     @classmethod
     def of(cls, cfg: JumpConfig, k: int) -> StageKind:
-        n = cfg.n_knots
+        n, td = cfg.n_knots, cfg.touchdown_index
         return cls(
             first=k == 0,
             takeoff=k < cfg.n_takeoff - 1,
             feet_fixed=1 <= k < cfg.n_takeoff,
             knot_clearance=k >= 1,
-            feet_clearance=cfg.n_takeoff <= k < n - 1,
+            feet_clearance=cfg.n_takeoff <= k < td,
             midpoint=cfg.clearance_midpoints and k < n - 1,
             last=k == n - 1,
+            touchdown=k == td,
+            landing=td <= k < n - 1,
         )
 
     @property
     def name(self) -> str:
-        if self.last:
+        if self.touchdown:
             return "touchdown"
+        if self.last:
+            return "rest"
+        if self.landing:
+            return "land"
         if self.takeoff:
             return "push_first" if self.first else "push"
         return "liftoff" if self.feet_fixed else "flight"
 
     @property
+    def grounded(self) -> bool:
+        """Forces act over the interval (take-off or landing)."""
+        return self.takeoff or self.landing
+
+    @property
     def n_control(self) -> int:
         if self.last:
             return 0
-        return NV + (N_FORCE if self.takeoff else 0)
+        return NV + (N_FORCE if self.grounded else 0)
 
 
 @dataclass(frozen=True)
@@ -162,13 +175,17 @@ class StageBuilder:
         self._add_agreement(rows, s)
         if kind.feet_fixed:
             rows.add(ca.vec(self.kin.foot_pos(s.q)) - s.feet0, 0, 0)
-        if kind.takeoff:
+        if kind.grounded:
             self._add_takeoff_limits(rows, s)
+        if kind.landing:
+            # The feet stay where they touched: the same at the next knot as at this one.
+            feet_next = ca.vec(self.kin.foot_pos(self._q_next(s, kind)))
+            rows.add(feet_next - ca.vec(self.kin.foot_pos(s.q)), 0, 0)
         if kind.knot_clearance:
             self._add_knot_clearance(rows, s, kind)
         if kind.midpoint:
             self._add_midpoint_clearance(rows, s, kind)
-        if kind.last:
+        if kind.touchdown:
             self._add_landing(rows, s)
         G = rows.vector()
         F = ca.SX(0, 1) if kind.last else self._step(s, kind)
@@ -220,7 +237,7 @@ class StageBuilder:
 
         q, v, r, rd, h, t_fl = take(NQ), take(NV), take(3), take(3), take(3), take(1)
         v_next = None if kind.last else take(NV)
-        f = take(N_FORCE) if kind.takeoff else None
+        f = take(N_FORCE) if kind.grounded else None
         terrain, mu, feet0 = p[0:4], p[4], p[5:17]
         com_ref, yaw_ref, joint_ref = p[17:20], p[20], p[21:33]
         # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m.
@@ -233,9 +250,11 @@ class StageBuilder:
         )  # fmt: skip
 
     def _dt(self, s: _StageSymbols, kind: StageKind) -> Any:
-        """The interval's length: fixed in take-off, T_FL / n_flight in flight."""
+        """The interval's length: fixed in take-off and landing, T_FL / n_flight in flight."""
         if kind.takeoff:
             return self.config.dt_takeoff_s
+        if kind.landing:
+            return self.config.dt_landing_s
         return s.t_fl / self.config.n_flight
 
     def _q_next(self, s: _StageSymbols, kind: StageKind) -> Any:
@@ -251,14 +270,16 @@ class StageBuilder:
         # travels (the optimiser "jumped" over a metre on that free energy), and the
         # joint rates lag the CoM velocity by one knot (J(q_k) v_k = rd_{k+1}), so a
         # controller tracking the joints lifts off 20 % too slow.
-        if kind.takeoff:
+        if kind.grounded:
             # Velocities after a step are those of the interval's middle (leapfrog), so
             # the first step from the true initial velocity is a half kick. With a full
             # one (and rd_0 free) the plan started with the CoM falling 0.4 m/s that
             # the standing robot does not have, and a simulated robot lost contact.
             kick = 0.5 * dt if kind.first else dt
             f = ca.reshape(s.f, 3, 4) * self.weight_n
-            feet = ca.reshape(s.feet0, 3, 4)
+            # In take-off the feet stand where the stance put them; in landing where they
+            # touched, feet(q) (kept still by the landing constraint).
+            feet = ca.reshape(s.feet0, 3, 4) if kind.takeoff else self.kin.foot_pos(s.q)
             torque = sum((ca.cross(feet[:, j] - s.r, f[:, j]) for j in range(4)), ca.SX.zeros(3))
             rd_next = s.rd + (ca.sum2(f) / self.mass_kg + GRAVITY) * kick
             h_next = s.h + torque * kick
@@ -331,7 +352,7 @@ class StageBuilder:
         kin, p_clear, foot_lift = self.kin, s.terrain_clear, self._foot_lift_m
         q, q_next = s.q, self._q_next(s, kind)
         q_mid = 0.5 * (q + q_next)
-        in_flight = not kind.takeoff
+        in_flight = not kind.grounded
         clearance = self._collision_clearance_m()
         pts, lift = kin.collision_points(q_mid), clearance
         if in_flight:
@@ -349,11 +370,18 @@ class StageBuilder:
 
     def _add_landing(self, rows: _Rows, s: _StageSymbols) -> None:
         """Landing set at touchdown: feet on the upper surface beyond the edge (the CoM and
-        posture are per-solve bounds)."""
+        posture are per-solve bounds) and, with a landing phase, touching with at most
+        ``touchdown_foot_speed_max_mps`` along the ground (swing-leg retraction: feet that
+        arrive at the body's speed skate before they plant)."""
         c = self.kin.foot_pos(s.q)
         edge_dist = c[0, :] - s.terrain[1] - s.terrain[2] * c[1, :]
         rows.add(ca.vec(edge_dist), self.config.edge_margin_m, np.inf)
         rows.add(ca.vec(c[2, :]) - s.terrain[0], self.foot_radius_m, self.foot_radius_m)
+        if self.config.n_landing:
+            # v_k is the last flight interval's velocity: the feet's as they arrive.
+            foot_vel = ca.jtimes(ca.vec(c), s.q, s.v)
+            speed = self.config.touchdown_foot_speed_max_mps
+            rows.add(ca.vertcat(foot_vel[0::3], foot_vel[1::3]), -speed, speed)
 
     def _cost(self, s: _StageSymbols) -> Any:
         """CoM and yaw references, upright trunk, joint posture, small rates and forces."""

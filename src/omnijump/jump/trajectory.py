@@ -20,7 +20,8 @@ from omnijump.jump.terrain import SigmoidTerrain
 from omnijump.robot import FOOT_SITE_NAMES, Robot, SymbolicKinematics
 from omnijump.robot.kinematics import euler_to_mujoco_rows
 
-FORMAT_VERSION = 1
+# 2: a landing phase (phase 2 knots) may follow touchdown; files of version 1 still load.
+FORMAT_VERSION = 2
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
@@ -93,10 +94,13 @@ class TrajectoryCheck:
 class JumpTrajectory:
     """A jump: knots of time, centroidal and kinematic state, forces, torques and solve info.
 
-    Arrays are per knot (N): ``phase`` 0 on the ground (take-off) and 1 in flight; the first
-    flight knot follows lift-off, the last is touchdown. ``q``/``v`` are in the optimiser's
-    Euler layout, ``qpos``/``qvel`` in MuJoCo's for the MJCF. ``grf_n[k]`` is the force on
-    interval k (zero in flight); ``joint_torque_nm = -J^T f``.
+    Arrays are per knot (N): ``phase`` 0 on the ground (take-off), 1 in flight and 2 on the
+    ground again (landing); the first flight knot follows lift-off, the last is touchdown
+    (``touchdown_index``), and the last landing knot is rest: the CoM over (d_f, 0) with yaw
+    psi_f. (Files of format 1 have no landing: their last knot is touchdown, at d_f.)
+    ``q``/``v`` are in the optimiser's Euler layout, ``qpos``/``qvel`` in MuJoCo's for the
+    MJCF. ``grf_n[k]`` is the force on interval k (zero in flight); ``joint_torque_nm =
+    -J^T f``.
     """
 
     params: JumpParams
@@ -145,6 +149,7 @@ class JumpTrajectory:
         mu: float,
         t_s: FloatArray,
         n_takeoff: int,
+        n_landing: int = 0,
         q: FloatArray,
         v: FloatArray,
         com_pos_m: FloatArray,
@@ -160,6 +165,8 @@ class JumpTrajectory:
     ) -> JumpTrajectory:
         n = t_s.size
         phase = (np.arange(n) >= n_takeoff).astype(np.int8)
+        if n_landing:
+            phase[n - n_landing :] = 2
         torque = np.zeros((n, 12))
         for k in range(n):
             if np.any(grf_n[k]):
@@ -306,10 +313,15 @@ class JumpTrajectory:
         torque_excess = max(
             0.0, float(np.max(np.abs(self.joint_torque_nm) - robot.torque_limit_nm))
         )
-        last = -1
-        feet = self.foot_pos_m[last]
+        last, td = -1, self.touchdown_index
+        feet = self.foot_pos_m[td]
         edge = feet[:, 0] - self.terrain.b_m - self.terrain.d * feet[:, 1]
+        # With a landing: the feet stay where they touched, and the robot ends at rest.
+        still = float(np.max(np.abs(self.foot_pos_m[td:] - feet), initial=0.0))
+        rest = float(np.max(np.abs(self.v[last]))) if self.has_landing else 0.0
         landing = max(
+            still,
+            max(0.0, rest - cfg.rest_speed_max_mps),
             abs(self.com_pos_m[last, 0] - self.params.d_f_m),
             abs(self.com_pos_m[last, 1]),
             abs(self.q[last, 5] - self.params.psi_f_rad),
@@ -424,8 +436,10 @@ def _trajectory_meta(src: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
             found,
             "'omnijump_jump_trajectory' (not an omnijump jump trajectory)",
         )
-    if meta.get("version") != FORMAT_VERSION:
-        raise TrajectoryFileError(src, "meta.version", meta.get("version"), f"{FORMAT_VERSION}")
+    if meta.get("version") not in (1, FORMAT_VERSION) or isinstance(meta.get("version"), bool):
+        raise TrajectoryFileError(
+            src, "meta.version", meta.get("version"), f"1 or {FORMAT_VERSION}"
+        )
     for key, kind in _INFO_TYPES.items():
         value = meta.get(key)
         if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
@@ -503,12 +517,15 @@ def _knot_arrays(src: str, arrays: dict[str, np.ndarray]) -> dict[str, FloatArra
         raise TrajectoryFileError(src, "t_s", "times not increasing", "increasing knot times")
     phase = arrays["phase"]  # as stored: a 0.5 must not pass as 0
     if (
-        not np.all((phase == 0) | (phase == 1))
+        not np.all((phase == 0) | (phase == 1) | (phase == 2))
         or np.any(np.diff(phase.astype(np.int64)) < 0)
-        or (n and phase[0] != 0)
+        or (n and (phase[0] != 0 or not np.any(phase == 1)))
     ):
         raise TrajectoryFileError(
-            src, "phase", phase.tolist(), "0 on the ground then 1 in flight, from 0"
+            src,
+            "phase",
+            phase.tolist(),
+            "0 on the ground, then 1 in flight, then 2 landing (optional), from 0",
         )
     return out
 

@@ -107,6 +107,11 @@ class WarmStartModel:
         cfg = problem.config
         want = (self.n_decision, self.metadata.get("n_takeoff"), self.metadata.get("n_flight"))
         have = (problem.n_decision, cfg.n_takeoff, cfg.n_flight)
+        # A model trained before the landing phase predicts the vector up to touchdown; the
+        # problem completes the landing from its heuristic (JumpProblem.solve).
+        to_touchdown = getattr(problem, "n_decision_to_touchdown", problem.n_decision)
+        if want[1:] == have[1:] and want[0] in (problem.n_decision, to_touchdown):
+            return
         if want != have:
             raise ModelFileError(
                 f"warm-start model predicts decision vectors of {want[0]} entries for "
