@@ -116,6 +116,28 @@ def build_reference(
     )
 
 
+def _plant_landing(kin: SymbolicKinematics, q: FloatArray, com: FloatArray, touchdown: int) -> None:
+    """The landing knots of the guess (in place) with the feet where the rest posture puts
+    them: each leg's joints by Newton steps on its 3 x 3 Jacobian, the base moved so that
+    the CoM stays on its reference. (With the postures alone the guess's feet slid with the
+    body, against the landing's first constraint, and the solver spent iterations on it.)"""
+    feet = np.array(kin.foot_pos(q[-1]))  # (3, 4) world
+    for k in range(touchdown, q.shape[0] - 1):
+        qk = q[k].copy()
+        for _ in range(2):
+            for _ in range(4):
+                err = feet - np.array(kin.foot_pos(qk))
+                if np.abs(err).max() < 1e-5:
+                    break
+                jac = np.array(kin.leg_jacobian(qk))
+                for leg in range(4):
+                    rows = slice(3 * leg, 3 * leg + 3)
+                    step = np.linalg.lstsq(jac[rows], err[:, leg], rcond=None)[0]
+                    qk[6 + 3 * leg : 9 + 3 * leg] += step
+            qk[:3] += com[k] - np.array(kin.com_pos(qk)).ravel()
+        q[k] = qk
+
+
 def initial_guess(
     cfg: JumpConfig,
     kin: SymbolicKinematics,
@@ -140,6 +162,8 @@ def initial_guess(
         offset = np.array(kin.com_pos(qk)).ravel() - qk[:3]
         qk[:3] = com[k] - offset
         q[k] = qk
+    if cfg.n_landing:
+        _plant_landing(kin, q, com, cfg.touchdown_index)
     v = np.zeros_like(q)
     v[1:] = np.diff(q, axis=0) / dt[:, None]  # backward differences, as the integration
     v[0] = v0
