@@ -290,12 +290,18 @@ def _walk(
         here = poses[-1][2]
         options = [_heading(a, b, here), here, float(last_yaw)]
         chosen = options[0]
+        last_leg = i == len(xy) - 2
         for yaw in options:
             leg: tuple[Pose, ...] = (
                 poses[-1],
                 (float(a[0]), float(a[1]), yaw),
                 (float(b[0]), float(b[1]), yaw),
             )
+            if last_leg:
+                # The turn in place to the walk's final yaw at its end belongs to the leg:
+                # a robot that walks up to a face nose first may have no room to turn
+                # there (a take-off side-on 25 cm from a step).
+                leg = (*leg, (float(b[0]), float(b[1]), float(last_yaw)))
             if cmap is None or walk_is_clear(cmap, leg):
                 chosen = yaw
                 break

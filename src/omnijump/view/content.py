@@ -198,7 +198,7 @@ def jump_content(robot: Robot, traj: JumpTrajectory, name: str) -> ViewContent:
         raise InvalidInputError("input", name, f"a solved jump (this one is {traj.status})")
     p = traj.params
     frame = JumpFrame((0.0, 0.0), 0.0, 0.0, p.h_obs_m)
-    flight = (float(traj.t_s[traj.liftoff_index]), float(traj.t_s[-1]))
+    flight = (float(traj.t_s[traj.liftoff_index]), float(traj.t_s[traj.touchdown_index]))
     return ViewContent(
         title=f"jump {name} (h_obs {p.h_obs_m:.2f} m, psi_f {math.degrees(p.psi_f_rad):+.0f} deg)",
         boxes=tuple(jump_scene_boxes(p.h_obs_m)),

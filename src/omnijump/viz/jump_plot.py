@@ -61,7 +61,7 @@ def plot_jump(traj: JumpTrajectory, out_path: str | Path) -> Path:
     a = ax[1, 1]
     for i, name in enumerate(JOINT_NAMES):
         a.plot(t, traj.joint_torque_nm[:, i], lw=0.9, label=name if i < 3 else None)
-    a.set(xlabel="t (s)", ylabel="N m", title="joint torques (-J^T f, take-off)")
+    a.set(xlabel="t (s)", ylabel="N m", title="joint torques (-J^T f, take-off and landing)")
     a.legend(fontsize=7)
 
     a = ax[1, 2]
@@ -70,8 +70,11 @@ def plot_jump(traj: JumpTrajectory, out_path: str | Path) -> Path:
     a.set(xlabel="t (s)", ylabel="rad", title="joint angles")
     a.legend(fontsize=7)
 
+    touchdown = t[traj.touchdown_index]
     for a in ax.ravel()[1:]:
         a.axvline(lift_off, color="0.5", lw=0.8, ls="--")
+        if traj.has_landing:
+            a.axvline(touchdown, color="0.5", lw=0.8, ls=":")
     fig.suptitle(
         f"jump h={p.h_obs_m:.2f} d_i={p.d_i_m:.2f} psi_i={p.psi_i_rad:+.2f} d_f={p.d_f_m:.2f} "
         f"psi_f={p.psi_f_rad:+.2f}: {traj.status}, {traj.info.solve_time_s:.3f} s, "
