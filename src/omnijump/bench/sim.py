@@ -27,6 +27,12 @@ def _reason_kind(reason: str | None) -> str:
     return reason.split(" (")[0].split(" at ")[0]
 
 
+def _stat(rows: list[dict[str, Any]], key: str, percentile: float) -> float | None:
+    """A percentile of ``key`` over ``rows`` (None when there are none)."""
+    values = [r[key] for r in rows]
+    return float(np.percentile(values, percentile)) if values else None
+
+
 def bench_sim(
     samples: int = 50, seed: int = 0, noise: Perturbation | None = None, progress: bool = True
 ) -> dict[str, Any]:
@@ -53,11 +59,20 @@ def bench_sim(
                 liftoff_vel_error_mps=float(
                     np.linalg.norm(result.liftoff_com_vel_mps - result.planned_liftoff_com_vel_mps)
                 ),
+                liftoff_velocity_error_frac=result.liftoff_velocity_error_frac,
+                rest_position_error_m=result.rest_position_error_m,
+                rest_yaw_error_rad=result.rest_yaw_error_rad,
             )
             if noise is not None:
                 noisy = replace(noise, seed=noise.seed + done - 1)
                 perturbed = simulate_jump(problem.robot, traj, perturbation=noisy)
-                row.update(noisy_success=perturbed.success, noisy_reason=perturbed.failure_reason)
+                row.update(
+                    noisy_success=perturbed.success,
+                    noisy_reason=perturbed.failure_reason,
+                    noisy_liftoff_velocity_error_frac=perturbed.liftoff_velocity_error_frac,
+                    noisy_rest_position_error_m=perturbed.rest_position_error_m,
+                    noisy_rest_yaw_error_rad=perturbed.rest_yaw_error_rad,
+                )
         rows.append(row)
         bar.step(done)
     bar.close()
@@ -75,12 +90,20 @@ def bench_sim(
                 "status": r["status"],
                 "success": r.get("success"),
                 "reason": r.get("reason"),
+                "rest_position_error_m": r.get("rest_position_error_m"),
+                "rest_yaw_error_rad": r.get("rest_yaw_error_rad"),
+                "liftoff_velocity_error_frac": r.get("liftoff_velocity_error_frac"),
             }
             for r in rows[:n_ref]
         },
         "core_optimal": len(core),
         "core_success_fraction": float(np.mean([r["success"] for r in core])) if core else None,
         "core_failure_kinds": dict(Counter(_reason_kind(r["reason"]) for r in core)),
+        "rest_position_error_median_m": _stat(core, "rest_position_error_m", 50),
+        "rest_position_error_p95_m": _stat(core, "rest_position_error_m", 95),
+        "rest_yaw_error_median_rad": _stat(core, "rest_yaw_error_rad", 50),
+        "rest_yaw_error_p95_rad": _stat(core, "rest_yaw_error_rad", 95),
+        "liftoff_velocity_error_median_frac": _stat(core, "liftoff_velocity_error_frac", 50),
         "liftoff_vel_error_median_mps": float(
             np.median([r["liftoff_vel_error_mps"] for r in simulated])
         )
@@ -95,6 +118,14 @@ def bench_sim(
         out["core_noisy_success_fraction"] = (
             float(np.mean([r["noisy_success"] for r in core])) if core else None
         )
+        out["core_success_fraction_noise"] = out["core_noisy_success_fraction"]
+        out["core_noisy_failure_kinds"] = dict(
+            Counter(_reason_kind(r["noisy_reason"]) for r in core)
+        )
+        out["rest_position_error_median_m_noise"] = _stat(core, "noisy_rest_position_error_m", 50)
+        out["rest_position_error_p95_m_noise"] = _stat(core, "noisy_rest_position_error_m", 95)
+        out["rest_yaw_error_median_rad_noise"] = _stat(core, "noisy_rest_yaw_error_rad", 50)
+        out["rest_yaw_error_p95_rad_noise"] = _stat(core, "noisy_rest_yaw_error_rad", 95)
     return out
 
 
@@ -108,11 +139,27 @@ def format_sim(r: dict[str, Any]) -> str:
         f"  core region    {r['core_optimal']} optimal, {pct(r['core_success_fraction'])} land "
         f"successfully; outcomes {r['core_failure_kinds']}",
     ]
+    if r["rest_position_error_median_m"] is not None:
+        lines.append(
+            f"  rest pose      position error median {r['rest_position_error_median_m']:.3f} m, "
+            f"p95 {r['rest_position_error_p95_m']:.3f} m; yaw error median "
+            f"{r['rest_yaw_error_median_rad']:.3f} rad, p95 {r['rest_yaw_error_p95_rad']:.3f} rad; "
+            f"lift-off velocity error median {pct(r['liftoff_velocity_error_median_frac'])}"
+        )
     if "noise" in r:
         lines.append(
-            f"  with noise     {pct(r['core_noisy_success_fraction'])} land "
-            f"({', '.join(f'{k} {v:g}' for k, v in r['noise'].items())})"
+            f"  with noise     {pct(r['core_success_fraction_noise'])} land "
+            f"({', '.join(f'{k} {v:g}' for k, v in r['noise'].items())}); outcomes "
+            f"{r['core_noisy_failure_kinds']}"
         )
+        if r["rest_position_error_median_m_noise"] is not None:
+            lines.append(
+                f"                 rest position error median "
+                f"{r['rest_position_error_median_m_noise']:.3f} m, p95 "
+                f"{r['rest_position_error_p95_m_noise']:.3f} m; yaw error median "
+                f"{r['rest_yaw_error_median_rad_noise']:.3f} rad, p95 "
+                f"{r['rest_yaw_error_p95_rad_noise']:.3f} rad"
+            )
     if r["sim_time_median_s"] is not None:
         lines.append(
             f"  cost           simulation median {r['sim_time_median_s']:.3f} s per jump, "
@@ -121,7 +168,28 @@ def format_sim(r: dict[str, Any]) -> str:
         )
     for name, ref in r["reference"].items():
         verdict = "lands" if ref["success"] else f"fails: {ref['reason']}"
+        if ref.get("rest_position_error_m") is not None:
+            verdict += (
+                f"; rest error {ref['rest_position_error_m']:.3f} m, "
+                f"{ref['rest_yaw_error_rad']:.3f} rad; lift-off velocity error "
+                f"{pct(ref['liftoff_velocity_error_frac'])}"
+            )
         lines.append(f"  {name:<11} {ref['status']}, {verdict}")
+    lines.append("  per jump: name, rest position / yaw error, lift-off velocity error, outcome")
+    for row in r["rows"][len(r["reference"]) :]:
+        if "success" not in row:
+            lines.append(f"    {row['name']:<9} {row['status']}")
+            continue
+        outcome = "lands" if row["success"] else _reason_kind(row["reason"])
+        if "noisy_success" in row:
+            outcome += ", noisy: " + (
+                "lands" if row["noisy_success"] else _reason_kind(row["noisy_reason"])
+            )
+        lines.append(
+            f"    {row['name']:<9} {row['rest_position_error_m']:.3f} m "
+            f"{row['rest_yaw_error_rad']:.3f} rad {pct(row['liftoff_velocity_error_frac'])}"
+            f"  {outcome}"
+        )
     m = r["machine"]
     lines.append(
         f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}"

@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from omnijump.errors import InvalidInputError
-from omnijump.geometry import FloatArray, rpy_from_matrix
+from omnijump.geometry import FloatArray, rpy_from_matrix, wrap_angle_rad
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import euler_to_mujoco_rows
@@ -97,11 +97,22 @@ class SimResult:
     trunk_touched_terrain: bool
     liftoff_com_vel_mps: FloatArray
     planned_liftoff_com_vel_mps: FloatArray
+    # The rest pose against the plan's last knot as the robot ran it (moved with the start
+    # offset it did not know of): horizontal CoM distance and |yaw difference|.
+    rest_position_error_m: float = float("nan")
+    rest_yaw_error_rad: float = float("nan")
     perturbation: PerturbationDraw = field(default_factory=PerturbationDraw.none)
     wall_time_s: float = 0.0
     t_s: FloatArray = field(default_factory=lambda: np.zeros(0))
     qpos: FloatArray = field(default_factory=lambda: np.zeros((0, 19)))
     com_m: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    @property
+    def liftoff_velocity_error_frac(self) -> float:
+        """|v_liftoff - v_planned| / |v_planned| of the CoM (NaN if it never lifted off)."""
+        planned = float(np.linalg.norm(self.planned_liftoff_com_vel_mps))
+        miss = float(np.linalg.norm(self.liftoff_com_vel_mps - self.planned_liftoff_com_vel_mps))
+        return miss / planned if planned > 0 else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -112,6 +123,9 @@ class SimResult:
             "sim_peak_torque_nm": [float(x) for x in self.peak_torque_nm],
             "sim_liftoff_com_vel_mps": [float(x) for x in self.liftoff_com_vel_mps],
             "sim_planned_liftoff_com_vel_mps": [float(x) for x in self.planned_liftoff_com_vel_mps],
+            "sim_liftoff_velocity_error_frac": self.liftoff_velocity_error_frac,
+            "sim_rest_position_error_m": self.rest_position_error_m,
+            "sim_rest_yaw_error_rad": self.rest_yaw_error_rad,
             "sim_noise": asdict(self.perturbation),
             "sim_wall_time_s": self.wall_time_s,
         }
@@ -248,6 +262,23 @@ def _perturbed(
         mujoco.mju_mulQuat(row[3:7], turn, row[3:7].copy())
     qvel[:, :3] = qvel[:, :3] @ rot.T  # world-frame linear velocity; angular is body-frame
     return qpos, qvel
+
+
+def _placed_rest(
+    traj: JumpTrajectory, pivot_xy: FloatArray, draw: PerturbationDraw
+) -> tuple[FloatArray, float]:
+    """The plan's last knot (CoM xy, yaw) as the robot runs it: moved like ``_perturbed``.
+
+    The robot does not know its start offset, so its whole plan, rest pose included, moves
+    with it; what is left is the controller's error. Without a landing phase the last knot is
+    the touchdown, whose CoM the optimiser puts over (d_f, 0) with yaw psi_f; with one it is
+    the rest, at the same (d_f, 0), psi_f.
+    """
+    dx, dy, dyaw = draw.takeoff_offset(0)
+    c, s = math.cos(dyaw), math.sin(dyaw)
+    rel = traj.com_pos_m[-1, :2] - pivot_xy
+    xy = np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]]) + pivot_xy + [dx, dy]
+    return xy, float(traj.q[-1, 5]) + dyaw
 
 
 def _foot_contacts(
@@ -508,6 +539,9 @@ def simulate_jump(
         reason = f"CoM at {com[2] - h:.3f} m above the surface, expected {nominal_height:.3f} m"
     times, values = _leapfrog_breakpoints(t_knots, traj.com_vel_mps)
     planned_liftoff = _interp_columns(np.array([t_liftoff]), times, values, hold=True)[0]
+    rest_xy, rest_yaw = _placed_rest(traj, pivot, draw)
+    rest_position_error = float(np.linalg.norm(com[:2] - rest_xy))
+    rest_yaw_error = abs(wrap_angle_rad(float(rpy[2]) - rest_yaw))
     return SimResult(
         success=reason is None,
         failure_reason=reason,
@@ -519,6 +553,8 @@ def simulate_jump(
         trunk_touched_terrain=trunk_hit,
         liftoff_com_vel_mps=liftoff_vel,
         planned_liftoff_com_vel_mps=planned_liftoff,
+        rest_position_error_m=rest_position_error,
+        rest_yaw_error_rad=rest_yaw_error,
         perturbation=draw,
         wall_time_s=time.perf_counter() - started,
         t_s=np.array(trace_t),
