@@ -47,6 +47,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.kinematics import euler_to_mujoco_rows
 from omnijump.robot.model import FOOT_SITE_NAMES
+from omnijump.sim.contact_qp import ContactQP
 from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
 from omnijump.sim.scene import ContactConfig, build_scene, jump_scene_boxes, terrain_geom_ids
 
@@ -76,11 +77,28 @@ class JumpSimConfig:
     # A foot on the upper surface counts as touchdown only after this share of the planned
     # flight: earlier it is a foot grazing the step's top, not a landing.
     touchdown_after_flight_fraction: float = 0.5
+    # With a landing phase: the landing starts at the first foot's contact, or this long
+    # after the planned touchdown if none has touched by then.
+    touchdown_late_s: float = 0.05
+    # Landing phase: base pose and velocity feedback through the contact forces, per unit of
+    # the base's inertia, as in the take-off.
+    landing_base_kp: float = 900.0
+    landing_base_kd: float = 60.0
+    landing_base_kp_rot: float = 2700.0
+    landing_base_kd_rot: float = 180.0
+    # The landing's forces through the contact QP (friction pyramid, torque limits; OSQP)
+    # rather than the plain load-weighted least-norm share.
+    landing_qp: bool = True
     # Judgement.
     settle_s: float = 1.0
     edge_margin_m: float = 0.05
     landing_height_tol_m: float = 0.08
     tilt_max_rad: float = 0.35
+    # Landing where planned (issue 21's targets): the rest CoM within the p95 target of the
+    # rest position error (8 cm) of the plan's last knot, the yaw within its p95 target
+    # (0.15 rad). Beyond them the jump is not the one whose margins were measured.
+    rest_position_tol_m: float = 0.08
+    rest_yaw_tol_rad: float = 0.15
 
 
 @dataclass
@@ -156,26 +174,27 @@ def push_end_time_s(traj: JumpTrajectory) -> float:
     return float(0.5 * (traj.t_s[i_lo - 1] + traj.t_s[i_lo]))
 
 
-def _schedule(
-    model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """State references (MuJoCo layout), joint feed-forward torques and the feet's planned
-    normal forces (4,) at every control step.
+def _reference(
+    traj: JumpTrajectory,
+    first: int,
+    last: int,
+    t: FloatArray,
+    v_first: FloatArray,
+    hold_base_from: int | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The plan's knots ``first..last`` read as leapfrog at times ``t`` (held after the last):
+    Euler-layout positions and velocities, and MuJoCo-layout accelerations of the smooth
+    leapfrog velocities (rows of ``t``).
 
-    They depend on time only, so they are computed once before the loop. The reference reads
-    the plan as the leapfrog scheme that produced it: velocities linear between the interval
-    middles (``_leapfrog_breakpoints``), positions their integral from the initial pose
-    (corrected to pass through the knots), forces constant over each knot's kick and zero after
-    the push (``push_end_time_s``). So positions, velocities, accelerations and forces agree
-    with each other, and the CoM leaves the ground with the ballistic velocity that reaches
-    the planned touchdown. The feed-forward is the floating-base inverse dynamics of that
-    motion (mj_rne) minus the contact torques J^T f, with f the planned forces corrected by
-    the least change that makes them produce exactly the base's planned acceleration.
+    ``v_first`` is the true velocity at the first knot (the leapfrog mean velocities start
+    half an interval later). ``hold_base_from``: from this knot on the base's positions are
+    not pulled back through the knots (see ``_schedule``).
     """
-    t_knots = traj.t_s
-    n_lo = traj.liftoff_index
-    t_push = push_end_time_s(traj)
-    times, values = _leapfrog_breakpoints(t_knots, traj.v)
+    t_knots = traj.t_s[first : last + 1]
+    q_knots = traj.q[first : last + 1]
+    times, values = _leapfrog_breakpoints(
+        t_knots, np.vstack([v_first, traj.v[first + 1 : last + 1]])
+    )
     # Integrate on a fine grid (exact for piecewise-linear velocity), then take out the drift
     # at the knots (where accelerations change within an interval the integral misses the
     # next knot by up to (a_k+1 - a_k) dt^2 / 8, which adds up to centimetres at the feet
@@ -183,47 +202,132 @@ def _schedule(
     t_fine = np.union1d(times, np.linspace(t_knots[0], t_knots[-1], 4 * t.size + 1))
     v_fine = _interp_columns(t_fine, times, values, hold=True)
     steps = 0.5 * (v_fine[1:] + v_fine[:-1]) * np.diff(t_fine)[:, None]
-    q_fine = traj.q[0] + np.vstack([np.zeros((1, v_fine.shape[1])), np.cumsum(steps, axis=0)])
-    drift = traj.q - _interp_columns(t_knots, t_fine, q_fine, hold=True)
-    t_plan = np.minimum(t, t_knots[-1])
+    q_fine = q_knots[0] + np.vstack([np.zeros((1, v_fine.shape[1])), np.cumsum(steps, axis=0)])
+    drift = q_knots - _interp_columns(t_knots, t_fine, q_fine, hold=True)
+    if hold_base_from is not None:
+        drift[hold_base_from - first :, :6] = drift[hold_base_from - first - 1, :6]
+    t_plan = np.clip(t, t_knots[0], t_knots[-1])
     q = _interp_columns(t_plan, t_fine, q_fine, hold=True) + _interp_columns(
         t_plan, t_knots, drift, hold=True
     )
     interval = np.clip(np.searchsorted(t_knots, t_plan, side="right") - 1, 0, t_knots.size - 2)
     qd_leapfrog = _interp_columns(t_plan, times, values, hold=True)
     qd = qd_leapfrog + (np.diff(drift, axis=0) / np.diff(t_knots)[:, None])[interval]
-    qpos, qvel = euler_to_mujoco_rows(q, qd)
+    if t_plan.size and t_plan[-1] >= t_knots[-1]:
+        qd[t_plan >= t_knots[-1]] = qd_leapfrog[t_plan >= t_knots[-1]]
     qvel_leapfrog = euler_to_mujoco_rows(q, qd_leapfrog)[1]
     # Accelerations of the smooth leapfrog velocities: the drift correction steps at the knots
     # and its derivative would put torque spikes of 3x the clamp into the feed-forward.
-    qacc = np.gradient(qvel_leapfrog, t, axis=0) if t.size > 1 else np.zeros_like(qvel)
+    qacc = np.gradient(qvel_leapfrog, t, axis=0) if t.size > 1 else np.zeros_like(qvel_leapfrog)
+    return q, qd, qacc
 
-    # Force k over its kick [mid_{k-1}, mid_k] (the first from t_0), none after the push.
-    kick = np.clip(np.searchsorted(times[1:], t, side="right"), 0, n_lo)
-    f_plan = np.zeros((t.size, 12))
-    pushing = t < t_push
-    f_plan[pushing] = traj.grf_n[kick[pushing]].reshape(-1, 12)
 
+def _inverse_dynamics(
+    model: mujoco.MjModel,
+    qpos: FloatArray,
+    qvel: FloatArray,
+    qacc: FloatArray,
+    f_plan: FloatArray,
+    grounded: np.ndarray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per row: the joint torques of the floating-base inverse dynamics (mj_rne, no
+    contact), the feet's forces (12,), the planned ones corrected by the least change that
+    makes them produce exactly the base's acceleration (rows where ``grounded``; zero
+    elsewhere), and their joint torques J^T f at the reference."""
     ref = mujoco.MjData(model)
     rne = np.zeros(model.nv)
     jac = np.zeros((12, model.nv))
     sites = [model.site(name).id for name in FOOT_SITE_NAMES]
-    tau_ff = np.zeros((t.size, 12))
-    for i in range(t.size):
+    tau_id = np.zeros((qpos.shape[0], 12))
+    force = np.zeros((qpos.shape[0], 12))
+    jtf = np.zeros((qpos.shape[0], 12))
+    for i in range(qpos.shape[0]):
         ref.qpos[:] = qpos[i]
         ref.qvel[:] = qvel[i]
         ref.qacc[:] = qacc[i]
         mujoco.mj_fwdPosition(model, ref)
         mujoco.mj_fwdVelocity(model, ref)
         mujoco.mj_rne(model, ref, 1, rne)
-        tau = rne.copy()
-        if pushing[i]:
+        tau_id[i] = rne[6:]
+        if grounded[i]:
             _foot_jacobians(model, ref, sites, jac)
             load = f_plan[i].reshape(4, 3)[:, 2]
-            f = f_plan[i] + _spread_wrench(jac, rne[:6] - jac[:, :6].T @ f_plan[i], load)
-            tau -= jac.T @ f
-        tau_ff[i] = tau[6:]
-    return qpos, qvel, tau_ff, f_plan.reshape(-1, 4, 3)[:, :, 2]
+            force[i] = f_plan[i] + _spread_wrench(jac, rne[:6] - jac[:, :6].T @ f_plan[i], load)
+            jtf[i] = jac[:, 6:].T @ force[i]
+    return tau_id, force, jtf
+
+
+def _schedule(
+    model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Take-off and flight (knots up to touchdown): state references (MuJoCo layout), joint
+    feed-forward torques and the feet's planned normal forces (4,) at every control step.
+
+    They depend on time only, so they are computed once before the loop. The reference reads
+    the plan as the leapfrog scheme that produced it: velocities linear between the interval
+    middles (``_leapfrog_breakpoints``), positions their integral from the initial pose
+    (corrected to pass through the knots), forces constant over each knot's kick and zero after
+    the push (``push_end_time_s``). So positions, velocities, accelerations and forces agree
+    with each other. The feed-forward is the floating-base inverse dynamics of that motion
+    (mj_rne) minus the contact torques J^T f, with f the planned forces corrected by the least
+    change that makes them produce exactly the base's planned acceleration.
+
+    The base is not pulled back through the lift-off knot: there the leapfrog plan cannot
+    match both (its last push interval misses the knot by (a_push + g) dt^2 / 8, about 9 mm
+    upwards and 0.014 rad of yaw for a turning jump), and the correction, a constant velocity
+    over that interval, made the base's reference leave the ground 0.26 m/s (12 %) faster
+    upwards and 10 % faster in yaw than the plan's lift-off velocity. The flight multiplies a
+    velocity error by its duration; the pose error it only carries. So from the lift-off knot
+    on the base follows the leapfrog velocities (the joints still pass through every knot:
+    the feet must clear the step).
+    """
+    td = traj.touchdown_index
+    n_lo = traj.liftoff_index
+    t_push = push_end_time_s(traj)
+    q, qd, qacc = _reference(traj, 0, td, t, traj.v[0], hold_base_from=n_lo)
+    qpos, qvel = euler_to_mujoco_rows(q, qd)
+    # Force k over its kick [mid_{k-1}, mid_k] (the first from t_0), none after the push.
+    mids = 0.5 * (traj.t_s[:-1] + traj.t_s[1:])
+    kick = np.clip(np.searchsorted(mids, t, side="right"), 0, n_lo)
+    f_plan = np.zeros((t.size, 12))
+    pushing = t < t_push
+    f_plan[pushing] = traj.grf_n[kick[pushing]].reshape(-1, 12)
+    tau_id, _, jtf = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, pushing)
+    return qpos, qvel, tau_id - jtf, f_plan.reshape(-1, 4, 3)[:, :, 2]
+
+
+@dataclass(frozen=True)
+class LandingSchedule:
+    """The plan's landing read like the take-off, at times from the planned touchdown: state
+    references (MuJoCo layout), inverse-dynamics joint torques without contact, the planned
+    feet's forces (corrected to give the base's planned acceleration) and normal loads."""
+
+    qpos: FloatArray  # (n, 19)
+    qvel: FloatArray  # (n, 18)
+    tau_id_nm: FloatArray  # (n, 12): mj_rne's joint part
+    force_n: FloatArray  # (n, 12)
+    load_n: FloatArray  # (n, 4)
+
+
+def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray) -> LandingSchedule:
+    """The landing phase (knots touchdown..rest) at plan times ``t`` (>= the touchdown knot's;
+    held after rest).
+
+    The touchdown velocity is the flight's extrapolated half an interval (the last flight
+    velocity is that interval's mean; the base falls at g). Force k acts over its kick,
+    [mid_{k-1}, mid_k] (from touchdown for the first), the last one on to rest and after it:
+    it holds the robot up.
+    """
+    td, n = traj.touchdown_index, traj.n_knots
+    v_td = traj.v[td] + 0.5 * (traj.v[td] - traj.v[td - 1])
+    q, qd, qacc = _reference(traj, td, n - 1, t, v_td)
+    qpos, qvel = euler_to_mujoco_rows(q, qd)
+    mids = 0.5 * (traj.t_s[:-1] + traj.t_s[1:])
+    kick = np.clip(np.searchsorted(mids, t, side="right"), td, n - 2)
+    f_plan = traj.grf_n[kick].reshape(-1, 12)
+    grounded = np.ones(t.size, dtype=bool)
+    tau_id, force, _ = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, grounded)
+    return LandingSchedule(qpos, qvel, tau_id, force, f_plan.reshape(-1, 4, 3)[:, :, 2])
 
 
 def landing_posture(cfg: JumpSimConfig) -> FloatArray:
@@ -304,17 +408,51 @@ def _foot_contacts(
     return touching
 
 
-def _spread_wrench(jac: FloatArray, wrench: FloatArray, load_n: FloatArray) -> FloatArray:
+def _spread_wrench(
+    jac: FloatArray, wrench: FloatArray, load_n: FloatArray, active: np.ndarray | None = None
+) -> FloatArray:
     """The change of the four feet's forces (12,) that adds ``wrench`` to the base.
 
     Least norm weighted by each foot's load (``load_n``, the planned normal forces): a
     lightly loaded foot gets little of the correction, so it neither slips nor lifts off
     (with the plain least-norm share the unloading front foot of a yawed take-off slid 5 cm).
+    ``active`` (4 bools): only these feet share it.
     """
     weight = np.repeat(np.maximum(load_n, 0.0) + 5.0, 3)
+    if active is not None:
+        weight = weight * np.repeat(active, 3)
     A = jac[:, :6].T * weight  # columns scaled: f = W g, A W g = wrench
     g = np.linalg.lstsq(A, wrench, rcond=None)[0]
     return np.asarray(weight * g, dtype=np.float64)
+
+
+def _landing_torques(
+    jac: FloatArray,
+    wrench: FloatArray,
+    force_n: FloatArray,
+    load_n: FloatArray,
+    tau_id_nm: FloatArray,
+    contact: np.ndarray,
+    swing_pd_nm: FloatArray,
+    qp: ContactQP | None = None,
+) -> FloatArray:
+    """Joint torques (12,) of the landing: the planned forces plus the base feedback
+    ``wrench``, carried by the feet on the ground and mapped by the actual -J^T, on top of the
+    plan's inverse dynamics; a foot not yet down follows its planned joints (``swing_pd_nm``)
+    and its planned force goes to the others. With ``qp`` the forces are then bounded by the
+    friction pyramid and the torque limits (``ContactQP``).
+    """
+    mask = np.repeat(contact, 3)
+    if not contact.any():
+        return tau_id_nm + swing_pd_nm
+    carried = np.where(mask, force_n, 0.0)
+    missing = jac[:, :6].T @ (force_n - carried)
+    f = carried + _spread_wrench(jac, wrench + missing, load_n, contact)
+    if qp is not None:
+        wanted = jac[:, :6].T @ force_n + wrench
+        f = qp.solve(jac[:, :6], jac[:, 6:], wanted, f, tau_id_nm, contact)
+    tau = tau_id_nm - jac[:, 6:].T @ f
+    return np.where(mask, tau, tau_id_nm + swing_pd_nm)
 
 
 @dataclass(frozen=True)
@@ -335,6 +473,7 @@ class ControlledJump:
     trunk_hit: TrunkHit | None
     peak_torque_nm: FloatArray
     liftoff_com_vel_mps: FloatArray
+    liftoff_angmom: FloatArray = field(default_factory=lambda: np.full(3, np.nan))
 
 
 PlaceRefs = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
@@ -365,22 +504,33 @@ def control_jump(
     t0 = float(data.time)
     t_knots = traj.t_s
     t_liftoff = float(t_knots[traj.liftoff_index])
+    t_td = float(t_knots[traj.touchdown_index])
     t_end = float(t_knots[-1])
+    landing_phase = traj.has_landing
     dt = model.opt.timestep
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
-    n_plan = int(np.ceil(t_end / dt))
+    n_plan = int(np.ceil(t_td / dt))  # take-off and flight
     t_push = push_end_time_s(traj)
     qpos_c, qvel_c, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
     qpos_ref, qvel_ref = place(qpos_c, qvel_c)
+    if landing_phase:
+        n_land = int(np.ceil((t_end - t_td) / dt)) + 1
+        land = landing_schedule(model, traj, t_td + dt * np.arange(n_land))
+        land_qpos, land_qvel = place(land.qpos, land.qvel)
+        rest_q = np.array(traj.q[-1, 6:])
+        qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.landing_qp else None
+    latest_touchdown = t_td + cfg.touchdown_late_s if landing_phase else t_td
     sites = [model.site(name).id for name in FOOT_SITE_NAMES]
     jac = np.zeros((12, model.nv))
     terrain = terrain_geom_ids(model)
     feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
     trunk_geom = model.geom("trunk_box").id
     nominal_landing_q = landing_posture(cfg)
-    touchdown_q = np.array(traj.q[-1, 6:])
+    touchdown_q = np.array(traj.q[traj.touchdown_index, 6:])
     kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
     kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
+    kp_land = np.array([cfg.landing_base_kp] * 3 + [cfg.landing_base_kp_rot] * 3)
+    kd_land = np.array([cfg.landing_base_kd] * 3 + [cfg.landing_base_kd_rot] * 3)
     mass_matrix = np.zeros((model.nv, model.nv))
     err = np.zeros(model.nv)
     nq = robot.model.nq
@@ -390,20 +540,22 @@ def control_jump(
     trunk_hit: TrunkHit | None = None
     peak = np.zeros(12)
     liftoff_vel = np.full(3, np.nan)
+    liftoff_angmom = np.full(3, np.nan)
     for step in range(n_steps):
         mujoco.mj_step1(model, data)  # kinematics and dynamics terms of the current state
         t = float(data.time) - t0
         qj, vj = data.qpos[7:nq], data.qvel[6 : 6 + 12]
         if touchdown is None and (
-            step >= n_plan
+            t >= latest_touchdown
             or (
-                t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_end - t_liftoff)
+                t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_td - t_liftoff)
                 and _foot_contacts(data, feet, terrain, land_z_m - 0.01).any()
             )
         ):
             touchdown = t  # first foot on the ground (or the plan ended: land now)
+        i = min(step, n_plan - 1)
         if touchdown is None and t < t_push:
-            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
+            q_ref, v_ref = qpos_ref[i], qvel_ref[i]
             # Base pose and velocity feedback through the contact forces: the least change of
             # the four forces that adds the wanted base wrench, mapped by -J^T. Better
             # conditioned than joint PD near the stretched legs at lift-off, where a small
@@ -412,15 +564,49 @@ def control_jump(
             mujoco.mj_fullM(model, data, mass_matrix)
             accel = kp_base * err[:6] + kd_base * (v_ref[:6] - data.qvel[:6])
             _foot_jacobians(model, data, sites, jac)
-            df = _spread_wrench(jac, mass_matrix[:6, :6] @ accel, load_ref[step])
-            tau = tau_ff[step] - jac[:, 6:].T @ df
+            df = _spread_wrench(jac, mass_matrix[:6, :6] @ accel, load_ref[i])
+            tau = tau_ff[i] - jac[:, 6:].T @ df
+        elif touchdown is None and t < t_liftoff:
+            # The push is over but the feet still touch until the lift-off knot: the legs
+            # follow the planned motion (its inverse dynamics, no ground force) without
+            # pushing. Joint PD here, on legs almost stretched, pushed the robot off 0.3 m/s
+            # too fast.
+            tau = tau_ff[i].copy()
         elif touchdown is None:
-            q_ref, v_ref = qpos_ref[step], qvel_ref[step]
+            q_ref, v_ref = qpos_ref[i], qvel_ref[i]
             tau = (
                 cfg.flight_kp_nm_per_rad * (q_ref[7:] - qj)
                 + cfg.flight_kd_nms_per_rad * (v_ref[6:] - vj)
-                + tau_ff[step]
+                + tau_ff[i]
             )
+        elif landing_phase:
+            j = min(round((t - touchdown) / dt), n_land - 1)
+            _foot_jacobians(model, data, sites, jac)
+            if j < n_land - 1:
+                contact = _foot_contacts(data, feet, terrain, land_z_m - 0.01)
+                mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, land_qpos[j])
+                mujoco.mj_fullM(model, data, mass_matrix)
+                accel = kp_land * err[:6] + kd_land * (land_qvel[j, :6] - data.qvel[:6])
+                tau = _landing_torques(
+                    jac,
+                    mass_matrix[:6, :6] @ accel,
+                    land.force_n[j],
+                    land.load_n[j],
+                    land.tau_id_nm[j],
+                    contact,
+                    cfg.flight_kp_nm_per_rad * (land_qpos[j, 7:] - qj)
+                    + cfg.flight_kd_nms_per_rad * (land_qvel[j, 6:] - vj),
+                    qp,
+                )
+            else:
+                # The plan is over: hold its rest posture (joint PD on its last joints, with
+                # the rest's feed-forward), the hand-over to the stand controller.
+                tau = (
+                    land.tau_id_nm[j]
+                    - jac[:, 6:].T @ land.force_n[j]
+                    + cfg.landing_kp_nm_per_rad * (rest_q - qj)
+                    - cfg.landing_kd_nms_per_rad * vj
+                )
         else:
             # From the plan's touchdown posture (where the optimiser put the feet for this
             # landing) to the standing one: a step change of targets at impact made the legs
@@ -435,6 +621,7 @@ def control_jump(
         if np.isnan(liftoff_vel[0]) and float(data.time) - t0 >= t_liftoff:
             mujoco.mj_subtreeVel(model, data)
             liftoff_vel = data.subtree_linvel[robot.trunk_id].copy()
+            liftoff_angmom = data.subtree_angmom[robot.trunk_id].copy()
         hits = np.any(data.contact.geom[: data.ncon] == trunk_geom, axis=1)
         if trunk_hit is None and hits.any():
             x, y, z = data.contact.pos[int(np.flatnonzero(hits)[0])]
@@ -444,7 +631,7 @@ def control_jump(
             on_step(step, data)
         if touchdown is not None and float(data.time) - t0 >= touchdown + cfg.settle_s:
             break
-    return ControlledJump(touchdown, trunk_hit, peak, liftoff_vel)
+    return ControlledJump(touchdown, trunk_hit, peak, liftoff_vel, liftoff_angmom)
 
 
 def simulate_jump(
@@ -524,7 +711,14 @@ def simulate_jump(
     mujoco.mj_forward(model, data)
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
-    nominal_height = robot.rest_com_height_m(nominal_landing_q)
+    # Standing height: the plan's rest, or (no landing phase) the landing posture's.
+    if traj.has_landing:
+        nominal_height = float(traj.com_pos_m[-1, 2]) - h
+    else:
+        nominal_height = robot.rest_com_height_m(nominal_landing_q)
+    rest_xy, rest_yaw = _placed_rest(traj, pivot, draw)
+    rest_position_error = float(np.linalg.norm(com[:2] - rest_xy))
+    rest_yaw_error = abs(wrap_angle_rad(float(rpy[2]) - rest_yaw))
     p = traj.params
     yaw_err = math.atan2(math.sin(rpy[2] - p.psi_f_rad), math.cos(rpy[2] - p.psi_f_rad))
     error = {"d_f_m": float(com[0] - p.d_f_m), "y_m": float(com[1]), "psi_f_rad": yaw_err}
@@ -537,11 +731,18 @@ def simulate_jump(
         reason = f"CoM not over the upper surface (x {com[0]:+.3f} m)"
     elif abs(com[2] - h - nominal_height) > cfg.landing_height_tol_m:
         reason = f"CoM at {com[2] - h:.3f} m above the surface, expected {nominal_height:.3f} m"
+    elif rest_position_error > cfg.rest_position_tol_m:
+        reason = (
+            f"rest off the plan ({rest_position_error:.3f} m from the planned rest, "
+            f"tolerance {cfg.rest_position_tol_m:.3f} m)"
+        )
+    elif rest_yaw_error > cfg.rest_yaw_tol_rad:
+        reason = (
+            f"rest yaw off the plan ({rest_yaw_error:.3f} rad from the planned yaw, "
+            f"tolerance {cfg.rest_yaw_tol_rad:.3f} rad)"
+        )
     times, values = _leapfrog_breakpoints(t_knots, traj.com_vel_mps)
     planned_liftoff = _interp_columns(np.array([t_liftoff]), times, values, hold=True)[0]
-    rest_xy, rest_yaw = _placed_rest(traj, pivot, draw)
-    rest_position_error = float(np.linalg.norm(com[:2] - rest_xy))
-    rest_yaw_error = abs(wrap_angle_rad(float(rpy[2]) - rest_yaw))
     return SimResult(
         success=reason is None,
         failure_reason=reason,
