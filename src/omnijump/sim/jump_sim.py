@@ -89,6 +89,8 @@ class JumpSimConfig:
     # The landing's forces through the contact QP (friction pyramid, torque limits; OSQP)
     # rather than the plain load-weighted least-norm share.
     landing_qp: bool = True
+    # The same for the push (all four feet on the ground).
+    takeoff_qp: bool = True
     # Judgement.
     settle_s: float = 1.0
     edge_margin_m: float = 0.05
@@ -257,11 +259,8 @@ def _inverse_dynamics(
     return tau_id, force, jtf
 
 
-def _schedule(
-    model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Take-off and flight (knots up to touchdown): state references (MuJoCo layout), joint
-    feed-forward torques and the feet's planned normal forces (4,) at every control step.
+def _schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray) -> Schedule:
+    """Take-off and flight (knots up to touchdown) at times ``t``.
 
     They depend on time only, so they are computed once before the loop. The reference reads
     the plan as the leapfrog scheme that produced it: velocities linear between the interval
@@ -292,24 +291,31 @@ def _schedule(
     f_plan = np.zeros((t.size, 12))
     pushing = t < t_push
     f_plan[pushing] = traj.grf_n[kick[pushing]].reshape(-1, 12)
-    tau_id, _, jtf = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, pushing)
-    return qpos, qvel, tau_id - jtf, f_plan.reshape(-1, 4, 3)[:, :, 2]
+    tau_id, force, jtf = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, pushing)
+    return Schedule(qpos, qvel, tau_id, force, jtf, f_plan.reshape(-1, 4, 3)[:, :, 2])
 
 
 @dataclass(frozen=True)
-class LandingSchedule:
-    """The plan's landing read like the take-off, at times from the planned touchdown: state
-    references (MuJoCo layout), inverse-dynamics joint torques without contact, the planned
-    feet's forces (corrected to give the base's planned acceleration) and normal loads."""
+class Schedule:
+    """A stretch of the plan at every control step: state references (MuJoCo layout), the
+    inverse-dynamics joint torques without contact, the planned feet's forces (corrected to
+    give the base's planned acceleration; zero where none are planned), their joint torques
+    J^T f at the reference, and the planned normal loads."""
 
     qpos: FloatArray  # (n, 19)
     qvel: FloatArray  # (n, 18)
     tau_id_nm: FloatArray  # (n, 12): mj_rne's joint part
     force_n: FloatArray  # (n, 12)
+    jtf_nm: FloatArray  # (n, 12)
     load_n: FloatArray  # (n, 4)
 
+    @property
+    def tau_ff_nm(self) -> FloatArray:
+        """Feed-forward joint torques at the reference, ID - J^T f."""
+        return np.asarray(self.tau_id_nm - self.jtf_nm, dtype=float)
 
-def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray) -> LandingSchedule:
+
+def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray) -> Schedule:
     """The landing phase (knots touchdown..rest) at plan times ``t`` (>= the touchdown knot's;
     held after rest).
 
@@ -326,8 +332,8 @@ def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray)
     kick = np.clip(np.searchsorted(mids, t, side="right"), td, n - 2)
     f_plan = traj.grf_n[kick].reshape(-1, 12)
     grounded = np.ones(t.size, dtype=bool)
-    tau_id, force, _ = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, grounded)
-    return LandingSchedule(qpos, qvel, tau_id, force, f_plan.reshape(-1, 4, 3)[:, :, 2])
+    tau_id, force, jtf = _inverse_dynamics(model, qpos, qvel, qacc, f_plan, grounded)
+    return Schedule(qpos, qvel, tau_id, force, jtf, f_plan.reshape(-1, 4, 3)[:, :, 2])
 
 
 def landing_posture(cfg: JumpSimConfig) -> FloatArray:
@@ -511,8 +517,10 @@ def control_jump(
     n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
     n_plan = int(np.ceil(t_td / dt))  # take-off and flight
     t_push = push_end_time_s(traj)
-    qpos_c, qvel_c, tau_ff, load_ref = _schedule(model, traj, dt * np.arange(n_plan))
-    qpos_ref, qvel_ref = place(qpos_c, qvel_c)
+    lift = _schedule(model, traj, dt * np.arange(n_plan))
+    tau_ff, load_ref = lift.tau_ff_nm, lift.load_n
+    qpos_ref, qvel_ref = place(lift.qpos, lift.qvel)
+    takeoff_qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.takeoff_qp else None
     if landing_phase:
         n_land = int(np.ceil((t_end - t_td) / dt)) + 1
         land = landing_schedule(model, traj, t_td + dt * np.arange(n_land))
@@ -564,8 +572,20 @@ def control_jump(
             mujoco.mj_fullM(model, data, mass_matrix)
             accel = kp_base * err[:6] + kd_base * (v_ref[:6] - data.qvel[:6])
             _foot_jacobians(model, data, sites, jac)
-            df = _spread_wrench(jac, mass_matrix[:6, :6] @ accel, load_ref[i])
-            tau = tau_ff[i] - jac[:, 6:].T @ df
+            wrench = mass_matrix[:6, :6] @ accel
+            df = _spread_wrench(jac, wrench, load_ref[i])
+            if takeoff_qp is None:
+                tau = tau_ff[i] - jac[:, 6:].T @ df
+            else:
+                f = takeoff_qp.solve(
+                    jac[:, :6],
+                    jac[:, 6:],
+                    jac[:, :6].T @ lift.force_n[i] + wrench,
+                    lift.force_n[i] + df,
+                    lift.tau_id_nm[i],
+                    np.ones(4, dtype=bool),
+                )
+                tau = lift.tau_id_nm[i] - jac[:, 6:].T @ f
         elif touchdown is None and t < t_liftoff:
             # The push is over but the feet still touch until the lift-off knot: the legs
             # follow the planned motion (its inverse dynamics, no ground force) without
