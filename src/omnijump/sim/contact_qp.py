@@ -51,7 +51,12 @@ class ContactQP:
         self._a.eliminate_zeros()
         self._a_rows = self._a.indices.copy()
         self._a_cols = np.repeat(np.arange(12), np.diff(self._a.indptr))
-        self._a_full = a_dense
+        self._a_data = a_dense[self._a_rows, self._a_cols]
+        # The torque rows' entries: J_leg^T[row - 28, col], refreshed at every step.
+        self._tau_at = np.flatnonzero(self._a_rows >= 28)
+        self._tau_rows = self._a_rows[self._tau_at] - 28
+        self._tau_cols = self._a_cols[self._tau_at]
+        self._z = np.arange(2, 12, 3)
         self._solver: osqp.OSQP | None = None
 
     def solve(
@@ -79,18 +84,15 @@ class ContactQP:
         mask = np.repeat(contact, 3)
         lower = np.where(mask, -np.inf, 0.0)
         upper = np.where(mask, np.inf, 0.0)
-        z = np.arange(2, 12, 3)
-        lower[z] = np.where(contact, self.f_min, 0.0)
-        upper[z] = np.where(contact, self.f_max, 0.0)
-        leg = np.repeat(contact, 3)
-        l_tau = np.where(leg, tau_id_nm - self.tau_max, -1e9)
-        u_tau = np.where(leg, tau_id_nm + self.tau_max, 1e9)
+        lower[self._z] = np.where(contact, self.f_min, 0.0)
+        upper[self._z] = np.where(contact, self.f_max, 0.0)
+        l_tau = np.where(mask, tau_id_nm - self.tau_max, -1e9)
+        u_tau = np.where(mask, tau_id_nm + self.tau_max, 1e9)
         low = np.concatenate([np.full(16, -np.inf), lower, l_tau])
         high = np.concatenate([np.zeros(16), upper, u_tau])
-        a_full = self._a_full.copy()
-        a_full[28:] = np.kron(np.eye(4), np.ones((3, 3))) * jac_legs.T
         p_data = P[self._p_rows, self._p_cols]
-        a_data = a_full[self._a_rows, self._a_cols]
+        a_data = self._a_data.copy()
+        a_data[self._tau_at] = jac_legs.T[self._tau_rows, self._tau_cols]
         if self._solver is None:
             self._solver = osqp.OSQP()
             p_mat = sparse.csc_matrix((p_data, self._p_rows, _indptr(self._p_cols)), (12, 12))

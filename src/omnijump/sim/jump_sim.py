@@ -91,6 +91,9 @@ class JumpSimConfig:
     landing_qp: bool = True
     # The same for the push (all four feet on the ground).
     takeoff_qp: bool = True
+    # After the plan: keep balancing on the rest pose through the contact forces (True) or
+    # hold the rest posture by joint PD (False).
+    rest_balance: bool = False
     # Judgement.
     settle_s: float = 1.0
     edge_margin_m: float = 0.05
@@ -528,6 +531,7 @@ def control_jump(
         rest_q = np.array(traj.q[-1, 6:])
         qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.landing_qp else None
     latest_touchdown = t_td + cfg.touchdown_late_s if landing_phase else t_td
+    earliest_touchdown = t_liftoff + cfg.touchdown_after_flight_fraction * (t_td - t_liftoff)
     sites = [model.site(name).id for name in FOOT_SITE_NAMES]
     jac = np.zeros((12, model.nv))
     terrain = terrain_geom_ids(model)
@@ -556,7 +560,7 @@ def control_jump(
         if touchdown is None and (
             t >= latest_touchdown
             or (
-                t > t_liftoff + cfg.touchdown_after_flight_fraction * (t_td - t_liftoff)
+                t > earliest_touchdown
                 and _foot_contacts(data, feet, terrain, land_z_m - 0.01).any()
             )
         ):
@@ -602,7 +606,7 @@ def control_jump(
         elif landing_phase:
             j = min(round((t - touchdown) / dt), n_land - 1)
             _foot_jacobians(model, data, sites, jac)
-            if j < n_land - 1:
+            if j < n_land - 1 or cfg.rest_balance:
                 contact = _foot_contacts(data, feet, terrain, land_z_m - 0.01)
                 mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, land_qpos[j])
                 mujoco.mj_fullM(model, data, mass_matrix)
