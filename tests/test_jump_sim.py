@@ -84,7 +84,7 @@ def test_planned_trajectory_clears_the_real_step(
 
     model = build_scene(robot, jump_scene_boxes(forward.params.h_obs_m))
     t_lo = forward.t_s[forward.liftoff_index]
-    t = np.arange(t_lo, forward.t_s[-1] - 0.03, 0.002)
+    t = np.arange(t_lo, forward.t_s[forward.touchdown_index] - 0.03, 0.002)
     qpos = _schedule(model, forward, t).qpos
     data = mujoco.MjData(model)
     terrain = set(terrain_geom_ids(model).tolist())

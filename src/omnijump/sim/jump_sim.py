@@ -192,8 +192,9 @@ def _reference(
     leapfrog velocities (rows of ``t``).
 
     ``v_first`` is the true velocity at the first knot (the leapfrog mean velocities start
-    half an interval later). ``hold_base_from``: from this knot on the base's positions are
-    not pulled back through the knots (see ``_schedule``).
+    half an interval later). ``hold_base_from``: from the interval that ends at this knot on,
+    the base's velocities are the leapfrog ones, without the correction that would carry
+    them through the knots (see ``_schedule``); its positions still pass through the knots.
     """
     t_knots = traj.t_s[first : last + 1]
     q_knots = traj.q[first : last + 1]
@@ -209,15 +210,16 @@ def _reference(
     steps = 0.5 * (v_fine[1:] + v_fine[:-1]) * np.diff(t_fine)[:, None]
     q_fine = q_knots[0] + np.vstack([np.zeros((1, v_fine.shape[1])), np.cumsum(steps, axis=0)])
     drift = q_knots - _interp_columns(t_knots, t_fine, q_fine, hold=True)
-    if hold_base_from is not None:
-        drift[hold_base_from - first :, :6] = drift[hold_base_from - first - 1, :6]
     t_plan = np.clip(t, t_knots[0], t_knots[-1])
     q = _interp_columns(t_plan, t_fine, q_fine, hold=True) + _interp_columns(
         t_plan, t_knots, drift, hold=True
     )
     interval = np.clip(np.searchsorted(t_knots, t_plan, side="right") - 1, 0, t_knots.size - 2)
     qd_leapfrog = _interp_columns(t_plan, times, values, hold=True)
-    qd = qd_leapfrog + (np.diff(drift, axis=0) / np.diff(t_knots)[:, None])[interval]
+    correction = np.diff(drift, axis=0) / np.diff(t_knots)[:, None]
+    if hold_base_from is not None:
+        correction[hold_base_from - first - 1 :, :6] = 0.0
+    qd = qd_leapfrog + correction[interval]
     if t_plan.size and t_plan[-1] >= t_knots[-1]:
         qd[t_plan >= t_knots[-1]] = qd_leapfrog[t_plan >= t_knots[-1]]
     qvel_leapfrog = euler_to_mujoco_rows(q, qd_leapfrog)[1]
@@ -274,14 +276,15 @@ def _schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray) -> Sch
     (mj_rne) minus the contact torques J^T f, with f the planned forces corrected by the least
     change that makes them produce exactly the base's planned acceleration.
 
-    The base is not pulled back through the lift-off knot: there the leapfrog plan cannot
-    match both (its last push interval misses the knot by (a_push + g) dt^2 / 8, about 9 mm
-    upwards and 0.014 rad of yaw for a turning jump), and the correction, a constant velocity
-    over that interval, made the base's reference leave the ground 0.26 m/s (12 %) faster
-    upwards and 10 % faster in yaw than the plan's lift-off velocity. The flight multiplies a
-    velocity error by its duration; the pose error it only carries. So from the lift-off knot
-    on the base follows the leapfrog velocities (the joints still pass through every knot:
-    the feet must clear the step).
+    From the last push interval on, the base's velocities are the leapfrog ones, without the
+    constant correction that carries the integral through the next knot: over that interval
+    the leapfrog plan cannot match both (its integral misses the lift-off knot by
+    (a_push + g) dt^2 / 8, about 9 mm upwards and 0.014 rad of yaw for a turning jump), and
+    the correction made the base's velocity reference leave the ground 0.26 m/s (12 %)
+    faster upwards and 10 % faster in yaw than the plan's lift-off velocity. The flight
+    multiplies a velocity error by its duration; the base's positions still pass through
+    the knots (the position feedback pulls the last millimetres), and the joints' references
+    are unchanged (the feet must clear the step).
     """
     td = traj.touchdown_index
     n_lo = traj.liftoff_index
