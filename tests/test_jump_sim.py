@@ -1,6 +1,7 @@
 """Optimised jumps executed in MuJoCo: what succeeds, what fails and why."""
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -12,7 +13,13 @@ from PIL import Image
 from omnijump.errors import InvalidInputError
 from omnijump.jump import REFERENCE_JUMPS, JumpProblem, JumpTrajectory
 from omnijump.robot import Robot
-from omnijump.sim import Perturbation, SimResult, draw_perturbation, simulate_jump
+from omnijump.sim import (
+    JumpSimConfig,
+    Perturbation,
+    SimResult,
+    draw_perturbation,
+    simulate_jump,
+)
 from omnijump.sim.scene import jump_scene_boxes
 from omnijump.viz.sim_plot import plot_tracking
 from omnijump.viz.sim_video import render_video
@@ -35,41 +42,78 @@ def forward_sim(robot: Robot, forward: JumpTrajectory) -> SimResult:
     return simulate_jump(robot, forward)
 
 
-def _assert_landed(
-    result: SimResult, traj: JumpTrajectory, robot: Robot, yaw_tol_rad: float = 0.1
-) -> None:
+# Tolerances from issue 21's targets: the rest pose within the p95 targets of the plan's
+# (8 cm, 0.15 rad), the lift-off velocity within the median target (5 %).
+REST_POSITION_TOL_M = 0.08
+REST_YAW_TOL_RAD = 0.15
+LIFTOFF_VELOCITY_TOL_FRAC = 0.05
+
+
+def _assert_landed(result: SimResult, traj: JumpTrajectory, robot: Robot) -> None:
     assert result.success, result.failure_reason
     assert result.failure_reason is None and not result.trunk_touched_terrain
     assert result.touchdown_time_s is not None
     assert result.final_com_m[2] > traj.params.h_obs_m + 0.2
-    assert abs(result.landing_pose_error["psi_f_rad"]) < yaw_tol_rad
+    # Landing where planned: the rest pose against the plan's last knot.
+    rest = traj.com_pos_m[-1, :2]
+    assert np.linalg.norm(result.final_com_m[:2] - rest) == pytest.approx(
+        result.rest_position_error_m
+    )
+    assert result.rest_position_error_m <= REST_POSITION_TOL_M
+    assert result.rest_yaw_error_rad <= REST_YAW_TOL_RAD
     # The motors' limits hold in simulation too.
     assert np.all(result.peak_torque_nm <= robot.torque_limit_nm + 1e-9)
-    # The controller reproduces the planned lift-off velocity within 20 % (it leaves about
-    # 0.25 m/s faster upwards: the unloaded legs still push in the last half interval).
-    planned = result.planned_liftoff_com_vel_mps
-    assert np.linalg.norm(result.liftoff_com_vel_mps - planned) < 0.2 * np.linalg.norm(planned)
+    # The take-off delivers the planned lift-off velocity.
+    assert result.liftoff_velocity_error_frac <= LIFTOFF_VELOCITY_TOL_FRAC
     assert result.t_s.size == result.qpos.shape[0] > 10
 
 
 def test_forward_reference_jump_lands_on_the_step(
     forward: JumpTrajectory, forward_sim: SimResult, robot: Robot
 ) -> None:
+    assert forward.has_landing
     _assert_landed(forward_sim, forward, robot)
 
 
-@pytest.mark.parametrize(
-    ("name", "yaw_tol_rad"),
-    # A turning jump lands still turning and its feet slide until friction stops it: the
-    # rotational one ends about 0.7 rad past psi_f, the lateral one 0.2 rad (sliding sideways).
-    [("lateral", 0.3), ("rotational", 0.8), ("low", 0.1), ("twist", 0.6)],
-)
-def test_reference_jump_lands_on_the_step(
-    name: str, yaw_tol_rad: float, problem: JumpProblem, robot: Robot
-) -> None:
+@pytest.mark.parametrize("name", ["lateral", "rotational", "low", "twist"])
+def test_reference_jump_lands_where_planned(name: str, problem: JumpProblem, robot: Robot) -> None:
     traj = problem.solve(REFERENCE_JUMPS[name])
     assert traj.optimal
-    _assert_landed(simulate_jump(robot, traj), traj, robot, yaw_tol_rad)
+    _assert_landed(simulate_jump(robot, traj), traj, robot)
+
+
+def test_a_rest_far_from_the_plan_fails_with_the_reason(
+    forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
+) -> None:
+    """The same landing judged against a plan whose rest is 0.2 m further: not where planned."""
+    moved = forward.com_pos_m.copy()
+    moved[-1, 0] += 0.2
+    far = simulate_jump(robot, dataclasses.replace(forward, com_pos_m=moved))
+    assert not far.success
+    assert far.failure_reason is not None and far.failure_reason.startswith("rest off the plan")
+    assert far.rest_position_error_m == pytest.approx(0.2, abs=0.03)
+    np.testing.assert_array_equal(far.final_com_m, forward_sim.final_com_m)  # same landing
+    # And the yaw: with no tolerance at all, any turn off the plan fails.
+    strict = JumpSimConfig(rest_yaw_tol_rad=0.0)
+    turned = simulate_jump(robot, forward, config=strict)
+    assert turned.rest_yaw_error_rad > 0.0
+    assert turned.failure_reason is not None
+    assert turned.failure_reason.startswith("rest yaw off the plan")
+
+
+def test_the_landing_follows_the_plan_from_the_actual_touchdown(
+    forward: JumpTrajectory, forward_sim: SimResult
+) -> None:
+    """The landing phase is tracked: within the planned landing time of the actual touchdown
+    the robot is near the planned rest, and it stays there (the hold after the plan)."""
+    assert forward_sim.touchdown_time_s is not None
+    landing_s = forward.t_s[-1] - forward.t_s[forward.touchdown_index]
+    end_of_plan = forward_sim.touchdown_time_s + landing_s
+    i = int(np.searchsorted(forward_sim.t_s, end_of_plan))
+    rest = forward.com_pos_m[-1]
+    assert np.linalg.norm(forward_sim.com_m[i, :2] - rest[:2]) <= REST_POSITION_TOL_M
+    assert abs(forward_sim.com_m[i, 2] - rest[2]) <= 0.03
+    assert np.linalg.norm(forward_sim.com_m[-1] - forward_sim.com_m[i]) <= 0.03
 
 
 def test_planned_trajectory_clears_the_real_step(
@@ -139,7 +183,7 @@ def test_an_executed_jump_runs_the_datasets_controller(
     forward: JumpTrajectory, robot: Robot, forward_sim: SimResult
 ) -> None:
     """A plan's jump (execute.run_jump) placed on the dataset's own scene with the identity
-    frame lands where the dataset's simulation landed, to the last digit: one controller."""
+    frame lands where the dataset's simulation landed: one controller."""
     import mujoco
 
     from omnijump.execute.jump_control import run_jump
@@ -162,7 +206,9 @@ def test_an_executed_jump_runs_the_datasets_controller(
     )
     assert landing.landed
     com = np.array(landing.com_world_m)
-    np.testing.assert_array_equal(com, forward_sim.final_com_m)
+    # The same to rounding: the two ways of placing the references (a turn about the start
+    # vs the jump frame's) differ by 1e-17 m, which the landing's base feedback carries on.
+    np.testing.assert_allclose(com, forward_sim.final_com_m, rtol=0, atol=1e-9)
     assert landing.touchdown_time_s == forward_sim.touchdown_time_s
 
 
@@ -210,6 +256,10 @@ def test_summary_is_json_ready(forward_sim: SimResult) -> None:
     assert len(summary["sim_peak_torque_nm"]) == 12
     assert summary["sim_wall_time_s"] > 0
     assert summary["sim_noise"]["friction_scale"] == 1.0
+    assert summary["sim_rest_position_error_m"] == forward_sim.rest_position_error_m
+    assert summary["sim_rest_yaw_error_rad"] == forward_sim.rest_yaw_error_rad
+    assert 0.0 <= summary["sim_liftoff_velocity_error_frac"] < 1.0
+    json.dumps(summary)
 
 
 def test_unsolved_trajectory_is_refused(robot: Robot) -> None:

@@ -102,7 +102,7 @@ class ContactQP:
             )
         else:
             self._solver.update(Px=p_data, Ax=a_data, q=q, l=low, u=high)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)
         if result.x is None or not np.all(np.isfinite(result.x)):
             return np.where(mask, unconstrained_n, 0.0)
         return np.asarray(result.x, dtype=float)
