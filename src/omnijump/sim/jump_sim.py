@@ -3,26 +3,37 @@
 Controller at the MJCF's 1 kHz step, on its torque actuators; every command passes the motor
 model (clamp and torque-speed curve):
 
-- take-off: feed-forward torques from the floating-base inverse dynamics of the planned
-  motion and the planned contact forces (tau = ID - J^T f), plus feedback of the base's pose
-  and velocity through the contact forces (a base wrench spread over the feet, mapped by
-  -J^T);
+- push (until ``push_end_time_s``): feed-forward torques from the floating-base inverse
+  dynamics of the planned motion and the planned contact forces (tau = ID - J^T f), plus
+  feedback of the base's pose and velocity through the contact forces: the wanted base
+  wrench given to the four feet by a small QP (``ContactQP``, OSQP: friction pyramid, a 1 N
+  floor on every foot, torque limits) and mapped by -J^T;
+- from the end of the push to the lift-off knot the feet still touch but the plan's forces
+  are over: the legs follow the planned motion (its inverse dynamics, no ground force, no
+  joint PD), so they do not push;
 - flight: inverse-dynamics feed-forward and joint PD on the planned joints (the legs retract
   and reach as planned);
 - landing, from the first contact of a foot with the upper surface after half the planned
-  flight (or from the end of the plan, whichever comes first): joint PD towards the landing
-  posture, which absorbs the impact and then holds the robot standing. (A force-based
-  balance controller, a QP over the contact forces, was tried and did worse: braking a
-  1.5 m/s landing with the feet where the plan puts them pitched the robot over its front
-  feet; see docs/SIMULATION.md.)
+  flight. With a landing phase in the plan (``traj.has_landing``) the planned landing runs
+  with its time shifted to that actual touchdown, like the push: its inverse dynamics, its
+  forces plus base pose and velocity feedback through the contact QP on the feet that touch
+  (a foot not yet down follows its planned joints), then, after the plan, joint PD on its
+  rest posture with the rest's feed-forward (the hand-over to the stand controller); with no
+  contact by ``touchdown_late_s`` after the planned touchdown it starts then. Without a
+  landing phase (format-1 plans): joint PD towards the landing posture from the end of the
+  plan at the latest, which absorbs the impact and then holds the robot standing.
 
 The reference is read from the plan as the leapfrog scheme that produced it: positions at the
 knots, velocities of the intervals' middles, forces centred on the knots (see ``_schedule``).
 
-Success, as in the paper's Section IV-B made precise: ``settle_s`` after touchdown the CoM is
-over the upper surface (past the edge by at least ``edge_margin_m``) at the landing height
-(``landing_height_tol_m`` around the landing posture's CoM height), the trunk is upright
-(roll and pitch below ``tilt_max_rad``), and the trunk never touched the terrain.
+Success, as in the paper's Section IV-B made precise, and landing where planned (issue 21):
+``settle_s`` after touchdown the CoM is over the upper surface (past the edge by at least
+``edge_margin_m``) at the landing height (``landing_height_tol_m`` around the plan's rest
+CoM height, or the landing posture's), the trunk is upright (roll and pitch below
+``tilt_max_rad``), the trunk never touched the terrain, and the rest pose is the plan's: the
+CoM within ``rest_position_tol_m`` (8 cm) and the yaw within ``rest_yaw_tol_rad`` (0.15
+rad) of the plan's last knot as the robot ran it (moved with the start offset it did not
+know of).
 
 A ``Perturbation`` (sim/perturbation.py) perturbs what the robot does not know: where it
 really stands (the plan runs from the pose the robot believes it has), its initial velocity,
