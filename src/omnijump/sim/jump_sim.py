@@ -92,9 +92,14 @@ class JumpSimConfig:
     # after the planned touchdown if none has touched by then.
     touchdown_late_s: float = 0.05
     # Landing phase: base pose and velocity feedback through the contact forces, per unit of
-    # the base's inertia, as in the take-off.
-    landing_base_kp: float = 900.0
-    landing_base_kd: float = 60.0
+    # the base's inertia; the orientation's as in the take-off, the position's softer: with
+    # the take-off's 900 / 60 the lateral-jump scene's re-optimised jump rolled over while
+    # its feet hopped after the impact. 600 / 50 landed it, and on the 23 optimal jumps of
+    # `bench sim --samples 30 --seed 0` as many as 900 / 60 (18 / 18 nominal, 13 / 18 with
+    # typical noise; rest position error p95 0.013 against 0.025 m; 400 / 40 with the
+    # orientation at 1200 / 120 landed one noisy jump fewer).
+    landing_base_kp: float = 600.0
+    landing_base_kd: float = 50.0
     landing_base_kp_rot: float = 2700.0
     landing_base_kd_rot: float = 180.0
     # The landing's forces through the contact QP (friction pyramid, torque limits; OSQP)
@@ -449,6 +454,20 @@ def _spread_wrench(
     return np.asarray(weight * g, dtype=np.float64)
 
 
+def _placing_rotation(qpos_plan: FloatArray, qpos_placed: FloatArray) -> FloatArray:
+    """The rotation (3, 3) that placing a reference row applied: placed base orientation
+    times the plan's transposed."""
+    plan, placed = np.zeros(9), np.zeros(9)
+    mujoco.mju_quat2Mat(plan, qpos_plan[3:7])
+    mujoco.mju_quat2Mat(placed, qpos_placed[3:7])
+    return np.asarray(placed.reshape(3, 3) @ plan.reshape(3, 3).T, dtype=float)
+
+
+def _turned_forces(force_n: FloatArray, rotation: FloatArray) -> FloatArray:
+    """Rows of the four feet's forces (n, 12) turned by ``rotation``."""
+    return np.asarray((force_n.reshape(-1, 4, 3) @ rotation.T).reshape(-1, 12), dtype=float)
+
+
 def _landing_torques(
     jac: FloatArray,
     wrench: FloatArray,
@@ -537,11 +556,16 @@ def control_jump(
     lift = _schedule(model, traj, dt * np.arange(n_plan))
     tau_ff, load_ref = lift.tau_ff_nm, lift.load_n
     qpos_ref, qvel_ref = place(lift.qpos, lift.qvel)
+    # The planned forces are in the plan's frame: turned as ``place`` turns the references
+    # (joint torques need no change, the placing is rigid and keeps gravity's direction).
+    turn = _placing_rotation(lift.qpos[0], qpos_ref[0])
+    lift_force = _turned_forces(lift.force_n, turn)
     takeoff_qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.takeoff_qp else None
     if landing_phase:
         n_land = int(np.ceil((t_end - t_td) / dt)) + 1
         land = landing_schedule(model, traj, t_td + dt * np.arange(n_land))
         land_qpos, land_qvel = place(land.qpos, land.qvel)
+        land_force = _turned_forces(land.force_n, turn)
         rest_q = np.array(traj.q[-1, 6:])
         qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.landing_qp else None
     latest_touchdown = t_td + cfg.touchdown_late_s if landing_phase else t_td
@@ -598,8 +622,8 @@ def control_jump(
                 f = takeoff_qp.solve(
                     jac[:, :6],
                     jac[:, 6:],
-                    jac[:, :6].T @ lift.force_n[i] + wrench,
-                    lift.force_n[i] + df,
+                    jac[:, :6].T @ lift_force[i] + wrench,
+                    lift_force[i] + df,
                     lift.tau_id_nm[i],
                     np.ones(4, dtype=bool),
                 )
@@ -628,7 +652,7 @@ def control_jump(
                 tau = _landing_torques(
                     jac,
                     mass_matrix[:6, :6] @ accel,
-                    land.force_n[j],
+                    land_force[j],
                     land.load_n[j],
                     land.tau_id_nm[j],
                     contact,
@@ -641,7 +665,7 @@ def control_jump(
                 # the rest's feed-forward), the hand-over to the stand controller.
                 tau = (
                     land.tau_id_nm[j]
-                    - jac[:, 6:].T @ land.force_n[j]
+                    - jac[:, 6:].T @ land_force[j]
                     + cfg.landing_kp_nm_per_rad * (rest_q - qj)
                     - cfg.landing_kd_nms_per_rad * vj
                 )
