@@ -88,9 +88,13 @@ class JumpSimConfig:
     # A foot on the upper surface counts as touchdown only after this share of the planned
     # flight: earlier it is a foot grazing the step's top, not a landing.
     touchdown_after_flight_fraction: float = 0.5
-    # With a landing phase: the landing starts at the first foot's contact, or this long
-    # after the planned touchdown if none has touched by then.
+    # With a landing phase: the landing starts when touchdown_min_feet feet touch the upper
+    # surface (the plan puts all four down together; one foot on the step's top before the
+    # others is mostly a graze in flight: with 2 instead of 1, 14 instead of 13 of the 18
+    # noisy core jumps of `bench sim --samples 30 --seed 0` landed, the nominal ones all in
+    # both), or touchdown_late_s after the planned touchdown if they have not by then.
     touchdown_late_s: float = 0.05
+    touchdown_min_feet: int = 2
     # Landing phase: base pose and velocity feedback through the contact forces, per unit of
     # the base's inertia; the orientation's as in the take-off, the position's softer: with
     # the take-off's 900 / 60 the lateral-jump scene's re-optimised jump rolled over while
@@ -599,7 +603,8 @@ def control_jump(
             t >= latest_touchdown
             or (
                 t > earliest_touchdown
-                and _foot_contacts(data, feet, terrain, land_z_m - 0.01).any()
+                and _foot_contacts(data, feet, terrain, land_z_m - 0.01).sum()
+                >= (cfg.touchdown_min_feet if landing_phase else 1)
             )
         ):
             touchdown = t  # first foot on the ground (or the plan ended: land now)
