@@ -113,8 +113,12 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
     assert report.status == "optimal" and report.warm_started
     assert report.realised is not None and report.landing is not None
     assert report.realised.d_i_m == pytest.approx(seg.params.d_i_m, abs=0.01)
-    # Landed on the platform (top 0.20 m), past the edge.
+    # Landed on the platform (top 0.20 m), past the edge, and came to rest where the plan
+    # did: within the p95 targets (8 cm, 0.15 rad), which the judgement enforces.
     assert report.landing.com_world_m[2] > 0.2 + 0.2 and report.realised.d_f_m > 0.05
+    assert report.landing.rest_position_error_m <= 0.08
+    assert report.landing.rest_yaw_error_rad <= 0.15
+    assert report.realised.d_f_m == pytest.approx(seg.params.d_f_m, abs=0.08)
     # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin.
     shift = 0.1 * np.array(seg.frame.normal_world)
     near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
@@ -144,6 +148,9 @@ def test_execute_cli_runs_a_plan_to_its_goal(tmp_path: Path, lateral_plan: Plan)
     assert summary["success"] is True and summary["failure_reason"] is None
     assert summary["jumps"] == summary["jumps_ok"] == 1
     jump = summary["jump_details"][0]
+    assert (
+        0.0 <= jump["rest_position_error_m"] <= 0.08 and 0.0 <= jump["rest_yaw_error_rad"] <= 0.15
+    )
     assert set(jump["planned"]) == set(jump["realised"]) == {
         "h_obs_m", "d_i_m", "psi_i_rad", "d_f_m", "psi_f_rad"
     }  # fmt: skip

@@ -85,6 +85,8 @@ class JumpReport:
             out["realised"] = {k: round(v, 4) for k, v in self.realised.to_dict().items()}
         if self.landing is not None:
             out["landing_com_world_m"] = [round(v, 4) for v in self.landing.com_world_m]
+            out["rest_position_error_m"] = round(self.landing.rest_position_error_m, 4)
+            out["rest_yaw_error_rad"] = round(self.landing.rest_yaw_error_rad, 4)
         return out
 
 

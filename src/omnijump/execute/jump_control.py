@@ -9,8 +9,9 @@ computed in the canonical frame (gravity is the same in both) and moved rigidly,
 feed-forward torques need no change.
 
 The landing is judged on the scene's true geometry: the criteria of the jump simulator (trunk
-never on the terrain, upright, CoM past the edge at the landing height) and, since the robot
-walks on afterwards, every foot on the landing surface.
+never on the terrain, upright, CoM past the edge at the landing height, at rest within
+``rest_position_tol_m`` and ``rest_yaw_tol_rad`` of the plan's rest pose) and, since the
+robot walks on afterwards, every foot on the landing surface.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ class Landing:
     d_f_m: float  # realised: the CoM's distance past the edge
     psi_f_rad: float  # realised: the yaw relative to the edge normal
     peak_torque_nm: float
+    # Where it came to rest against the plan's rest pose (the trajectory's last knot).
+    rest_position_error_m: float = float("nan")
+    rest_yaw_error_rad: float = float("nan")
 
     @property
     def landed(self) -> bool:
@@ -125,7 +129,13 @@ def _judge(
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
     along = float(frame.from_world_xy(com[:2])[0, 0])
     psi_f = wrap_angle_rad(float(rpy[2]) - frame.yaw_rad)
-    nominal_height = robot.rest_com_height_m(landing_posture(cfg))
+    rest_xy = frame.to_world_xy(np.asarray(traj.com_pos_m[-1:, :2], dtype=float))[0]
+    rest_error = float(np.linalg.norm(com[:2] - rest_xy))
+    yaw_error = abs(wrap_angle_rad(psi_f - float(traj.q[-1, 5])))
+    if traj.has_landing:  # the plan's own rest height (its rest posture)
+        nominal_height = float(traj.com_pos_m[-1, 2]) - h
+    else:
+        nominal_height = robot.rest_com_height_m(landing_posture(cfg))
     foot_r = robot.foot_radius_m
     reason: str | None = None
     under = float(height_at(float(com[0]), float(com[1])))
@@ -139,6 +149,16 @@ def _judge(
         reason = (
             f"CoM at {com[2] - land_z:.3f} m above the landing surface, "
             f"expected {nominal_height:.3f} m"
+        )
+    elif rest_error > cfg.rest_position_tol_m:
+        reason = (
+            f"rest off the plan ({rest_error:.3f} m from the planned rest, "
+            f"tolerance {cfg.rest_position_tol_m:.3f} m)"
+        )
+    elif yaw_error > cfg.rest_yaw_tol_rad:
+        reason = (
+            f"rest yaw off the plan ({yaw_error:.3f} rad from the planned yaw, "
+            f"tolerance {cfg.rest_yaw_tol_rad:.3f} rad)"
         )
     else:
         for name in FOOT_SITE_NAMES:
@@ -154,4 +174,6 @@ def _judge(
         d_f_m=along,
         psi_f_rad=psi_f,
         peak_torque_nm=peak,
+        rest_position_error_m=rest_error,
+        rest_yaw_error_rad=yaw_error,
     )

@@ -39,6 +39,10 @@ class JumpConfig:
     touchdown_foot_speed_max_mps: float = 0.3
     # At rest: every base and joint rate, and the CoM velocity, within this.
     rest_speed_max_mps: float = 0.05
+    # Every foot carries at least this share of the weight over the last landing interval:
+    # a rest on two feet (the other two planted but unloaded) rolled over in simulation once
+    # the plan's forces ended (the demo course's side-on landing).
+    rest_min_foot_load_bw: float = 0.1
     flight_time_min_s: float = 0.12
     flight_time_max_s: float = 0.80
 
@@ -120,10 +124,11 @@ class JumpConfig:
     mu_init: float = 1e-3
     guess_mu_init: float = 1e-5
     warm_mu_init: float = 1e-5
-    # FATROP warm (a primal start only, jump/problem.py): with the landing phase 1e-5 took
-    # 96 iterations against 55 cold on a neighbouring jump, 1e-4 25 and 1e-3 33 (IPOPT: 14,
-    # 22, 15; one jump, tests/test_jump_stages.py's, 2026-12-18).
-    fatrop_warm_mu_init: float = 1e-4
+    # FATROP warm (a primal start only, jump/problem.py), on tests/test_jump_stages.py's
+    # neighbouring jump with the landing phase: 1e-5 / 1e-4 / 1e-3 took 96 / 25 / 33
+    # iterations against 55 cold; with the rest's minimum foot load, 1e-4 / 1e-3 / 1e-2 took
+    # 39 / 22 / 23 against 32 cold (2026-12-18). 1e-3 is the one below cold in both.
+    fatrop_warm_mu_init: float = 1e-3
     max_iter: int = 300
     linear_solver: str = "mumps"
     mu_strategy: str = "monotone"
@@ -147,6 +152,10 @@ class JumpConfig:
         for name in ("landing_travel_max_m", "touchdown_foot_speed_max_mps", "rest_speed_max_mps"):
             if getattr(self, name) <= 0:
                 raise InvalidInputError(f"config.{name}", getattr(self, name), "> 0")
+        if not 0.0 <= self.rest_min_foot_load_bw <= 0.25:
+            raise InvalidInputError(
+                "config.rest_min_foot_load_bw", self.rest_min_foot_load_bw, "a share in [0, 0.25]"
+            )
         if not 0 < self.flight_time_min_s < self.flight_time_max_s:
             raise InvalidInputError(
                 "config.flight_time_min_s/max_s",

@@ -426,6 +426,7 @@ class JumpProblem:
             rest = cfg.rest_speed_max_mps
             lo.v[-1], hi.v[-1] = -rest, rest
             lo.com_vel_mps[-1], hi.com_vel_mps[-1] = -rest, rest
+            lo.grf_bw[-1, :, 2] = cfg.rest_min_foot_load_bw  # the interval ending at rest
         return self.stages.pack(lo), self.stages.pack(hi)
 
     def _trajectory(
