@@ -1,8 +1,9 @@
 # The demo's course (the paper's Figs. 1 and 4 in one): a corridor between a 0.60 m wall and
 # a 0.20 m platform, too narrow (0.44 m) for the robot (0.44 m long) to turn and face the
 # platform, so it jumps on sideways; along the platform, a ledge 0.22 m higher and only
-# 0.50 m deep in front of a tall wall (landing facing forward needs 0.555 m: the robot's
-# length, two 2 cm margins and the 7.5 cm the landing slides on), so it lands on it side-on.
+# 0.50 m deep in front of a tall wall (landing facing forward needs the robot's 0.44 m
+# length, two 2 cm margins and the body's travel from touchdown to rest), so it lands on it
+# side-on or turned.
 omnijump_scene: 1
 name: demo-course
 bounds_m: {x: [-1.0, 4.4], y: [-1.2, 1.6]}

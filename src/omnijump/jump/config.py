@@ -118,11 +118,16 @@ class JumpConfig:
     tol: float = 1e-6
     # The barrier parameter the interior point starts from: cold (the heuristic guess), from
     # a close primal guess (the learned warm start) and warm (a solved jump with its duals).
-    # From the learned guess, 1e-3 / 1e-4 / 1e-5 took a median of 13 / 12 / 12 iterations
-    # (p95 20 / 20 / 17) and 97 / 93 / 87 ms on the 32 solvable jumps of `bench to --samples
-    # 50 --seed 11`, all optimal (one run, alternating per jump, 2026-12-15 22:53 UTC).
+    # From the learned guess (before the landing phase), 1e-3 / 1e-4 / 1e-5 took 13 / 12 /
+    # 12 iterations (p95 20 / 20 / 17) and 97 / 93 / 87 ms on the 32 solvable jumps of `bench
+    # to --samples 50 --seed 11`, all optimal (one run, alternating per jump, 2026-12-15).
+    # With the landing phase (issue 21) the shipped learned warm start, trained before it,
+    # guesses the take-off and flight only and not closely any more: from it, 1e-5 / 1e-4 /
+    # 1e-3 took a median of 24 / 23 / 20 iterations on the 11 solvable jumps of `bench to
+    # --samples 12 --seed 11` (cold: 26; one run each, 2026-12-18 12:00 UTC). Back to 1e-5
+    # once the warm start is retrained on the new problem (issue 24).
     mu_init: float = 1e-3
-    guess_mu_init: float = 1e-5
+    guess_mu_init: float = 1e-3
     warm_mu_init: float = 1e-5
     # FATROP warm (a primal start only, jump/problem.py), on tests/test_jump_stages.py's
     # neighbouring jump with the landing phase: 1e-5 / 1e-4 / 1e-3 took 96 / 25 / 33
