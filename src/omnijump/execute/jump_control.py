@@ -28,7 +28,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.frames import states_to_world
-from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture
+from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture, rest_off_plan
 from omnijump.walk.tracker import Trace
 
 HeightAt = Callable[[float, float], float]
@@ -150,17 +150,9 @@ def _judge(
             f"CoM at {com[2] - land_z:.3f} m above the landing surface, "
             f"expected {nominal_height:.3f} m"
         )
-    elif rest_error > cfg.rest_position_tol_m:
-        reason = (
-            f"rest off the plan ({rest_error:.3f} m from the planned rest, "
-            f"tolerance {cfg.rest_position_tol_m:.3f} m)"
-        )
-    elif yaw_error > cfg.rest_yaw_tol_rad:
-        reason = (
-            f"rest yaw off the plan ({yaw_error:.3f} rad from the planned yaw, "
-            f"tolerance {cfg.rest_yaw_tol_rad:.3f} rad)"
-        )
     else:
+        reason = rest_off_plan(rest_error, yaw_error, cfg)
+    if reason is None:
         for name in FOOT_SITE_NAMES:
             p = data.site_xpos[robot.model.site(name).id]
             if abs(p[2] - foot_r - land_z) > FOOT_ON_SURFACE_TOL_M:

@@ -362,6 +362,21 @@ def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray)
     return Schedule(qpos, qvel, tau_id, force, jtf, f_plan.reshape(-1, 4, 3)[:, :, 2])
 
 
+def rest_off_plan(position_error_m: float, yaw_error_rad: float, cfg: JumpSimConfig) -> str | None:
+    """Why a rest this far from the plan's is no landing where planned (None: it is one)."""
+    if position_error_m > cfg.rest_position_tol_m:
+        return (
+            f"rest off the plan ({position_error_m:.3f} m from the planned rest, "
+            f"tolerance {cfg.rest_position_tol_m:.3f} m)"
+        )
+    if yaw_error_rad > cfg.rest_yaw_tol_rad:
+        return (
+            f"rest yaw off the plan ({yaw_error_rad:.3f} rad from the planned yaw, "
+            f"tolerance {cfg.rest_yaw_tol_rad:.3f} rad)"
+        )
+    return None
+
+
 def landing_posture(cfg: JumpSimConfig) -> FloatArray:
     """The landing controller's joint targets (12,), right legs' abad out to -y, left to +y."""
     q = np.tile(cfg.landing_joints_rad, 4)
@@ -798,16 +813,8 @@ def simulate_jump(
         reason = f"CoM not over the upper surface (x {com[0]:+.3f} m)"
     elif abs(com[2] - h - nominal_height) > cfg.landing_height_tol_m:
         reason = f"CoM at {com[2] - h:.3f} m above the surface, expected {nominal_height:.3f} m"
-    elif rest_position_error > cfg.rest_position_tol_m:
-        reason = (
-            f"rest off the plan ({rest_position_error:.3f} m from the planned rest, "
-            f"tolerance {cfg.rest_position_tol_m:.3f} m)"
-        )
-    elif rest_yaw_error > cfg.rest_yaw_tol_rad:
-        reason = (
-            f"rest yaw off the plan ({rest_yaw_error:.3f} rad from the planned yaw, "
-            f"tolerance {cfg.rest_yaw_tol_rad:.3f} rad)"
-        )
+    else:
+        reason = rest_off_plan(rest_position_error, rest_yaw_error, cfg)
     times, values = _leapfrog_breakpoints(t_knots, traj.com_vel_mps)
     planned_liftoff = _interp_columns(np.array([t_liftoff]), times, values, hold=True)[0]
     return SimResult(
