@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ def run_view(args: argparse.Namespace) -> int:
     from omnijump.view import check_port, view
 
     check_port(args.port)  # a taken port fails before the model loads
+    _let_ctrl_c_stop_it()
     try:
         view(load_robot(), args.input, scene_path=args.scene, port=args.port)
     except KeyboardInterrupt:  # Ctrl-C is how a viewer ends: the server is stopped by now
@@ -46,3 +48,15 @@ def run_view(args: argparse.Namespace) -> int:
         sys.stderr.flush()
         os._exit(0)
     return 0
+
+
+def _let_ctrl_c_stop_it() -> None:
+    """Ctrl-C is how the viewer stops: make sure it arrives as KeyboardInterrupt.
+
+    A process inherits its parent's blocked signals and ignored ones, and Python installs its
+    Ctrl-C handler only where SIGINT was not ignored. Started by a parent that blocks or
+    ignores SIGINT, the viewer slept through every Ctrl-C (seen in full test runs: the test's
+    viewer hung in its serving loop, never alone)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
