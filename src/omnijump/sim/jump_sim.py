@@ -562,47 +562,11 @@ def control_jump(
     simulates, in the dataset and when executing a plan, runs through here.
     """
     cfg = config
+    ctl = _JumpController(robot, model, traj, place, land_z_m, cfg)
     t0 = float(data.time)
-    t_knots = traj.t_s
-    t_liftoff = float(t_knots[traj.liftoff_index])
-    t_td = float(t_knots[traj.touchdown_index])
-    t_end = float(t_knots[-1])
-    landing_phase = traj.has_landing
     dt = model.opt.timestep
-    n_steps = round((t_end + cfg.settle_s + 0.2) / dt)
-    n_plan = int(np.ceil(t_td / dt))  # take-off and flight
-    t_push = push_end_time_s(traj)
-    lift = _schedule(model, traj, dt * np.arange(n_plan))
-    tau_ff, load_ref = lift.tau_ff_nm, lift.load_n
-    qpos_ref, qvel_ref = place(lift.qpos, lift.qvel)
-    # The planned forces are in the plan's frame: turned as ``place`` turns the references
-    # (joint torques need no change, the placing is rigid and keeps gravity's direction).
-    turn = _placing_rotation(lift.qpos[0], qpos_ref[0])
-    lift_force = _turned_forces(lift.force_n, turn)
-    takeoff_qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.takeoff_qp else None
-    if landing_phase:
-        n_land = int(np.ceil((t_end - t_td) / dt)) + 1
-        land = landing_schedule(model, traj, t_td + dt * np.arange(n_land))
-        land_qpos, land_qvel = place(land.qpos, land.qvel)
-        land_force = _turned_forces(land.force_n, turn)
-        rest_q = np.array(traj.q[-1, 6:])
-        qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.landing_qp else None
-    latest_touchdown = t_td + cfg.touchdown_late_s if landing_phase else t_td
-    earliest_touchdown = t_liftoff + cfg.touchdown_after_flight_fraction * (t_td - t_liftoff)
-    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
-    jac = np.zeros((12, model.nv))
-    terrain = terrain_geom_ids(model)
-    feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
+    n_steps = round((ctl.t_end + cfg.settle_s + 0.2) / dt)
     trunk_geom = model.geom("trunk_box").id
-    nominal_landing_q = landing_posture(cfg)
-    touchdown_q = np.array(traj.q[traj.touchdown_index, 6:])
-    kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
-    kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
-    kp_land = np.array([cfg.landing_base_kp] * 3 + [cfg.landing_base_kp_rot] * 3)
-    kd_land = np.array([cfg.landing_base_kd] * 3 + [cfg.landing_base_kd_rot] * 3)
-    mass_matrix = np.zeros((model.nv, model.nv))
-    err = np.zeros(model.nv)
-    nq = robot.model.nq
     scale = np.asarray(motor_scale, dtype=float)
 
     touchdown: float | None = None
@@ -613,94 +577,14 @@ def control_jump(
     for step in range(n_steps):
         mujoco.mj_step1(model, data)  # kinematics and dynamics terms of the current state
         t = float(data.time) - t0
-        qj, vj = data.qpos[7:nq], data.qvel[6 : 6 + 12]
-        if touchdown is None and (
-            t >= latest_touchdown
-            or (
-                t > earliest_touchdown
-                and _foot_contacts(data, feet, terrain, land_z_m - 0.01).sum()
-                >= (cfg.touchdown_min_feet if landing_phase else 1)
-            )
-        ):
+        if touchdown is None and ctl.touched_down(data, t):
             touchdown = t  # first foot on the ground (or the plan ended: land now)
-        i = min(step, n_plan - 1)
-        if touchdown is None and t < t_push:
-            q_ref, v_ref = qpos_ref[i], qvel_ref[i]
-            # Base pose and velocity feedback through the contact forces: the least change of
-            # the four forces that adds the wanted base wrench, mapped by -J^T. Better
-            # conditioned than joint PD near the stretched legs at lift-off, where a small
-            # joint error means a large force.
-            mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, q_ref)
-            mujoco.mj_fullM(model, data, mass_matrix)
-            accel = kp_base * err[:6] + kd_base * (v_ref[:6] - data.qvel[:6])
-            _foot_jacobians(model, data, sites, jac)
-            wrench = mass_matrix[:6, :6] @ accel
-            df = _spread_wrench(jac, wrench, load_ref[i])
-            if takeoff_qp is None:
-                tau = tau_ff[i] - jac[:, 6:].T @ df
-            else:
-                f = takeoff_qp.solve(
-                    jac[:, :6],
-                    jac[:, 6:],
-                    jac[:, :6].T @ lift_force[i] + wrench,
-                    lift_force[i] + df,
-                    lift.tau_id_nm[i],
-                    np.ones(4, dtype=bool),
-                )
-                tau = lift.tau_id_nm[i] - jac[:, 6:].T @ f
-        elif touchdown is None and t < t_liftoff:
-            # The push is over but the feet still touch until the lift-off knot: the legs
-            # follow the planned motion (its inverse dynamics, no ground force) without
-            # pushing. Joint PD here, on legs almost stretched, pushed the robot off 0.3 m/s
-            # too fast.
-            tau = tau_ff[i].copy()
-        elif touchdown is None:
-            q_ref, v_ref = qpos_ref[i], qvel_ref[i]
-            tau = (
-                cfg.flight_kp_nm_per_rad * (q_ref[7:] - qj)
-                + cfg.flight_kd_nms_per_rad * (v_ref[6:] - vj)
-                + tau_ff[i]
-            )
-        elif landing_phase:
-            j = min(round((t - touchdown) / dt), n_land - 1)
-            _foot_jacobians(model, data, sites, jac)
-            if j < n_land - 1 or cfg.rest_balance:
-                contact = _foot_contacts(data, feet, terrain, land_z_m - 0.01)
-                mujoco.mj_differentiatePos(model, err, 1.0, data.qpos, land_qpos[j])
-                mujoco.mj_fullM(model, data, mass_matrix)
-                accel = kp_land * err[:6] + kd_land * (land_qvel[j, :6] - data.qvel[:6])
-                tau = _landing_torques(
-                    jac,
-                    mass_matrix[:6, :6] @ accel,
-                    land_force[j],
-                    land.load_n[j],
-                    land.tau_id_nm[j],
-                    contact,
-                    cfg.flight_kp_nm_per_rad * (land_qpos[j, 7:] - qj)
-                    + cfg.flight_kd_nms_per_rad * (land_qvel[j, 6:] - vj),
-                    qp,
-                )
-            else:
-                # The plan is over: hold its rest posture (joint PD on its last joints, with
-                # the rest's feed-forward), the hand-over to the stand controller.
-                tau = (
-                    land.tau_id_nm[j]
-                    - jac[:, 6:].T @ land_force[j]
-                    + cfg.landing_kp_nm_per_rad * (rest_q - qj)
-                    - cfg.landing_kd_nms_per_rad * vj
-                )
-        else:
-            # From the plan's touchdown posture (where the optimiser put the feet for this
-            # landing) to the standing one: a step change of targets at impact made the legs
-            # kick the robot over.
-            blend = min(1.0, (t - touchdown) / cfg.landing_blend_s)
-            landing_q = touchdown_q + blend * (nominal_landing_q - touchdown_q)
-            tau = cfg.landing_kp_nm_per_rad * (landing_q - qj) - cfg.landing_kd_nms_per_rad * vj
-        tau = robot.motor.saturate(tau, vj) * scale
+        tau = ctl.torque(data, step, t, touchdown)
+        tau = robot.motor.saturate(tau, data.qvel[6 : 6 + 12]) * scale
         peak = np.maximum(peak, np.abs(tau))
         data.ctrl[:] = tau
         mujoco.mj_step2(model, data)
-        if np.isnan(liftoff_vel[0]) and float(data.time) - t0 >= t_liftoff:
+        if np.isnan(liftoff_vel[0]) and float(data.time) - t0 >= ctl.t_liftoff:
             mujoco.mj_subtreeVel(model, data)
             liftoff_vel = data.subtree_linvel[robot.trunk_id].copy()
             liftoff_angmom = data.subtree_angmom[robot.trunk_id].copy()
@@ -714,6 +598,176 @@ def control_jump(
         if touchdown is not None and float(data.time) - t0 >= touchdown + cfg.settle_s:
             break
     return ControlledJump(touchdown, trunk_hit, peak, liftoff_vel, liftoff_angmom)
+
+
+class _JumpController:
+    """``control_jump``'s references, computed once, and its torques at each step."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        model: mujoco.MjModel,
+        traj: JumpTrajectory,
+        place: PlaceRefs,
+        land_z_m: float,
+        cfg: JumpSimConfig,
+    ) -> None:
+        self.robot, self.model, self.cfg, self.land_z_m = robot, model, cfg, land_z_m
+        t_knots = traj.t_s
+        self.t_liftoff = float(t_knots[traj.liftoff_index])
+        t_td = float(t_knots[traj.touchdown_index])
+        self.t_end = float(t_knots[-1])
+        self.landing_phase = traj.has_landing
+        self.dt = dt = model.opt.timestep
+        self.n_plan = int(np.ceil(t_td / dt))  # take-off and flight
+        self.t_push = push_end_time_s(traj)
+        self.lift = lift = _schedule(model, traj, dt * np.arange(self.n_plan))
+        self.qpos_ref, self.qvel_ref = place(lift.qpos, lift.qvel)
+        # The planned forces are in the plan's frame: turned as ``place`` turns the references
+        # (joint torques need no change, the placing is rigid and keeps gravity's direction).
+        turn = _placing_rotation(lift.qpos[0], self.qpos_ref[0])
+        self.lift_force = _turned_forces(lift.force_n, turn)
+        self.takeoff_qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.takeoff_qp else None
+        if self.landing_phase:
+            self.n_land = int(np.ceil((self.t_end - t_td) / dt)) + 1
+            self.land = land = landing_schedule(model, traj, t_td + dt * np.arange(self.n_land))
+            self.land_qpos, self.land_qvel = place(land.qpos, land.qvel)
+            self.land_force = _turned_forces(land.force_n, turn)
+            self.rest_q = np.array(traj.q[-1, 6:])
+            self.qp = ContactQP(traj.mu, robot.torque_limit_nm) if cfg.landing_qp else None
+        self.latest_touchdown = t_td + cfg.touchdown_late_s if self.landing_phase else t_td
+        self.earliest_touchdown = self.t_liftoff + cfg.touchdown_after_flight_fraction * (
+            t_td - self.t_liftoff
+        )
+        self.sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+        self.jac = np.zeros((12, model.nv))
+        self.terrain = terrain_geom_ids(model)
+        self.feet = np.array([model.geom(n).id for n in FOOT_SITE_NAMES])
+        self.nominal_landing_q = landing_posture(cfg)
+        self.touchdown_q = np.array(traj.q[traj.touchdown_index, 6:])
+        self.kp_base = np.array([cfg.takeoff_base_kp] * 3 + [cfg.takeoff_base_kp_rot] * 3)
+        self.kd_base = np.array([cfg.takeoff_base_kd] * 3 + [cfg.takeoff_base_kd_rot] * 3)
+        self.kp_land = np.array([cfg.landing_base_kp] * 3 + [cfg.landing_base_kp_rot] * 3)
+        self.kd_land = np.array([cfg.landing_base_kd] * 3 + [cfg.landing_base_kd_rot] * 3)
+        self.mass_matrix = np.zeros((model.nv, model.nv))
+        self.err = np.zeros(model.nv)
+
+    def touched_down(self, data: mujoco.MjData, t: float) -> bool:
+        """Touchdown now: enough feet on the upper surface after the earliest time, or the
+        latest time reached."""
+        cfg = self.cfg
+        if t >= self.latest_touchdown:
+            return True
+        if t <= self.earliest_touchdown:
+            return False
+        need = cfg.touchdown_min_feet if self.landing_phase else 1
+        on = _foot_contacts(data, self.feet, self.terrain, self.land_z_m - 0.01)
+        return bool(on.sum() >= need)
+
+    def torque(
+        self, data: mujoco.MjData, step: int, t: float, touchdown: float | None
+    ) -> FloatArray:
+        """The joint torques commanded at this step (before the motor model)."""
+        cfg, lift = self.cfg, self.lift
+        nq = self.robot.model.nq
+        qj, vj = data.qpos[7:nq], data.qvel[6 : 6 + 12]
+        i = min(step, self.n_plan - 1)
+        if touchdown is None and t < self.t_push:
+            return self._push_torque(data, i)
+        if touchdown is None and t < self.t_liftoff:
+            # The push is over but the feet still touch until the lift-off knot: the legs
+            # follow the planned motion (its inverse dynamics, no ground force) without
+            # pushing. Joint PD here, on legs almost stretched, pushed the robot off 0.3 m/s
+            # too fast.
+            return np.array(lift.tau_ff_nm[i], copy=True)
+        if touchdown is None:
+            q_ref, v_ref = self.qpos_ref[i], self.qvel_ref[i]
+            return np.asarray(
+                cfg.flight_kp_nm_per_rad * (q_ref[7:] - qj)
+                + cfg.flight_kd_nms_per_rad * (v_ref[6:] - vj)
+                + lift.tau_ff_nm[i]
+            )
+        if self.landing_phase:
+            return self._landing_torque(data, t, touchdown, qj, vj)
+        # From the plan's touchdown posture (where the optimiser put the feet for this
+        # landing) to the standing one: a step change of targets at impact made the legs
+        # kick the robot over.
+        blend = min(1.0, (t - touchdown) / cfg.landing_blend_s)
+        landing_q = self.touchdown_q + blend * (self.nominal_landing_q - self.touchdown_q)
+        return np.asarray(
+            cfg.landing_kp_nm_per_rad * (landing_q - qj) - cfg.landing_kd_nms_per_rad * vj
+        )
+
+    def _push_torque(self, data: mujoco.MjData, i: int) -> FloatArray:
+        # Base pose and velocity feedback through the contact forces: the least change of
+        # the four forces that adds the wanted base wrench, mapped by -J^T. Better
+        # conditioned than joint PD near the stretched legs at lift-off, where a small
+        # joint error means a large force.
+        model, jac, lift = self.model, self.jac, self.lift
+        q_ref, v_ref = self.qpos_ref[i], self.qvel_ref[i]
+        mujoco.mj_differentiatePos(model, self.err, 1.0, data.qpos, q_ref)
+        mujoco.mj_fullM(model, data, self.mass_matrix)
+        accel = self.kp_base * self.err[:6] + self.kd_base * (v_ref[:6] - data.qvel[:6])
+        _foot_jacobians(model, data, self.sites, jac)
+        wrench = self.mass_matrix[:6, :6] @ accel
+        df = _spread_wrench(jac, wrench, lift.load_n[i])
+        if self.takeoff_qp is None:
+            return np.asarray(lift.tau_ff_nm[i] - jac[:, 6:].T @ df)
+        f = self.takeoff_qp.solve(
+            jac[:, :6],
+            jac[:, 6:],
+            jac[:, :6].T @ self.lift_force[i] + wrench,
+            self.lift_force[i] + df,
+            lift.tau_id_nm[i],
+            np.ones(4, dtype=bool),
+        )
+        return np.asarray(lift.tau_id_nm[i] - jac[:, 6:].T @ f)
+
+    def _landing_torque(
+        self, data: mujoco.MjData, t: float, touchdown: float, qj: FloatArray, vj: FloatArray
+    ) -> FloatArray:
+        cfg, model, jac, land = self.cfg, self.model, self.jac, self.land
+        j = min(round((t - touchdown) / self.dt), self.n_land - 1)
+        _foot_jacobians(model, data, self.sites, jac)
+        if j < self.n_land - 1 or cfg.rest_balance:
+            contact = _foot_contacts(data, self.feet, self.terrain, self.land_z_m - 0.01)
+            mujoco.mj_differentiatePos(model, self.err, 1.0, data.qpos, self.land_qpos[j])
+            mujoco.mj_fullM(model, data, self.mass_matrix)
+            accel = self.kp_land * self.err[:6] + self.kd_land * (
+                self.land_qvel[j, :6] - data.qvel[:6]
+            )
+            return _landing_torques(
+                jac,
+                self.mass_matrix[:6, :6] @ accel,
+                self.land_force[j],
+                land.load_n[j],
+                land.tau_id_nm[j],
+                contact,
+                cfg.flight_kp_nm_per_rad * (self.land_qpos[j, 7:] - qj)
+                + cfg.flight_kd_nms_per_rad * (self.land_qvel[j, 6:] - vj),
+                self.qp,
+            )
+        # The plan is over: hold its rest posture (joint PD on its last joints, with the
+        # rest's feed-forward), the hand-over to the stand controller.
+        return np.asarray(
+            land.tau_id_nm[j]
+            - jac[:, 6:].T @ self.land_force[j]
+            + cfg.landing_kp_nm_per_rad * (self.rest_q - qj)
+            - cfg.landing_kd_nms_per_rad * vj
+        )
+
+
+def _sway_on_planted_feet(model: mujoco.MjModel, data: mujoco.MjData, vel_mps: FloatArray) -> None:
+    """Give the body the initial velocity ``vel_mps`` with the feet planted: the joints move
+    so that the feet stay put."""
+    sites = [model.site(name).id for name in FOOT_SITE_NAMES]
+    jac = np.zeros((12, model.nv))
+    kick = np.zeros(model.nv)
+    kick[:3] = vel_mps
+    _foot_jacobians(model, data, sites, jac)
+    kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
+    data.qvel[:] += kick
+    mujoco.mj_forward(model, data)
 
 
 def simulate_jump(
@@ -750,15 +804,7 @@ def simulate_jump(
     data.qvel[:] = start_qvel[0]
     mujoco.mj_forward(model, data)
     if any(draw.vel_mps[0]):
-        # The body sways with the feet planted: the joints move so that the feet stay put.
-        sites = [model.site(name).id for name in FOOT_SITE_NAMES]
-        jac = np.zeros((12, model.nv))
-        kick = np.zeros(model.nv)
-        kick[:3] = draw.vel_mps[0]
-        _foot_jacobians(model, data, sites, jac)
-        kick[6:] = np.linalg.lstsq(jac[:, 6:], -jac[:, :6] @ kick[:6], rcond=None)[0]
-        data.qvel[:] += kick
-        mujoco.mj_forward(model, data)
+        _sway_on_planted_feet(model, data, np.asarray(draw.vel_mps[0], dtype=float))
 
     trace_t, trace_q, trace_com = [], [], []
 
