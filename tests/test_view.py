@@ -246,7 +246,8 @@ def test_view_cli_prints_its_address_serves_the_page_and_stops_on_ctrl_c() -> No
         try:
             out, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:
-            # Seen in 2 of 4 full runs on a busy machine, never alone: say where it hung.
+            # Where it hangs, say where. (It did in full runs: the viewer inherited an
+            # ignored SIGINT; omnijump.cli.view._let_ctrl_c_stop_it.)
             proc.send_signal(signal.SIGABRT)
             out, err = proc.communicate(timeout=20)
             pytest.fail(f"the viewer did not stop on Ctrl-C within 60 s; its stacks:\n{err}")
