@@ -28,7 +28,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.robot import Robot
 from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.frames import states_to_world
-from omnijump.sim.jump_sim import JumpSimConfig, control_jump, landing_posture, rest_off_plan
+from omnijump.sim.jump_sim import JumpSimConfig, control_jump, rest_off_plan, standing_height_m
 from omnijump.walk.tracker import Trace
 
 HeightAt = Callable[[float, float], float]
@@ -132,10 +132,7 @@ def _judge(
     rest_xy = frame.to_world_xy(np.asarray(traj.com_pos_m[-1:, :2], dtype=float))[0]
     rest_error = float(np.linalg.norm(com[:2] - rest_xy))
     yaw_error = abs(wrap_angle_rad(psi_f - float(traj.q[-1, 5])))
-    if traj.has_landing:  # the plan's own rest height (its rest posture)
-        nominal_height = float(traj.com_pos_m[-1, 2]) - h
-    else:
-        nominal_height = robot.rest_com_height_m(landing_posture(cfg))
+    nominal_height = standing_height_m(robot, traj, cfg)
     foot_r = robot.foot_radius_m
     reason: str | None = None
     under = float(height_at(float(com[0]), float(com[1])))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from omnijump.errors import InvalidInputError
 
 
@@ -199,6 +201,14 @@ class JumpConfig:
     @property
     def dt_landing_s(self) -> float:
         return self.landing_time_s / self.n_landing if self.n_landing else float("nan")
+
+    def interval_lengths_s(self, flight_time_s: float) -> np.ndarray:
+        """The N - 1 intervals' lengths: take-off, flight (T_FL / n_flight), landing."""
+        return np.array(
+            [self.dt_takeoff_s] * (self.n_takeoff - 1)
+            + [flight_time_s / self.n_flight] * self.n_flight
+            + [self.dt_landing_s] * self.n_landing
+        )
 
     @property
     def dt_takeoff_s(self) -> float:

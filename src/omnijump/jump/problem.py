@@ -439,7 +439,7 @@ class JumpProblem:
         feet = np.array(self._feet_rows(q.T)).T.reshape(N, 4, 3)
         vals = self.stages.unpack(xs, feet)
         t_fl = vals.flight_time_s
-        t = np.concatenate([[0.0], np.cumsum(interval_lengths_s(cfg, t_fl))])
+        t = np.concatenate([[0.0], np.cumsum(cfg.interval_lengths_s(t_fl))])
         grf = np.zeros((N, 4, 3))
         grf[list(self.stages.force_intervals)] = vals.grf_bw * self.weight_n
         return JumpTrajectory.from_solution(
@@ -464,15 +464,6 @@ class JumpProblem:
             solution_lam_x=np.array(sol["lam_x"]).ravel(),
             solution_lam_g=np.array(sol["lam_g"]).ravel(),
         )
-
-
-def interval_lengths_s(cfg: JumpConfig, flight_time_s: float) -> FloatArray:
-    """The N - 1 intervals' lengths: take-off, flight (T_FL / n_flight), landing."""
-    return np.array(
-        [cfg.dt_takeoff_s] * (cfg.n_takeoff - 1)
-        + [flight_time_s / cfg.n_flight] * cfg.n_flight
-        + [cfg.dt_landing_s] * cfg.n_landing
-    )
 
 
 @dataclass(frozen=True)

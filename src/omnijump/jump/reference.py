@@ -146,14 +146,10 @@ def initial_guess(
     v0: FloatArray,
 ) -> DecisionValues:
     """The optimiser's heuristic start: postures on the references, forces from the CoM path."""
-    N, n_to = cfg.n_knots, cfg.n_takeoff
+    N = cfg.n_knots
     com, com_vel, yaw, joints = ref.com_m, ref.com_vel_mps, ref.yaw_rad, ref.joints_rad
     t_fl = ref.flight_time_s
-    dt = np.array(
-        [cfg.dt_takeoff_s] * (n_to - 1)
-        + [t_fl / cfg.n_flight] * cfg.n_flight
-        + [cfg.dt_landing_s] * cfg.n_landing
-    )
+    dt = cfg.interval_lengths_s(t_fl)
     q = np.zeros((N, q0.size))
     q[0] = q0
     for k in range(1, N):

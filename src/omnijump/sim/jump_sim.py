@@ -362,6 +362,14 @@ def landing_schedule(model: mujoco.MjModel, traj: JumpTrajectory, t: FloatArray)
     return Schedule(qpos, qvel, tau_id, force, jtf, f_plan.reshape(-1, 4, 3)[:, :, 2])
 
 
+def standing_height_m(robot: Robot, traj: JumpTrajectory, cfg: JumpSimConfig) -> float:
+    """The CoM height above the landing surface a landed robot stands at: the plan's rest,
+    or (no landing phase) the landing posture's."""
+    if traj.has_landing:
+        return float(traj.com_pos_m[-1, 2]) - traj.params.h_obs_m
+    return robot.rest_com_height_m(landing_posture(cfg))
+
+
 def rest_off_plan(position_error_m: float, yaw_error_rad: float, cfg: JumpSimConfig) -> str | None:
     """Why a rest this far from the plan's is no landing where planned (None: it is one)."""
     if position_error_m > cfg.rest_position_tol_m:
@@ -833,17 +841,12 @@ def simulate_jump(
         when = "before touchdown" if after is None else f"{after:.2f} s after touchdown"
         trunk_hit_at = f" ({when}, at x {x:+.2f} m, z {z:.2f} m)"
     peak, liftoff_vel = run.peak_torque_nm, run.liftoff_com_vel_mps
-    nominal_landing_q = landing_posture(cfg)
     t_knots = traj.t_s
     t_liftoff = float(t_knots[traj.liftoff_index])
     mujoco.mj_forward(model, data)
     com = data.subtree_com[robot.trunk_id].copy()
     rpy = rpy_from_matrix(data.xmat[robot.trunk_id].reshape(3, 3))
-    # Standing height: the plan's rest, or (no landing phase) the landing posture's.
-    if traj.has_landing:
-        nominal_height = float(traj.com_pos_m[-1, 2]) - h
-    else:
-        nominal_height = robot.rest_com_height_m(nominal_landing_q)
+    nominal_height = standing_height_m(robot, traj, cfg)
     rest_xy, rest_yaw = _placed_rest(traj, pivot, draw)
     rest_position_error = float(np.linalg.norm(com[:2] - rest_xy))
     rest_yaw_error = abs(wrap_angle_rad(float(rpy[2]) - rest_yaw))
