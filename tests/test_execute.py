@@ -14,8 +14,11 @@ from tests.test_cli import assert_user_error, run_cli
 from omnijump.bench.robustness import wilson_interval
 from omnijump.errors import InvalidInputError
 from omnijump.execute import PlanExecutor
+from omnijump.execute.executor import JumpReport
+from omnijump.execute.jump_control import Landing
 from omnijump.execute.record import RunRecord
 from omnijump.geometry import JumpFrame
+from omnijump.jump import JumpParams
 from omnijump.plan import JumpSegment, Plan, PlanOptions, PlanSettings, plan_scene
 from omnijump.robot import Robot
 from omnijump.sim import Perturbation, draw_perturbation
@@ -112,13 +115,13 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
     assert report.ok, report.failure_reason
     assert report.status == "optimal" and report.warm_started
     assert report.realised is not None and report.landing is not None
-    assert report.realised.d_i_m == pytest.approx(seg.params.d_i_m, abs=0.01)
+    assert report.realised["d_i_m"] == pytest.approx(seg.params.d_i_m, abs=0.01)
     # Landed on the platform (top 0.20 m), past the edge, and came to rest where the plan
     # did: within the p95 targets (8 cm, 0.15 rad), which the judgement enforces.
-    assert report.landing.com_world_m[2] > 0.2 + 0.2 and report.realised.d_f_m > 0.05
+    assert report.landing.com_world_m[2] > 0.2 + 0.2 and report.realised["d_f_m"] > 0.05
     assert report.landing.rest_position_error_m <= 0.08
     assert report.landing.rest_yaw_error_rad <= 0.15
-    assert report.realised.d_f_m == pytest.approx(seg.params.d_f_m, abs=0.08)
+    assert report.realised["d_f_m"] == pytest.approx(seg.params.d_f_m, abs=0.08)
     # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin.
     shift = 0.1 * np.array(seg.frame.normal_world)
     near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
@@ -207,3 +210,17 @@ def test_bench_robustness_runs_resumes_and_refuses_other_settings(tmp_path: Path
     assert (out / "results.jsonl").read_text().splitlines() == lines  # nothing ran again
     assert json.loads(again.stdout.strip().splitlines()[-1])["success_rate"] == r["success_rate"]
     assert_user_error(run_cli(*args[:-1], str(out), "--seed", "3"), "--out")
+
+
+def test_a_jump_that_falls_back_behind_the_edge_is_reported_not_raised() -> None:
+    # A jump that ends behind the edge (d_f < 0, outside every parameter range) is a
+    # failed jump of the run: its report says where the robot ended.
+    planned = JumpParams(h_obs_m=0.2, d_i_m=0.34, psi_i_rad=0.28, d_f_m=0.18, psi_f_rad=-1.6)
+    landing = Landing(
+        "the trunk touched the terrain", 0.3, (1.6, 0.0, 0.1), 0.2, -0.07, 0.2, 20.0, 0.25, 1.8
+    )
+    report = JumpReport(0, planned, planned, (0.0, 0.0, 0.0), "optimal", 0.2, 12, True,
+                        landing, "jump 1: the trunk touched the terrain")  # fmt: skip
+    out = report.to_dict()
+    assert not out["ok"] and out["realised"]["d_f_m"] == pytest.approx(-0.07)
+    assert out["realised"]["d_i_m"] == pytest.approx(0.34)

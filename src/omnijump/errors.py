@@ -41,6 +41,11 @@ class InvalidInputError(OmnijumpError, ValueError):
         self.expected = expected
         super().__init__(f"{field}: expected {expected}, got {short_repr(value)}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Rebuilt from the constructor's arguments, so that the error crosses a process
+        # pool's pipe: the default (the class called with ``args``) breaks the pool.
+        return (type(self), (self.field, self.value, self.expected))
+
 
 class RobotModelError(OmnijumpError):
     """The robot model file is missing, malformed or lacks what omnijump needs."""
@@ -61,6 +66,9 @@ class InputFileError(InvalidInputError):
         super().__init__(field, value, expected)
         self.source = source
         self.args = (f"{source}: {self.args[0]}",)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.source, self.field, self.value, self.expected))
 
 
 class SceneFileError(InputFileError):
@@ -105,6 +113,10 @@ class OutputFileError(OmnijumpError, OSError):
         super().__init__(f"{path}: {problem}")
         self.path = path
         self.errno = errno
+        self.problem = problem
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.problem, self.errno))
 
 
 def check_count(field: str, value: Any, low: int, high: int | None = None) -> int:

@@ -167,10 +167,10 @@ def execute_course(robot: Robot, problem: JumpProblem, scene: Scene, rec: DemoRe
         f"simulated in {result.wall_time_s:.1f} s"
     )
     for j in result.jumps:
-        if j.realised is not None:
+        if (rest := j.realised) is not None:
             lines.append(
                 f"  jump {j.index + 1}: planned d_f {j.planned.d_f_m:.3f} m, psi_f "
-                f"{j.planned.psi_f_rad:+.2f} rad; landed d_f {j.realised.d_f_m:.3f} m, psi_f "
-                f"{j.realised.psi_f_rad:+.2f} rad (re-optimised in {j.solve_time_s:.2f} s)"
+                f"{j.planned.psi_f_rad:+.2f} rad; landed d_f {rest['d_f_m']:.3f} m, psi_f "
+                f"{rest['psi_f_rad']:+.2f} rad (re-optimised in {j.solve_time_s:.2f} s)"
             )
     return lines, result.to_dict()

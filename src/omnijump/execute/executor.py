@@ -54,7 +54,10 @@ class JumpReport:
 
     index: int
     planned: JumpParams
-    realised: JumpParams | None  # the take-off it re-optimised for, and where it landed
+    # The parameters it re-optimised for (the actual take-off, the planned rest); where it
+    # came to rest is ``landing``'s, which may lie outside the parameter ranges (a jump that
+    # fell short ends behind the edge).
+    reoptimised: JumpParams | None
     offset: PoseTuple
     status: str  # of the re-optimisation
     solve_time_s: float
@@ -66,6 +69,17 @@ class JumpReport:
     @property
     def ok(self) -> bool:
         return self.failure_reason is None
+
+    @property
+    def realised(self) -> dict[str, float] | None:
+        """The actual take-off (d_i, psi_i) and where the robot came to rest (d_f, psi_f,
+        the landing's), in the jump parameters' names; None when it did not jump."""
+        if self.reoptimised is None or self.landing is None:
+            return None
+        return self.reoptimised.to_dict() | {
+            "d_f_m": self.landing.d_f_m,
+            "psi_f_rad": self.landing.psi_f_rad,
+        }
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -81,8 +95,9 @@ class JumpReport:
             },
             "failure_reason": self.failure_reason,
         }
-        if self.realised is not None:
-            out["realised"] = {k: round(v, 4) for k, v in self.realised.to_dict().items()}
+        realised = self.realised
+        if realised is not None:
+            out["realised"] = {k: round(v, 4) for k, v in realised.items()}
         if self.landing is not None:
             out["landing_com_world_m"] = [round(v, 4) for v in self.landing.com_world_m]
             out["rest_position_error_m"] = round(self.landing.rest_position_error_m, 4)
@@ -234,10 +249,9 @@ class PlanExecutor:
             robot, model, data, traj, frame, self.scene.surface_height_m,
             config=self.sim_config, motor_scale=motor_scale, trace=trace,
         )  # fmt: skip
-        realised = replace(params, d_f_m=landing.d_f_m, psi_f_rad=landing.psi_f_rad)
         reason = None if landing.landed else f"jump {index + 1}: {landing.failure_reason}"
         return JumpReport(
-            index, planned, realised, offset, traj.status, solve_time, iters, warm, landing, reason
+            index, planned, params, offset, traj.status, solve_time, iters, warm, landing, reason
         )
 
     def execute_jump(
