@@ -286,7 +286,9 @@ def test_methods_on_the_lateral_jump(lateral: Terrain, selector: JumpSelector) -
     crossing = crossing_on_edge(lateral, lateral_edge(lateral), (1.1, 0.14))
     sel = {m: selector.select(lateral, crossing, m, seed=1) for m in
            ("pia", "random-feasible", "terrain-centre", "sagittal", "frontal")}  # fmt: skip
-    assert sel["pia"].found and sel["pia"].gamma_sigma > 0.5
+    # The corridor is 0.44 m wide: the legs' flight envelope against the wall behind the
+    # take-off leaves under half a sigma (1.3 sigma with the standing footprint alone).
+    assert sel["pia"].found and sel["pia"].gamma_sigma > 0.25
     assert sel["sagittal"].empty and not sel["sagittal"].found
     assert sel["frontal"].found
     for m in ("random-feasible", "frontal"):
@@ -302,7 +304,7 @@ def test_methods_on_the_lateral_jump(lateral: Terrain, selector: JumpSelector) -
         p = s.params
         x = np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
         parts = fa.parts(x)
-        return min(parts[k][0] for k in ("takeoff", "landing", "sweep", "box"))
+        return min(parts[k][0] for k in ("takeoff", "landing", "sweep", "flight", "box"))
 
     assert jt(sel["terrain-centre"]) >= jt(sel["pia"]) - selector.tolerance_sigma
     # Poses agree with the parameters in the crossing's frame.

@@ -45,10 +45,11 @@ def terrain_of(name: str) -> Terrain:
 
 
 def up_edge(t: Terrain, min_height_m: float = 0.15) -> int:
+    """The first edge up onto a surface within jumping height (the classifier's 0.30 m)."""
     return next(
         k
         for k, e in enumerate(t.edges)
-        if e.to_surface is not None and e.height_diff_m > min_height_m
+        if e.to_surface is not None and min_height_m < e.height_diff_m <= 0.30
     )
 
 
@@ -163,7 +164,7 @@ def test_the_swept_outline_agrees_with_sampled_touchdowns(selector: JumpSelector
     t = terrain_of("rotational-jump")
     crossing = crossing_on_edge(t, up_edge(t), (0.44, 0.0))
     ax_df, ax_pf = selector.axes[2], selector.axes[3]
-    masks, x0, y0, res = _window_masks(t, crossing, selector.axes, 0.02, 0.15)
+    masks, x0, y0, res, _ = _window_masks(t, crossing, selector.axes, 0.02, 0.15)
     sweep = ClearanceMap.from_mask(masks["sweep"], x0, y0, res)
     by_outline = swept_by_outline(sweep, crossing.frame, ax_df, ax_pf, 0.02, 0.15)
     full, cover = footprint_samples(0.02)

@@ -231,6 +231,7 @@ def signed_distance(
     steps_sigma: tuple[float, ...],
     max_inside: float = math.inf,
     max_outside: float = math.inf,
+    only: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float32]:
     """Signed distance (sigmas) of each grid point to the level set ``values = threshold``.
 
@@ -241,6 +242,8 @@ def signed_distance(
     step; the nearest-grid-point distance of an exact transform is off by up to a step).
     Beyond ``max_inside`` / ``max_outside`` the result is clipped to those values (the
     search for nearer crossings stops there, which is what keeps large grids quick).
+    ``only``: the grid points whose distances are wanted; the others get those clipped
+    values, with their sign.
     """
     inside = values >= threshold
     far = float(np.sqrt(np.sum((np.array(values.shape) * np.array(steps_sigma)) ** 2)))
@@ -265,7 +268,11 @@ def signed_distance(
     grid_pts = np.indices(v.shape).reshape(v.ndim, -1).T * steps
     flat_inside = inside.ravel()
     flat = out.reshape(-1)
+    wanted = np.ones(flat.shape, dtype=bool) if only is None else only.ravel()
     for side, mask, limit in ((1.0, flat_inside, max_inside), (-1.0, ~flat_inside, max_outside)):
+        cap = limit if math.isfinite(limit) else far
+        flat[mask & ~wanted] = side * cap
+        mask = mask & wanted
         d, _ = tree.query(grid_pts[mask], k=1, distance_upper_bound=limit * 1.0001)
-        flat[mask] = side * np.minimum(d, limit if math.isfinite(limit) else far)
+        flat[mask] = side * np.minimum(d, cap)
     return out

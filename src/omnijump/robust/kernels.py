@@ -14,10 +14,10 @@ compare each kernel with its numpy reference on random inputs.
 
 The feasible set is passed as `PackedSet`, five plain arrays (a tuple of arrays would cost
 reference counts at every access in the inner loops): the classifier's two blended int8
-slices (4-D, flat), the three terrain grids (2-D, float64) one after the other, and the
-numbers: the box of parameter ranges, the sigmas, the slices' weights and layout (lows,
-steps, last index, last cell, strides) and each terrain grid's (`FP_*` and `IP_*` say
-where each lies).
+slices (4-D, flat), the terrain grids (each over two or three of the free parameters,
+float64) one after the other, and the numbers: the box of parameter ranges, the sigmas, the
+slices' weights and layout (lows, steps, last index, last cell, strides) and each terrain
+grid's (`FP_*` and `IP_*` say where each lies).
 """
 
 from __future__ import annotations
@@ -48,27 +48,34 @@ class PackedSet(NamedTuple):
 
 # Where each number lies in ``fp``: box lows, highs and sigmas (4 each), the slices'
 # weights (w0, w1, quantum), their grid's lows, steps and last indices (4 each), then per
-# terrain grid (FP_TERRAIN + 8 g): lows, steps and last indices (2 each) and its scale.
+# terrain grid (FP_TERRAIN + FP_T g): lows, steps and last indices (3 each, the unused
+# third left 0) and its scale.
 FP_BOX_LO, FP_BOX_HI, FP_SIGMA, FP_WEIGHTS = 0, 4, 8, 12
 FP_P_LO, FP_P_STEP, FP_P_TOP, FP_TERRAIN = 16, 20, 24, 28
-FP_SIZE = FP_TERRAIN + 3 * 8
-# In ``ip``: whether there is a classifier part, how many terrain grids (0 or 3), the
-# slices' last cells and strides (4 each), then per terrain grid (IP_TERRAIN + 8 g): its
-# two dims, its offset (1: twice as fine as the classifier's grid), last cells, strides
-# (2 each) and where its values start in ``terrain``.
+FP_T = 10
+MAX_TERRAIN_GRIDS = 6
+MAX_TERRAIN_DIMS = 3
+FP_SIZE = FP_TERRAIN + MAX_TERRAIN_GRIDS * FP_T
+# In ``ip``: whether there is a classifier part, how many terrain grids, the slices' last
+# cells and strides (4 each), then per terrain grid (IP_TERRAIN + IP_T g): its number of
+# axes, their dims (3), its offset (1: twice as fine as the classifier's grid), last cells
+# and strides (3 each) and where its values start in ``terrain``.
 IP_HAS_P, IP_N_T, IP_P_CELL, IP_P_STRIDE, IP_TERRAIN = 0, 1, 4, 8, 12
-IP_SIZE = IP_TERRAIN + 3 * 8
+IP_T = 12
+IP_SIZE = IP_TERRAIN + MAX_TERRAIN_GRIDS * IP_T
 
 
 def pack_set(
     box: tuple[FloatArray, FloatArray, FloatArray],
     physical: tuple[NDArray[np.int8], NDArray[np.int8], tuple[float, float, float], Layout] | None,
-    terrain: list[tuple[FloatArray, tuple[int, int], int, Layout, float]],
+    terrain: list[tuple[FloatArray, tuple[int, ...], int, Layout, float]],
 ) -> PackedSet:
     """Pack the parts: ``box`` (lows, highs, sigmas); ``physical`` (the two slices, their
     weights and quantum, their layout) or None; ``terrain`` (values, dims, offset, layout,
-    scale) for each of three grids or none. A layout is (lows, steps, last indices, last
-    cells, strides in elements)."""
+    scale) for each terrain grid (two or three axes, at most `MAX_TERRAIN_GRIDS` grids). A
+    layout is (lows, steps, last indices, last cells, strides in elements)."""
+    if len(terrain) > MAX_TERRAIN_GRIDS:
+        raise ValueError(f"at most {MAX_TERRAIN_GRIDS} terrain grids, got {len(terrain)}")
     fp = np.zeros(FP_SIZE)
     ip = np.zeros(IP_SIZE, dtype=np.intp)
     for k, a in ((FP_BOX_LO, box[0]), (FP_BOX_HI, box[1]), (FP_SIGMA, box[2])):
@@ -86,10 +93,16 @@ def pack_set(
     ip[IP_N_T] = len(terrain)
     start = 0
     for g, (values, dims, offset, (lo, step, top, cell, strides), scale) in enumerate(terrain):
-        f, i = FP_TERRAIN + 8 * g, IP_TERRAIN + 8 * g
-        fp[f : f + 2], fp[f + 2 : f + 4], fp[f + 4 : f + 6], fp[f + 6] = lo, step, top, scale
-        ip[i : i + 2], ip[i + 2], ip[i + 3 : i + 5] = dims, offset, cell
-        ip[i + 5 : i + 7], ip[i + 7] = strides, start
+        n = len(dims)
+        if not 2 <= n <= MAX_TERRAIN_DIMS or values.ndim != n:
+            raise ValueError(f"a terrain grid over 2 or 3 parameters, got dims {dims}")
+        f, i = FP_TERRAIN + FP_T * g, IP_TERRAIN + IP_T * g
+        fp[f : f + n], fp[f + 3 : f + 3 + n], fp[f + 6 : f + 6 + n] = lo, step, top
+        fp[f + 9] = scale
+        ip[i] = n
+        ip[i + 1 : i + 1 + n], ip[i + 4] = dims, offset
+        ip[i + 5 : i + 5 + n], ip[i + 8 : i + 8 + n] = cell, strides
+        ip[i + 11] = start
         start += values.size
     flat = (
         np.concatenate([np.ascontiguousarray(v, dtype=np.float64).reshape(-1) for v, *_ in terrain])
@@ -187,18 +200,39 @@ def _interp4(p0, p1, fp, ip, x, k):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _interp2(tv, fp, ip, g, xa, xb):  # type: ignore[no-untyped-def]
-    """Terrain grid ``g`` at one point (its two coordinates; `Grid.__call__`)."""
-    f, i = FP_TERRAIN + 8 * g, IP_TERRAIN + 8 * g
-    ia, fa = _frac(xa, fp[f], fp[f + 2], fp[f + 4], ip[i + 3])
-    ib, fb = _frac(xb, fp[f + 1], fp[f + 3], fp[f + 5], ip[i + 4])
-    sa, sb = ip[i + 5], ip[i + 6]
-    base = ip[i + 7] + ia * sa + ib * sb
-    acc = (1.0 - fa) * (1.0 - fb) * tv[base]
-    acc += fa * (1.0 - fb) * tv[base + sa]
-    acc += (1.0 - fa) * fb * tv[base + sb]
-    acc += fa * fb * tv[base + sa + sb]
-    return acc * fp[f + 6]
+def _interp_t(tv, fp, ip, g, u0, u1, u2):  # type: ignore[no-untyped-def]
+    """Terrain grid ``g`` at one point, given by its coordinates along the grid's own axes
+    (``u2`` unused for a grid of two; `Grid.__call__`): the corners in order, bit e for
+    axis e, each weighted by the product of its axes' factors, axis 0 first."""
+    f, i = FP_TERRAIN + FP_T * g, IP_TERRAIN + IP_T * g
+    n = ip[i]
+    i0, f0 = _frac(u0, fp[f], fp[f + 3], fp[f + 6], ip[i + 5])
+    i1, f1 = _frac(u1, fp[f + 1], fp[f + 4], fp[f + 7], ip[i + 6])
+    s0, s1 = ip[i + 8], ip[i + 9]
+    base = ip[i + 11] + i0 * s0 + i1 * s1
+    i2, f2, s2 = 0, 0.0, 0
+    if n == 3:
+        i2, f2 = _frac(u2, fp[f + 2], fp[f + 5], fp[f + 8], ip[i + 7])
+        s2 = ip[i + 10]
+        base += i2 * s2
+    acc = 0.0
+    for c in range(1 << n):
+        w = f0 if c & 1 else 1.0 - f0
+        w = w * (f1 if c & 2 else 1.0 - f1)
+        off = base + (c & 1) * s0 + ((c >> 1) & 1) * s1
+        if n == 3:
+            w = w * (f2 if c & 4 else 1.0 - f2)
+            off += ((c >> 2) & 1) * s2
+        acc += w * tv[off]
+    return acc * fp[f + 9]
+
+
+@_jit
+def _interp_t_at(tv, fp, ip, g, x, k):  # type: ignore[no-untyped-def]
+    """Terrain grid ``g`` at the 4-D point ``x[k]``."""
+    i = IP_TERRAIN + IP_T * g
+    u2 = x[k, ip[i + 3]] if ip[i] == 3 else 0.0
+    return _interp_t(tv, fp, ip, g, x[k, ip[i + 1]], x[k, ip[i + 2]], u2)
 
 
 @_jit
@@ -216,8 +250,7 @@ def _value_one(p0, p1, tv, fp, ip, x, k):  # type: ignore[no-untyped-def]
     if ip[IP_HAS_P]:
         v = min(v, _interp4(p0, p1, fp, ip, x, k))
     for g in range(ip[IP_N_T]):
-        i = IP_TERRAIN + 8 * g
-        v = min(v, _interp2(tv, fp, ip, g, x[k, ip[i]], x[k, ip[i + 1]]))
+        v = min(v, _interp_t_at(tv, fp, ip, g, x, k))
     return v
 
 
@@ -229,8 +262,7 @@ def _value_above(p0, p1, tv, fp, ip, x, k, floor):  # type: ignore[no-untyped-de
     for g in range(ip[IP_N_T]):
         if v <= floor:
             return v
-        i = IP_TERRAIN + 8 * g
-        v = min(v, _interp2(tv, fp, ip, g, x[k, ip[i]], x[k, ip[i + 1]]))
+        v = min(v, _interp_t_at(tv, fp, ip, g, x, k))
     if ip[IP_HAS_P] and v > floor:
         v = min(v, _interp4(p0, p1, fp, ip, x, k))
     return v
@@ -412,18 +444,17 @@ def box_bound(p0, p1, tv, fp, ip, lo, hi, tolerance):  # type: ignore[no-untyped
                 for d in range(4):
                     useful[r, d] = True
         for g in range(ip[IP_N_T]):
-            i = IP_TERRAIN + 8 * g
-            da, db = ip[i], ip[i + 1]
-            if ip[i + 2] == 0:
+            i = IP_TERRAIN + IP_T * g
+            if ip[i + 4] == 0:
                 t_max, t_mid = _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b)
             else:
                 t_max = _terrain_fine_bound(tv, fp, ip, g, lo, hi, r)
-                t_mid = _interp2(tv, fp, ip, g, mid[0, da], mid[0, db])
+                t_mid = _interp_t_at(tv, fp, ip, g, mid, 0)
             b = min(b, t_max)
             c = min(c, t_mid)
             if t_max - t_mid > quarter:
-                useful[r, da] = True
-                useful[r, db] = True
+                for e in range(ip[i]):
+                    useful[r, ip[i + 1 + e]] = True
         bound[r] = b
         centre[r] = c
     return bound, centre, useful
@@ -432,31 +463,42 @@ def box_bound(p0, p1, tv, fp, ip, lo, hi, tolerance):  # type: ignore[no-untyped
 @_jit
 def _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b):  # type: ignore[no-untyped-def]
     """Max over box ``r`` (within one cell) of terrain grid ``g`` and its centre value."""
-    f, i = FP_TERRAIN + 8 * g, IP_TERRAIN + 8 * g
-    base = ip[i + 7]
-    for e in range(2):
-        d = ip[i + e]
-        cell = _cell_fractions(fp[f + e], fp[f + 2 + e], ip[i + 3 + e], lo[r, d], hi[r, d], fr, e)
-        base += cell * ip[i + 5 + e]
-    sa, sb = ip[i + 5], ip[i + 6]
-    sc = 1.0 * fp[f + 6]
-    vals[0] = sc * tv[base]
-    vals[1] = sc * tv[base + sa]
-    vals[2] = sc * tv[base + sb]
-    vals[3] = sc * tv[base + sa + sb]
-    return _lerp_tree(vals, fr, 2, buf_a, buf_b)
+    f, i = FP_TERRAIN + FP_T * g, IP_TERRAIN + IP_T * g
+    n = ip[i]
+    base = ip[i + 11]
+    for e in range(n):
+        d = ip[i + 1 + e]
+        cell = _cell_fractions(fp[f + e], fp[f + 3 + e], ip[i + 5 + e], lo[r, d], hi[r, d], fr, e)
+        base += cell * ip[i + 8 + e]
+    sc = 1.0 * fp[f + 9]
+    for c in range(1 << n):
+        off = base
+        for e in range(n):
+            if (c >> e) & 1:
+                off += ip[i + 8 + e]
+        vals[c] = sc * tv[off]
+    return _lerp_tree(vals, fr, n, buf_a, buf_b)
 
 
 @_jit
 def _terrain_fine_bound(tv, fp, ip, g, lo, hi, r):  # type: ignore[no-untyped-def]
     """`Grid.max_over_boxes` of terrain grid ``g`` over box ``r`` (at most two of its cells
     along each axis): the interpolant at {low end, grid line inside, high end} per axis."""
+    i = IP_TERRAIN + IP_T * g
+    n = ip[i]
     a0, m0, b0 = _with_line(fp, ip, g, 0, lo, hi, r)
     a1, m1, b1 = _with_line(fp, ip, g, 1, lo, hi, r)
+    a2, m2, b2 = a0, a0, a0
+    if n == 3:
+        a2, m2, b2 = _with_line(fp, ip, g, 2, lo, hi, r)
     best = -np.inf
     for u in (a0, m0, b0):
         for v in (a1, m1, b1):
-            best = max(best, _interp2(tv, fp, ip, g, u, v))
+            if n == 3:
+                for w in (a2, m2, b2):
+                    best = max(best, _interp_t(tv, fp, ip, g, u, v, w))
+            else:
+                best = max(best, _interp_t(tv, fp, ip, g, u, v, 0.0))
     return best
 
 
@@ -464,11 +506,11 @@ def _terrain_fine_bound(tv, fp, ip, g, lo, hi, r):  # type: ignore[no-untyped-de
 def _with_line(fp, ip, g, e, lo, hi, r):  # type: ignore[no-untyped-def]
     """Along axis ``e`` of terrain grid ``g``: the box's low end, the grid line inside it
     (the low end when there is none) and its high end."""
-    f, i = FP_TERRAIN + 8 * g, IP_TERRAIN + 8 * g
-    d = ip[i + e]
+    f, i = FP_TERRAIN + FP_T * g, IP_TERRAIN + IP_T * g
+    d = ip[i + 1 + e]
     a, b = lo[r, d], hi[r, d]
-    above = np.floor((a - fp[f + e]) / fp[f + 2 + e] + 1e-9) + 1.0
-    line = fp[f + e] + above * fp[f + 2 + e]
+    above = np.floor((a - fp[f + e]) / fp[f + 3 + e] + 1e-9) + 1.0
+    line = fp[f + e] + above * fp[f + 3 + e]
     return a, (line if (line < b and line > a) else a), b
 
 
@@ -559,6 +601,114 @@ def clearance_values(allowed, res):  # type: ignore[no-untyped-def]
     return out
 
 
+@_jit
+def _flight_band(d, t, psi_i, turn, df_lo, df_hi, y_lo, y_step, n_yaw, slack, tol):  # type: ignore[no-untyped-def]
+    """The ends (indices of sampled yaws) of the yaw band at travel ``t`` from a take-off at
+    ``d``. The turn's progress at s = (x + d_i) / (d_i + d_f) lies in [max(s - lag,
+    -counter), min(s + lead, 1)] (``slack`` = (lag, lead, counter)); s runs over the d_f
+    from ``df_lo`` to ``df_hi``; the band is psi_i + turn times that progress, widened by
+    ``tol``, its ends rounded to the nearest sampled yaws ``y_lo + y_step k`` (every yaw of
+    the band lies within half a step of one of them: the sampled clearances have that cover
+    taken off)."""
+    lag, lead, counter = slack
+    p_lo = max(_clip(t / (d + df_hi), 0.0, 1.0) - lag, -counter)
+    p_hi = min(_clip(t / (d + df_lo), 0.0, 1.0) + lead, 1.0)
+    ya = psi_i + turn * p_lo
+    yb = psi_i + turn * p_hi
+    ia = int(_clip(np.floor((min(ya, yb) - tol - y_lo) / y_step + 0.5), 0.0, n_yaw - 1.0))
+    ib = int(_clip(np.floor((max(ya, yb) + tol - y_lo) / y_step + 0.5), 0.0, n_yaw - 1.0))
+    return ia, ib
+
+
+@_jit
+def _spread_width(t, spread):  # type: ignore[no-untyped-def]
+    """The envelope's side half-width over the positions within half a step of travel t:
+    (w0, w1, per metre, half step) = ``spread``."""
+    w0, w1, per_m, half = spread
+    return min(w0 + per_m * (t + half), w1)
+
+
+@_jit
+def flight_needed(  # type: ignore[no-untyped-def]
+    spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad
+):
+    """Which (envelope: 0 the stance's, 1 the flight's; path position; sampled yaw) the
+    bands of the ``relevant`` points of the (d_i, psi_i, psi_f) grid use (`flight_band_min`):
+    each band adds one at its first yaw and takes one off past its last, and a running sum
+    along the yaws counts the bands over each."""
+    count = np.zeros((2, len(xs), n_yaw + 1), dtype=np.int64)
+    for a in range(len(di)):
+        for b in range(len(pi)):
+            for c in range(len(pf)):
+                if not relevant[a, b, c]:
+                    continue
+                for j in range(len(xs)):
+                    t = xs[j] + di[a]
+                    if t < -1e-9:
+                        continue
+                    ia, ib = _flight_band(
+                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
+                        n_yaw, slack, tol_rad,
+                    )  # fmt: skip
+                    for e in range(2):
+                        if e == 1 or _spread_width(t, spread) < spread[1]:
+                            count[e, j, ia] += 1
+                            count[e, j, ib + 1] -= 1
+    out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
+    for e in range(2):
+        for j in range(len(xs)):
+            run = 0
+            for y in range(n_yaw):
+                run += count[e, j, y]
+                out[e, j, y] = run > 0
+    return out
+
+
+@_jit
+def _band_min(tables, e, j, ia, ib):  # type: ignore[no-untyped-def]
+    lv = 0
+    while (2 << lv) <= ib - ia + 1:
+        lv += 1
+    return min(tables[e, lv, j, ia], tables[e, lv, j, ib - (1 << lv) + 1])
+
+
+@_jit
+def flight_band_min(  # type: ignore[no-untyped-def]
+    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+):
+    """`terrain_set.flight_clearance` at the ``relevant`` points of its (d_i, psi_i, psi_f)
+    grid (inf elsewhere): the least over the path's positions x in [-d_i, 0] of the least
+    envelope clearance over the yaws of its band there (`_flight_band`).
+    ``tables[e, l, j, y]``: the minimum over yaws y .. y + 2^l - 1 at position ``xs[j]`` of
+    envelope e (0: the stance's, of half-width w0; 1: the flight's, w1). Where the legs have
+    spread to a width w between the two (`_spread_width`), the clearance is at least the
+    flight envelope's and at least the stance envelope's less w - w0 (a rectangle within
+    w - w0 of another)."""
+    n_yaw = tables.shape[3]
+    out = np.full((len(di), len(pi), len(pf)), np.inf)
+    for a in range(len(di)):
+        for b in range(len(pi)):
+            for c in range(len(pf)):
+                if not relevant[a, b, c]:
+                    continue
+                best = np.inf
+                for j in range(len(xs)):
+                    t = xs[j] + di[a]
+                    if t < -1e-9:
+                        continue
+                    ia, ib = _flight_band(
+                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
+                        n_yaw, slack, tol_rad,
+                    )  # fmt: skip
+                    v = _band_min(tables, 1, j, ia, ib)
+                    w = _spread_width(t, spread)
+                    if w < spread[1]:
+                        v = max(v, _band_min(tables, 0, j, ia, ib) - (w - spread[0]))
+                    best = min(best, v)
+                out[a, b, c] = best
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the disk cache) every kernel for the argument types the
     library passes, so that the first plan or search does not pay for it."""
@@ -568,7 +718,9 @@ def warm_up() -> None:
     layout2 = (np.zeros(2), np.ones(2), np.ones(2), np.zeros(2, dtype=np.intp))
     grid2 = (np.zeros((2, 2)), (0, 1), 0, (*layout2, np.array([2, 1], dtype=np.intp)), 1.0)
     box = (np.zeros(4), np.ones(4), np.ones(4))
-    ps = pack_set(box, (cells, cells, (1.0, 0.0, 0.1), (*layout4, strides4)), [grid2] * 3)
+    layout3 = (np.zeros(3), np.ones(3), np.ones(3), np.zeros(3, dtype=np.intp))
+    grid3 = (np.zeros((2, 2, 2)), (0, 1, 3), 0, (*layout3, np.array([4, 2, 1], dtype=np.intp)), 1.0)
+    ps = pack_set(box, (cells, cells, (1.0, 0.0, 0.1), (*layout4, strides4)), [grid2] * 3 + [grid3])
     x = np.full((1, 4), 0.5)
     set_value(*ps, x)
     polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
@@ -577,3 +729,10 @@ def warm_up() -> None:
     clearance_values(np.eye(3, dtype=np.bool_), 0.02)
     v = np.zeros(1)
     footprint_min(np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)
+    one = np.ones(1)
+    yes = np.ones((1, 1, 1), dtype=np.bool_)
+    slack = (0.1, 0.1, 0.1)
+    spread = (0.1, 0.2, 1.0, 0.01)
+    flight_needed(spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1)
+    tables = np.zeros((2, 1, 1, 1))
+    flight_band_min(tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)

@@ -116,10 +116,11 @@ class FeasibleActionSet:
             lo, step, top, top_cell, _, _, _ = g._layout  # type: ignore[attr-defined]
             values = np.ascontiguousarray(g.values, dtype=np.float64)
             strides = np.array(values.strides, dtype=np.intp) // values.itemsize
-            dims = (g.dims[0], g.dims[1])
-            terrain.append((values, dims, offset, (lo, step, top, top_cell, strides), g.scale))
-        if len(terrain) not in (0, 3):
-            raise InvalidInputError("terrain", len(terrain), "three terrain grids")
+            terrain.append((values, g.dims, offset, (lo, step, top, top_cell, strides), g.scale))
+        if len(terrain) > kernels.MAX_TERRAIN_GRIDS:
+            raise InvalidInputError(
+                "terrain", len(terrain), f"at most {kernels.MAX_TERRAIN_GRIDS} terrain grids"
+            )
         box = (self.box_lo, self.box_hi, self.sigmas)
         return kernels.pack_set(box, physical, terrain)
 
@@ -134,7 +135,7 @@ class FeasibleActionSet:
         if self.physical is not None:
             out["physical"] = self.physical(x)
         if self.terrain is not None:
-            for name, g in zip(("takeoff", "landing", "sweep"), self.terrain.terms, strict=True):
+            for name, g in self.terrain.named_terms.items():
                 out[name] = g(x)
         return out
 
@@ -162,12 +163,10 @@ class FeasibleActionSet:
         if self.physical is not None:
             np.minimum(bound, self.physical.block_max(level, tuple(blocks.T)), out=bound)
         for g, offset, pyr in self._terrain_pyramids:
-            a, b = g.dims
             # Past its top level a pyramid's single block holds the maximum of everything.
             lvl = pyr[min(level + offset, len(pyr) - 1)]
-            ia = np.minimum(blocks[:, a], lvl.shape[0] - 1)
-            ib = np.minimum(blocks[:, b], lvl.shape[1] - 1)
-            np.minimum(bound, lvl[ia, ib], out=bound)
+            index = tuple(np.minimum(blocks[:, d], lvl.shape[e] - 1) for e, d in enumerate(g.dims))
+            np.minimum(bound, lvl[index], out=bound)
         return bound
 
     def box_bound(

@@ -27,14 +27,31 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
   spot, the side of a nook) at **every** yaw in between. The landing surface's own cells
   are never in the way (on a scanned map they lie up to its ``height_tol_m`` off its
   height). The flight before and after the crossing lies over the two surfaces the take-off
-  and landing checks cleared.
+  and landing checks cleared (for the standing footprint; the flight term below checks the
+  whole robot on the take-off side);
+- **flight** (d_i, psi_i, psi_f): from the take-off stance to the crossing the robot is far
+  bigger than its standing footprint: the hind knees stick out 0.40 m behind the CoM, and
+  the legs spread from 0.17 m to a side at the stance to 0.23 m in flight as the CoM
+  travels (`ROBOT_STANCE_ENVELOPE_M` to `ROBOT_FLIGHT_ENVELOPE_M`, `ROBOT_SPREAD_PER_M`:
+  a measured bound); and it is turning already. Along the CoM's path from
+  (-d_i, 0) to the crossing the envelope must be clear of everything taller than both
+  surfaces on the take-off side of the edge line (past it, the sweep and landing terms
+  check the landing side), at every yaw the jump may have there. The optimiser's yaw
+  follows the CoM's progress s = (x + d_i) / (d_i + d_f) from psi_i to psi_f, lagging it
+  early (the push first turns the body back a little) and leading it late: on the take-off
+  side the turn's progress lay between max(s - 0.15, -0.08) and s + 0.05 on the jumps
+  measured (tests/test_robust_flight.py). The yaws checked at x are psi_i plus the turn
+  times [max(s - `FLIGHT_TURN_LAG`, -`FLIGHT_TURN_COUNTER`), s + `FLIGHT_TURN_LEAD`] for
+  every d_f the landing term allows at psi_f, widened by `FLIGHT_YAW_TOL_RAD`. A robot
+  taking off between walls, or turning out of a corridor, strikes them with its legs where
+  the standing footprint sees room.
 
 Each condition is a clearance in metres (how far the grown footprint stays inside the
 allowed cells) sampled on a grid of its two parameters, then turned into a signed distance
 in sigmas of process noise (`grid.signed_distance`). The clearance of a footprint is the
 smallest signed distance to a disallowed cell over points sampled across the rectangle every
 3 cm or less, minus the sampling's covering radius, so a sample grid can never step over a
-disallowed cell. J_T is the product of the three sets with the box of parameter ranges.
+disallowed cell. J_T is the product of the four sets with the box of parameter ranges.
 """
 
 from __future__ import annotations
@@ -56,7 +73,13 @@ from omnijump.jump.config import JumpConfig
 from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
 from omnijump.robust.reuse import digest
-from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, STEP_TOLERANCE_M
+from omnijump.terrain.scene_file import (
+    ROBOT_FLIGHT_ENVELOPE_M,
+    ROBOT_FOOTPRINT_HALF_M,
+    ROBOT_SPREAD_PER_M,
+    ROBOT_STANCE_ENVELOPE_M,
+    STEP_TOLERANCE_M,
+)
 from omnijump.terrain.surfaces import Edge, Terrain
 
 DEFAULT_MARGIN_M = 0.02
@@ -68,6 +91,20 @@ SAMPLE_SPACING_M = 0.03
 OUTLINE_SUBDIVIDE = 3
 OUTLINE_SPACING_M = SAMPLE_SPACING_M / OUTLINE_SUBDIVIDE
 CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
+# The flight term's model of the yaw along the path (module doc): the turn's progress at
+# the CoM's progress s lies in [max(s - lag, -counter), min(s + lead, 1)] (fractions of
+# the turn), widened by a constant. Measured on 45 jumps, to the crossing: within
+# [s - 0.147, s + 0.054], and at least -0.084 (the push turns the body back first).
+FLIGHT_TURN_LAG = 0.16
+FLIGHT_TURN_LEAD = 0.07
+FLIGHT_TURN_COUNTER = 0.09
+FLIGHT_YAW_TOL_RAD = 0.03
+FLIGHT_PATH_STEP_M = 0.0125  # CoM samples along the path, and
+FLIGHT_YAW_STEP_RAD = 0.05  # yaws, at which the envelope's clearance is sampled
+# The flight term's signed distances are exact up to this many sigmas and clipped beyond (a
+# 3-D grid's search is the cost of J_T otherwise): the best jumps lie within a few sigmas.
+FLIGHT_FAR_SIGMA = 12.0
+TERRAIN_TERMS = ("takeoff", "landing", "sweep", "flight")
 
 
 @dataclass(frozen=True)
@@ -154,6 +191,29 @@ def footprint_samples(
         cover = 0.5 * max(2 * hx / (nx - 1), 2 * hy / (ny - 1))
     else:
         cover = 0.5 * math.hypot(2 * hx / (nx - 1), 2 * hy / (ny - 1))
+    pts = np.column_stack([u[keep], v[keep]])
+    pts.setflags(write=False)
+    return pts, cover
+
+
+@functools.lru_cache(maxsize=64)
+def envelope_samples(
+    margin_m: float, interior: bool, envelope: tuple[float, float, float] = ROBOT_FLIGHT_ENVELOPE_M
+) -> tuple[FloatArray, float]:
+    """Points across (or, ``interior=False``, along the outline of) an envelope (behind,
+    ahead, to a side: `ROBOT_FLIGHT_ENVELOPE_M` by default) grown by ``margin_m``, body
+    frame about the CoM, and the radius they cover, as `footprint_samples`."""
+    back, ahead, side = (v + margin_m for v in envelope)
+    spacing = SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M
+    nx = math.ceil((back + ahead) / spacing) + 1
+    ny = math.ceil(2 * side / spacing) + 1
+    u, v = np.meshgrid(np.linspace(-back, ahead, nx), np.linspace(-side, side, ny), indexing="ij")
+    keep = np.ones(u.shape, dtype=bool)
+    if not interior:
+        keep[1:-1, 1:-1] = False
+        cover = 0.5 * max((back + ahead) / (nx - 1), 2 * side / (ny - 1))
+    else:
+        cover = 0.5 * math.hypot((back + ahead) / (nx - 1), 2 * side / (ny - 1))
     pts = np.column_stack([u[keep], v[keep]])
     pts.setflags(write=False)
     return pts, cover
@@ -376,9 +436,11 @@ def _window_masks(
     axes: tuple[Axis, Axis, Axis, Axis],
     margin_m: float,
     travel_m: float,
-) -> tuple[dict[str, NDArray[np.bool_]], float, float, float]:
+) -> tuple[dict[str, NDArray[np.bool_]], float, float, float, tuple[float, float]]:
     """The cells each condition of J_T allows, on the window of the map around the crossing
-    that its footprints can reach, and the centre of the window's cell (0, 0)."""
+    that its footprints can reach, the centre of the window's cell (0, 0) and the map's
+    resolution; the flight term's mask lies on a window of its own (the envelope reaches
+    farther), whose cell (0, 0) is centred on the last pair."""
     _, _, ax_df, _ = axes
     hm = terrain.heightmap
     res = hm.resolution_m
@@ -392,21 +454,43 @@ def _window_masks(
         + float(np.max(np.hypot(full[:, 0], full[:, 1])))
         + 2 * res
     )
-    rows, cols, on_map = _window(terrain, crossing, reach)
-    labels = _crop(terrain.labels, rows, cols, on_map, -3)
-    heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
-    x0 = hm.origin_m[0] + (cols.start + 0.5) * res
-    y0 = hm.origin_m[1] + (rows.start + 0.5) * res
     edge = crossing.edge
+    top = max(crossing.frame.landing_height_m, crossing.frame.takeoff_height_m)
+
+    def cut(radius_m: float) -> tuple[NDArray[Any], NDArray[Any], float, float]:
+        rows, cols, on_map = _window(terrain, crossing, radius_m)
+        labels = _crop(terrain.labels, rows, cols, on_map, -3)
+        heights = _crop(hm.heights_m, rows, cols, on_map, np.inf)
+        x0 = hm.origin_m[0] + (cols.start + 0.5) * res
+        y0 = hm.origin_m[1] + (rows.start + 0.5) * res
+        return labels, heights, x0, y0
+
+    def above_both(labels: NDArray[Any], heights: NDArray[Any]) -> NDArray[np.bool_]:
+        # Over the edge the body is above both surfaces: anything taller is in the way (but
+        # not the landing surface's own cells, which a scanned map gives some noise).
+        out: NDArray[np.bool_] = (heights <= top + STEP_TOLERANCE_M) | (labels == edge.to_surface)
+        return out
+
+    labels, heights, x0, y0 = cut(reach)
     masks = {
         "takeoff": labels == edge.from_surface,
         "landing": labels == edge.to_surface,
-        # Over the edge the body is above the landing surface: anything taller is in the way
-        # (but not the landing surface's own cells, which a scanned map gives some noise).
-        "sweep": (heights <= crossing.frame.landing_height_m + STEP_TOLERANCE_M)
-        | (labels == edge.to_surface),
+        "sweep": above_both(labels, heights),
     }
-    return masks, x0, y0, res
+    # The flight term looks at the take-off side only (cells behind the edge line): past it
+    # the sweep and landing terms check the landing side.
+    envelope, _ = envelope_samples(margin_m, True)
+    labels, heights, fx0, fy0 = cut(
+        axes[0].hi + float(np.max(np.hypot(envelope[:, 0], envelope[:, 1]))) + 2 * res
+    )
+    c, s = crossing.frame.normal_world
+    ox, oy = crossing.frame.origin_world_m
+    ny, nx = labels.shape
+    along = (fx0 + res * np.arange(nx)[None, :] - ox) * c + (
+        fy0 + res * np.arange(ny)[:, None] - oy
+    ) * s
+    masks["flight"] = above_both(labels, heights) | (along > 0.0)
+    return masks, x0, y0, res, (fx0, fy0)
 
 
 def terrain_set_key(
@@ -421,31 +505,40 @@ def terrain_set_key(
     the crossing (masks: no surface ids), where they lie, the jump frame and the
     parameters. Two crossings with one key have the same J_T (`robust.reuse`)."""
     travel = landing_travel(landing_travel_m)
-    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
+    masks, x0, y0, res, flight_at = _window_masks(terrain, crossing, axes, margin_m, travel)
     fr = crossing.frame
     frame = (*fr.origin_world_m, fr.yaw_rad, fr.takeoff_height_m, fr.landing_height_m)
     grid = tuple((a.name, a.lo, a.hi, a.n) for a in axes)
     return digest(
-        masks["takeoff"], masks["landing"], masks["sweep"], (x0, y0, res), frame, grid,
+        masks["takeoff"], masks["landing"], masks["sweep"], masks["flight"], (x0, y0, res),
+        flight_at, frame, grid,
         (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, travel),
+        (ROBOT_STANCE_ENVELOPE_M, ROBOT_FLIGHT_ENVELOPE_M, ROBOT_SPREAD_PER_M),
+        (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_YAW_TOL_RAD),
+        (FLIGHT_PATH_STEP_M, FLIGHT_YAW_STEP_RAD),
     )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class TerrainSet:
-    """J_T of one crossing: three signed-distance grids (sigmas) and the parameter box."""
+    """J_T of one crossing: four signed-distance grids (sigmas) and the parameter box."""
 
     crossing: Crossing
     takeoff: Grid  # over (d_i, psi_i): dims (0, 1)
     landing: Grid  # over (d_f, psi_f): dims (2, 3); the rest pose and touchdown-to-rest
     sweep: Grid  # over (psi_i, psi_f): dims (1, 3)
+    flight: Grid  # over (d_i, psi_i, psi_f): dims (0, 1, 3); the whole robot to the edge
     margin_m: float
     noise: NoiseScale
     landing_travel_m: float  # the touchdown box's reach before and beside the rest point
 
     @property
     def terms(self) -> tuple[Grid, ...]:
-        return (self.takeoff, self.landing, self.sweep)
+        return (self.takeoff, self.landing, self.sweep, self.flight)
+
+    @property
+    def named_terms(self) -> dict[str, Grid]:
+        return dict(zip(TERRAIN_TERMS, self.terms, strict=True))
 
 
 def build_terrain_set(
@@ -467,8 +560,9 @@ def build_terrain_set(
     full, full_cover = footprint_samples(margin_m)
     coarse = footprint_samples(margin_m, interior=False, subdivide=1)
     outline = footprint_samples(margin_m, interior=False)
-    masks, x0, y0, res = _window_masks(terrain, crossing, axes, margin_m, travel)
-    maps = {k: ClearanceMap.from_mask(m, x0, y0, res) for k, m in masks.items()}
+    masks, x0, y0, res, (fx0, fy0) = _window_masks(terrain, crossing, axes, margin_m, travel)
+    at = {k: (fx0, fy0) if k == "flight" else (x0, y0) for k in masks}
+    maps = {k: ClearanceMap.from_mask(m, *at[k], res) for k, m in masks.items()}
     islands = {k: has_islands(m) for k, m in masks.items()}
     fr = crossing.frame
     ox, oy = fr.origin_world_m
@@ -534,15 +628,28 @@ def build_terrain_set(
             left[np.clip(k - kf, 0, len(left) - 1)],
         )
 
-    def grid(vals: NDArray[np.float64], ax: tuple[Axis, Axis], dims: tuple[int, int]) -> Grid:
+    relevant = _flight_relevant(takeoff_c, landing_c)
+    flight_c = flight_clearance(
+        maps["flight"], islands["flight"], fr, axes, _landing_df_range(landing_c, ax_df), relevant
+    )
+
+    def grid(
+        vals: NDArray[np.float64],
+        ax: tuple[Axis, ...],
+        dims: tuple[int, ...],
+        far: float = np.inf,
+        only: NDArray[np.bool_] | None = None,
+    ) -> Grid:
         steps = tuple(a.step / noise.sigma(a.name) for a in ax)
-        return Grid(ax, dims, signed_distance(vals, 0.0, steps).astype(np.float64))
+        sd = signed_distance(vals, 0.0, steps, max_inside=far, max_outside=far, only=only)
+        return Grid(ax, dims, sd.astype(np.float64))
 
     return TerrainSet(
         crossing=crossing,
         takeoff=grid(takeoff_c, (ax_di, ax_pi), (0, 1)),
         landing=grid(landing_c, (ax_df, ax_pf), (2, 3)),
         sweep=grid(sweep_c, (ax_pi, ax_pf), (1, 3)),
+        flight=grid(flight_c, (ax_di, ax_pi, ax_pf), (0, 1, 3), FLIGHT_FAR_SIGMA, relevant),
         margin_m=margin_m,
         noise=noise,
         landing_travel_m=travel,
@@ -681,3 +788,104 @@ def pose_grid_clearance(
     """The footprint's clearance on a (d, yaw) grid of `grid_poses`."""
     poses, shape = grid_poses(fr, d_points, yaw_axis, sign, lateral_m)
     return cmap.footprint_clearance(poses, *samples).reshape(shape)
+
+
+def _flight_relevant(
+    takeoff_c: NDArray[np.float64], landing_c: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """The (d_i, psi_i, psi_f) grid points where the flight term can decide F: the take-off
+    term holds at (d_i, psi_i) and the landing term at some d_f for psi_f, or a neighbour
+    does (one grid step, so that the term's own boundary is exact up to theirs). Elsewhere
+    F is outside already whatever this term says: a point there counts as inside it, which
+    moves none of F's distances (F at a point is at most its distance to any point outside
+    another term)."""
+    ok_t = ndimage.binary_dilation(takeoff_c >= 0.0, structure=np.ones((3, 3), dtype=bool))
+    ok_l = ndimage.binary_dilation((landing_c >= 0.0).any(axis=0), structure=np.ones(3, bool))
+    out: NDArray[np.bool_] = ok_t[:, :, None] & ok_l[None, None, :]
+    return out
+
+
+def _landing_df_range(landing_c: NDArray[np.float64], ax_df: Axis) -> tuple[FloatArray, FloatArray]:
+    """Per psi_f of the grid, the least and greatest d_f the landing term allows (clearance
+    >= 0); the whole axis where it allows none (the flight term is not needed there, and the
+    whole axis is the conservative choice)."""
+    d = ax_df.points()
+    ok = landing_c >= 0.0  # (d_f, psi_f)
+    any_ok = ok.any(axis=0)
+    lo = np.where(any_ok, np.min(np.where(ok, d[:, None], np.inf), axis=0), ax_df.lo)
+    hi = np.where(any_ok, np.max(np.where(ok, d[:, None], -np.inf), axis=0), ax_df.hi)
+    return lo, hi
+
+
+def flight_clearance(
+    cmap: ClearanceMap,
+    islands: bool,
+    fr: JumpFrame,
+    axes: tuple[Axis, Axis, Axis, Axis],
+    df_range: tuple[FloatArray, FloatArray],
+    relevant: NDArray[np.bool_],
+) -> NDArray[np.float64]:
+    """The flight term's clearance (m) on the (d_i, psi_i, psi_f) grid (module doc), at the
+    ``relevant`` points (`_flight_relevant`; elsewhere a positive value).
+
+    The envelope is a measured bound of the robot's geometry, not an approximation of it as
+    the standing footprint is: J_T's margin is not added to it (the tracking error is the
+    sigmas'). Where the map is clear of the widest envelope about every position of the
+    path at any yaw, the term is clear everywhere and nothing more is computed; a position
+    so clear takes that bound. At the others each envelope's clearance is sampled at the
+    CoM positions along the path (every `FLIGHT_PATH_STEP_M` from the farthest take-off to
+    the crossing, and at each take-off of the d_i axis) and the yaws (every
+    `FLIGHT_YAW_STEP_RAD`) that some band uses, less the radius that sampling covers; each
+    grid point takes the least over its path's positions of the least over the yaws of its
+    band there, from sparse tables of minima along the yaws (`kernels.flight_band_min`)."""
+    ax_di, ax_pi, _, ax_pf = axes
+    di = ax_di.points()
+    xs = np.unique(np.concatenate([-di, -np.arange(0.0, ax_di.hi + 1e-9, FLIGHT_PATH_STEP_M)]))
+    xs = xs[xs <= 0.0]
+    pi, pf = ax_pi.points(), ax_pf.points()
+    turn_max = float(np.max(np.abs(pf[None, :] - pi[:, None])))
+    widen_max = max(FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD) * turn_max + FLIGHT_YAW_TOL_RAD
+    y_lo = min(ax_pi.lo, ax_pf.lo) - widen_max
+    n_yaw = math.ceil((max(ax_pi.hi, ax_pf.hi) + widen_max - y_lo) / FLIGHT_YAW_STEP_RAD) + 1
+    yaws = y_lo + FLIGHT_YAW_STEP_RAD * np.arange(n_yaw)
+    c, s = fr.normal_world
+    ox, oy = fr.origin_world_m
+    step_x = float(np.max(np.diff(xs), initial=0.0))
+    shape = (ax_di.n, ax_pi.n, ax_pf.n)
+    envelopes = (ROBOT_STANCE_ENVELOPE_M, ROBOT_FLIGHT_ENVELOPE_M)
+    widest_r = float(np.max(np.hypot(*envelope_samples(0.0, True, envelopes[1])[0].T)))
+    at_com = cmap(ox + xs * c, oy + xs * s) - widest_r - 0.5 * step_x
+    if at_com.min() >= 0.0:  # clear of every envelope at every yaw: so is the term
+        return np.full(shape, float(at_com.min()))
+    df_lo, df_hi = df_range
+    band = (float(y_lo), FLIGHT_YAW_STEP_RAD)
+    tol = ((FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER), FLIGHT_YAW_TOL_RAD)
+    spread = (envelopes[0][2], envelopes[1][2], ROBOT_SPREAD_PER_M, 0.5 * step_x)
+    grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant)
+    # A position clear of the widest envelope at every yaw takes that bound as its clearance
+    # (>= 0: the sign is exact, the distances there at most too small).
+    clear = at_com >= 0.0
+    needed = kernels.flight_needed(*grid_axes, *band, n_yaw, *tol)
+    needed[:, clear, :] = False
+    n_lv = max(1, n_yaw.bit_length())
+    tables = np.full((2, n_lv, len(xs), n_yaw), np.inf)
+    tables[:, :, clear, :] = at_com[clear][None, None, :, None]
+    for e, envelope in enumerate(envelopes):
+        jj, yy_i = np.nonzero(needed[e])
+        if not len(jj):
+            continue
+        samples, cover = envelope_samples(0.0, islands, envelope)
+        radius = float(np.max(np.hypot(samples[:, 0], samples[:, 1])))
+        between = 0.5 * step_x + 0.5 * FLIGHT_YAW_STEP_RAD * radius
+        poses = np.column_stack([ox + xs[jj] * c, oy + xs[jj] * s, fr.yaw_rad + yaws[yy_i]])
+        tables[e, 0, jj, yy_i] = cmap.footprint_clearance(poses, samples, cover) - between
+        for lv in range(1, n_lv):
+            w = 1 << (lv - 1)
+            tables[e, lv, ~clear, : n_yaw - w] = np.minimum(
+                tables[e, lv - 1, ~clear, : n_yaw - w], tables[e, lv - 1, ~clear, w:]
+            )
+    out: NDArray[np.float64] = kernels.flight_band_min(tables, *grid_axes, *band, *tol)
+    # Elsewhere another term is outside already: there this one counts as inside (module doc).
+    finite = out[np.isfinite(out)]
+    out[~np.isfinite(out)] = max(1.0, float(finite.max()) if finite.size else 1.0)
+    return out

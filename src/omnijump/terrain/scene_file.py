@@ -46,6 +46,17 @@ MAX_FILE_BYTES = 1_000_000
 # about the trunk, foot radius 0.019 m, trunk box +-0.19 m by +-0.049 m. A symmetric rectangle
 # around the CoM covering all of it; tests/test_terrain_scene.py pins it to the MJCF.
 ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
+# The whole robot (trunk, thighs, shanks, feet) seen from above during a jump, from its
+# stance to the moment its CoM crosses the edge, in the CoM's yaw frame: (behind, ahead, to
+# either side) in metres. The hind knees stick out behind the hind hips, 0.40 m behind the
+# CoM; the standing footprint above covers neither them nor the legs, which spread as they
+# push off: 0.17 m to a side at the stance, growing by `ROBOT_SPREAD_PER_M` per metre the
+# CoM has travelled from it, to 0.235 m in flight (so the legs never reach farther back than
+# 0.17 m behind where the CoM stood). tests/test_robust_flight.py pins these to the
+# optimiser's jumps.
+ROBOT_STANCE_ENVELOPE_M = (0.40, 0.26, 0.17)
+ROBOT_FLIGHT_ENVELOPE_M = (0.40, 0.26, 0.235)
+ROBOT_SPREAD_PER_M = 0.67
 STEP_TOLERANCE_M = 0.01  # a box this much above the surface under a pose is "in the way"
 
 

@@ -24,6 +24,7 @@ from matplotlib.patches import Ellipse, Patch
 from omnijump.files import atomic_write, check_output_path
 from omnijump.geometry import FloatArray
 from omnijump.robust.select import JumpSelection
+from omnijump.robust.terrain_set import TERRAIN_TERMS
 from omnijump.terrain.surfaces import Terrain
 from omnijump.viz.footprint import draw_pose
 
@@ -70,7 +71,7 @@ def plot_selection(
         pts[:, ky] = gy.ravel()
         parts = fa.parts(pts)
         jp = np.minimum(parts["box"], parts.get("physical", parts["box"]))
-        terrain_parts = [parts[k] for k in ("takeoff", "landing", "sweep") if k in parts]
+        terrain_parts = [parts[k] for k in TERRAIN_TERMS if k in parts]
         jt = np.minimum.reduce([parts["box"], *terrain_parts])
         jfa = np.minimum(jp, jt)
         px, py = _to_plot(kx, xs), _to_plot(ky, ys)
