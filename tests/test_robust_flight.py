@@ -13,6 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from shapely.geometry import Point, Polygon
 
 from omnijump.jump import CORE_REGION, REFERENCE_JUMPS, JumpParams, JumpProblem, sample_uniform
 from omnijump.plan import PlanOptions, PlanSettings, plan_scene, terrain_of
@@ -22,10 +23,11 @@ from omnijump.robust import terrain_set as ts_module
 from omnijump.robust.terrain_set import ClearanceMap, envelope_samples
 from omnijump.terrain import load_scene
 from omnijump.terrain.scene_file import (
-    ROBOT_FLIGHT_ENVELOPE_M,
+    ROBOT_FLIGHT_OUTLINE_M,
     ROBOT_FOOTPRINT_HALF_M,
+    ROBOT_SPREAD_MAX_M,
     ROBOT_SPREAD_PER_M,
-    ROBOT_STANCE_ENVELOPE_M,
+    ROBOT_STANCE_OUTLINE_M,
 )
 from omnijump.terrain.surfaces import Terrain
 
@@ -40,12 +42,13 @@ JUMPS = [
 ]
 
 
-def _extent(model: mujoco.MjModel, data: mujoco.MjData, trunk: int, yaw: float) -> np.ndarray:
-    """How far the robot's geoms reach (behind, ahead, right, left) from its CoM, in the
-    CoM's yaw frame: the corners of each geom's box (capsules and spheres boxed)."""
+def _reach(model: mujoco.MjModel, data: mujoco.MjData, trunk: int, yaw: float) -> np.ndarray:
+    """The corners of every geom's box (capsules and spheres boxed) about the CoM, in the
+    CoM's yaw frame (x ahead, y to the left): (n, 2)."""
     com = data.subtree_com[trunk]
     c, s = math.cos(yaw), math.sin(yaw)
-    reach = np.zeros(4)
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    out = []
     for g in range(model.ngeom):
         if model.geom_bodyid[g] == 0:
             continue
@@ -60,12 +63,9 @@ def _extent(model: mujoco.MjModel, data: mujoco.MjData, trunk: int, yaw: float) 
         else:
             half = np.full(3, model.geom_rbound[g])
         rot = data.geom_xmat[g].reshape(3, 3)
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
         pts = data.geom_xpos[g] + (signs * half) @ rot.T - com
-        u = c * pts[:, 0] + s * pts[:, 1]
-        v = -s * pts[:, 0] + c * pts[:, 1]
-        reach = np.maximum(reach, [-u.min(), u.max(), -v.min(), v.max()])
-    return reach
+        out.append(np.column_stack([c * pts[:, 0] + s * pts[:, 1], -s * pts[:, 0] + c * pts[:, 1]]))
+    return np.concatenate(out)
 
 
 @pytest.fixture(scope="module")
@@ -77,10 +77,12 @@ def solved() -> list:  # type: ignore[type-arg]
     return [tr for tr in out if tr.optimal]
 
 
-def test_the_envelopes_bound_the_robot_to_the_crossing(solved: list) -> None:  # type: ignore[type-arg]
+def test_the_outlines_bound_the_robot_to_the_crossing(solved: list) -> None:  # type: ignore[type-arg]
     robot = load_robot()
     data = mujoco.MjData(robot.model)
-    widest = 0.0
+    stance, flight = Polygon(ROBOT_STANCE_OUTLINE_M), Polygon(ROBOT_FLIGHT_OUTLINE_M)
+    assert stance.is_valid and flight.is_valid and flight.contains(stance)
+    behind = 0.0
     for tr in solved:
         start = tr.com_pos_m[0, :2]
         for k in range(tr.n_knots):
@@ -88,17 +90,15 @@ def test_the_envelopes_bound_the_robot_to_the_crossing(solved: list) -> None:  #
                 break
             data.qpos[:] = tr.qpos[k]
             mujoco.mj_forward(robot.model, data)
-            back, ahead, right, left = _extent(robot.model, data, robot.trunk_id, tr.q[k, 5])
+            pts = _reach(robot.model, data, robot.trunk_id, tr.q[k, 5])
             travel = float(np.hypot(*(tr.com_pos_m[k, :2] - start)))
-            side = min(
-                ROBOT_STANCE_ENVELOPE_M[2] + ROBOT_SPREAD_PER_M * travel,
-                ROBOT_FLIGHT_ENVELOPE_M[2],
-            )
-            assert back <= ROBOT_FLIGHT_ENVELOPE_M[0] and ahead <= ROBOT_FLIGHT_ENVELOPE_M[1]
-            assert max(right, left) <= side, (tr.params, k, travel, right, left)
-            widest = max(widest, right, left, back)
+            grown = stance.buffer(min(ROBOT_SPREAD_PER_M * travel, ROBOT_SPREAD_MAX_M) + 1e-6)
+            for p in map(Point, pts):
+                assert flight.buffer(1e-6).contains(p), (tr.params, k, p)
+                assert grown.contains(p), (tr.params, k, travel, p)
+            behind = max(behind, float(-pts[:, 0].min()))
     # ... and the standing footprint does not: the hind knees stick out behind it.
-    assert widest > ROBOT_FOOTPRINT_HALF_M[0] + 0.1
+    assert behind > ROBOT_FOOTPRINT_HALF_M[0] + 0.15
 
 
 def test_the_yaw_follows_the_com_s_progress_within_the_model(solved: list) -> None:  # type: ignore[type-arg]
@@ -196,9 +196,9 @@ def test_the_flight_term_is_the_envelope_s_least_clearance_along_the_path(
     tmp_path: Path,
 ) -> None:
     """At grid points of the corridor above, the term against a direct evaluation: the
-    envelope (spread for the travel) at finely sampled positions from the take-off to the
-    edge and yaws across the band. The term is at most that least clearance (it covers
-    what it did not sample) and within its sampling covers of it."""
+    outlines (the stance's grown for the travel) at finely sampled positions from the
+    take-off to the edge and yaws across the band. The term is at most that least clearance
+    (it covers what it did not sample) and within its sampling covers of it."""
     t = _scene(tmp_path, CORRIDOR_TO_LEDGE)
     selector = JumpSelector(warm=False)
     crossing = crossing_on_edge(t, _up_edge(t), (1.70, 0.0))
@@ -226,16 +226,17 @@ def test_the_flight_term_is_the_envelope_s_least_clearance_along_the_path(
             p_lo = max(t_ / (d + df_range[1][k]) - lag, -counter)
             p_hi = min(t_ / (d + df_range[0][k]) + lead, 1.0)
             ya, yb = sorted((psi_i + turn * p_lo, psi_i + turn * p_hi))
-            side = min(
-                ROBOT_STANCE_ENVELOPE_M[2] + ROBOT_SPREAD_PER_M * t_, ROBOT_FLIGHT_ENVELOPE_M[2]
-            )
-            env = (ROBOT_FLIGHT_ENVELOPE_M[0], ROBOT_FLIGHT_ENVELOPE_M[1], float(side))
-            samples, cover = envelope_samples(0.0, islands, env)
+            grown = min(ROBOT_SPREAD_PER_M * t_, ROBOT_SPREAD_MAX_M)
             yaws = np.linspace(ya - tol, yb + tol, 40)
             poses = np.column_stack(
                 [np.full(40, ox + x * c), np.full(40, oy + x * s), fr.yaw_rad + yaws]
             )
-            least = min(least, float(cmap.footprint_clearance(poses, samples, cover).min()))
+            # The robot within both outlines (the stance's grown): the better of the two.
+            values = []
+            for outline, less in ((ROBOT_FLIGHT_OUTLINE_M, 0.0), (ROBOT_STANCE_OUTLINE_M, grown)):
+                samples, cover = envelope_samples(islands, outline)
+                values.append(cmap.footprint_clearance(poses, samples, cover) - less)
+            least = min(least, float(np.maximum(*values).min()))
         assert term[a, b, k] <= least + 1e-9
         assert term[a, b, k] >= least - 0.06, (d, psi_i, psi_f, term[a, b, k], least)
 

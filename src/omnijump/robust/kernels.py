@@ -621,11 +621,11 @@ def _flight_band(d, t, psi_i, turn, df_lo, df_hi, y_lo, y_step, n_yaw, slack, to
 
 
 @_jit
-def _spread_width(t, spread):  # type: ignore[no-untyped-def]
-    """The envelope's side half-width over the positions within half a step of travel t:
-    (w0, w1, per metre, half step) = ``spread``."""
-    w0, w1, per_m, half = spread
-    return min(w0 + per_m * (t + half), w1)
+def _spread(t, spread):  # type: ignore[no-untyped-def]
+    """How far the legs may have spread beyond the stance's outline over the positions
+    within half a step of travel t: (at most, per metre, half step) = ``spread``."""
+    most, per_m, half = spread
+    return min(per_m * (t + half), most)
 
 
 @_jit
@@ -651,7 +651,7 @@ def flight_needed(  # type: ignore[no-untyped-def]
                         n_yaw, slack, tol_rad,
                     )  # fmt: skip
                     for e in range(2):
-                        if e == 1 or _spread_width(t, spread) < spread[1]:
+                        if e == 1 or _spread(t, spread) < spread[0]:
                             count[e, j, ia] += 1
                             count[e, j, ib + 1] -= 1
     out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
@@ -680,10 +680,10 @@ def flight_band_min(  # type: ignore[no-untyped-def]
     grid (inf elsewhere): the least over the path's positions x in [-d_i, 0] of the least
     envelope clearance over the yaws of its band there (`_flight_band`).
     ``tables[e, l, j, y]``: the minimum over yaws y .. y + 2^l - 1 at position ``xs[j]`` of
-    envelope e (0: the stance's, of half-width w0; 1: the flight's, w1). Where the legs have
-    spread to a width w between the two (`_spread_width`), the clearance is at least the
-    flight envelope's and at least the stance envelope's less w - w0 (a rectangle within
-    w - w0 of another)."""
+    envelope e (0: the stance's outline, 1: the flight's). Where the legs have spread by g
+    beyond the stance's outline (`_spread`), the robot lies within both the flight's outline
+    and the stance's grown by g: its clearance is at least the flight outline's and at least
+    the stance outline's less g."""
     n_yaw = tables.shape[3]
     out = np.full((len(di), len(pi), len(pf)), np.inf)
     for a in range(len(di)):
@@ -701,9 +701,9 @@ def flight_band_min(  # type: ignore[no-untyped-def]
                         n_yaw, slack, tol_rad,
                     )  # fmt: skip
                     v = _band_min(tables, 1, j, ia, ib)
-                    w = _spread_width(t, spread)
-                    if w < spread[1]:
-                        v = max(v, _band_min(tables, 0, j, ia, ib) - (w - spread[0]))
+                    grown = _spread(t, spread)
+                    if grown < spread[0]:
+                        v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
                     best = min(best, v)
                 out[a, b, c] = best
     return out
@@ -732,7 +732,7 @@ def warm_up() -> None:
     one = np.ones(1)
     yes = np.ones((1, 1, 1), dtype=np.bool_)
     slack = (0.1, 0.1, 0.1)
-    spread = (0.1, 0.2, 1.0, 0.01)
+    spread = (0.1, 1.0, 0.01)
     flight_needed(spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1)
     tables = np.zeros((2, 1, 1, 1))
     flight_band_min(tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)

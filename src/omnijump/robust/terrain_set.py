@@ -65,7 +65,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, cKDTree
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray, JumpFrame
@@ -74,10 +74,11 @@ from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, signed_distance
 from omnijump.robust.reuse import digest
 from omnijump.terrain.scene_file import (
-    ROBOT_FLIGHT_ENVELOPE_M,
+    ROBOT_FLIGHT_OUTLINE_M,
     ROBOT_FOOTPRINT_HALF_M,
+    ROBOT_SPREAD_MAX_M,
     ROBOT_SPREAD_PER_M,
-    ROBOT_STANCE_ENVELOPE_M,
+    ROBOT_STANCE_OUTLINE_M,
     STEP_TOLERANCE_M,
 )
 from omnijump.terrain.surfaces import Edge, Terrain
@@ -101,9 +102,13 @@ FLIGHT_TURN_COUNTER = 0.09
 FLIGHT_YAW_TOL_RAD = 0.03
 FLIGHT_PATH_STEP_M = 0.0125  # CoM samples along the path, and
 FLIGHT_YAW_STEP_RAD = 0.05  # yaws, at which the envelope's clearance is sampled
+# The envelope's outline every 1 cm (0.5 cm of cover), as the footprint's: in a corridor as
+# wide as the robot is long every centimetre is a third of a sigma (2 cm: 0.1 sigma less
+# margin for the demo's lateral jump, 2.5 cm path steps 0.1 more, for 40 % of the time).
+FLIGHT_OUTLINE_SPACING_M = 0.01
 # The flight term's signed distances are exact up to this many sigmas and clipped beyond (a
 # 3-D grid's search is the cost of J_T otherwise): the best jumps lie within a few sigmas.
-FLIGHT_FAR_SIGMA = 12.0
+FLIGHT_FAR_SIGMA = 8.0
 TERRAIN_TERMS = ("takeoff", "landing", "sweep", "flight")
 
 
@@ -196,27 +201,52 @@ def footprint_samples(
     return pts, cover
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=16)
 def envelope_samples(
-    margin_m: float, interior: bool, envelope: tuple[float, float, float] = ROBOT_FLIGHT_ENVELOPE_M
+    interior: bool, outline: tuple[tuple[float, float], ...] = ROBOT_FLIGHT_OUTLINE_M
 ) -> tuple[FloatArray, float]:
-    """Points across (or, ``interior=False``, along the outline of) an envelope (behind,
-    ahead, to a side: `ROBOT_FLIGHT_ENVELOPE_M` by default) grown by ``margin_m``, body
-    frame about the CoM, and the radius they cover, as `footprint_samples`."""
-    back, ahead, side = (v + margin_m for v in envelope)
-    spacing = SAMPLE_SPACING_M if interior else OUTLINE_SPACING_M
-    nx = math.ceil((back + ahead) / spacing) + 1
-    ny = math.ceil(2 * side / spacing) + 1
-    u, v = np.meshgrid(np.linspace(-back, ahead, nx), np.linspace(-side, side, ny), indexing="ij")
-    keep = np.ones(u.shape, dtype=bool)
-    if not interior:
-        keep[1:-1, 1:-1] = False
-        cover = 0.5 * max((back + ahead) / (nx - 1), 2 * side / (ny - 1))
-    else:
-        cover = 0.5 * math.hypot((back + ahead) / (nx - 1), 2 * side / (ny - 1))
-    pts = np.column_stack([u[keep], v[keep]])
+    """Points along a convex outline (body frame about the CoM: `ROBOT_FLIGHT_OUTLINE_M` by
+    default) every `FLIGHT_OUTLINE_SPACING_M`, with ``interior`` also across it every
+    `SAMPLE_SPACING_M` (for maps with islands), and the radius they cover: the farthest any
+    point of the outline (or the region) lies from a sample, found on a 2 mm probe grid."""
+    poly = np.asarray(outline, dtype=float)
+    ends = np.roll(poly, -1, axis=0)
+    spacing = SAMPLE_SPACING_M if interior else FLIGHT_OUTLINE_SPACING_M
+    lengths = np.hypot(*(ends - poly).T)
+    counts = np.maximum(np.ceil(lengths / spacing - 1e-9).astype(int), 1)
+    pts = np.concatenate(
+        [
+            a + (b - a) * (np.arange(n)[:, None] / n)
+            for a, b, n in zip(poly, ends, counts, strict=True)
+        ]
+    )
+    probe_edge = np.concatenate(
+        [a + (b - a) * np.linspace(0, 1, 200)[:, None] for a, b in zip(poly, ends, strict=True)]
+    )
+    probes = probe_edge
+    if interior:
+        inside = _convex_inside(poly, spacing)
+        pts = np.concatenate([pts, inside])
+        probes = np.concatenate([probe_edge, _convex_inside(poly, 0.002)])
+    cover = float(cKDTree(pts).query(probes)[0].max())
     pts.setflags(write=False)
     return pts, cover
+
+
+def _convex_inside(poly: FloatArray, spacing: float) -> FloatArray:
+    """The points of a grid of ``spacing`` inside a convex polygon (vertices in order)."""
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    gx, gy = np.meshgrid(
+        np.arange(lo[0], hi[0] + 1e-9, spacing), np.arange(lo[1], hi[1] + 1e-9, spacing)
+    )
+    q = np.column_stack([gx.ravel(), gy.ravel()])
+    edge = np.roll(poly, -1, axis=0) - poly
+    cross = edge[None, :, 0] * (q[:, None, 1] - poly[None, :, 1]) - edge[None, :, 1] * (
+        q[:, None, 0] - poly[None, :, 0]
+    )
+    keep = np.all(cross >= -1e-12, axis=1) | np.all(cross <= 1e-12, axis=1)
+    out: FloatArray = q[keep]
+    return out
 
 
 def lazy_outline_clearance(
@@ -479,10 +509,8 @@ def _window_masks(
     }
     # The flight term looks at the take-off side only (cells behind the edge line): past it
     # the sweep and landing terms check the landing side.
-    envelope, _ = envelope_samples(margin_m, True)
-    labels, heights, fx0, fy0 = cut(
-        axes[0].hi + float(np.max(np.hypot(envelope[:, 0], envelope[:, 1]))) + 2 * res
-    )
+    envelope_r = float(np.max(np.hypot(*np.asarray(ROBOT_FLIGHT_OUTLINE_M).T)))
+    labels, heights, fx0, fy0 = cut(axes[0].hi + envelope_r + 2 * res)
     c, s = crossing.frame.normal_world
     ox, oy = crossing.frame.origin_world_m
     ny, nx = labels.shape
@@ -513,9 +541,9 @@ def terrain_set_key(
         masks["takeoff"], masks["landing"], masks["sweep"], masks["flight"], (x0, y0, res),
         flight_at, frame, grid,
         (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, travel),
-        (ROBOT_STANCE_ENVELOPE_M, ROBOT_FLIGHT_ENVELOPE_M, ROBOT_SPREAD_PER_M),
+        (ROBOT_STANCE_OUTLINE_M, ROBOT_FLIGHT_OUTLINE_M, ROBOT_SPREAD_PER_M, ROBOT_SPREAD_MAX_M),
         (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_YAW_TOL_RAD),
-        (FLIGHT_PATH_STEP_M, FLIGHT_YAW_STEP_RAD),
+        (FLIGHT_PATH_STEP_M, FLIGHT_YAW_STEP_RAD, FLIGHT_OUTLINE_SPACING_M, FLIGHT_FAR_SIGMA),
     )  # fmt: skip
 
 
@@ -628,7 +656,7 @@ def build_terrain_set(
             left[np.clip(k - kf, 0, len(left) - 1)],
         )
 
-    relevant = _flight_relevant(takeoff_c, landing_c)
+    relevant = _flight_relevant(takeoff_c, landing_c, sweep_c)
     flight_c = flight_clearance(
         maps["flight"], islands["flight"], fr, axes, _landing_df_range(landing_c, ax_df), relevant
     )
@@ -791,17 +819,19 @@ def pose_grid_clearance(
 
 
 def _flight_relevant(
-    takeoff_c: NDArray[np.float64], landing_c: NDArray[np.float64]
+    takeoff_c: NDArray[np.float64], landing_c: NDArray[np.float64], sweep_c: NDArray[np.float64]
 ) -> NDArray[np.bool_]:
     """The (d_i, psi_i, psi_f) grid points where the flight term can decide F: the take-off
-    term holds at (d_i, psi_i) and the landing term at some d_f for psi_f, or a neighbour
-    does (one grid step, so that the term's own boundary is exact up to theirs). Elsewhere
-    F is outside already whatever this term says: a point there counts as inside it, which
-    moves none of F's distances (F at a point is at most its distance to any point outside
-    another term)."""
-    ok_t = ndimage.binary_dilation(takeoff_c >= 0.0, structure=np.ones((3, 3), dtype=bool))
+    term holds at (d_i, psi_i), the landing term at some d_f for psi_f and the sweep term at
+    (psi_i, psi_f), or a neighbour's does (one grid step, so that the term's own boundary is
+    exact up to theirs). Elsewhere F is outside already whatever this term says: a point
+    there counts as inside it, which moves none of F's distances (F at a point is at most
+    its distance to any point outside another term)."""
+    ring = np.ones((3, 3), dtype=bool)
+    ok_t = ndimage.binary_dilation(takeoff_c >= 0.0, structure=ring)
     ok_l = ndimage.binary_dilation((landing_c >= 0.0).any(axis=0), structure=np.ones(3, bool))
-    out: NDArray[np.bool_] = ok_t[:, :, None] & ok_l[None, None, :]
+    ok_s = ndimage.binary_dilation(sweep_c >= 0.0, structure=ring)
+    out: NDArray[np.bool_] = ok_t[:, :, None] & ok_l[None, None, :] & ok_s[None, :, :]
     return out
 
 
@@ -852,15 +882,15 @@ def flight_clearance(
     ox, oy = fr.origin_world_m
     step_x = float(np.max(np.diff(xs), initial=0.0))
     shape = (ax_di.n, ax_pi.n, ax_pf.n)
-    envelopes = (ROBOT_STANCE_ENVELOPE_M, ROBOT_FLIGHT_ENVELOPE_M)
-    widest_r = float(np.max(np.hypot(*envelope_samples(0.0, True, envelopes[1])[0].T)))
+    envelopes = (ROBOT_STANCE_OUTLINE_M, ROBOT_FLIGHT_OUTLINE_M)
+    widest_r = float(np.max(np.hypot(*np.asarray(ROBOT_FLIGHT_OUTLINE_M).T)))
     at_com = cmap(ox + xs * c, oy + xs * s) - widest_r - 0.5 * step_x
     if at_com.min() >= 0.0:  # clear of every envelope at every yaw: so is the term
         return np.full(shape, float(at_com.min()))
     df_lo, df_hi = df_range
     band = (float(y_lo), FLIGHT_YAW_STEP_RAD)
     tol = ((FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER), FLIGHT_YAW_TOL_RAD)
-    spread = (envelopes[0][2], envelopes[1][2], ROBOT_SPREAD_PER_M, 0.5 * step_x)
+    spread = (ROBOT_SPREAD_MAX_M, ROBOT_SPREAD_PER_M, 0.5 * step_x)
     grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant)
     # A position clear of the widest envelope at every yaw takes that bound as its clearance
     # (>= 0: the sign is exact, the distances there at most too small).
@@ -874,8 +904,8 @@ def flight_clearance(
         jj, yy_i = np.nonzero(needed[e])
         if not len(jj):
             continue
-        samples, cover = envelope_samples(0.0, islands, envelope)
-        radius = float(np.max(np.hypot(samples[:, 0], samples[:, 1])))
+        samples, cover = envelope_samples(islands, envelope)
+        radius = float(np.max(np.hypot(*np.asarray(envelope).T)))
         between = 0.5 * step_x + 0.5 * FLIGHT_YAW_STEP_RAD * radius
         poses = np.column_stack([ox + xs[jj] * c, oy + xs[jj] * s, fr.yaw_rad + yaws[yy_i]])
         tables[e, 0, jj, yy_i] = cmap.footprint_clearance(poses, samples, cover) - between

@@ -47,16 +47,29 @@ MAX_FILE_BYTES = 1_000_000
 # around the CoM covering all of it; tests/test_terrain_scene.py pins it to the MJCF.
 ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
 # The whole robot (trunk, thighs, shanks, feet) seen from above during a jump, from its
-# stance to the moment its CoM crosses the edge, in the CoM's yaw frame: (behind, ahead, to
-# either side) in metres. The hind knees stick out behind the hind hips, 0.40 m behind the
-# CoM; the standing footprint above covers neither them nor the legs, which spread as they
-# push off: 0.17 m to a side at the stance, growing by `ROBOT_SPREAD_PER_M` per metre the
-# CoM has travelled from it, to 0.235 m in flight (so the legs never reach farther back than
-# 0.17 m behind where the CoM stood). tests/test_robust_flight.py pins these to the
-# optimiser's jumps.
-ROBOT_STANCE_ENVELOPE_M = (0.40, 0.26, 0.17)
-ROBOT_FLIGHT_ENVELOPE_M = (0.40, 0.26, 0.235)
+# stance to the moment its CoM crosses the edge: convex outlines (x ahead, y to the left, m)
+# about the CoM in its yaw frame. The hind knees stick out behind the hind hips, 0.40 m
+# behind the CoM; the standing footprint above covers neither them nor the legs, which
+# spread as they push off: the outline at the stance (the crouch, the first 3 cm of the
+# CoM's travel) grows by up to `ROBOT_SPREAD_PER_M` per metre the CoM has travelled, at most
+# `ROBOT_SPREAD_MAX_M`, and lies within the flight's outline (0.24 m to a side). Measured on
+# the optimiser's jumps (every geom's box, mirrored left to right, grown by 3 mm);
+# tests/test_robust_flight.py pins them to its jumps.
+ROBOT_STANCE_OUTLINE_M = (
+    (-0.179, -0.178), (-0.367, -0.159), (-0.389, -0.154), (-0.403, -0.138), (-0.407, -0.117),
+    (-0.407, 0.117), (-0.403, 0.138), (-0.389, 0.154), (-0.367, 0.159), (-0.179, 0.178),
+    (0.206, 0.167), (0.227, 0.162), (0.257, 0.14), (0.259, 0.133), (0.259, -0.133),
+    (0.257, -0.14), (0.227, -0.162), (0.206, -0.167),
+)  # fmt: skip
+ROBOT_FLIGHT_OUTLINE_M = (
+    (-0.147, -0.24), (-0.277, -0.219), (-0.343, -0.187), (-0.399, -0.148), (-0.403, -0.138),
+    (-0.408, -0.117), (-0.408, 0.117), (-0.403, 0.138), (-0.399, 0.148), (-0.343, 0.187),
+    (-0.277, 0.219), (-0.147, 0.24), (0.107, 0.237), (0.143, 0.232), (0.226, 0.208),
+    (0.248, 0.188), (0.261, 0.171), (0.262, 0.153), (0.262, -0.153), (0.261, -0.171),
+    (0.248, -0.188), (0.226, -0.208), (0.143, -0.232), (0.107, -0.237),
+)  # fmt: skip
 ROBOT_SPREAD_PER_M = 0.67
+ROBOT_SPREAD_MAX_M = 0.06
 STEP_TOLERANCE_M = 0.01  # a box this much above the surface under a pose is "in the way"
 
 
