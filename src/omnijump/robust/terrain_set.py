@@ -30,28 +30,29 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
   and landing checks cleared (for the standing footprint; the flight term below checks the
   whole robot on the take-off side);
 - **flight** (d_i, psi_i, psi_f): from the take-off stance to the crossing the robot is far
-  bigger than its standing footprint: the hind knees stick out 0.40 m behind the CoM, and
-  the legs spread from 0.17 m to a side at the stance to 0.23 m in flight as the CoM
-  travels (`ROBOT_STANCE_ENVELOPE_M` to `ROBOT_FLIGHT_ENVELOPE_M`, `ROBOT_SPREAD_PER_M`:
-  a measured bound); and it is turning already. Along the CoM's path from
-  (-d_i, 0) to the crossing the envelope must be clear of everything taller than both
-  surfaces on the take-off side of the edge line (past it, the sweep and landing terms
-  check the landing side), at every yaw the jump may have there. The optimiser's yaw
-  follows the CoM's progress s = (x + d_i) / (d_i + d_f) from psi_i to psi_f, lagging it
-  early (the push first turns the body back a little) and leading it late: on the take-off
-  side the turn's progress lay between max(s - 0.15, -0.08) and s + 0.05 on the jumps
-  measured (tests/test_robust_flight.py). The yaws checked at x are psi_i plus the turn
-  times [max(s - `FLIGHT_TURN_LAG`, -`FLIGHT_TURN_COUNTER`), s + `FLIGHT_TURN_LEAD`] for
-  every d_f the landing term allows at psi_f, widened by `FLIGHT_YAW_TOL_RAD`. A robot
-  taking off between walls, or turning out of a corridor, strikes them with its legs where
-  the standing footprint sees room.
+  bigger than its standing footprint: the hind knees stick out 0.41 m behind the CoM, and
+  the legs spread from 0.18 m to a side at the stance to 0.24 m in flight as the CoM
+  travels (measured outlines: `ROBOT_STANCE_OUTLINE_M` grown by `ROBOT_SPREAD_PER_M` of
+  the travel, at most `ROBOT_SPREAD_MAX_M`, within `ROBOT_FLIGHT_OUTLINE_M`); and it is
+  turning already. Along the CoM's path from (-d_i, 0) to the crossing the robot must be
+  clear of everything taller than both surfaces on the take-off side of the edge line
+  (past it, the sweep and landing terms check the landing side), at every yaw the jump may
+  have there. The optimiser's yaw follows the CoM's progress s = (x + d_i) / (d_i + d_f)
+  from psi_i to psi_f, lagging it early (the push first turns the body back a little) and
+  leading it late: on the take-off side the turn's progress lay between max(s - 0.15,
+  -0.08) and s + 0.05 on the jumps measured (tests/test_robust_flight.py). The yaws
+  checked at x are psi_i plus the turn times [max(s - `FLIGHT_TURN_LAG`,
+  -`FLIGHT_TURN_COUNTER`), s + `FLIGHT_TURN_LEAD`] for every d_f the landing term allows at
+  psi_f, widened by `FLIGHT_YAW_TOL_RAD`. A robot taking off between walls, or turning out
+  of a corridor, strikes them with its legs where the standing footprint sees room.
 
 Each condition is a clearance in metres (how far the grown footprint stays inside the
-allowed cells) sampled on a grid of its two parameters, then turned into a signed distance
-in sigmas of process noise (`grid.signed_distance`). The clearance of a footprint is the
-smallest signed distance to a disallowed cell over points sampled across the rectangle every
-3 cm or less, minus the sampling's covering radius, so a sample grid can never step over a
-disallowed cell. J_T is the product of the four sets with the box of parameter ranges.
+allowed cells) sampled on a grid of its two (the flight term: three) parameters, then
+turned into a signed distance in sigmas of process noise (`grid.signed_distance`). The
+clearance of a footprint is the smallest signed distance to a disallowed cell over points
+sampled across the rectangle every 3 cm or less, minus the sampling's covering radius, so a
+sample grid can never step over a disallowed cell. J_T is the product of the four sets with
+the box of parameter ranges.
 """
 
 from __future__ import annotations
@@ -101,8 +102,8 @@ FLIGHT_TURN_LEAD = 0.07
 FLIGHT_TURN_COUNTER = 0.09
 FLIGHT_YAW_TOL_RAD = 0.03
 FLIGHT_PATH_STEP_M = 0.0125  # CoM samples along the path, and
-FLIGHT_YAW_STEP_RAD = 0.05  # yaws, at which the envelope's clearance is sampled
-# The envelope's outline every 1 cm (0.5 cm of cover), as the footprint's: in a corridor as
+FLIGHT_YAW_STEP_RAD = 0.05  # yaws, at which the robot's clearance is sampled
+# The robot's outline every 1 cm (0.5 cm of cover), as the footprint's: in a corridor as
 # wide as the robot is long every centimetre is a third of a sigma (2 cm: 0.1 sigma less
 # margin for the demo's lateral jump, 2.5 cm path steps 0.1 more, for 40 % of the time).
 FLIGHT_OUTLINE_SPACING_M = 0.01
@@ -469,8 +470,8 @@ def _window_masks(
 ) -> tuple[dict[str, NDArray[np.bool_]], float, float, float, tuple[float, float]]:
     """The cells each condition of J_T allows, on the window of the map around the crossing
     that its footprints can reach, the centre of the window's cell (0, 0) and the map's
-    resolution; the flight term's mask lies on a window of its own (the envelope reaches
-    farther), whose cell (0, 0) is centred on the last pair."""
+    resolution; the flight term's mask lies on a window of its own (the robot's outline
+    reaches farther), whose cell (0, 0) is centred on the last pair."""
     _, _, ax_df, _ = axes
     hm = terrain.heightmap
     res = hm.resolution_m
@@ -858,11 +859,11 @@ def flight_clearance(
     """The flight term's clearance (m) on the (d_i, psi_i, psi_f) grid (module doc), at the
     ``relevant`` points (`_flight_relevant`; elsewhere a positive value).
 
-    The envelope is a measured bound of the robot's geometry, not an approximation of it as
-    the standing footprint is: J_T's margin is not added to it (the tracking error is the
-    sigmas'). Where the map is clear of the widest envelope about every position of the
+    The outlines are a measured bound of the robot's geometry, not an approximation of it as
+    the standing footprint is: J_T's margin is not added to them (the tracking error is the
+    sigmas'). Where the map is clear of the flight outline about every position of the
     path at any yaw, the term is clear everywhere and nothing more is computed; a position
-    so clear takes that bound. At the others each envelope's clearance is sampled at the
+    so clear takes that bound. At the others each outline's clearance is sampled at the
     CoM positions along the path (every `FLIGHT_PATH_STEP_M` from the farthest take-off to
     the crossing, and at each take-off of the d_i axis) and the yaws (every
     `FLIGHT_YAW_STEP_RAD`) that some band uses, less the radius that sampling covers; each
@@ -885,14 +886,14 @@ def flight_clearance(
     envelopes = (ROBOT_STANCE_OUTLINE_M, ROBOT_FLIGHT_OUTLINE_M)
     widest_r = float(np.max(np.hypot(*np.asarray(ROBOT_FLIGHT_OUTLINE_M).T)))
     at_com = cmap(ox + xs * c, oy + xs * s) - widest_r - 0.5 * step_x
-    if at_com.min() >= 0.0:  # clear of every envelope at every yaw: so is the term
+    if at_com.min() >= 0.0:  # clear of the robot at every yaw: so is the term
         return np.full(shape, float(at_com.min()))
     df_lo, df_hi = df_range
     band = (float(y_lo), FLIGHT_YAW_STEP_RAD)
     tol = ((FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER), FLIGHT_YAW_TOL_RAD)
     spread = (ROBOT_SPREAD_MAX_M, ROBOT_SPREAD_PER_M, 0.5 * step_x)
     grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant)
-    # A position clear of the widest envelope at every yaw takes that bound as its clearance
+    # A position clear of the flight outline at every yaw takes that bound as its clearance
     # (>= 0: the sign is exact, the distances there at most too small).
     clear = at_com >= 0.0
     needed = kernels.flight_needed(*grid_axes, *band, n_yaw, *tol)
