@@ -111,7 +111,8 @@ def test_the_yaw_follows_the_com_s_progress_within_the_model(solved: list) -> No
                 break
             s = (tr.com_pos_m[k, 0] - x0) / (x1 - x0)
             lo = psi0 + turn * max(s - ts_module.FLIGHT_TURN_LAG, -ts_module.FLIGHT_TURN_COUNTER)
-            hi = psi0 + turn * min(s + ts_module.FLIGHT_TURN_LEAD, 1.0)
+            lead = ts_module.FLIGHT_TURN_LEAD if s >= ts_module.FLIGHT_TURN_LEAD_FROM else 0.0
+            hi = psi0 + turn * min(s + lead, 1.0)
             tol = ts_module.FLIGHT_YAW_TOL_RAD
             assert min(lo, hi) - tol <= tr.q[k, 5] <= max(lo, hi) + tol, (tr.params, k, s)
 
@@ -135,7 +136,7 @@ bounds_m: {x: [-1.5, 1.5], y: [-1.5, 1.5]}
 boxes:
   - center_m: [0.6, 0.0, 0.10]      # platform, top 0.20 m, edge at x = 0.20
     size_m: [0.80, 2.0, 0.20]
-  - center_m: [-0.55, 0.0, 0.30]    # wall 0.65 m behind the edge, 0.60 m tall
+  - center_m: [-0.48, 0.0, 0.30]    # wall 0.58 m behind the edge, 0.60 m tall
     size_m: [0.20, 2.0, 0.60]
 start: {x_m: -0.10, y_m: 0.0, yaw_rad: 0.0}
 """
@@ -145,8 +146,8 @@ def test_a_wall_behind_the_stance_takes_the_hind_knees_not_the_footprint(
     tmp_path: Path,
 ) -> None:
     """Facing the edge 0.30 m before it, the standing footprint (0.22 m behind the CoM)
-    clears a wall 0.65 m behind the edge; the hind knees (0.40 m behind) do not. Side-on
-    the robot fits."""
+    clears a wall 0.58 m behind the edge; the hind knees (0.41 m behind) do not, even after
+    lift-off (7 cm in). Side-on the robot fits."""
     t = _scene(tmp_path, WALL_BEHIND)
     selector = JumpSelector(warm=False)
     crossing = crossing_on_edge(t, _up_edge(t), (0.2, 0.0))
@@ -196,9 +197,10 @@ def test_the_flight_term_is_the_envelope_s_least_clearance_along_the_path(
     tmp_path: Path,
 ) -> None:
     """At grid points of the corridor above, the term against a direct evaluation: the
-    outlines (the stance's grown for the travel) at finely sampled positions from the
-    take-off to the edge and yaws across the band. The term is at most that least clearance
-    (it covers what it did not sample) and within its sampling covers of it."""
+    outlines (the stance's grown for the travel) at finely sampled positions from lift-off
+    to the edge and yaws across the band, with the brush allowance. The term is at most
+    that least clearance (it covers what it did not sample) and within its sampling covers
+    of it."""
     t = _scene(tmp_path, CORRIDOR_TO_LEDGE)
     selector = JumpSelector(warm=False)
     crossing = crossing_on_edge(t, _up_edge(t), (1.70, 0.0))
@@ -221,10 +223,11 @@ def test_the_flight_term_is_the_envelope_s_least_clearance_along_the_path(
         d, psi_i, psi_f = ax_di.points()[a], ax_pi.points()[b], ax_pf.points()[k]
         turn = psi_f - psi_i
         least = np.inf
-        for x in np.linspace(-d, 0.0, 60):
+        for x in np.linspace(-d + ts_module.FLIGHT_FROM_TRAVEL_M, 0.0, 60):
             t_ = x + d
             p_lo = max(t_ / (d + df_range[1][k]) - lag, -counter)
-            p_hi = min(t_ / (d + df_range[0][k]) + lead, 1.0)
+            s_hi = t_ / (d + df_range[0][k])
+            p_hi = min(s_hi + lead, 1.0) if s_hi >= ts_module.FLIGHT_TURN_LEAD_FROM else s_hi
             ya, yb = sorted((psi_i + turn * p_lo, psi_i + turn * p_hi))
             grown = min(ROBOT_SPREAD_PER_M * t_, ROBOT_SPREAD_MAX_M)
             yaws = np.linspace(ya - tol, yb + tol, 40)
@@ -237,6 +240,7 @@ def test_the_flight_term_is_the_envelope_s_least_clearance_along_the_path(
                 samples, cover = envelope_samples(islands, outline)
                 values.append(cmap.footprint_clearance(poses, samples, cover) - less)
             least = min(least, float(np.maximum(*values).min()))
+        least += ts_module.FLIGHT_BRUSH_M
         assert term[a, b, k] <= least + 1e-9
         assert term[a, b, k] >= least - 0.06, (d, psi_i, psi_f, term[a, b, k], least)
 
@@ -249,6 +253,6 @@ def test_the_term_is_part_of_j_t_and_of_its_key(tmp_path: Path) -> None:
     assert set(ts.named_terms) == {"takeoff", "landing", "sweep", "flight"}
     assert ts.flight.dims == (0, 1, 3) and ts.flight.values.ndim == 3
     # Open ground behind the take-off: the term holds everywhere and costs one look.
-    open_t = _scene(tmp_path, WALL_BEHIND.replace("center_m: [-0.55", "center_m: [-1.40"))
+    open_t = _scene(tmp_path, WALL_BEHIND.replace("center_m: [-0.48", "center_m: [-1.40"))
     far = build_terrain_set(open_t, crossing_on_edge(open_t, _up_edge(open_t)), selector.axes)
     assert far.flight.values.min() > 0

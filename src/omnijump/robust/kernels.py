@@ -605,14 +605,15 @@ def clearance_values(allowed, res):  # type: ignore[no-untyped-def]
 def _flight_band(d, t, psi_i, turn, df_lo, df_hi, y_lo, y_step, n_yaw, slack, tol):  # type: ignore[no-untyped-def]
     """The ends (indices of sampled yaws) of the yaw band at travel ``t`` from a take-off at
     ``d``. The turn's progress at s = (x + d_i) / (d_i + d_f) lies in [max(s - lag,
-    -counter), min(s + lead, 1)] (``slack`` = (lag, lead, counter)); s runs over the d_f
-    from ``df_lo`` to ``df_hi``; the band is psi_i + turn times that progress, widened by
-    ``tol``, its ends rounded to the nearest sampled yaws ``y_lo + y_step k`` (every yaw of
-    the band lies within half a step of one of them: the sampled clearances have that cover
-    taken off)."""
-    lag, lead, counter = slack
+    -counter), s] before s = lead_from and [s - lag, min(s + lead, 1)] after it (``slack`` =
+    (lag, lead, counter, lead_from)); s runs over the d_f from ``df_lo`` to ``df_hi``. The
+    band is psi_i + turn times that progress, widened by ``tol``, its ends rounded to the
+    nearest sampled yaws ``y_lo + y_step k`` (every yaw of the band lies within half a step
+    of one of them: the sampled clearances have that cover taken off)."""
+    lag, lead, counter, lead_from = slack
     p_lo = max(_clip(t / (d + df_hi), 0.0, 1.0) - lag, -counter)
-    p_hi = min(_clip(t / (d + df_lo), 0.0, 1.0) + lead, 1.0)
+    s_hi = _clip(t / (d + df_lo), 0.0, 1.0)
+    p_hi = min(s_hi + lead, 1.0) if s_hi >= lead_from else s_hi
     ya = psi_i + turn * p_lo
     yb = psi_i + turn * p_hi
     ia = int(_clip(np.floor((min(ya, yb) - tol - y_lo) / y_step + 0.5), 0.0, n_yaw - 1.0))
@@ -623,8 +624,9 @@ def _flight_band(d, t, psi_i, turn, df_lo, df_hi, y_lo, y_step, n_yaw, slack, to
 @_jit
 def _spread(t, spread):  # type: ignore[no-untyped-def]
     """How far the legs may have spread beyond the stance's outline over the positions
-    within half a step of travel t: (at most, per metre, half step) = ``spread``."""
-    most, per_m, half = spread
+    within half a step of travel t: (at most, per metre, half step, from) = ``spread``
+    (positions before a travel of ``from`` are not checked)."""
+    most, per_m, half, _ = spread
     return min(per_m * (t + half), most)
 
 
@@ -644,7 +646,7 @@ def flight_needed(  # type: ignore[no-untyped-def]
                     continue
                 for j in range(len(xs)):
                     t = xs[j] + di[a]
-                    if t < -1e-9:
+                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
                         continue
                     ia, ib = _flight_band(
                         di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
@@ -694,7 +696,7 @@ def flight_band_min(  # type: ignore[no-untyped-def]
                 best = np.inf
                 for j in range(len(xs)):
                     t = xs[j] + di[a]
-                    if t < -1e-9:
+                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
                         continue
                     ia, ib = _flight_band(
                         di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
@@ -731,8 +733,8 @@ def warm_up() -> None:
     footprint_min(np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)
     one = np.ones(1)
     yes = np.ones((1, 1, 1), dtype=np.bool_)
-    slack = (0.1, 0.1, 0.1)
-    spread = (0.1, 1.0, 0.01)
+    slack = (0.1, 0.1, 0.1, 0.3)
+    spread = (0.1, 1.0, 0.01, 0.0)
     flight_needed(spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1)
     tables = np.zeros((2, 1, 1, 1))
     flight_band_min(tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)

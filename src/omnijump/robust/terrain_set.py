@@ -94,15 +94,30 @@ OUTLINE_SUBDIVIDE = 3
 OUTLINE_SPACING_M = SAMPLE_SPACING_M / OUTLINE_SUBDIVIDE
 CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point may lie
 # The flight term's model of the yaw along the path (module doc): the turn's progress at
-# the CoM's progress s lies in [max(s - lag, -counter), min(s + lead, 1)] (fractions of
-# the turn), widened by a constant. Measured on 45 jumps, to the crossing: within
-# [s - 0.147, s + 0.054], and at least -0.084 (the push turns the body back first).
+# the CoM's progress s lies in [max(s - lag, -counter), s] until s = lead_from and in
+# [s - lag, min(s + lead, 1)] after (fractions of the turn), widened by a constant.
+# Measured on 45 jumps, to the crossing: within [s - 0.147, s + 0.054], at least -0.084
+# (the push turns the body back first), and at most s - 0.025 before s = 0.3.
 FLIGHT_TURN_LAG = 0.16
 FLIGHT_TURN_LEAD = 0.07
 FLIGHT_TURN_COUNTER = 0.09
+FLIGHT_TURN_LEAD_FROM = 0.3
+# The term checks the path from lift-off on: from this much CoM travel, the earliest lift-off
+# of the 33 optimal jumps measured (6.6 cm; median 10 cm). Over the push the feet are planted
+# and the take-off term (the standing footprint) rules: legs brushing a wall there did not
+# fail jumps (lateral jumps from a 0.44 m corridor landed from up to 0.305 m before the
+# edge, their knees at the wall), where a strike in flight changes the turn (the ledge
+# between walls).
+FLIGHT_FROM_TRAVEL_M = 0.06
+# How far the measured outline may overlap what stands beside the path before it counts: the
+# outline is the union of 45 jumps' extents, more than any one jump reaches at once. The
+# lateral jump of the 0.44 m corridor (scenes/lateral-jump.yaml) landed from 0.305 m before
+# the edge, where the outline overlaps the wall by 4 cm over the first metres of flight;
+# between walls the ledge's turn overlaps them by 5-10 cm and failed.
+FLIGHT_BRUSH_M = 0.03
 FLIGHT_YAW_TOL_RAD = 0.03
 FLIGHT_PATH_STEP_M = 0.0125  # CoM samples along the path, and
-FLIGHT_YAW_STEP_RAD = 0.05  # yaws, at which the robot's clearance is sampled
+FLIGHT_YAW_STEP_RAD = 0.025  # yaws, at which the robot's clearance is sampled
 # The robot's outline every 1 cm (0.5 cm of cover), as the footprint's: in a corridor as
 # wide as the robot is long every centimetre is a third of a sigma (2 cm: 0.1 sigma less
 # margin for the demo's lateral jump, 2.5 cm path steps 0.1 more, for 40 % of the time).
@@ -543,8 +558,10 @@ def terrain_set_key(
         flight_at, frame, grid,
         (noise.sigma_d_m, noise.sigma_yaw_rad, margin_m, travel),
         (ROBOT_STANCE_OUTLINE_M, ROBOT_FLIGHT_OUTLINE_M, ROBOT_SPREAD_PER_M, ROBOT_SPREAD_MAX_M),
-        (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_YAW_TOL_RAD),
+        (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_TURN_LEAD_FROM),
+        FLIGHT_YAW_TOL_RAD,
         (FLIGHT_PATH_STEP_M, FLIGHT_YAW_STEP_RAD, FLIGHT_OUTLINE_SPACING_M, FLIGHT_FAR_SIGMA),
+        (FLIGHT_FROM_TRAVEL_M, FLIGHT_BRUSH_M),
     )  # fmt: skip
 
 
@@ -890,8 +907,9 @@ def flight_clearance(
         return np.full(shape, float(at_com.min()))
     df_lo, df_hi = df_range
     band = (float(y_lo), FLIGHT_YAW_STEP_RAD)
-    tol = ((FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER), FLIGHT_YAW_TOL_RAD)
-    spread = (ROBOT_SPREAD_MAX_M, ROBOT_SPREAD_PER_M, 0.5 * step_x)
+    slack = (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_TURN_LEAD_FROM)
+    tol = (slack, FLIGHT_YAW_TOL_RAD)
+    spread = (ROBOT_SPREAD_MAX_M, ROBOT_SPREAD_PER_M, 0.5 * step_x, FLIGHT_FROM_TRAVEL_M)
     grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant)
     # A position clear of the flight outline at every yaw takes that bound as its clearance
     # (>= 0: the sign is exact, the distances there at most too small).
@@ -909,7 +927,8 @@ def flight_clearance(
         radius = float(np.max(np.hypot(*np.asarray(envelope).T)))
         between = 0.5 * step_x + 0.5 * FLIGHT_YAW_STEP_RAD * radius
         poses = np.column_stack([ox + xs[jj] * c, oy + xs[jj] * s, fr.yaw_rad + yaws[yy_i]])
-        tables[e, 0, jj, yy_i] = cmap.footprint_clearance(poses, samples, cover) - between
+        clearance = cmap.footprint_clearance(poses, samples, cover)
+        tables[e, 0, jj, yy_i] = clearance - between + FLIGHT_BRUSH_M
         for lv in range(1, n_lv):
             w = 1 << (lv - 1)
             tables[e, lv, ~clear, : n_yaw - w] = np.minimum(
