@@ -34,7 +34,7 @@ from omnijump.terrain.surfaces import Terrain
 NOISE = NoiseScale()
 # Jumps of the optimiser the envelope and yaw model are checked on: the references, the
 # ledge scene's turning jump and draws from the core region (the first of the 45 jumps the
-# constants were measured on).
+# constants were measured on, of which the optimal ones count).
 JUMPS = [
     *REFERENCE_JUMPS.values(),
     JumpParams(0.20, 0.338, 0.276, 0.175, -1.600),

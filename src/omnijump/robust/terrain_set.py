@@ -96,8 +96,8 @@ CROSSING_TOLERANCE_M = 0.10  # how far off the edge a requested crossing point m
 # The flight term's model of the yaw along the path (module doc): the turn's progress at
 # the CoM's progress s lies in [max(s - lag, -counter), s] until s = lead_from and in
 # [s - lag, min(s + lead, 1)] after (fractions of the turn), widened by a constant.
-# Measured on 45 jumps, to the crossing: within [s - 0.147, s + 0.054], at least -0.084
-# (the push turns the body back first), and at most s - 0.025 before s = 0.3.
+# Measured on the optimal ones of 45 jumps, to the crossing: within [s - 0.147, s + 0.054],
+# at least -0.084 (the push turns the body back first), at most s - 0.025 before s = 0.3.
 FLIGHT_TURN_LAG = 0.16
 FLIGHT_TURN_LEAD = 0.07
 FLIGHT_TURN_COUNTER = 0.09
@@ -110,7 +110,7 @@ FLIGHT_TURN_LEAD_FROM = 0.3
 # between walls).
 FLIGHT_FROM_TRAVEL_M = 0.06
 # How far the measured outline may overlap what stands beside the path before it counts: the
-# outline is the union of 45 jumps' extents, more than any one jump reaches at once. The
+# outline is the union of 33 jumps' extents, more than any one jump reaches at once. The
 # lateral jump of the 0.44 m corridor (scenes/lateral-jump.yaml) landed from 0.305 m before
 # the edge, where the outline overlaps the wall by 4 cm over the first metres of flight;
 # between walls the ledge's turn overlaps them by 5-10 cm and failed.
