@@ -631,6 +631,54 @@ def _spread(t, spread):  # type: ignore[no-untyped-def]
 
 
 @_jit
+def _band_min(tables, e, j, ia, ib):  # type: ignore[no-untyped-def]
+    lv = 0
+    while (2 << lv) <= ib - ia + 1:
+        lv += 1
+    return min(tables[e, lv, j, ia], tables[e, lv, j, ib - (1 << lv) + 1])
+
+
+@_jit
+def _flight_walk(  # type: ignore[no-untyped-def]
+    count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol
+):
+    """The walk over the ``relevant`` points of the (d_i, psi_i, psi_f) grid and the path's
+    positions from ``from`` (``spread[3]``) that both flight kernels make, each band once per
+    point and position (`_flight_band`). With ``count`` (2, positions, yaws + 1) it marks the
+    bands' ends there (`flight_needed`); else it returns, per point, the least over its
+    positions of the clearance over its band read from ``tables`` (`flight_band_min`)."""
+    mark = count.shape[0] > 0
+    out = np.full((len(di), len(pi), len(pf)), np.inf)
+    for a in range(len(di)):
+        for b in range(len(pi)):
+            for c in range(len(pf)):
+                if not relevant[a, b, c]:
+                    continue
+                best = np.inf
+                for j in range(len(xs)):
+                    t = xs[j] + di[a]
+                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
+                        continue
+                    ia, ib = _flight_band(
+                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
+                        n_yaw, slack, tol,
+                    )  # fmt: skip
+                    grown = _spread(t, spread)
+                    if mark:
+                        for e in range(2):
+                            if e == 1 or grown < spread[0]:
+                                count[e, j, ia] += 1
+                                count[e, j, ib + 1] -= 1
+                        continue
+                    v = _band_min(tables, 1, j, ia, ib)
+                    if grown < spread[0]:
+                        v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
+                    best = min(best, v)
+                out[a, b, c] = best
+    return out
+
+
+@_jit
 def flight_needed(  # type: ignore[no-untyped-def]
     spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad
 ):
@@ -639,23 +687,11 @@ def flight_needed(  # type: ignore[no-untyped-def]
     each band adds one at its first yaw and takes one off past its last, and a running sum
     along the yaws counts the bands over each."""
     count = np.zeros((2, len(xs), n_yaw + 1), dtype=np.int64)
-    for a in range(len(di)):
-        for b in range(len(pi)):
-            for c in range(len(pf)):
-                if not relevant[a, b, c]:
-                    continue
-                for j in range(len(xs)):
-                    t = xs[j] + di[a]
-                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
-                        continue
-                    ia, ib = _flight_band(
-                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
-                        n_yaw, slack, tol_rad,
-                    )  # fmt: skip
-                    for e in range(2):
-                        if e == 1 or _spread(t, spread) < spread[0]:
-                            count[e, j, ia] += 1
-                            count[e, j, ib + 1] -= 1
+    no_tables = np.zeros((0, 0, 0, 0))
+    _flight_walk(
+        count, no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
+        n_yaw, slack, tol_rad,
+    )  # fmt: skip
     out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
     for e in range(2):
         for j in range(len(xs)):
@@ -664,14 +700,6 @@ def flight_needed(  # type: ignore[no-untyped-def]
                 run += count[e, j, y]
                 out[e, j, y] = run > 0
     return out
-
-
-@_jit
-def _band_min(tables, e, j, ia, ib):  # type: ignore[no-untyped-def]
-    lv = 0
-    while (2 << lv) <= ib - ia + 1:
-        lv += 1
-    return min(tables[e, lv, j, ia], tables[e, lv, j, ib - (1 << lv) + 1])
 
 
 @_jit
@@ -686,29 +714,11 @@ def flight_band_min(  # type: ignore[no-untyped-def]
     beyond the stance's outline (`_spread`), the robot lies within both the flight's outline
     and the stance's grown by g: its clearance is at least the flight outline's and at least
     the stance outline's less g."""
-    n_yaw = tables.shape[3]
-    out = np.full((len(di), len(pi), len(pf)), np.inf)
-    for a in range(len(di)):
-        for b in range(len(pi)):
-            for c in range(len(pf)):
-                if not relevant[a, b, c]:
-                    continue
-                best = np.inf
-                for j in range(len(xs)):
-                    t = xs[j] + di[a]
-                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
-                        continue
-                    ia, ib = _flight_band(
-                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
-                        n_yaw, slack, tol_rad,
-                    )  # fmt: skip
-                    v = _band_min(tables, 1, j, ia, ib)
-                    grown = _spread(t, spread)
-                    if grown < spread[0]:
-                        v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
-                    best = min(best, v)
-                out[a, b, c] = best
-    return out
+    no_count = np.zeros((0, 0, 0), dtype=np.int64)
+    return _flight_walk(
+        no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
+        tables.shape[3], slack, tol_rad,
+    )  # fmt: skip
 
 
 def warm_up() -> None:

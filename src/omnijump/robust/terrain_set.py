@@ -34,17 +34,19 @@ surface's height minus the take-off surface's. Three conditions make a jump coll
   the legs spread from 0.18 m to a side at the stance to 0.24 m in flight as the CoM
   travels (measured outlines: `ROBOT_STANCE_OUTLINE_M` grown by `ROBOT_SPREAD_PER_M` of
   the travel, at most `ROBOT_SPREAD_MAX_M`, within `ROBOT_FLIGHT_OUTLINE_M`); and it is
-  turning already. Along the CoM's path from (-d_i, 0) to the crossing the robot must be
+  turning already. Along the CoM's path from lift-off to the crossing the robot must be
   clear of everything taller than both surfaces on the take-off side of the edge line
   (past it, the sweep and landing terms check the landing side), at every yaw the jump may
   have there. The optimiser's yaw follows the CoM's progress s = (x + d_i) / (d_i + d_f)
   from psi_i to psi_f, lagging it early (the push first turns the body back a little) and
   leading it late: on the take-off side the turn's progress lay between max(s - 0.15,
-  -0.08) and s + 0.05 on the jumps measured (tests/test_robust_flight.py). The yaws
-  checked at x are psi_i plus the turn times [max(s - `FLIGHT_TURN_LAG`,
-  -`FLIGHT_TURN_COUNTER`), s + `FLIGHT_TURN_LEAD`] for every d_f the landing term allows at
-  psi_f, widened by `FLIGHT_YAW_TOL_RAD`. A robot taking off between walls, or turning out
-  of a corridor, strikes them with its legs where the standing footprint sees room.
+  -0.08) and s + 0.05, and below s until s = 0.3, on the jumps measured
+  (tests/test_robust_flight.py). The yaws checked at x are psi_i plus the turn times
+  [max(s - `FLIGHT_TURN_LAG`, -`FLIGHT_TURN_COUNTER`), s] until s = `FLIGHT_TURN_LEAD_FROM`
+  and up to s + `FLIGHT_TURN_LEAD` after, for every d_f the landing term allows at psi_f,
+  widened by `FLIGHT_YAW_TOL_RAD`; from lift-off on (`FLIGHT_FROM_TRAVEL_M`), with a brush
+  of `FLIGHT_BRUSH_M`. A robot taking off between walls, or turning out of a corridor,
+  strikes them with its legs where the standing footprint sees room.
 
 Each condition is a clearance in metres (how far the grown footprint stays inside the
 allowed cells) sampled on a grid of its two (the flight term: three) parameters, then

@@ -48,7 +48,7 @@ MAX_FILE_BYTES = 1_000_000
 ROBOT_FOOTPRINT_HALF_M = (0.22, 0.135)
 # The whole robot (trunk, thighs, shanks, feet) seen from above during a jump, from its
 # stance to the moment its CoM crosses the edge: convex outlines (x ahead, y to the left, m)
-# about the CoM in its yaw frame. The hind knees stick out behind the hind hips, 0.40 m
+# about the CoM in its yaw frame. The hind knees stick out behind the hind hips, 0.41 m
 # behind the CoM; the standing footprint above covers neither them nor the legs, which
 # spread as they push off: the outline at the stance (the crouch, the first 3 cm of the
 # CoM's travel) grows by up to `ROBOT_SPREAD_PER_M` per metre the CoM has travelled, at most
