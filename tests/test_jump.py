@@ -161,7 +161,17 @@ def test_reference_jumps_lie_inside_the_documented_space() -> None:
     for params in REFERENCE_JUMPS.values():
         for name, value in params.to_dict().items():
             lo, hi = PARAM_RANGES[name]
-            assert lo < value < hi or (name == "psi_i_rad" and value == 0.0)
+            # The deepest jump down is the space's own end (issue 22 asks for 0.30 m down).
+            on_end = name == "h_obs_m" and value == lo
+            assert lo < value < hi or (name == "psi_i_rad" and value == 0.0) or on_end
+
+
+def test_reference_jumps_go_up_and_down() -> None:
+    heights = sorted({p.h_obs_m for n, p in REFERENCE_JUMPS.items() if "_down_" in n})
+    assert heights == [-0.30, -0.20, -0.10]
+    for drop in (10, 20, 30):
+        kinds = {n.split("_")[0] for n in REFERENCE_JUMPS if n.endswith(f"_down_{drop}")}
+        assert kinds == {"forward", "lateral", "turning"}
 
 
 def test_params_validation() -> None:

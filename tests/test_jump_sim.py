@@ -75,7 +75,10 @@ def test_forward_reference_jump_lands_on_the_step(
     _assert_landed(forward_sim, forward, robot)
 
 
-@pytest.mark.parametrize("name", ["lateral", "rotational", "low", "twist"])
+@pytest.mark.parametrize(
+    "name",
+    ["lateral", "rotational", "low", "twist"] + [n for n in REFERENCE_JUMPS if "_down_" in n],
+)
 def test_reference_jump_lands_where_planned(name: str, problem: JumpProblem, robot: Robot) -> None:
     traj = problem.solve(REFERENCE_JUMPS[name])
     assert traj.optimal
@@ -121,25 +124,56 @@ def test_planned_trajectory_clears_the_real_step(
 ) -> None:
     """The corner of the box, not the optimiser's sigmoid, is what the feet must clear."""
     assert not forward_sim.trunk_touched_terrain
+
+    t_lo = forward.t_s[forward.liftoff_index]
+    deepest = _deepest_into_terrain(
+        robot, forward, t_lo, forward.t_s[forward.touchdown_index] - 0.03
+    )
+    assert deepest > -0.003  # less than 3 mm into the box anywhere in flight
+
+
+def _deepest_into_terrain(
+    robot: Robot, traj: JumpTrajectory, t_from: float, t_to: float, legs_only_after: float = np.inf
+) -> float:
+    """The deepest penetration of the planned motion (every 2 ms) into the real boxes; after
+    ``legs_only_after`` the feet, standing on the ground, are not counted."""
     import mujoco
 
     from omnijump.sim.jump_sim import _schedule
-    from omnijump.sim.scene import build_scene, terrain_geom_ids
+    from omnijump.sim.scene import build_scene, jump_scene_ground_m, terrain_geom_ids
 
-    model = build_scene(robot, jump_scene_boxes(forward.params.h_obs_m))
-    t_lo = forward.t_s[forward.liftoff_index]
-    t = np.arange(t_lo, forward.t_s[forward.touchdown_index] - 0.03, 0.002)
-    qpos = _schedule(model, forward, t).qpos
+    h = traj.params.h_obs_m
+    model = build_scene(robot, jump_scene_boxes(h), ground_height_m=jump_scene_ground_m(h))
+    t = np.arange(t_from, t_to, 0.002)
+    qpos = _schedule(model, traj, t).qpos
     data = mujoco.MjData(model)
     terrain = set(terrain_geom_ids(model).tolist())
+    feet = {i for i in range(model.ngeom) if model.geom(i).name.endswith("_foot")}
     deepest = 0.0
-    for row in qpos:
+    for time_s, row in zip(t, qpos, strict=True):
         data.qpos[:] = row
         mujoco.mj_forward(model, data)
         for c in range(data.ncon):
-            if {*data.contact.geom[c]} & terrain:
+            pair = {*data.contact.geom[c]}
+            if pair & terrain and not (time_s >= legs_only_after and pair & feet):
                 deepest = min(deepest, data.contact.dist[c])
-    assert deepest > -0.003  # less than 3 mm into the box anywhere in flight
+    return deepest
+
+
+@pytest.mark.parametrize("name", ["forward_down_30", "lateral_down_30", "turning_down_30"])
+def test_a_jump_down_clears_the_platform_s_rim(
+    name: str, problem: JumpProblem, robot: Robot
+) -> None:
+    """Leaving a platform the legs swing down past its rim, where the optimiser's sigmoid
+    falls away: the planned legs (thighs and shanks, not only the checked points) stay out of
+    the real box from lift-off to rest."""
+    traj = problem.solve(REFERENCE_JUMPS[name])
+    assert traj.optimal
+    t_td = traj.t_s[traj.touchdown_index]
+    deepest = _deepest_into_terrain(
+        robot, traj, traj.t_s[traj.liftoff_index], traj.t_s[-1], legs_only_after=t_td
+    )
+    assert deepest > -0.003
 
 
 def test_plan_made_infeasible_fails(forward: JumpTrajectory, robot: Robot) -> None:

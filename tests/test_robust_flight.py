@@ -32,11 +32,15 @@ from omnijump.terrain.scene_file import (
 from omnijump.terrain.surfaces import Terrain
 
 NOISE = NoiseScale()
+# The jumps up among the references: the outlines were measured on jumps up. (A jump down's
+# hind legs reach further back as they swing past the platform's rim, beyond the flight
+# outline: J_T's flight term is not yet measured for jumps down, docs/ROBUST.md.)
+UPWARD_REFERENCES = [p for p in REFERENCE_JUMPS.values() if p.h_obs_m >= 0]
 # Jumps of the optimiser the envelope and yaw model are checked on: the references, the
 # ledge scene's turning jump and draws from the core region (the first of the 45 jumps the
 # constants were measured on, of which the optimal ones count).
 JUMPS = [
-    *REFERENCE_JUMPS.values(),
+    *UPWARD_REFERENCES,
     JumpParams(0.20, 0.338, 0.276, 0.175, -1.600),
     *sample_uniform(np.random.default_rng(3), 8, CORE_REGION),
 ]
@@ -73,7 +77,7 @@ def solved() -> list:  # type: ignore[type-arg]
     problem = JumpProblem()
     out = [problem.solve(p) for p in JUMPS]
     # Every reference and the ledge's jump; the draws as the measurement took them, optimal.
-    assert all(tr.optimal for tr in out[: len(REFERENCE_JUMPS) + 1])
+    assert all(tr.optimal for tr in out[: len(UPWARD_REFERENCES) + 1])
     return [tr for tr in out if tr.optimal]
 
 

@@ -9,7 +9,7 @@ import pytest
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box
 from omnijump.robot import Robot
-from omnijump.sim import ContactConfig, build_scene, jump_scene_boxes
+from omnijump.sim import ContactConfig, build_scene, jump_scene_boxes, jump_scene_ground_m
 from omnijump.sim.scene import terrain_geom_ids
 
 
@@ -25,6 +25,27 @@ def test_canonical_jump_scene_puts_the_edge_at_x_0(robot: Robot) -> None:
     assert model.nq == robot.model.nq and model.nu == robot.model.nu
     assert set(terrain_geom_ids(model)) == {model.geom("floor").id, box}
     assert jump_scene_boxes(0.0) == []
+
+
+def test_a_jump_down_stands_on_a_platform_ending_at_the_edge(robot: Robot) -> None:
+    """h_obs < 0: the take-off ground (a box) at z = 0 ends at x = 0, the landing ground is
+    the floor at h_obs."""
+    h = -0.2
+    model = build_scene(robot, jump_scene_boxes(h), ground_height_m=jump_scene_ground_m(h))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+
+    def height_at(x: float) -> float:
+        geomid = np.zeros(1, dtype=np.int32)
+        down = np.array([0.0, 0.0, -1.0])
+        dist = mujoco.mj_ray(model, data, np.array([x, 0.3, 1.0]), down, None, 1, -1, geomid)
+        return 1.0 - dist
+
+    assert height_at(-0.01) == pytest.approx(0.0)
+    assert height_at(-2.9) == pytest.approx(0.0)
+    assert height_at(0.01) == pytest.approx(h)
+    assert height_at(1.5) == pytest.approx(h)
+    assert jump_scene_ground_m(0.2) == 0.0 and jump_scene_ground_m(h) == h
 
 
 def test_rotated_box_and_ground_height(robot: Robot) -> None:
@@ -71,7 +92,7 @@ def test_robot_stands_on_the_upper_surface(robot: Robot) -> None:
         (lambda: Box((0, 0), (1, 1, 1)), "box.center_m"),  # type: ignore[arg-type]
         (lambda: ContactConfig(friction=3.0), "contact.friction"),
         (lambda: ContactConfig(timeconst_s=0.0005), "contact.timeconst_s"),
-        (lambda: jump_scene_boxes(-0.1), "h_obs_m"),
+        (lambda: jump_scene_boxes(float("nan")), "h_obs_m"),
     ],
 )
 def test_bad_scene_values_name_the_field(make, field: str) -> None:  # type: ignore[no-untyped-def]

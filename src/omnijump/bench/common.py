@@ -49,11 +49,22 @@ def median_time_s(fn: Callable[[], object], repeats: int, warmup: int = 3) -> fl
 
 
 def benchmark_jumps(samples: int, seed: int) -> list[tuple[str, Any]]:
-    """The five reference jumps, then ``samples`` core-region draws named ``core_<i>``.
+    """The reference jumps up, ``samples`` core-region draws named ``core_<i>``, then the
+    reference jumps down.
 
-    The same list for ``bench to`` and ``bench sim``: sample i depends on (seed, i) only.
+    The same list for ``bench to`` and ``bench sim``: sample i depends on (seed, i) only, and
+    a draw's noise and take-off offsets depend on its place in the list, so the jumps down
+    come last, where they leave every earlier jump's draws as they were.
     """
     # 100,000 jumps are a day of solving on this machine, far beyond any benchmark.
     check_count("samples", samples, 0, 100_000)
     core = sample_uniform(np.random.default_rng(check_seed(seed)), samples, CORE_REGION)
-    return [*REFERENCE_JUMPS.items(), *((f"core_{i}", p) for i, p in enumerate(core))]
+    up = [(n, p) for n, p in REFERENCE_JUMPS.items() if not is_jump_down(p.h_obs_m)]
+    down = [(n, p) for n, p in REFERENCE_JUMPS.items() if is_jump_down(p.h_obs_m)]
+    return [*up, *((f"core_{i}", p) for i, p in enumerate(core)), *down]
+
+
+def is_jump_down(h_obs_m: float) -> bool:
+    """A jump onto a lower surface. The benchmarks' figures are over the jumps up (the core
+    region's and the references'), as they always were; the jumps down are reported apart."""
+    return h_obs_m < 0

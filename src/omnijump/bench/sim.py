@@ -1,8 +1,9 @@
 """``omnijump bench sim``: how many optimal jumps the simulated robot lands, and at what cost.
 
-The five reference jumps plus N jumps drawn uniformly from the core region are optimised
-(cold starts, one problem) and every optimal one is executed in MuJoCo from its nominal start
-and, with ``noise``, from one perturbed start per jump (seed i for jump i).
+The reference jumps plus N jumps drawn uniformly from the core region are optimised (cold
+starts, one problem) and every optimal one is executed in MuJoCo from its nominal start and,
+with ``noise``, from one perturbed start per jump (seed i for jump i). The figures are over
+the core draws, the costs over the jumps up; the references are reported one by one.
 """
 
 from __future__ import annotations
@@ -13,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import benchmark_jumps, machine_info
+from omnijump.bench.common import benchmark_jumps, is_jump_down, machine_info
 from omnijump.errors import check_seed
-from omnijump.jump import REFERENCE_JUMPS, JumpProblem
+from omnijump.jump import JumpProblem
 from omnijump.progress import Progress
 from omnijump.sim import Perturbation, simulate_jump
 
@@ -76,9 +77,8 @@ def bench_sim(
         rows.append(row)
         bar.step(done)
     bar.close()
-    n_ref = len(REFERENCE_JUMPS)
-    simulated = [r for r in rows if "success" in r]
-    core = [r for r in simulated[:] if r["name"].startswith("core_")]
+    simulated = [r for r in rows if "success" in r and not is_jump_down(r["params"]["h_obs_m"])]
+    core = [r for r in simulated if r["name"].startswith("core_")]
     sim_times = np.array([r["sim_time_s"] for r in simulated])
     solve_times = np.array([r["solve_time_s"] for r in simulated])
     out: dict[str, Any] = {
@@ -94,7 +94,8 @@ def bench_sim(
                 "rest_yaw_error_rad": r.get("rest_yaw_error_rad"),
                 "liftoff_velocity_error_frac": r.get("liftoff_velocity_error_frac"),
             }
-            for r in rows[:n_ref]
+            for r in rows
+            if not r["name"].startswith("core_")
         },
         "core_optimal": len(core),
         "core_success_fraction": float(np.mean([r["success"] for r in core])) if core else None,
@@ -174,9 +175,9 @@ def format_sim(r: dict[str, Any]) -> str:
                 f"{ref['rest_yaw_error_rad']:.3f} rad; lift-off velocity error "
                 f"{pct(ref['liftoff_velocity_error_frac'])}"
             )
-        lines.append(f"  {name:<11} {ref['status']}, {verdict}")
+        lines.append(f"  {name:<15} {ref['status']}, {verdict}")
     lines.append("  per jump: name, rest position / yaw error, lift-off velocity error, outcome")
-    for row in r["rows"][len(r["reference"]) :]:
+    for row in (row for row in r["rows"] if row["name"].startswith("core_")):
         if "success" not in row:
             lines.append(f"    {row['name']:<9} {row['status']}")
             continue

@@ -1,10 +1,10 @@
 """``omnijump bench to``: solve time and success of the jump optimisation.
 
-N jumps drawn uniformly from the core region plus the five reference jumps, each solved from
-a cold start (the heuristic initial guess) on a problem built once. With ``warm_start=
-"learned"`` every jump is also solved from the learned warm start (``omnijump.learn.
-warmstart``), right after its cold solve on the same problem, so the two are compared on the
-same jumps, machine and load.
+N jumps drawn uniformly from the core region plus the reference jumps (the figures are over
+the jumps up; the nine jumps down are reported apart), each solved from a cold start (the
+heuristic initial guess) on a problem built once. With ``warm_start="learned"`` every jump
+is also solved from the learned warm start (``omnijump.learn.warmstart``), right after its
+cold solve on the same problem, so the two are compared on the same jumps, machine and load.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import benchmark_jumps, machine_info
+from omnijump.bench.common import benchmark_jumps, is_jump_down, machine_info
 from omnijump.errors import InvalidInputError, check_seed
-from omnijump.jump import REFERENCE_JUMPS, JumpConfig, JumpProblem
+from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.problem import SOLVERS
 from omnijump.learn.warmstart import WarmStartModel
 from omnijump.progress import Progress
@@ -170,7 +170,7 @@ def _reoptimise(
 
 
 def _reopt_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    done = [r for r in rows if "reoptimise_status" in r]
+    done = [r for r in rows if "reoptimise_status" in r and not _down(r)]
     if not done:
         return {}
     times = np.array([r["reoptimise_time_s"] for r in done])
@@ -188,8 +188,17 @@ def _reopt_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _figures(rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
-    """One solver's figures over the jumps."""
+def _down(row: dict[str, Any]) -> bool:
+    return is_jump_down(row["params"]["h_obs_m"])
+
+
+def _core(row: dict[str, Any]) -> bool:
+    return str(row["name"]).startswith("core_")
+
+
+def _figures(all_rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
+    """One solver's figures over the jumps up, the jumps down's apart."""
+    rows = [r for r in all_rows if not _down(r)]
     # A stance with a foot past the edge never reaches the solver: it has no solve time,
     # and no optimiser could start there; count it apart instead of as a 0 s solve.
     solved = [r for r in rows if r["status"] != "invalid_initial_state"]
@@ -198,10 +207,9 @@ def _figures(rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
     evals = np.array([r["evaluation_s"] for r in solved])
     directions = np.array([r["search_direction_s"] for r in solved])
     optimal = np.array([r["status"] == "optimal" for r in rows])
-    n_ref = len(REFERENCE_JUMPS)
-    ref = rows[:n_ref]
-    core_rows = rows[n_ref:]
-    core = optimal[n_ref:]
+    ref = [r for r in all_rows if not _core(r)]
+    core_rows = [r for r in rows if _core(r)]
+    core = np.array([r["status"] == "optimal" for r in core_rows])
     core_valid = [
         r["status"] == "optimal" for r in core_rows if r["status"] != "invalid_initial_state"
     ]
@@ -229,10 +237,28 @@ def _figures(rows: list[dict[str, Any]], warm: bool) -> dict[str, Any]:
             for r in ref
         },
         "failures": [r for r in rows if r["status"] != "optimal"],
+        "down": _down_figures([r for r in all_rows if _down(r)]),
     }
     if warm:
-        out["warm"] = _warm_figures(rows, solved)
+        out["warm"] = _warm_figures(rows, solved, ref)
     return out
+
+
+def _down_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The reference jumps down: how many are optimal, and how long they take."""
+    if not rows:
+        return {}
+    solved = [r for r in rows if r["status"] != "invalid_initial_state"]
+    return {
+        "jumps": len(rows),
+        "optimal": sum(r["status"] == "optimal" for r in rows),
+        "solve_time_median_s": float(np.median([r["solve_time_s"] for r in solved]))
+        if solved
+        else None,
+        "iterations_median": float(np.median([r["iterations"] for r in solved]))
+        if solved
+        else None,
+    }
 
 
 def _cost_agreement(
@@ -255,11 +281,13 @@ def _cost_agreement(
     return out
 
 
-def _warm_figures(rows: list[dict[str, Any]], solved: list[dict[str, Any]]) -> dict[str, Any]:
+def _warm_figures(
+    rows: list[dict[str, Any]], solved: list[dict[str, Any]], ref: list[dict[str, Any]]
+) -> dict[str, Any]:
     """The learned warm start's figures over the same jumps (and solves) as the cold ones."""
-    n_ref = len(REFERENCE_JUMPS)
     times = np.array([r["warm_solve_time_s"] for r in solved])
     iters = np.array([r["warm_iterations"] for r in solved])
+    core = [r for r in rows if _core(r)]
     cold_ok = np.array([r["status"] == "optimal" for r in rows])
     warm_ok = np.array([r["warm_status"] == "optimal" for r in rows])
     both = [r for r in rows if r["status"] == "optimal" and r["warm_status"] == "optimal"]
@@ -270,7 +298,9 @@ def _warm_figures(rows: list[dict[str, Any]], solved: list[dict[str, Any]]) -> d
         "iterations_median": float(np.median(iters)),
         "iterations_p95": float(np.percentile(iters, 95)),
         "optimal_fraction": float(warm_ok.mean()),
-        "core_optimal_fraction": float(warm_ok[n_ref:].mean()) if len(rows) > n_ref else None,
+        "core_optimal_fraction": float(np.mean([r["warm_status"] == "optimal" for r in core]))
+        if core
+        else None,
         "optimal_cold_not_warm": int(np.sum(cold_ok & ~warm_ok)),
         "optimal_warm_not_cold": int(np.sum(warm_ok & ~cold_ok)),
         "speedup_median": float(np.median(ratio)) if ratio else None,
@@ -281,7 +311,7 @@ def _warm_figures(rows: list[dict[str, Any]], solved: list[dict[str, Any]]) -> d
                 "solve_time_s": r["warm_solve_time_s"],
                 "iterations": r["warm_iterations"],
             }
-            for r in rows[:n_ref]
+            for r in ref
         },
     }
 
@@ -316,7 +346,8 @@ def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
     direction = r["search_direction_ms_per_iteration"]
     lines = [
         f"{name}, cold starts:",
-        f"  solve time     (over {r['solved']} solves) median {r['solve_time_median_s']:.3f} s, "
+        f"  solve time     (over {r['solved']} solves of jumps up) median "
+        f"{r['solve_time_median_s']:.3f} s, "
         f"p95 {r['solve_time_p95_s']:.3f} s",
         f"  iterations     median {r['iterations_median']:.0f}, p95 {r['iterations_p95']:.0f}",
         f"  per iteration  {r['ms_per_iteration']:.1f} ms: functions "
@@ -329,8 +360,15 @@ def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
     ]
     for ref_name, ref in r["reference"].items():
         lines.append(
-            f"  {ref_name:<11} {ref['status']}, {ref['solve_time_s']:.3f} s, "
+            f"  {ref_name:<15} {ref['status']}, {ref['solve_time_s']:.3f} s, "
             f"{ref['iterations']} it, cost {ref['cost']:.6f}"
+        )
+    down = r.get("down")
+    if down:
+        lines.append(
+            f"  jumps down     {down['optimal']} of {down['jumps']} reference jumps optimal, "
+            f"median {down['solve_time_median_s']:.3f} s, {down['iterations_median']:.0f} it "
+            "(not in the figures above)"
         )
     if "reoptimise_time_median_s" in r:
         lines.append(
@@ -353,7 +391,7 @@ def _format_solver(name: str, r: dict[str, Any]) -> list[str]:
         ]
         for ref_name, ref in w["reference"].items():
             lines.append(
-                f"  {ref_name:<11} warm {ref['status']}, {ref['solve_time_s']:.3f} s, "
+                f"  {ref_name:<15} warm {ref['status']}, {ref['solve_time_s']:.3f} s, "
                 f"{ref['iterations']} it"
             )
     for f in r["failures"][:10]:

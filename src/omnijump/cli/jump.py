@@ -122,7 +122,7 @@ def run_jump(args: argparse.Namespace) -> int:
             print(f"  plot            {plot_jump(traj, args.plot)}")
         if args.simulate:
             from omnijump.sim.jump_sim import simulate_jump
-            from omnijump.sim.scene import jump_scene_boxes
+            from omnijump.sim.scene import jump_scene_boxes, jump_scene_ground_m
 
             sim = simulate_jump(problem.robot, traj, perturbation=perturbation)
             s |= sim.to_dict()
@@ -153,6 +153,7 @@ def run_jump(args: argparse.Namespace) -> int:
                 path = render_video(
                     problem.robot, sim.t_s, sim.qpos, args.video,
                     boxes=boxes, width=width, height=height,
+                    ground_height_m=jump_scene_ground_m(params.h_obs_m),
                 )  # fmt: skip
                 print(f"  video           {path} ({time.perf_counter() - t0:.1f} s to render)")
     if args.json:

@@ -16,7 +16,7 @@ from omnijump.robot import SymbolicKinematics, load_robot
 from omnijump.robot.checks import KinematicsCheck, compare_with_mujoco
 from omnijump.robot.model import Robot, RobotSummary
 from omnijump.sim.jump_sim import simulate_jump
-from omnijump.sim.scene import jump_scene_boxes
+from omnijump.sim.scene import jump_scene_boxes, jump_scene_ground_m
 from omnijump.viz import render_pose
 from omnijump.viz.jfc_plot import plot_slices
 from omnijump.viz.jump_plot import plot_jump
@@ -141,6 +141,7 @@ def _check_and_simulate(
             sim.qpos,
             rec.out / "rotational_jump.gif",
             boxes=jump_scene_boxes(jump.params.h_obs_m),
+            ground_height_m=jump_scene_ground_m(jump.params.h_obs_m),
             fps=20,
             width=480,
             height=360,

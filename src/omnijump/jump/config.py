@@ -60,9 +60,9 @@ class JumpConfig:
     stance_trunk_height_m: float = 0.24
     stance_foot_dx_m: float = 0.0  # foot x relative to its hip, trunk frame
 
-    # Landing set: CoM over (d_f, 0) with yaw psi_f, upright, feet on the upper surface.
+    # Landing set: CoM over (d_f, 0) with yaw psi_f, upright, feet on the landing surface.
     landing_tilt_max_rad: float = 0.10
-    # CoM height above the upper surface at touchdown: legs extended enough to absorb.
+    # CoM height above the landing surface at touchdown: legs extended enough to absorb.
     landing_com_height_min_m: float = 0.22
     landing_com_height_max_m: float = 0.36
     edge_margin_m: float = 0.04  # feet this far beyond the edge at touchdown

@@ -1,7 +1,8 @@
 """The paper's 5-D jump parameters (Fig. 3) and the canonical jump frame.
 
-Canonical jump frame: ground at z = 0; the surface edge is the line x = 0 (along y); the
-upper surface is x > 0 at height ``h_obs_m``. The CoM starts at (-d_i, 0) with yaw psi_i
+Canonical jump frame: the take-off ground at z = 0; the surface edge is the line x = 0
+(along y); the landing surface is x > 0 at height ``h_obs_m`` (above the take-off ground for
+a jump up, below it for a jump down, h_obs_m < 0). The CoM starts at (-d_i, 0) with yaw psi_i
 relative to the edge normal (+x) and lands at (+d_f, 0) with yaw psi_f; its horizontal
 velocity is along x.
 """
@@ -19,11 +20,12 @@ PARAM_NAMES: tuple[str, ...] = ("h_obs_m", "d_i_m", "psi_i_rad", "d_f_m", "psi_f
 
 # The documented space, sampled uniformly by the dataset. It covers forward jumps, lateral
 # jumps (|psi| near pi/2 lies well inside +-2.0), rotational jumps with up to 100 deg and more
-# of aerial yaw change, and heights 0 to 0.30 m. The jumps plans need (a sideways take-off at
+# of aerial yaw change, and heights from 0.30 m down to 0.30 m up (negative: the landing
+# surface is the lower one, a jump down). The jumps plans need (a sideways take-off at
 # psi_i = +-pi/2, a landing on a ledge barely deeper than the robot is wide, d_f ~ 0.15 m)
 # are inside, not on the border.
 PARAM_RANGES: dict[str, tuple[float, float]] = {
-    "h_obs_m": (0.0, 0.30),
+    "h_obs_m": (-0.30, 0.30),
     "d_i_m": (0.10, 0.60),
     "psi_i_rad": (-2.0, 2.0),
     "d_f_m": (0.10, 0.60),
@@ -116,6 +118,18 @@ REFERENCE_JUMPS: dict[str, JumpParams] = {
     "rotational": JumpParams(0.22, 0.30, 0.0, 0.20, -1.48),
     "low": JumpParams(0.10, 0.25, 0.0, 0.20, 0.0),
     "twist": JumpParams(0.15, 0.30, -0.5, 0.25, 1.0),
+    # Jumps down (issue 22): forward, sideways and turning, 0.10, 0.20 and 0.30 m down. The
+    # forward ones land farther out than the jumps up, where the hind legs clear the
+    # platform's rim as they come down.
+    **{
+        f"{kind}_down_{round(100 * drop)}": JumpParams(-drop, *rest)
+        for drop in (0.10, 0.20, 0.30)
+        for kind, rest in (
+            ("forward", (0.30, 0.0, 0.35, 0.0)),
+            ("lateral", (0.20, 1.5708, 0.20, 1.5708)),
+            ("turning", (0.30, 0.0, 0.25, -1.48)),
+        )
+    },
 }
 
 

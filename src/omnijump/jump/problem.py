@@ -101,22 +101,36 @@ class JumpProblem:
 
     @property
     def n_constraints(self) -> int:
-        return int(self._parts.g_lb.size)
+        """The constraint rows of a jump up (a jump down has its legs' rows besides)."""
+        return int(self._nlps[False].g_lb.size)
+
+    @property
+    def n_constraints_down(self) -> int:
+        return int(self._nlps[True].g_lb.size)
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
         cfg = self.config
-        kinds = [StageKind.of(cfg, k) for k in range(cfg.n_knots)]
+        # Two NLPs on the same variables: a jump down's also keeps its legs clear of the
+        # platform's rim along their length (StageKind.shank_clearance). Their stage
+        # functions are compiled together, once.
+        kinds = {
+            down: [StageKind.of(cfg, k, down=down) for k in range(cfg.n_knots)]
+            for down in (False, True)
+        }
         builder = StageBuilder(self.robot, self.kin, cfg)
-        fns = {kind: builder.build(kind) for kind in dict.fromkeys(kinds)}
+        unique = dict.fromkeys(kinds[False] + kinds[True])
+        fns = {kind: builder.build(kind) for kind in unique}
         self.evaluation = stage_evaluation(cfg, [f for fn in fns.values() for f in fn.functions])
-        self._parts = assemble(self.stages, kinds, fns, self.evaluation.implementation)
+        self._nlps = {
+            down: assemble(self.stages, kinds[down], fns, self.evaluation.implementation)
+            for down in (False, True)
+        }
         self._x_lb, self._x_ub = self._fixed_bounds()
-        self._g_lb, self._g_ub = self._parts.g_lb, self._parts.g_ub
-        self._nx, self._ng = self.stages.size, int(self._g_lb.size)
+        self._nx = self.stages.size
         # feet(q) of every knot at once (the stage form does not store them).
         self._feet_rows = self.kin.foot_pos.map(cfg.n_knots)
-        self._solvers: dict[tuple[str, str], Any] = {}
+        self._solvers: dict[tuple[str, str, bool], Any] = {}
         self._last: tuple[str, dict[str, Any], float] | None = None
 
     def _fixed_bounds(self) -> tuple[FloatArray, FloatArray]:
@@ -184,7 +198,7 @@ class JumpProblem:
             }
         return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
 
-    def _fatrop_options(self, start: str) -> dict[str, Any]:
+    def _fatrop_options(self, start: str, down: bool) -> dict[str, Any]:
         cfg = self.config
         fatrop: dict[str, Any] = {"print_level": 0, "tol": cfg.tol, "max_iter": cfg.max_iter}
         # FATROP (as CasADi ships it) starts from a primal guess only and computes its own
@@ -197,22 +211,26 @@ class JumpProblem:
         return {
             "fatrop": fatrop,
             "structure_detection": "auto",
-            "equality": self._parts.equality,
+            "equality": self._nlps[down].equality,
             "calc_lam_p": False,
             "print_time": False,
             "error_on_fail": False,
         }
 
-    def _solver(self, backend: str, start: str) -> Any:
+    def _solver(self, backend: str, start: str, down: bool) -> Any:
         """The nlpsol of ``backend`` for a ``start``: "cold" (the heuristic guess), "guess"
-        (a close primal guess, e.g. the learned one) or "warm" (a solved trajectory)."""
-        key = (backend, start)
+        (a close primal guess, e.g. the learned one) or "warm" (a solved trajectory); of the
+        jumps down's NLP where ``down``."""
+        key = (backend, start, down)
         if key not in self._solvers:
             opts = (
-                self._fatrop_options(start) if backend == "fatrop" else self._ipopt_options(start)
+                self._fatrop_options(start, down)
+                if backend == "fatrop"
+                else self._ipopt_options(start)
             )
-            opts["cache"] = self._parts.functions[backend]
-            self._solvers[key] = ca.nlpsol(f"jump_{backend}", backend, self._parts.nlp, opts)
+            nlp = self._nlps[down]
+            opts["cache"] = nlp.functions[backend]
+            self._solvers[key] = ca.nlpsol(f"jump_{backend}", backend, nlp.nlp, opts)
         return self._solvers[key]
 
     # ------------------------------------------------------------------ solve
@@ -255,7 +273,9 @@ class JumpProblem:
         if pre is not None:
             return JumpTrajectory.failed(params, terrain, cfg.mu, pre[0], pre[1], self.build_time_s)
 
-        warm = self._warm_values(warm_start)
+        down = terrain.a_m < 0
+        nlp = self._nlps[down]
+        warm = self._warm_values(warm_start, int(nlp.g_lb.size))
         args: dict[str, Any]
         if warm is not None:
             args = warm
@@ -277,13 +297,13 @@ class JumpProblem:
             args = {"x0": np.clip(self.stages.pack(guess_values), lbx, ubx)}
         if "x0" in args:
             args["x0"] = np.clip(args["x0"], lbx, ubx)
-        bounds = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": self._g_lb, "ubg": self._g_ub}
+        bounds = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": nlp.g_lb, "ubg": nlp.g_ub}
         start = "warm" if warm is not None else ("guess" if initial_guess_x is not None else "cold")
-        sol, info = self._run(backend, start, bounds, args)
+        sol, info = self._run(backend, start, down, bounds, args)
         if backend == "fatrop" and info.status != "optimal" and cfg.fallback_to_ipopt:
             first = info
             sol, info = self._run(
-                "ipopt", "guess" if start != "cold" else "cold", bounds, {"x0": args["x0"]}
+                "ipopt", "guess" if start != "cold" else "cold", down, bounds, {"x0": args["x0"]}
             )
             info = replace(
                 info,
@@ -295,9 +315,9 @@ class JumpProblem:
         return self._trajectory(params, terrain, np.array(sol["x"]).ravel(), sol, info)
 
     def _run(
-        self, backend: str, start: str, bounds: dict[str, Any], x0: dict[str, Any]
+        self, backend: str, start: str, down: bool, bounds: dict[str, Any], x0: dict[str, Any]
     ) -> tuple[dict[str, Any], SolveInfo]:
-        nlpsol = self._solver(backend, start)
+        nlpsol = self._solver(backend, start, down)
         t0 = time.perf_counter()
         sol = nlpsol(**bounds, **x0)
         solve_time = time.perf_counter() - t0
@@ -346,8 +366,9 @@ class JumpProblem:
         vals.foot_pos_m[td + 1 :] += shift
         return self.layout.pack(vals)
 
-    def _warm_values(self, warm_start: JumpTrajectory | None) -> dict[str, Any] | None:
-        """The solver's start from a solved trajectory of this problem, or None."""
+    def _warm_values(self, warm_start: JumpTrajectory | None, ng: int) -> dict[str, Any] | None:
+        """The solver's start from a solved trajectory of this problem, or None (``ng``: the
+        rows of the NLP it starts; the multipliers of the other's do not fit)."""
         if warm_start is None or warm_start.solution_x is None:
             return None
         if warm_start.solution_x.size != self.layout.size:
@@ -355,20 +376,13 @@ class JumpProblem:
         x0 = self.stages.pack(self.layout.unpack(warm_start.solution_x))
         out: dict[str, Any] = {"x0": x0}
         lam_x, lam_g = warm_start.solution_lam_x, warm_start.solution_lam_g
-        if (
-            lam_x is not None
-            and lam_g is not None
-            and lam_x.size == self._nx
-            and lam_g.size == self._ng
-        ):
+        if lam_x is not None and lam_g is not None and lam_x.size == self._nx and lam_g.size == ng:
             out |= {"lam_x0": lam_x, "lam_g0": lam_g}
         return out
 
     def _precheck(
         self, params: JumpParams, terrain: SigmoidTerrain, q0: FloatArray
     ) -> tuple[str, str] | None:
-        if params.h_obs_m < -0.05:
-            return "invalid_params", "h_obs_m below the ground: jumps down are not modelled"
         feet = np.array(self.kin.foot_pos(q0))
         dist = feet[0] - terrain.b_m - terrain.d * feet[1]
         if np.any(dist > -self.foot_radius_m - self.config.stance_edge_margin_m):

@@ -74,8 +74,22 @@ def build_reference(
     lift = np.array([com0[0] + 0.03, 0.0, com0[2] + LIFTOFF_RISE_M])
     rest = np.array([params.d_f_m, 0.0, z_land])
     touch = rest.copy()
+    # A jump down descends below the take-off platform before it touches down, so its
+    # trailing feet must be past the edge by then: the CoM touches down no nearer to the
+    # edge than the stance's trailing foot is behind the CoM (turned to the landing yaw),
+    # plus the landing set's margin. (Short of that, the guess's trailing legs ran through
+    # the platform and IPOPT spent 40-200 iterations getting them out.) A jump up needs no
+    # such bound: its trailing feet are over the lower ground, and the guess brakes over
+    # the whole distance the landing allows.
+    touch_min_x = -np.inf
+    if terrain.a_m < 0:
+        offsets = np.array(kin.foot_pos(q0)) - com0[:, None]
+        turn = params.psi_f_rad - float(q0[5])
+        along = math.cos(turn) * offsets[0] - math.sin(turn) * offsets[1]
+        touch_min_x = terrain.b_m + float(np.max(-along)) + cfg.edge_margin_m + 0.01
     for _ in range(3 if cfg.n_landing else 1):  # the braking distance depends on the speed
-        apex = max(lift[2] + 0.03, touch[2] + 0.03, terrain.a_m + EDGE_CLEARANCE_M)
+        # The edge's corner is the higher of the two surfaces (z = 0 for a jump down).
+        apex = max(lift[2] + 0.03, touch[2] + 0.03, max(terrain.a_m, 0.0) + EDGE_CLEARANCE_M)
         vz = math.sqrt(2 * G * (apex - lift[2]))
         t_fl = vz / G + math.sqrt(2 * (apex - touch[2]) / G)
         t_fl = float(np.clip(t_fl, cfg.flight_time_min_s + 1e-3, cfg.flight_time_max_s - 1e-3))
@@ -83,6 +97,7 @@ def build_reference(
         if cfg.n_landing:
             brake = min(0.5 * cfg.landing_time_s * v_lift[0], 0.8 * cfg.landing_travel_max_m)
             touch = rest - np.array([max(brake, 0.0), 0.0, 0.0])
+            touch[0] = min(max(touch[0], touch_min_x), rest[0])
 
     s_to = np.linspace(0.0, 1.0, n_to)
     com_to, vel_to = _hermite(com0, np.zeros(3), lift, v_lift, cfg.takeoff_time_s, s_to)

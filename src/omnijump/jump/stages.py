@@ -29,7 +29,7 @@ from omnijump.jump.config import JumpConfig
 from omnijump.jump.layout import N_FORCE, NQ, NV, STAGE_NX
 from omnijump.jump.terrain import sigmoid_height
 from omnijump.robot import Robot, SymbolicKinematics
-from omnijump.robot.model import N_JOINTS
+from omnijump.robot.model import LEG_NAMES, N_JOINTS
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 # A stage's parameters: terrain (a, b, d, gamma), friction, the stance's feet (3 x 4,
@@ -47,12 +47,15 @@ class StageKind:
     knot_clearance: bool  # k >= 1: the body clear of the terrain at the knot
     feet_clearance: bool  # in flight before touchdown: the feet clear too
     midpoint: bool  # clearance half-way to the next knot
+    shank_clearance: bool  # a jump down from lift-off on: the legs clear along their length
     last: bool  # no control and no step: rest (touchdown without a landing phase)
     touchdown: bool = False  # the landing set on the feet, and their speed as they touch
     landing: bool = False  # interval k is after touchdown: forces, limits, feet kept still
 
     @classmethod
-    def of(cls, cfg: JumpConfig, k: int) -> StageKind:
+    def of(cls, cfg: JumpConfig, k: int, down: bool = False) -> StageKind:
+        """Stage k's kind; ``down``: of a jump down, whose legs also keep clear of the
+        platform's rim along their length (``shank_clearance``)."""
         n, td = cfg.n_knots, cfg.touchdown_index
         return cls(
             first=k == 0,
@@ -61,6 +64,7 @@ class StageKind:
             knot_clearance=k >= 1,
             feet_clearance=cfg.n_takeoff <= k < td,
             midpoint=cfg.clearance_midpoints and k < n - 1,
+            shank_clearance=down and k >= cfg.n_takeoff - 1,
             last=k == n - 1,
             touchdown=k == td,
             landing=td <= k < n - 1,
@@ -68,6 +72,12 @@ class StageKind:
 
     @property
     def name(self) -> str:
+        """The stage functions' name (unique per kind: compiled together, they share a
+        library)."""
+        return self._phase + ("_down" if self.shank_clearance else "")
+
+    @property
+    def _phase(self) -> str:
         if self.touchdown:
             return "touchdown"
         if self.last:
@@ -185,6 +195,8 @@ class StageBuilder:
             self._add_knot_clearance(rows, s, kind)
         if kind.midpoint:
             self._add_midpoint_clearance(rows, s, kind)
+        if kind.shank_clearance:
+            self._add_shank_clearance(rows, s, kind)
         if kind.touchdown:
             self._add_landing(rows, s)
         G = rows.vector()
@@ -240,8 +252,12 @@ class StageBuilder:
         f = take(N_FORCE) if kind.grounded else None
         terrain, mu, feet0 = p[0:4], p[4], p[5:17]
         com_ref, yaw_ref, joint_ref = p[17:20], p[20], p[21:33]
-        # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m.
-        shift = cfg.clearance_edge_shift_m * ca.sqrt(1 + terrain[2] ** 2)
+        # The step for clearance: the edge x = b + d y moved by clearance_edge_shift_m over
+        # the lower surface, so that the upper surface's corner is covered: towards the
+        # take-off side for a jump up, towards the landing side for a jump down (a < 0),
+        # where the take-off platform is the upper surface. (a is a parameter: its sign has
+        # no derivative to carry.)
+        shift = ca.sign(terrain[0]) * cfg.clearance_edge_shift_m * ca.sqrt(1 + terrain[2] ** 2)
         terrain_clear = ca.vertcat(terrain[0], terrain[1] - shift, terrain[2], terrain[3])
         return _StageSymbols(
             q=q, v=v, r=r, rd=rd, h=h, t_fl=t_fl, v_next=v_next, f=f, terrain=terrain,
@@ -368,8 +384,52 @@ class StageBuilder:
             zg = sigmoid_height(p_clear, feet[0, :], feet[1, :])
             rows.add(ca.vec(feet[2, :] - zg), foot_lift, np.inf)
 
+    def _add_shank_clearance(self, rows: _Rows, s: _StageSymbols, kind: StageKind) -> None:
+        """The legs clear of the terrain along their length and through the flight, from
+        lift-off on: points a third and two thirds along each shank at the knot and half-way
+        to the next, and in flight the knees, thighs' middles and those shank points also a
+        quarter and three quarters of the way.
+
+        The knees and feet alone did not keep a leg off the upper surface's rim. Past the
+        edge the (shifted) sigmoid falls away, so a knee may sit just above the rim while its
+        shank runs under it, through the face: a hind leg of a jump down, landing just past
+        the platform, did so by 4 cm between checked points. And a hind thigh, swinging down
+        past the rim in the last flight interval, cut it by 6-12 mm between the midpoint and
+        touchdown. In simulation both struck the rim and pitched the robot over. (A
+        constraint on the rim's distance from each leg segment kept them off too, but IPOPT
+        needed 150-300 iterations where it needs 20-80 with points: the distance has no
+        useful gradient where a guess's leg runs through the rim.)
+
+        Jumps down only: for a jump up, the shifted sigmoid has the step at its full height
+        ahead of its face, where the legs cross its corner above checked points; there the
+        rows cost 17 % per iteration (`omnijump bench to`) and changed no optimum."""
+        cfg, kin = self.config, self.kin
+        # Beyond the capsule's radius, the clearance the feet keep beyond theirs.
+        shank = self.robot.shank_radius_m + cfg.foot_clearance_m
+        names = kin.collision_point_names
+        knees = [names.index(f"{leg}_knee") for leg in LEG_NAMES]
+        thighs = [names.index(f"{leg}_thigh_mid") for leg in LEG_NAMES]
+        q_next = self._q_next(s, kind) if kind.midpoint else None
+        parts = [0.0] if q_next is None else [0.0, 0.5]
+        if q_next is not None and not kind.grounded:
+            parts += [0.25, 0.75]
+        for part in parts:
+            q = s.q if q_next is None else s.q + part * (q_next - s.q)
+            pts, feet = kin.collision_points(q), kin.foot_pos(q)
+            points, clearance = [], []
+            for j in range(len(LEG_NAMES)):
+                knee = pts[:, knees[j]]
+                points += [knee + f * (feet[:, j] - knee) for f in (1.0 / 3.0, 2.0 / 3.0)]
+                clearance += [shank, shank]
+                if part in (0.25, 0.75):  # the knot and midpoint check these already
+                    points += [knee, pts[:, thighs[j]]]
+                    clearance += [cfg.knee_clearance_m, cfg.knee_clearance_m]
+            xyz = ca.horzcat(*points)
+            ground = sigmoid_height(s.terrain_clear, xyz[0, :], xyz[1, :])
+            rows.add(ca.vec(xyz[2, :] - ground) - np.array(clearance), 0, np.inf)
+
     def _add_landing(self, rows: _Rows, s: _StageSymbols) -> None:
-        """Landing set at touchdown: feet on the upper surface beyond the edge (the CoM and
+        """Landing set at touchdown: feet on the landing surface beyond the edge (the CoM and
         posture are per-solve bounds) and, with a landing phase, touching with at most
         ``touchdown_foot_speed_max_mps`` along the ground (swing-leg retraction: feet that
         arrive at the body's speed skate before they plant)."""

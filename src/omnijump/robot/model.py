@@ -223,6 +223,12 @@ class Robot:
         return float(self.model.geom_size[gid, 0])
 
     @property
+    def shank_radius_m(self) -> float:
+        """The shank's collision capsule's radius (FL's; the legs are alike)."""
+        gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "FL_shank")
+        return float(self.model.geom_size[gid, 0])
+
+    @property
     def joint_range_rad(self) -> FloatArray:
         """(12, 2) lower and upper joint limits, joint order of :data:`JOINT_NAMES`."""
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]

@@ -3,7 +3,13 @@
 from omnijump.geometry import Box
 from omnijump.sim.jump_sim import JumpSimConfig, SimResult, simulate_jump
 from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
-from omnijump.sim.scene import ContactConfig, build_scene, jump_scene_boxes, scene_spec
+from omnijump.sim.scene import (
+    ContactConfig,
+    build_scene,
+    jump_scene_boxes,
+    jump_scene_ground_m,
+    scene_spec,
+)
 
 __all__ = [
     "Box",
@@ -15,6 +21,7 @@ __all__ = [
     "build_scene",
     "draw_perturbation",
     "jump_scene_boxes",
+    "jump_scene_ground_m",
     "scene_spec",
     "simulate_jump",
 ]

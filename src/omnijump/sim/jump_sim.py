@@ -13,7 +13,7 @@ model (clamp and torque-speed curve):
   joint PD), so they do not push;
 - flight: inverse-dynamics feed-forward and joint PD on the planned joints (the legs retract
   and reach as planned);
-- landing, from the first contact of a foot with the upper surface after half the planned
+- landing, from the first contact of a foot with the landing surface after half the planned
   flight. With a landing phase in the plan (``traj.has_landing``) the planned landing runs
   with its time shifted to that actual touchdown, like the push: its inverse dynamics, its
   forces plus base pose and velocity feedback through the contact QP on the feet that touch
@@ -27,7 +27,7 @@ The reference is read from the plan as the leapfrog scheme that produced it: pos
 knots, velocities of the intervals' middles, forces centred on the knots (see ``_schedule``).
 
 Success, as in the paper's Section IV-B made precise, and landing where planned (issue 21):
-``settle_s`` after touchdown the CoM is over the upper surface (past the edge by at least
+``settle_s`` after touchdown the CoM is over the landing surface (past the edge by at least
 ``edge_margin_m``) at the landing height (``landing_height_tol_m`` around the plan's rest
 CoM height, or the landing posture's), the trunk is upright (roll and pitch below
 ``tilt_max_rad``), the trunk never touched the terrain, and the rest pose is the plan's: the
@@ -60,7 +60,18 @@ from omnijump.robot.kinematics import euler_to_mujoco_rows
 from omnijump.robot.model import FOOT_SITE_NAMES
 from omnijump.sim.contact_qp import ContactQP
 from omnijump.sim.perturbation import Perturbation, PerturbationDraw, draw_perturbation
-from omnijump.sim.scene import ContactConfig, build_scene, jump_scene_boxes, terrain_geom_ids
+from omnijump.sim.scene import (
+    ContactConfig,
+    build_scene,
+    jump_scene_boxes,
+    jump_scene_ground_m,
+    terrain_geom_ids,
+)
+
+# A foot contact counts as on the landing surface within this height of it: MuJoCo's contact
+# points lie within a few millimetres of the surface (the penetration), and the next surface
+# of a jump (the other side of the edge) is at least 5 cm away.
+SURFACE_BAND_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -85,7 +96,7 @@ class JumpSimConfig:
     landing_joints_rad: tuple[float, float, float] = (0.0, -0.8, 1.6)
     landing_abad_splay_rad: float = 0.3
     landing_blend_s: float = 0.3
-    # A foot on the upper surface counts as touchdown only after this share of the planned
+    # A foot on the landing surface counts as touchdown only after this share of the planned
     # flight: earlier it is a foot grazing the step's top, not a landing.
     touchdown_after_flight_fraction: float = 0.5
     # With a landing phase: the landing starts when touchdown_min_feet feet touch the upper
@@ -441,13 +452,14 @@ def _placed_rest(
 
 
 def _foot_contacts(
-    data: mujoco.MjData, foot_geoms: np.ndarray, terrain: np.ndarray, min_height_m: float = -np.inf
+    data: mujoco.MjData, foot_geoms: np.ndarray, terrain: np.ndarray, surface_z_m: float
 ) -> np.ndarray:
-    """Which feet touch the terrain now, (4,) bools in FOOT_SITE_NAMES order.
+    """Which feet touch the landing surface now, (4,) bools in FOOT_SITE_NAMES order.
 
-    Only contacts on a walkable face count (normal within ~45 deg of vertical) at or above
-    ``min_height_m``: a foot brushing the step's face or still on the lower ground is no
-    touchdown on the upper surface.
+    Only contacts on a walkable face count (normal within ~45 deg of vertical) within
+    ``SURFACE_BAND_M`` of the landing surface's height ``surface_z_m``: a foot brushing the
+    step's face, still on the lower ground of a jump up or on the platform a jump down
+    leaves, is no touchdown.
     """
     touching = np.zeros(4, dtype=bool)
     for i in range(data.ncon):
@@ -458,7 +470,8 @@ def _foot_contacts(
             foot = a
         else:
             continue
-        if abs(data.contact.frame[i][2]) > 0.7 and data.contact.pos[i][2] >= min_height_m:
+        on_surface = abs(data.contact.pos[i][2] - surface_z_m) <= SURFACE_BAND_M
+        if abs(data.contact.frame[i][2]) > 0.7 and on_surface:
             touching |= foot_geoms == foot
     return touching
 
@@ -661,7 +674,7 @@ class _JumpController:
         self.err = np.zeros(model.nv)
 
     def touched_down(self, data: mujoco.MjData, t: float) -> bool:
-        """Touchdown now: enough feet on the upper surface after the earliest time, or the
+        """Touchdown now: enough feet on the landing surface after the earliest time, or the
         latest time reached."""
         cfg = self.cfg
         if t >= self.latest_touchdown:
@@ -669,7 +682,7 @@ class _JumpController:
         if t <= self.earliest_touchdown:
             return False
         need = cfg.touchdown_min_feet if self.landing_phase else 1
-        on = _foot_contacts(data, self.feet, self.terrain, self.land_z_m - 0.01)
+        on = _foot_contacts(data, self.feet, self.terrain, self.land_z_m)
         return bool(on.sum() >= need)
 
     def torque(
@@ -738,7 +751,7 @@ class _JumpController:
         j = min(round((t - touchdown) / self.dt), self.n_land - 1)
         _foot_jacobians(model, data, self.sites, jac)
         if j < self.n_land - 1 or cfg.rest_balance:
-            contact = _foot_contacts(data, self.feet, self.terrain, self.land_z_m - 0.01)
+            contact = _foot_contacts(data, self.feet, self.terrain, self.land_z_m)
             mujoco.mj_differentiatePos(model, self.err, 1.0, data.qpos, self.land_qpos[j])
             mujoco.mj_fullM(model, data, self.mass_matrix)
             accel = self.kp_land * self.err[:6] + self.kd_land * (
@@ -801,7 +814,9 @@ def simulate_jump(
     friction = float(np.clip(nominal.friction * draw.friction_scale, 0.1, 1.5))
     ground = ContactConfig(friction, nominal.timeconst_s, nominal.dampratio)
     h = traj.params.h_obs_m
-    model = build_scene(robot, jump_scene_boxes(h), contact=ground)
+    model = build_scene(
+        robot, jump_scene_boxes(h), ground_height_m=jump_scene_ground_m(h), contact=ground
+    )
     data = mujoco.MjData(model)
 
     # The robot stands where it really is and runs the plan from where it believes it is: its
@@ -859,7 +874,7 @@ def simulate_jump(
     elif max(abs(rpy[0]), abs(rpy[1])) > cfg.tilt_max_rad:
         reason = f"not upright (roll {rpy[0]:+.2f}, pitch {rpy[1]:+.2f} rad)"
     elif com[0] < cfg.edge_margin_m:
-        reason = f"CoM not over the upper surface (x {com[0]:+.3f} m)"
+        reason = f"CoM not over the landing surface (x {com[0]:+.3f} m)"
     elif abs(com[2] - h - nominal_height) > cfg.landing_height_tol_m:
         reason = f"CoM at {com[2] - h:.3f} m above the surface, expected {nominal_height:.3f} m"
     else:

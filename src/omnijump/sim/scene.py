@@ -42,12 +42,24 @@ class ContactConfig:
 
 
 def jump_scene_boxes(h_obs_m: float, depth_m: float = 3.0, width_m: float = 4.0) -> list[Box]:
-    """The canonical jump frame: a box whose face is the edge x = 0, top at ``h_obs_m``."""
-    if not math.isfinite(h_obs_m) or h_obs_m < 0:
-        raise InvalidInputError("h_obs_m", h_obs_m, "a height of at least 0 m")
+    """The canonical jump frame's solid (take-off ground at z = 0, the edge the line x = 0),
+    as boxes over the scene's ground at ``jump_scene_ground_m(h_obs_m)``: a jump up stands on
+    the ground and lands on a box whose face is the edge, top at ``h_obs_m``; a jump down
+    (``h_obs_m`` < 0) stands on a box ending at the edge, top at z = 0, and lands on the
+    ground below it."""
+    if not math.isfinite(h_obs_m):
+        raise InvalidInputError("h_obs_m", h_obs_m, "a finite height")
     if h_obs_m == 0:
         return []
-    return [Box((0.5 * depth_m, 0.0, 0.5 * h_obs_m), (depth_m, width_m, h_obs_m))]
+    side = 1.0 if h_obs_m > 0 else -1.0
+    height = abs(h_obs_m)
+    return [Box((side * 0.5 * depth_m, 0.0, 0.5 * height), (depth_m, width_m, height))]
+
+
+def jump_scene_ground_m(h_obs_m: float) -> float:
+    """The height of the ground plane of ``jump_scene_boxes``: 0, or the lower surface of a
+    jump down."""
+    return min(float(h_obs_m), 0.0)
 
 
 def scene_spec(

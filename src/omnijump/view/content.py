@@ -18,7 +18,7 @@ from omnijump.plan import Plan, terrain_of
 from omnijump.plan.plan import JumpSegment
 from omnijump.robot import Robot
 from omnijump.sim.frames import move_states
-from omnijump.sim.scene import jump_scene_boxes
+from omnijump.sim.scene import jump_scene_boxes, jump_scene_ground_m
 from omnijump.terrain import Scene, Terrain, load_scene
 
 # The files of a run's output folder (`omnijump demo --out`, `omnijump execute --record`).
@@ -191,6 +191,15 @@ def run_content(robot: Robot, record: RunRecord, title: str) -> ViewContent:
     )
 
 
+def _world_boxes(boxes: list[Box], ground_height_m: float) -> list[Box]:
+    """Boxes standing on a ground at ``ground_height_m`` (a jump down's lower surface) in the
+    world's heights, as the view draws them."""
+    return [
+        Box((b.center_m[0], b.center_m[1], b.center_m[2] + ground_height_m), b.size_m, b.yaw_rad)
+        for b in boxes
+    ]
+
+
 def jump_content(robot: Robot, traj: JumpTrajectory, name: str) -> ViewContent:
     """One optimised jump in its canonical frame (take-off ground at z = 0, the edge at
     x = 0): the robot along the optimised states, their CoM path, both footprints."""
@@ -201,7 +210,7 @@ def jump_content(robot: Robot, traj: JumpTrajectory, name: str) -> ViewContent:
     flight = (float(traj.t_s[traj.liftoff_index]), float(traj.t_s[traj.touchdown_index]))
     return ViewContent(
         title=f"jump {name} (h_obs {p.h_obs_m:.2f} m, psi_f {math.degrees(p.psi_f_rad):+.0f} deg)",
-        boxes=tuple(jump_scene_boxes(p.h_obs_m)),
+        boxes=tuple(_world_boxes(jump_scene_boxes(p.h_obs_m), jump_scene_ground_m(p.h_obs_m))),
         motion=Motion(traj.t_s, traj.qpos, (flight,)),
         footprints=(
             Footprint("takeoff", frame.takeoff_pose(p.d_i_m, p.psi_i_rad), 0.0),

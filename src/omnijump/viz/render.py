@@ -48,11 +48,12 @@ def viewing_model(
     boxes: Sequence[Box] = (),
     shadow_px: int = 4096,
     multisamples: int = 4,
+    ground_height_m: float = 0.0,
 ) -> mujoco.MjModel:
     """The robot (and boxes) on a checkered floor, lit, with an offscreen buffer this size,
     a shadow map of ``shadow_px`` squared and ``multisamples`` per pixel (0: none). Both are
     the software renderer's largest costs per frame: videos use less than stills."""
-    spec = scene_spec(robot, boxes)
+    spec = scene_spec(robot, boxes, ground_height_m=ground_height_m)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = shadow_px

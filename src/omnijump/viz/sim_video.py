@@ -185,6 +185,7 @@ def render_video(
     distance_m: float = 1.6,
     overlay: Sequence[OverlayLines] = (),
     follow_height: bool = False,
+    ground_height_m: float = 0.0,
 ) -> Path:
     """Render a trace of states (times ``t_s``, rows of ``qpos``) to a GIF or MP4 file.
 
@@ -192,6 +193,7 @@ def render_video(
     not shake the picture: horizontally always, in height where ``follow_height``
     (multi-level courses; otherwise at the trace's mean height, as it always did).
     ``overlay``: lines drawn into the world (a plan's path), as thin capsules.
+    ``ground_height_m``: the floor's height, the boxes standing on it (``scene_spec``).
     """
     out = check_video_path(out_path)
     check_image_size(width, height)
@@ -201,7 +203,13 @@ def render_video(
     if t_s.ndim != 1 or t_s.size < 2 or qpos.shape != (t_s.size, robot.model.nq):
         raise InvalidInputError("qpos", qpos.shape, f"({t_s.size}, {robot.model.nq}) states")
     model = viewing_model(
-        robot, width, height, boxes, shadow_px=VIDEO_SHADOW_PX, multisamples=VIDEO_MULTISAMPLES
+        robot,
+        width,
+        height,
+        boxes,
+        shadow_px=VIDEO_SHADOW_PX,
+        multisamples=VIDEO_MULTISAMPLES,
+        ground_height_m=ground_height_m,
     )
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
