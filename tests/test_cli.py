@@ -13,6 +13,7 @@ import pytest
 from PIL import Image
 
 from omnijump.execute.record import RunRecord
+from omnijump.jump import REFERENCE_JUMPS
 from omnijump.robot.model import default_mjcf_path
 
 
@@ -255,7 +256,7 @@ def test_bench_to_reports_the_reference_jumps() -> None:
     result = run_cli("bench", "to", "--samples", "0", "--json")
     assert result.returncode == 0, result.stderr
     r = json.loads(result.stdout.strip().splitlines()[-1])
-    assert set(r["reference"]) == {"forward", "lateral", "rotational", "low", "twist"}
+    assert set(r["reference"]) == set(REFERENCE_JUMPS)  # the nine jumps down too
     for key in ("solve_time_median_s", "solve_time_p95_s", "optimal_fraction", "samples"):
         assert key in r
     assert r["samples"] == 0
@@ -372,7 +373,7 @@ def test_bench_sim_reports_the_reference_jumps() -> None:
     result = run_cli("bench", "sim", "--samples", "0", "--json")
     assert result.returncode == 0, result.stderr
     r = json.loads(result.stdout.strip().splitlines()[-1])
-    assert set(r["reference"]) == {"forward", "lateral", "rotational", "low", "twist"}
+    assert set(r["reference"]) == set(REFERENCE_JUMPS)  # the nine jumps down too
     assert r["reference"]["forward"]["success"] is True
     assert r["sim_time_median_s"] > 0 and r["solve_time_median_s"] > 0
     assert "jump simulation" in result.stdout

@@ -17,13 +17,14 @@ from omnijump.execute import PlanExecutor
 from omnijump.execute.executor import JumpReport
 from omnijump.execute.jump_control import Landing
 from omnijump.execute.record import RunRecord
-from omnijump.geometry import JumpFrame
+from omnijump.geometry import Box, JumpFrame, Pose2
 from omnijump.jump import JumpParams
 from omnijump.plan import JumpSegment, Plan, PlanOptions, PlanSettings, plan_scene
 from omnijump.robot import Robot
 from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.sim.frames import displace_states, states_from_world, states_to_world
 from omnijump.terrain import load_scene
+from omnijump.terrain.scene_file import Bounds, Scene
 
 SCENES = Path(__file__).parent.parent / "scenes"
 
@@ -127,6 +128,30 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
     near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
     assert not near.ok and near.landing is None
     assert "does not jump" in (near.failure_reason or "")
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        JumpParams(-0.20, 0.30, 0.0, 0.35, 0.0),  # forward, as the reference forward_down_20
+        JumpParams(-0.20, 0.30, 0.3, 0.30, -1.2),  # turning as it goes down
+    ],
+)
+def test_a_jump_down_off_a_platform_lands_on_the_ground(robot: Robot, params: JumpParams) -> None:
+    """Executed (fast mode) on a scene: a 0.20 m platform ending at x = 0, the ground
+    beyond; the robot stands on the platform, jumps down and comes to rest where planned."""
+    platform = Box((-1.0, 0.0, 0.10), (2.0, 2.4, 0.20))
+    scene = Scene("platform", (platform,), Pose2(-0.5, 0.0, 0.0), Bounds((-2.0, 2.0), (-1.2, 1.2)))
+    frame = JumpFrame((0.0, 0.0), 0.0, 0.20, 0.0)
+    seg = JumpSegment(1, 0, ((0.0, -1.2), (0.0, 1.2)), frame, params, 0.0)
+    report = PlanExecutor(robot, scene).execute_jump(seg, (0.0, 0.0, 0.0))
+    assert report.ok, report.failure_reason
+    assert report.landing is not None and report.realised is not None
+    # On the ground past the edge: standing, the CoM is some 0.27 m above its feet (on the
+    # platform it would be 0.47 m up).
+    assert report.landing.com_world_m[2] < 0.35 and report.landing.com_world_m[0] > 0.15
+    assert report.landing.rest_position_error_m <= 0.08
+    assert report.landing.rest_yaw_error_rad <= 0.15
 
 
 def test_execute_cli_runs_a_plan_to_its_goal(tmp_path: Path, lateral_plan: Plan) -> None:

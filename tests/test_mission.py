@@ -257,7 +257,7 @@ def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) 
         assert abs(hm.heights_m[i, j]) < 0.01
         assert label_at(terrain, x, 0.15) != ground  # the cell behind it
     task = PlanTask((0.0, -0.03, 0.0), (0.8, -0.05), None, scene.name)
-    result = make_plan(terrain, task, None, PlanSettings(seed=0, time_limit_s=20.0))
+    result = make_plan(terrain, task, JumpSelector(), PlanSettings(seed=0, time_limit_s=20.0))
     assert result.found, result.reason
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -60,6 +61,27 @@ def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector)
     assert isinstance(walk_in, WalkSegment)
     assert walk_in.waypoints[-1] == pytest.approx(jump.takeoff)
     assert jump.gamma_sigma > 0
+
+
+def test_with_a_classifier_of_jumps_up_a_drop_has_no_plan_and_says_why(selector) -> None:
+    """From the lateral scene's platform down to the ground every way is a 0.20 m drop:
+    the shipped classifier judges jumps up only (h_obs 0..0.30 m), so no jump down is a
+    candidate, and the reason says so (not a search that times out on refused jumps)."""
+    assert selector.h_range_m[0] >= 0.0
+    sc = load_scene(SCENES / "lateral-jump.yaml")
+    down = dataclasses.replace(sc, start=Pose2(2.0, 0.6, 0.0), goal=Pose2(0.0, -0.03, 0.0))
+    options = PlanOptions(PlanSettings(**BUDGET | {"coarse_iterations": 2000}))
+    r = plan_scene(down, options, terrain=terrain_of(sc), selector=selector)
+    assert not r.found
+    assert r.reason.startswith("unreachable") and "drops deeper than a walk step" in r.reason
+
+
+def test_the_up_and_down_course_needs_the_jumps_down(selector) -> None:
+    """Two jumps up and two down: with the shipped classifier (jumps up only) no plan, and
+    the reason names the drops. (With dataset v2's classifier it is planned and executed:
+    issue 24.)"""
+    _, r = plan_named("up-and-down", selector, seed=0)
+    assert not r.found and "drops deeper than a walk step" in r.reason
 
 
 def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:

@@ -62,7 +62,15 @@ def test_motion_rules(lateral) -> None:
     assert walk == ("walk", None)
     jump = c.classify(np.array([1.1, -0.05]), np.array([1.1, 0.40]))
     assert jump is not None and jump[0] == "jump"
-    assert c.classify(np.array([1.1, 0.40]), np.array([1.1, -0.05])) is None  # a drop
+    # A drop is a jump down, unless the classifier's heights rule jumps down out.
+    down = c.classify(np.array([1.1, 0.40]), np.array([1.1, -0.05]))
+    assert down is not None and down[0] == "jump"
+    assert t.edges[down[1][0]].height_diff_m == pytest.approx(-0.20, abs=0.01)  # type: ignore[index]
+    up_only = _Checker(TerrainIndex(t), CoarseConfig().within((0.0, 0.3)), ())
+    assert up_only.classify(np.array([1.1, 0.40]), np.array([1.1, -0.05])) is None
+    assert up_only.classify(np.array([1.1, -0.05]), np.array([1.1, 0.40])) == jump
+    shallow = _Checker(TerrainIndex(t), CoarseConfig().within((-0.15, 0.3)), ())
+    assert shallow.classify(np.array([1.1, 0.40]), np.array([1.1, -0.05])) is None  # too deep
     assert c.classify(np.array([1.1, -0.05]), np.array([1.1, 0.85])) is None  # lands too far
     assert c.classify(np.array([0.0, -0.03]), np.array([0.0, -0.6])) is None  # into the wall
     assert jump[1] is not None
@@ -91,7 +99,8 @@ def test_forbidding_the_crossing_moves_the_jump(lateral) -> None:
     # The staircase's top (0.36 m) needs two jumps of at most 0.30 m; three steps of 0.12 m
     # or one of 0.12 and one of 0.24 are both valid: which one RRT-Connect finds depends on
     # the seed (and on nothing else: see the seeding test below).
-    [("rotational-jump", {1}), ("staircase", {2, 3})],
+    # The up-and-down course: two jumps up and two down, whatever the seed.
+    [("rotational-jump", {1}), ("staircase", {2, 3}), ("up-and-down", {4})],
 )
 def test_example_scenes(name: str, jumps: set[int]) -> None:
     t, start, goal = scene_terrain(name)
@@ -107,15 +116,22 @@ def test_start_and_goal_must_be_on_a_surface(lateral) -> None:
         plan_coarse(t, (9.0, 9.0), (2.0, 0.6))  # off the map
 
 
-def test_drops_are_forbidden(lateral) -> None:
+def test_drops_are_jumped_only_within_the_classifier_s_heights(lateral) -> None:
     t, _, _ = lateral
-    # From the platform every way back to the ground is a 0.20 m drop: no path.
-    # A budget of iterations says "no path" in a fraction of a second, on any machine.
+    # From the platform every way back to the ground is a 0.20 m drop: a jump down.
+    path = plan_coarse(t, (2.0, 0.6), (0.0, -0.03), **BUDGET, seed=0)
+    assert path is not None and path.jumps == 1
+    k = path.kinds.index("jump")
+    assert t.edges[path.crossings[k][0]].height_diff_m == pytest.approx(-0.20, abs=0.01)  # type: ignore[index]
+    # With a classifier of jumps up only, no path. A budget of iterations says "no path" in
+    # a fraction of a second, on any machine.
+    up_only = CoarseConfig().within((0.0, 0.30))
     t0 = time.perf_counter()
-    assert plan_coarse(t, (2.0, 0.6), (0.0, -0.03), **BUDGET | {"max_iterations": 2000}) is None
+    budget = BUDGET | {"max_iterations": 2000}
+    assert plan_coarse(t, (2.0, 0.6), (0.0, -0.03), up_only, **budget) is None
     assert time.perf_counter() - t0 < 30.0  # the 120 s time limit did not decide it
     # The way up exists.
-    assert plan_coarse(t, (0.0, -0.03), (2.0, 0.6), **BUDGET, seed=0) is not None
+    assert plan_coarse(t, (0.0, -0.03), (2.0, 0.6), up_only, **BUDGET, seed=0) is not None
 
 
 _FRESH = """

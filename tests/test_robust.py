@@ -212,6 +212,31 @@ def test_corridor_only_admits_a_sideways_take_off(lateral: Terrain, selector: Ju
     assert ts.landing(x)[0] > 0  # the platform is wide open
 
 
+def test_down_into_the_corridor_only_a_sideways_landing_fits(
+    lateral: Terrain, selector: JumpSelector
+) -> None:
+    """J_T of a jump down: from the platform into the 0.44 m corridor beside it, the mirror of
+    the jump up. The rest footprint must fit the corridor: side-on it does, facing across
+    (along the edge normal) the robot is longer than the corridor is wide."""
+    k = next(
+        k
+        for k, e in enumerate(lateral.edges)
+        if e.to_surface is not None and e.height_diff_m < 0 and e.normal_world[1] < -0.99
+    )
+    crossing = crossing_on_edge(lateral, k, (1.1, 0.14))
+    assert crossing.h_obs_m == pytest.approx(-0.20, abs=0.01)
+    ts = selector.terrain_set(lateral, crossing)
+    x = np.array(
+        [[0.3, 0.0, 0.2, 0.0], [0.3, 0.0, 0.2, math.pi / 2], [0.3, 0.0, 0.2, -math.pi / 2]]
+    )
+    assert ts.takeoff(x)[0] > 0  # the platform is wide open
+    rest = ts.landing(x)
+    assert rest[0] < 0 and rest[1] > 0 and rest[2] > 0
+    # The platform the jump leaves is taller than the corridor it lands in: a rest this near
+    # the edge has its touchdown box reaching back under the platform.
+    assert ts.landing(np.array([[0.3, 0.0, 0.12, math.pi / 2]]))[0] < 0
+
+
 def test_crossing_point_must_lie_on_the_edge(lateral: Terrain) -> None:
     k = lateral_edge(lateral)
     with pytest.raises(InvalidInputError, match="crossing"):

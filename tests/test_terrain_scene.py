@@ -56,6 +56,8 @@ def test_the_repository_ships_the_example_scenes() -> None:
         "two-jumps",
         "unreachable-goal",
         "rotated-platform",
+        "ledge-turn",
+        "up-and-down",
     } <= names
     for path in EXAMPLES:
         scene = load_scene(path)

@@ -264,14 +264,15 @@ def _down_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def _cost_agreement(
     rows: dict[str, list[dict[str, Any]]], solvers: tuple[str, ...]
 ) -> dict[str, Any]:
-    """How far the other solvers' optima are from the first's, where both are optimal."""
+    """How far the other solvers' optima are from the first's, where both are optimal (the
+    jumps up, as the other figures)."""
     base = rows[solvers[0]]
     out: dict[str, Any] = {}
     for other in solvers[1:]:
         rel = [
             abs(a["cost"] - b["cost"]) / max(abs(a["cost"]), 1e-12)
             for a, b in zip(base, rows[other], strict=True)
-            if a["status"] == b["status"] == "optimal"
+            if a["status"] == b["status"] == "optimal" and not _down(a)
         ]
         out[other] = {
             "both_optimal": len(rel),

@@ -8,13 +8,15 @@ The path is geometric and uses the paper's relaxed traversability heuristics:
 - a **motion** within one surface is a walk: every point along it (every 2 cm) valid on that
   surface. Across surfaces whose heights differ by at most ``max_walk_step_m`` (4 cm) it is a
   walk as well, each point valid on its own surface;
-- a motion from surface A to a surface B higher by more than that and at most
-  ``max_jump_height_m`` (the paper's 25 cm) is a **jump** when it crosses one edge from A to B
-  once, its take-off and landing states are valid (collision-free spots), and both lie within
-  the jump's reach of the crossing (d_i, d_f in [0.1, 0.6] m, the classifier's range). The
-  custom `MotionValidator` decides this, not dense state checks along the flight;
-- a **drop** (B lower than A by more than a walk step) is forbidden: the shipped classifier
-  covers h_obs >= 0 only, so no jump down can be judged feasible;
+- a motion from surface A to a surface B higher or lower by more than that and at most
+  ``max_jump_height_m`` (the paper's 25 cm, either way) is a **jump** (up or down) when it
+  crosses one edge from A to B once, its take-off and landing states are valid
+  (collision-free spots), and both lie within the jump's reach of the crossing (d_i, d_f in
+  [0.1, 0.6] m, the classifier's range). The custom `MotionValidator` decides this, not dense
+  state checks along the flight. A drop of at most a walk step is walked down, as a step up
+  is walked up: the walk controller's swing lifts the feet 7 cm, over a 4 cm step either
+  way, and it is the height its tests cross (docs/WALKING.md); a drop beyond it is jumped,
+  its landing braked by the jump's landing phase;
 - crossings the refinement found infeasible (J_FA empty) are forbidden within
   ``forbid_radius_m`` of the crossing point, so the next coarse path goes elsewhere.
 
@@ -30,7 +32,7 @@ import itertools
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -68,6 +70,9 @@ class CoarseConfig:
     relaxed_radius_m: float = 0.135
     max_walk_step_m: float = 0.04
     max_jump_height_m: float = 0.25
+    # Jumps down, to this depth: the paper's 25 cm as upwards, cut to the classifier's range
+    # by the planner (0 with a classifier of jumps up only: no jump down is a candidate).
+    max_jump_drop_m: float = 0.25
     min_jump_reach_m: float = 0.10
     max_jump_reach_m: float = 0.60
     check_step_m: float = 0.02
@@ -76,8 +81,24 @@ class CoarseConfig:
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
+            if name in ("max_jump_height_m", "max_jump_drop_m") and 0 <= value < math.inf:
+                continue  # 0: no jumps up, or down
             if not (math.isfinite(value) and value > 0):
                 raise InvalidInputError(name, value, "a positive number")
+
+    def jump_limit_m(self, height_diff_m: float) -> float:
+        """The largest height difference a jump of this sign may have."""
+        return self.max_jump_height_m if height_diff_m > 0 else self.max_jump_drop_m
+
+    def within(self, h_range_m: tuple[float, float]) -> CoarseConfig:
+        """These rules with jumps limited to a classifier's h_obs range: a jump it cannot
+        judge is no candidate (the coarse path would only find it refused)."""
+        lo, hi = h_range_m
+        return replace(
+            self,
+            max_jump_height_m=min(self.max_jump_height_m, hi) if hi > 0 else 0.0,
+            max_jump_drop_m=min(self.max_jump_drop_m, -lo if lo < 0 else 0.0),
+        )
 
 
 @dataclass(frozen=True)
@@ -322,12 +343,11 @@ class _Checker:
                 return ("walk", None)
         if a == b:
             return None
-        dh = h[b] - h[a]
+        dh = float(h[b] - h[a])
         # To within the map's height noise: a scanned step at the limit measures a hair above.
-        if not (
-            pr.max_walk_step_m < dh <= pr.max_jump_height_m + self.index.terrain.height_noise_m
-        ):
-            return None  # a drop or too high
+        limit = pr.jump_limit_m(dh) + self.index.terrain.height_noise_m
+        if not pr.max_walk_step_m < abs(dh) <= limit:
+            return None  # too high or too deep
         if not (valid[0] and valid[-1]):
             return None
         # One transition: A, then at most the unlabelled band of the step, then B.

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -62,7 +62,10 @@ def make_plan(
     jumps selected, each keyed by the cells it was computed from: `robust.reuse`); a
     replan on a map that changed elsewhere reuses them and adds its own. The plan is the
     one made without it."""
-    search = _Search(terrain, task, settings or PlanSettings(), reuse=cache)
+    settings = settings or PlanSettings()
+    # Jumps only within the classifier's heights: with one of jumps up, no jump down.
+    settings = replace(settings, coarse=settings.coarse.within(selector.h_range_m))
+    search = _Search(terrain, task, settings, reuse=cache)
     try:
         search.ctx.index.prepare(search.settings.coarse.relaxed_radius_m, search.deadline_s)
     except PlanningTimeUpError:
@@ -216,15 +219,14 @@ class _Search:
 
 def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseConfig) -> set[int]:
     """Surfaces reachable from ``start_surface`` by the coarse rules' edges alone: a walk
-    step either way, or a jump up of at most ``max_jump_height_m`` (to within the map's
-    ``height_noise_m``; a necessary condition:
-    room on the surfaces is checked by the planner)."""
+    step or a jump of at most ``max_jump_height_m``, up or down (to within the map's
+    ``height_noise_m``; a necessary condition: room on the surfaces is checked by the
+    planner)."""
     ways: dict[int, set[int]] = {}  # one pass over the edges: no surfaces x edges loop
     for e in terrain.edges:
         dh = e.height_diff_m
-        if e.to_surface is not None and (
-            abs(dh) <= pr.max_walk_step_m or 0 < dh <= pr.max_jump_height_m + terrain.height_noise_m
-        ):
+        limit = max(pr.jump_limit_m(dh), pr.max_walk_step_m) + terrain.height_noise_m
+        if e.to_surface is not None and abs(dh) <= limit:
             ways.setdefault(e.from_surface, set()).add(e.to_surface)
     seen = {start_surface}
     todo = [start_surface]
@@ -244,9 +246,29 @@ def _why_unreachable(
         return "too high: the goal is not on a surface the robot can stand on (an obstacle)"
     if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
         return f"unreachable: the goal has less than {pr.relaxed_radius_m} m of room on its surface"
-    ups = [e for e in terrain.edges if e.to_surface == sid]
-    if ups and all(e.height_diff_m > pr.max_jump_height_m + terrain.height_noise_m for e in ups):
+    ways = [e for e in terrain.edges if e.to_surface == sid]
+    noise = terrain.height_noise_m
+
+    def beyond(dh: float) -> bool:
+        return abs(dh) > max(pr.jump_limit_m(dh), pr.max_walk_step_m) + noise
+
+    no_drops = (
+        " (drops deeper than a walk step of "
+        f"{pr.max_walk_step_m} m are not jumped: the classifier judges jumps down to "
+        f"{pr.max_jump_drop_m} m only)"
+    )
+    if ways and all(beyond(e.height_diff_m) for e in ways):
+        if all(e.height_diff_m > 0 for e in ways):
+            return (
+                "too high: every way onto the goal's surface climbs more than "
+                f"{pr.max_jump_height_m} m"
+            )
+        if pr.max_jump_drop_m < pr.max_walk_step_m:
+            return "unreachable: every way onto the goal's surface drops" + no_drops
         return (
-            f"too high: every way onto the goal's surface climbs more than {pr.max_jump_height_m} m"
+            "too high: every way onto the goal's surface climbs more than "
+            f"{pr.max_jump_height_m} m or drops more than {pr.max_jump_drop_m} m"
         )
-    return "unreachable: no coarse path connects start and goal (drops are not jumped)"
+    if pr.max_jump_drop_m < pr.max_walk_step_m:
+        return "unreachable: no coarse path connects start and goal" + no_drops
+    return "unreachable: no coarse path connects start and goal"
