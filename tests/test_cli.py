@@ -375,8 +375,9 @@ def test_bench_sim_reports_the_reference_jumps() -> None:
     r = json.loads(result.stdout.strip().splitlines()[-1])
     assert set(r["reference"]) == set(REFERENCE_JUMPS)  # the nine jumps down too
     assert r["reference"]["forward"]["success"] is True
+    assert r["down"] == {"jumps": 9, "optimal": 9, "land": 9}
     assert r["sim_time_median_s"] > 0 and r["solve_time_median_s"] > 0
-    assert "jump simulation" in result.stdout
+    assert "jump simulation" in result.stdout and "jumps down" in result.stdout
 
 
 def test_jump_command_simulates() -> None:

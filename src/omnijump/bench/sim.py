@@ -34,6 +34,20 @@ def _stat(rows: list[dict[str, Any]], key: str, percentile: float) -> float | No
     return float(np.percentile(values, percentile)) if values else None
 
 
+def _down_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The reference jumps down: how many are optimal, land, and land with the noise (one
+    draw each, as every jump of the run)."""
+    simulated = [r for r in rows if "success" in r]
+    out: dict[str, Any] = {
+        "jumps": len(rows),
+        "optimal": len(simulated),
+        "land": sum(bool(r["success"]) for r in simulated),
+    }
+    if any("noisy_success" in r for r in simulated):
+        out["land_noise"] = sum(bool(r.get("noisy_success")) for r in simulated)
+    return out
+
+
 def bench_sim(
     samples: int = 50, seed: int = 0, noise: Perturbation | None = None, progress: bool = True
 ) -> dict[str, Any]:
@@ -113,6 +127,7 @@ def bench_sim(
         "sim_time_median_s": float(np.median(sim_times)) if simulated else None,
         "solve_time_median_s": float(np.median(solve_times)) if simulated else None,
         "rows": rows,
+        "down": _down_summary([r for r in rows if is_jump_down(r["params"]["h_obs_m"])]),
     }
     if noise is not None:
         out["noise"] = {k: v for k, v in noise.__dict__.items() if k != "seed"}
@@ -166,6 +181,13 @@ def format_sim(r: dict[str, Any]) -> str:
             f"  cost           simulation median {r['sim_time_median_s']:.3f} s per jump, "
             f"optimisation median {r['solve_time_median_s']:.3f} s (same run); lift-off "
             f"velocity error median {r['liftoff_vel_error_median_mps']:.2f} m/s"
+        )
+    down = r.get("down")
+    if down and down["jumps"]:
+        noisy = f", {down['land_noise']} with the noise" if "land_noise" in down else ""
+        lines.append(
+            f"  jumps down     {down['optimal']} of {down['jumps']} reference jumps optimal, "
+            f"{down['land']} land{noisy} (not in the figures above)"
         )
     for name, ref in r["reference"].items():
         verdict = "lands" if ref["success"] else f"fails: {ref['reason']}"
