@@ -1,7 +1,7 @@
 # The paper's rotational jump (Fig. 4), as issue 21 item 6 states it: a ledge 0.36 m deep in
 # front of a tall wall, reached only along a walkway 0.44 m wide (the corridor: nothing
-# beside it but a 0.40 m drop to a floor the robot cannot climb back from, and no jump down
-# is in the classifier's range). The walkway is as wide as the robot is long: it can neither
+# beside it but a 0.40 m drop to a floor the robot cannot climb back from, deeper than any
+# jump down: 0.25 m). The walkway is as wide as the robot is long: it can neither
 # turn on it nor stand side-on, so it takes off facing the ledge, turned less than 20 deg
 # (the issue allows 0.50 m and "about 30 deg"). The ledge is shallower than the robot is
 # long, so it comes to rest on it only side-on (within about 6 deg): only a jump that turns
