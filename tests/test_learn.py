@@ -102,7 +102,7 @@ def test_out_of_range_is_never_feasible(trained: tuple[JFC, object]) -> None:
     inside = np.array([[0.05, 0.35, 0.0, 0.35, 0.0]])
     assert model.feasible(inside)[0]
     outside = inside.copy()
-    outside[0, 0] = -0.2  # a step down, outside the trained ranges
+    outside[0, 0] = -0.45  # a drop deeper than the documented space (h_obs -0.30..0.30)
     assert not model.feasible(outside)[0]
 
 

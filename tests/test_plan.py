@@ -84,6 +84,23 @@ def test_the_up_and_down_course_needs_the_jumps_down(selector) -> None:
     assert not r.found and "drops deeper than a walk step" in r.reason
 
 
+def test_plan_cli_plans_with_the_field_it_is_given(tmp_path: Path) -> None:
+    """``--field``: the classifier's field to plan with. The shipped one (jumps up only)
+    finds no way down the up-and-down course and says why; a file that is no field is a
+    clear error."""
+    scene = str(SCENES / "up-and-down.yaml")
+    out = tmp_path / "plan.json"
+    none = run_cli("plan", scene, "--out", str(out), "--json", *BUDGET_FLAGS)
+    assert none.returncode == 3, none.stderr
+    assert (
+        "drops deeper than a walk step"
+        in json.loads(none.stdout.strip().splitlines()[-1])["reason"]
+    )
+    bogus = tmp_path / "field.npz"
+    bogus.write_bytes(b"not a field")
+    assert_user_error(run_cli("plan", scene, "--out", str(out), "--field", str(bogus)), "field")
+
+
 def test_sagittal_jumps_cannot_reach_the_lateral_or_rotational_goal(selector) -> None:
     # Bounded by attempts and iterations, not by time: after some twenty forbidden
     # crossings the sagittal planner finds a 5.5 m detour on the lateral scene, and a time

@@ -43,6 +43,12 @@ def register(commands: Any) -> None:
         help="RRT-Connect iterations per attempt (default: the time limit alone); with a "
         "generous --time-limit-s the result is the same on any machine",
     )
+    p.add_argument(
+        "--field",
+        type=Path,
+        default=None,
+        help="classifier distance field to plan with (default: shipped; see classifier field)",
+    )
     p.add_argument("--out", type=Path, required=True, help="plan file to write (.json)")
     p.add_argument("--plot", type=Path, default=None, help="draw the plan (.png)")
     p.add_argument("--resolution", type=float, default=0.02, help="cell size (m) for scenes")
@@ -65,6 +71,8 @@ def _point(v: tuple[float, ...]) -> tuple[float, float]:
 def run_plan(args: argparse.Namespace) -> int:
     # Planning loads OMPL, the classifier and shapely: not at ``omnijump --help``.
     from omnijump.plan import PlanOptions, PlanSettings, plan_scene, selection_method
+    from omnijump.robust import JumpSelector
+    from omnijump.robust.physical import FeasibleField
     from omnijump.terrain.heightmap import check_resolution
     from omnijump.terrain.segment import segment
     from omnijump.terrain.sources import load_source
@@ -95,9 +103,11 @@ def run_plan(args: argparse.Namespace) -> int:
         start=start,
         goal_xy=goal,
     )
+    # The classifier decides which heights are jumped: the shipped one, jumps up only.
+    selector = JumpSelector(FeasibleField.load(args.field)) if args.field is not None else None
     terrain = segment(source.heightmap)
     name = scene.name if scene is not None else args.input.stem
-    result = plan_scene(scene, options, terrain=terrain, scene_name=name)
+    result = plan_scene(scene, options, terrain=terrain, selector=selector, scene_name=name)
     summary: dict[str, Any] = {
         "found": result.found,
         "planning_time_s": round(result.planning_time_s, 5),
