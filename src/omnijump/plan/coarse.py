@@ -90,6 +90,12 @@ class CoarseConfig:
         """The largest height difference a jump of this sign may have."""
         return self.max_jump_height_m if height_diff_m > 0 else self.max_jump_drop_m
 
+    def crossable(self, height_diff_m: float, height_noise_m: float) -> bool:
+        """Whether a walk step or a jump of these rules crosses this height difference (to
+        within a map's height noise)."""
+        limit = max(self.jump_limit_m(height_diff_m), self.max_walk_step_m) + height_noise_m
+        return abs(height_diff_m) <= limit
+
     def within(self, h_range_m: tuple[float, float]) -> CoarseConfig:
         """These rules with jumps limited to a classifier's h_obs range: a jump it cannot
         judge is no candidate (the coarse path would only find it refused)."""

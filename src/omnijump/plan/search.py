@@ -224,9 +224,7 @@ def reachable_surfaces(terrain: Terrain, start_surface: int, pr: CoarseConfig) -
     planner)."""
     ways: dict[int, set[int]] = {}  # one pass over the edges: no surfaces x edges loop
     for e in terrain.edges:
-        dh = e.height_diff_m
-        limit = max(pr.jump_limit_m(dh), pr.max_walk_step_m) + terrain.height_noise_m
-        if e.to_surface is not None and abs(dh) <= limit:
+        if e.to_surface is not None and pr.crossable(e.height_diff_m, terrain.height_noise_m):
             ways.setdefault(e.from_surface, set()).add(e.to_surface)
     seen = {start_surface}
     todo = [start_surface]
@@ -247,28 +245,23 @@ def _why_unreachable(
     if not index.valid(np.array([goal_xy[0]]), np.array([goal_xy[1]]), pr.relaxed_radius_m)[0]:
         return f"unreachable: the goal has less than {pr.relaxed_radius_m} m of room on its surface"
     ways = [e for e in terrain.edges if e.to_surface == sid]
-    noise = terrain.height_noise_m
-
-    def beyond(dh: float) -> bool:
-        return abs(dh) > max(pr.jump_limit_m(dh), pr.max_walk_step_m) + noise
-
-    no_drops = (
-        " (drops deeper than a walk step of "
-        f"{pr.max_walk_step_m} m are not jumped: the classifier judges jumps down to "
-        f"{pr.max_jump_drop_m} m only)"
+    no_drops = pr.max_jump_drop_m < pr.max_walk_step_m
+    why_no_drops = (
+        f" (drops deeper than a walk step of {pr.max_walk_step_m} m are not jumped: the "
+        f"classifier judges jumps down to {pr.max_jump_drop_m} m only)"
+        if no_drops
+        else ""
     )
-    if ways and all(beyond(e.height_diff_m) for e in ways):
+    if ways and not any(pr.crossable(e.height_diff_m, terrain.height_noise_m) for e in ways):
         if all(e.height_diff_m > 0 for e in ways):
             return (
                 "too high: every way onto the goal's surface climbs more than "
                 f"{pr.max_jump_height_m} m"
             )
-        if pr.max_jump_drop_m < pr.max_walk_step_m:
-            return "unreachable: every way onto the goal's surface drops" + no_drops
+        if no_drops:
+            return "unreachable: every way onto the goal's surface drops" + why_no_drops
         return (
             "too high: every way onto the goal's surface climbs more than "
             f"{pr.max_jump_height_m} m or drops more than {pr.max_jump_drop_m} m"
         )
-    if pr.max_jump_drop_m < pr.max_walk_step_m:
-        return "unreachable: no coarse path connects start and goal" + no_drops
-    return "unreachable: no coarse path connects start and goal"
+    return "unreachable: no coarse path connects start and goal" + why_no_drops
