@@ -280,9 +280,99 @@ def test_the_largest_run_is_scheduled_lazily(
         generate(tmp_path / "ds", MAX_SAMPLES, 0, workers=2, progress=False)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert taken == [list(range(k * 8, k * 8 + 8)) for k in range(3)]
+    assert [[i for i, _ in t] for t in taken] == [list(range(k * 8, k * 8 + 8)) for k in range(3)]
+    assert taken[0][1][1] == tuple(sample_params(0, 1).to_array().tolist())
     assert peak < 20e6 and time.perf_counter() - started < 20
     assert not list((tmp_path / "ds" / "shards").iterdir())
+
+
+def _copy(reference: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    out = tmp_path / "ds"
+    shutil.copytree(reference, out)
+    return out
+
+
+def test_extend_adds_a_batch_after_the_rows_and_resumes_it(reference: Path, tmp_path: Path) -> None:
+    from omnijump.dataset import batches, extend, read_manifest, row_kinds
+
+    out = _copy(reference, tmp_path)
+    params = np.array([sample_params(5, i, CORE_REGION).to_array() for i in range(2)])
+    about = {"kind": "boundary", "note": "test"}
+    first = extend(out, params, about, workers=1, progress=False)
+    assert (first.samples, first.computed, first.done_before) == (2, 2, 0)
+    table = read_rows(out)
+    assert table["index"].to_pylist() == [0, 1, 2, 3, 4]
+    np.testing.assert_array_equal(
+        np.column_stack([table[n].to_numpy() for n in PARAM_NAMES])[N:], params
+    )
+    manifest = read_manifest(out)
+    assert manifest is not None
+    (batch,) = batches(manifest)
+    assert batch["first_index"] == N and batch["samples"] == 2 and batch["kind"] == "boundary"
+    kinds = row_kinds(manifest, table["index"].to_numpy()).tolist()
+    assert kinds == ["uniform"] * N + ["boundary"] * 2
+    # The same parameters again: the batch resumes (nothing to compute), no second batch.
+    again = extend(out, params, about, workers=1, progress=False)
+    assert (again.computed, again.done_before) == (0, 2)
+    assert len(batches(read_manifest(out) or {})) == 1
+    _same_rows(read_rows(out), table)
+    # The uniform rows are untouched, the batch survives a uniform rerun, which cannot grow.
+    generate(out, N, 0, workers=1, ranges=CORE_REGION, progress=False)
+    assert len(batches(read_manifest(out) or {})) == 1
+    with pytest.raises(DatasetError, match="cannot grow"):
+        generate(out, N + 1, 0, workers=1, ranges=CORE_REGION, progress=False)
+
+
+def test_extend_refuses_parameters_outside_the_ranges_and_a_non_dataset(
+    reference: Path, tmp_path: Path
+) -> None:
+    from omnijump.dataset import extend
+
+    out = _copy(reference, tmp_path)
+    outside = np.array([[0.29, 0.3, 0.0, 0.3, 0.0]])  # h_obs beyond the core region
+    with pytest.raises(InvalidInputError, match=r"params\[0\]"):
+        extend(out, outside, {}, workers=1, progress=False)
+    with pytest.raises(InvalidInputError, match="shape"):
+        extend(out, np.zeros((2, 4)), {}, workers=1, progress=False)
+    with pytest.raises(InvalidInputError, match="DIR"):
+        extend(tmp_path / "none", np.zeros((1, 5)), {}, workers=1, progress=False)
+    assert len(read_rows(out)) == N
+
+
+def test_cli_boundary_rows_are_a_resumable_batch_the_classifier_can_leave_out(
+    reference: Path, tmp_path: Path
+) -> None:
+    from omnijump.dataset import batches, export_rows, read_manifest
+    from omnijump.learn.boundary import file_sha256
+    from omnijump.learn.jfc import load_labelled
+    from omnijump.learn.modelfile import shipped_path
+
+    out = _copy(reference, tmp_path)
+    cmd = ("dataset", "boundary", str(out), "--model", str(shipped_path("jfc")), "--samples")
+    first = run_cli(*cmd, "2", "--candidates", "8", "--workers", "1", "--no-progress", "--json")
+    assert first.returncode == 0, first.stderr
+    assert "boundary round 0: 2 rows" in first.stdout
+    assert json.loads(first.stdout.strip().splitlines()[-1])["computed"] == 2
+    again = run_cli(*cmd, "2", "--candidates", "8", "--workers", "1", "--no-progress", "--json")
+    assert json.loads(again.stdout.strip().splitlines()[-1])["computed"] == 0
+    (batch,) = batches(read_manifest(out) or {})
+    assert batch["kind"] == "boundary" and batch["candidates_per_row"] == 8
+    assert batch["model_sha256"] == file_sha256(shipped_path("jfc"))
+    # Uniform rows alone, from the directory and from its exported rows file.
+    rows_file, _ = export_rows(out, tmp_path / "rows.parquet")
+    for source in (out, rows_file):
+        assert load_labelled(source)[0].shape == (N + 2, 5)
+        x, _, info = load_labelled(source, "uniform")
+        assert x.shape == (N, 5) and info["row_set"] == "uniform"
+    assert_user_error(run_cli(*cmd, "0"), "samples")
+    assert_user_error(
+        run_cli(
+            "dataset", "boundary", str(out), "--model", str(tmp_path / "no.npz"), "--samples", "1"
+        ),
+        "--model",
+    )
 
 
 def test_a_second_run_on_a_busy_directory_changes_nothing(tmp_path: Path) -> None:

@@ -215,3 +215,29 @@ def test_warm_start_refuses_another_problem() -> None:
     problem = SimpleNamespace(n_decision=997, config=SimpleNamespace(n_takeoff=8, n_flight=8))
     with pytest.raises(ModelFileError, match="10 entries"):
         model.check_problem(problem)
+
+
+def test_boundary_rows_are_the_candidates_nearest_the_threshold(
+    trained: tuple[JFC, object],
+) -> None:
+    from omnijump.learn.boundary import BOUNDARY_STREAM, boundary_params
+
+    model = trained[0]
+    ranges = {n: PARAM_RANGES[n] for n in PARAM_NAMES}
+    rows, dec = boundary_params(model, 0, 1, 30, 16, ranges)
+    again, _ = boundary_params(model, 0, 1, 30, 16, ranges)
+    np.testing.assert_array_equal(rows, again)  # seeded: a resumed run chooses the same rows
+    other, _ = boundary_params(model, 0, 2, 30, 16, ranges)
+    assert not np.allclose(rows, other)  # another round, other draws
+    lo = np.array([ranges[n][0] for n in PARAM_NAMES])
+    hi = np.array([ranges[n][1] for n in PARAM_NAMES])
+    assert np.all((rows >= lo) & (rows <= hi))
+    for j in (0, 17):  # each row is the nearest of its own candidates, recomputed here
+        rng = np.random.default_rng(np.random.SeedSequence([0, BOUNDARY_STREAM, 1, j]))
+        cand = rng.uniform(lo, hi, size=(16, 5))
+        gaps = np.abs(model.decision(cand) - model.threshold)
+        np.testing.assert_array_equal(rows[j], cand[np.argmin(gaps)])
+        assert abs(dec[j] - model.threshold) == pytest.approx(gaps.min())
+    # Nearer the boundary than uniform rows are: what the extra rows are for.
+    uniform = np.abs(model.decision(rng.uniform(lo, hi, size=(300, 5))) - model.threshold)
+    assert np.median(np.abs(dec - model.threshold)) < 0.5 * np.median(uniform)

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from omnijump import __version__
@@ -46,6 +47,7 @@ from omnijump.files import (
     check_output_path,
     fsync_dir,
 )
+from omnijump.geometry import FloatArray
 from omnijump.jobs import completed, lock_folder, worker_pool
 from omnijump.jump import JumpConfig, JumpProblem
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES, JumpParams
@@ -164,9 +166,8 @@ def solution_path(out: Path, index: int) -> Path:
 # ---------------------------------------------------------------------------- one sample
 
 
-def compute_sample(problem: JumpProblem, seed: int, index: int, ranges: Ranges) -> SampleResult:
-    """Optimise sample ``index`` cold, simulate it when optimal and label it."""
-    params = sample_params(seed, index, ranges)
+def compute_sample(problem: JumpProblem, index: int, params: JumpParams) -> SampleResult:
+    """Optimise the jump of row ``index`` cold, simulate it when optimal and label it."""
     traj = problem.solve(params)
     nan = float("nan")
     row: dict[str, Any] = {
@@ -240,12 +241,16 @@ def _init_worker(mjcf_path: str | None) -> None:
     _problem(mjcf_path)
 
 
-def run_chunk(
-    mjcf_path: str | None, seed: int, indices: Sequence[int], ranges: Ranges
-) -> list[SampleResult]:
+# A task: rows to compute, each its index and parameters (PARAM_NAMES order). The parameters
+# travel with the index, so a worker needs no sampler: uniform rows and rows chosen by a
+# classifier (`extend`) are computed alike.
+Task = list[tuple[int, tuple[float, ...]]]
+
+
+def run_chunk(mjcf_path: str | None, task: Task) -> list[SampleResult]:
     """Worker-side task (local process or Dask worker): compute a few samples."""
     problem = _problem(mjcf_path)
-    return [compute_sample(problem, seed, int(i), ranges) for i in indices]
+    return [compute_sample(problem, int(i), JumpParams.from_array(p)) for i, p in task]
 
 
 # ---------------------------------------------------------------------------- files
@@ -291,6 +296,11 @@ def _check_manifest(old: dict[str, Any], new: dict[str, Any], out: Path) -> None
                 f"{out} holds a dataset with {key}={old.get(key)!r}, this run asks for "
                 f"{new[key]!r}; use another directory or the same settings"
             )
+    if batches(old) and int(new["samples"]) > int(old["samples"]):
+        raise DatasetError(
+            f"{out} holds rows chosen after its {old['samples']} uniform samples (batches); "
+            "its uniform part cannot grow: generate a new directory"
+        )
     if int(old["samples"]) > int(new["samples"]):
         raise DatasetError(
             f"{out} holds a dataset of {old['samples']} samples; asking for {new['samples']} "
@@ -407,6 +417,8 @@ def _write_manifest(out: Path, manifest: dict[str, Any]) -> dict[str, Any]:
     if old is not None:
         _check_manifest(old, manifest, out)
         manifest["created_utc"] = old.get("created_utc", manifest["created_utc"])
+        if batches(old):
+            manifest["batches"] = batches(old)
     for sub in (SHARD_DIR, SOLUTION_DIR):
         (out / sub).mkdir(parents=True, exist_ok=True)
     if old != manifest:
@@ -421,12 +433,12 @@ def _remove_debris(out: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _missing_chunks(done: np.ndarray, samples: int, size: int) -> Iterator[list[int]]:
-    """The indices of ``range(samples)`` not in ``done`` (sorted), ``size`` at a time, lazily."""
+def _missing_chunks(done: np.ndarray, start: int, stop: int, size: int) -> Iterator[list[int]]:
+    """The indices of ``range(start, stop)`` not in ``done`` (sorted), ``size`` at a time."""
     block = max(size, 4096)
     chunk: list[int] = []
-    for start in range(0, samples, block):
-        idx = np.arange(start, min(start + block, samples), dtype=np.int64)
+    for first in range(start, stop, block):
+        idx = np.arange(first, min(first + block, stop), dtype=np.int64)
         pos = np.searchsorted(done, idx)
         present = np.zeros(len(idx), dtype=bool)
         inside = pos < len(done)
@@ -438,6 +450,32 @@ def _missing_chunks(done: np.ndarray, samples: int, size: int) -> Iterator[list[
                 chunk = []
     if chunk:
         yield chunk
+
+
+@dataclass(frozen=True)
+class _Workers:
+    """Where and how rows are computed (what `generate` and `extend` share)."""
+
+    workers: int | None
+    scheduler: str | None
+    scheduler_timeout_s: float
+    chunk: int | None
+    progress: bool
+
+    def check(self) -> None:
+        if self.workers is not None:
+            check_count("workers", self.workers, 1)
+        if self.chunk is not None:
+            check_count("chunk", self.chunk, 1)
+
+
+@dataclass(frozen=True)
+class _Computed:
+    done_before: int
+    computed: int
+    compute_s: float
+    workers: int
+    backend: str
 
 
 def generate(
@@ -455,76 +493,196 @@ def generate(
 ) -> GenerateResult:
     """Compute every sample of ``range(samples)`` that ``out`` lacks; resumable (module doc)."""
     started = time.perf_counter()
-    if workers is not None:
-        check_count("workers", workers, 1)
-    if chunk is not None:
-        check_count("chunk", chunk, 1)
+    how = _Workers(workers, scheduler, scheduler_timeout_s, chunk, progress)
+    how.check()
     out = check_output_path(out, "out", folder=True)
     # Every input is checked before anything is created; the manifest is written only under
     # the lock, so a refused second run leaves the directory as the running one has it.
     manifest = _manifest(out, samples, seed, ranges, mjcf_path)
-    mjcf = manifest["robot_mjcf"]
     out.mkdir(parents=True, exist_ok=True)
     with lock_folder(out):
         _write_manifest(out, manifest)
         _remove_debris(out)
-        found = read_rows(out)["index"].to_numpy()  # sorted, unique
-        found = found[found < samples]
-        n_missing = samples - len(found)
-        n_workers = workers if workers is not None else (os.cpu_count() or 1)
-        size = chunk or max(1, min(DEFAULT_CHUNK, math.ceil(n_missing / (4 * n_workers))))
-        n_tasks = math.ceil(n_missing / size)
-        tasks = _missing_chunks(found, samples, size)
-        n_found = len(found)
-        bar = Progress(samples, "samples", progress, initial=n_found)
-        run_id = uuid.uuid4().hex[:12]
-        computed = 0
-        compute_s = 0.0
 
-        def commit(results: list[SampleResult], counter: int) -> None:
-            nonlocal computed, compute_s
-            # Solutions first, then the shard that says they exist: a kill in between leaves
-            # a solution file that the rerun overwrites, never a row without its solution.
-            for row, blob in results:
-                if blob is not None:
-                    atomic_write_bytes(solution_path(out, int(row["index"])), blob)
-            _write_shard(out, f"shard-{run_id}-{counter:06d}.parquet", [r for r, _ in results])
-            computed += len(results)
-            compute_s += sum(r["solve_time_s"] + r["sim_wall_time_s"] for r, _ in results)
-            bar.step(n_found + computed)
+        def params_of(i: int) -> tuple[float, ...]:
+            return tuple(sample_params(seed, i, ranges).to_array().tolist())
 
-        bar.step(n_found)
-        if n_tasks:
-            if scheduler is None:
-                backend = "processes"
-                # Built here first, so that the jump optimisation's compiled functions are
-                # in the cache before the workers start (else each would compile them).
-                _problem(mjcf)
-                _run_local(tasks, min(n_workers, n_tasks), mjcf, seed, ranges, commit)
-            else:
-                backend = "dask"
-                n_workers = _run_dask(
-                    tasks, scheduler, scheduler_timeout_s, mjcf, seed, ranges, commit
-                )
-        else:
-            backend = "dask" if scheduler is not None else "processes"
-        bar.close()
-        table = read_rows(out)
-        _compact(out, table, run_id)
+        done = _compute_range(out, manifest["robot_mjcf"], 0, samples, params_of, how)
+    table = read_rows(out)
+    table = table.filter(pc.less(table["index"], samples))
+    return _result(out, table, samples, done, time.perf_counter() - started)
+
+
+def _result(
+    out: Path, table: pa.Table, samples: int, done: _Computed, wall_s: float
+) -> GenerateResult:
     if len(table) != samples:  # pragma: no cover - a bug, not a user error
-        raise RuntimeError(f"{out}: {len(table)} rows after generate, expected {samples}")
+        raise RuntimeError(f"{out}: {len(table)} rows after the run, expected {samples}")
     return GenerateResult(
         out=out,
         samples=samples,
-        done_before=n_found,
-        computed=computed,
-        wall_time_s=time.perf_counter() - started,
-        compute_time_s=compute_s,
+        done_before=done.done_before,
+        computed=done.computed,
+        wall_time_s=wall_s,
+        compute_time_s=done.compute_s,
         feasible=int(np.sum(table["label"].to_numpy())),
         optimal=int(np.sum(table["has_solution"].to_numpy())),
-        workers=n_workers,
-        backend=backend,
+        workers=done.workers,
+        backend=done.backend,
     )
+
+
+def _compute_range(
+    out: Path,
+    mjcf: str,
+    start: int,
+    stop: int,
+    params_of: Callable[[int], tuple[float, ...]],
+    how: _Workers,
+) -> _Computed:
+    """Compute the rows of ``range(start, stop)`` that ``out`` lacks, then compact the shards.
+
+    Called under the folder's lock. Rows are committed a task at a time (solutions, then the
+    shard that names them), so a kill loses only the tasks in flight.
+    """
+    found = read_rows(out)["index"].to_numpy()  # sorted, unique
+    found = found[(found >= start) & (found < stop)]
+    n_missing = stop - start - len(found)
+    n_workers = how.workers if how.workers is not None else (os.cpu_count() or 1)
+    size = how.chunk or max(1, min(DEFAULT_CHUNK, math.ceil(n_missing / (4 * n_workers))))
+    n_tasks = math.ceil(n_missing / size)
+    tasks: Iterator[Task] = (
+        [(i, params_of(i)) for i in c] for c in _missing_chunks(found, start, stop, size)
+    )
+    n_found = len(found)
+    bar = Progress(stop - start, "samples", how.progress, initial=n_found)
+    run_id = uuid.uuid4().hex[:12]
+    computed = 0
+    compute_s = 0.0
+
+    def commit(results: list[SampleResult], counter: int) -> None:
+        nonlocal computed, compute_s
+        # Solutions first, then the shard that says they exist: a kill in between leaves
+        # a solution file that the rerun overwrites, never a row without its solution.
+        for row, blob in results:
+            if blob is not None:
+                atomic_write_bytes(solution_path(out, int(row["index"])), blob)
+        _write_shard(out, f"shard-{run_id}-{counter:06d}.parquet", [r for r, _ in results])
+        computed += len(results)
+        compute_s += sum(r["solve_time_s"] + r["sim_wall_time_s"] for r, _ in results)
+        bar.step(n_found + computed)
+
+    bar.step(n_found)
+    backend = "dask" if how.scheduler is not None else "processes"
+    if n_tasks and how.scheduler is None:
+        # Built here first, so that the jump optimisation's compiled functions are in the
+        # cache before the workers start (else each would compile them).
+        _problem(mjcf)
+        _run_local(tasks, min(n_workers, n_tasks), mjcf, commit)
+    elif n_tasks:
+        n_workers = _run_dask(tasks, how.scheduler or "", how.scheduler_timeout_s, mjcf, commit)
+    bar.close()
+    _compact(out, read_rows(out), run_id)
+    return _Computed(n_found, computed, compute_s, n_workers, backend)
+
+
+# ---------------------------------------------------------------------------- chosen rows
+
+
+def params_sha256(params: FloatArray) -> str:
+    """Hash of a batch's parameter rows: what identifies the batch when a run resumes it."""
+    return hashlib.sha256(np.ascontiguousarray(params, dtype="<f8").tobytes()).hexdigest()
+
+
+def batches(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The manifest's batches of chosen rows, in index order (none for a uniform dataset)."""
+    return list(manifest.get("batches", []))
+
+
+def row_kinds(manifest: dict[str, Any], index: np.ndarray) -> np.ndarray:
+    """Per row index: ``"uniform"`` or the ``kind`` of the batch that holds it."""
+    kinds = np.full(len(index), "uniform", dtype=object)
+    for batch in batches(manifest):
+        first = int(batch["first_index"])
+        inside = (index >= first) & (index < first + int(batch["samples"]))
+        kinds[inside] = str(batch.get("kind", "chosen"))
+    return kinds
+
+
+def extend(
+    out: str | Path,
+    params: FloatArray,
+    about: dict[str, Any],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout_s: float = 10.0,
+    mjcf_path: str | Path | None = None,
+    chunk: int | None = None,
+    progress: bool = True,
+) -> GenerateResult:
+    """Add rows of the given parameters (n, 5) after every row of ``out``; resumable.
+
+    The rows form a batch of the manifest (``batches``: first index, count, ``params_sha256``
+    and ``about``, which says how they were chosen). Calling again with the same parameters
+    resumes that batch; other parameters start a new batch after the last. The parameters
+    must lie in the dataset's ranges; the code, robot and settings must be the dataset's.
+    """
+    started = time.perf_counter()
+    how = _Workers(workers, scheduler, scheduler_timeout_s, chunk, progress)
+    how.check()
+    out = Path(out)
+    x = _check_batch_params(out, params)
+    sha = params_sha256(x)
+    with lock_folder(out):
+        manifest = read_manifest(out) or {}
+        ranges = {n: (float(lo), float(hi)) for n, (lo, hi) in manifest["param_ranges"].items()}
+        _check_manifest(
+            manifest, _manifest(out, manifest["samples"], manifest["seed"], ranges, mjcf_path), out
+        )
+        _remove_debris(out)
+        known = [b for b in batches(manifest) if b["params_sha256"] == sha]
+        if known:
+            first = int(known[0]["first_index"])
+        else:
+            first = int(manifest["samples"]) + sum(int(b["samples"]) for b in batches(manifest))
+            batch = {"first_index": first, "samples": len(x), "params_sha256": sha, **about}
+            batch["created_utc"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+            manifest["batches"] = [*batches(manifest), batch]
+            atomic_write_bytes(
+                out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode()
+            )
+
+        def params_of(i: int) -> tuple[float, ...]:
+            return tuple(x[i - first].tolist())
+
+        done = _compute_range(out, manifest["robot_mjcf"], first, first + len(x), params_of, how)
+    table = read_rows(out)
+    index = table["index"].to_numpy()
+    table = table.filter(pa.array((index >= first) & (index < first + len(x))))
+    return _result(out, table, len(x), done, time.perf_counter() - started)
+
+
+def _check_batch_params(out: Path, params: FloatArray) -> np.ndarray:
+    """A batch's parameters: (n, 5) finite rows inside the dataset's ranges, n >= 1."""
+    manifest = read_manifest(out) if out.is_dir() else None
+    if manifest is None:
+        raise InvalidInputError("DIR", str(out), "a dataset directory (with manifest.json)")
+    x = np.asarray(params, dtype=float)
+    if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES) or len(x) == 0:
+        raise InvalidInputError(
+            "params", x.shape, f"an array of shape (n >= 1, {len(PARAM_NAMES)})"
+        )
+    check_count("samples", len(x), 1, MAX_SAMPLES)
+    lo = np.array([manifest["param_ranges"][n][0] for n in PARAM_NAMES])
+    hi = np.array([manifest["param_ranges"][n][1] for n in PARAM_NAMES])
+    bad = ~(np.isfinite(x).all(axis=1) & (x >= lo).all(axis=1) & (x <= hi).all(axis=1))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InvalidInputError(
+            f"params[{k}]", x[k].tolist(), f"finite values inside the dataset's ranges {out}"
+        )
+    return x
 
 
 def _compact(out: Path, table: pa.Table, run_id: str) -> None:
@@ -544,15 +702,13 @@ def _compact(out: Path, table: pa.Table, run_id: str) -> None:
 
 
 def _run_local(
-    tasks: Iterator[list[int]],
+    tasks: Iterator[Task],
     workers: int,
     mjcf: str,
-    seed: int,
-    ranges: Ranges,
     commit: Callable[[list[SampleResult], int], None],
 ) -> None:
     """Workers that end with this process (kill -9 included), a few tasks each in flight."""
-    jobs = ((mjcf, seed, t, ranges) for t in tasks)
+    jobs = ((mjcf, t) for t in tasks)
     with worker_pool(workers, _init_worker, (mjcf,)) as pool:
         results = completed(pool, run_chunk, jobs, IN_FLIGHT_PER_WORKER * workers)
         for counter, result in enumerate(results):
@@ -560,12 +716,10 @@ def _run_local(
 
 
 def _run_dask(
-    tasks: Iterator[list[int]],
+    tasks: Iterator[Task],
     address: str,
     timeout_s: float,
     mjcf: str,
-    seed: int,
-    ranges: Ranges,
     commit: Callable[[list[SampleResult], int], None],
 ) -> int:
     from distributed import Client
@@ -581,8 +735,8 @@ def _run_dask(
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
 
         # pure=False: the same chunk submitted twice (a rerun) must be computed, not cached.
-        def submit(t: list[int]) -> Any:
-            return client.submit(run_chunk, mjcf, seed, t, ranges, pure=False)
+        def submit(t: Task) -> Any:
+            return client.submit(run_chunk, mjcf, t, pure=False)
 
         # A few tasks per worker in flight, the next submitted as one finishes.
         first = [submit(t) for t in itertools.islice(tasks, IN_FLIGHT_PER_WORKER * n_workers)]

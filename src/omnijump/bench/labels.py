@@ -23,7 +23,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from omnijump.bench.common import machine_info
-from omnijump.dataset import DATASET_MAX_ITER, compute_sample
+from omnijump.dataset import DATASET_MAX_ITER, compute_sample, sample_params
 from omnijump.errors import check_count, check_seed
 from omnijump.jobs import worker_pool
 from omnijump.jump.params import PARAM_RANGES
@@ -48,7 +48,7 @@ def _init(max_iter: int) -> None:
 def _compute(seed: int, indices: list[int]) -> list[dict[str, Any]]:
     out = []
     for i in indices:
-        row, _ = compute_sample(_PROBLEM, seed, i, PARAM_RANGES)
+        row, _ = compute_sample(_PROBLEM, i, sample_params(seed, i, PARAM_RANGES))
         out.append(row)
     return out
 

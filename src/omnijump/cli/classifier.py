@@ -33,6 +33,12 @@ def register(commands: Any) -> None:
     train.add_argument("data", type=Path, metavar="DATA", help="dataset directory or .parquet")
     train.add_argument("--out", type=Path, required=True, help="model file to write (.npz)")
     train.add_argument("--features", choices=("mirror", "raw"), default="mirror")
+    train.add_argument(
+        "--rows",
+        choices=("all", "uniform"),
+        default="all",
+        help="all rows, or the uniform samples alone (no boundary batches)",
+    )
     train.add_argument("--seed", type=int, default=0, help="seed of the splits")
     train.add_argument("--holdout", type=float, default=0.2, help="share held out for testing")
     train.add_argument(
@@ -105,7 +111,7 @@ def run_train(args: argparse.Namespace) -> int:
     if min(c_grid) <= 0 or min(g_grid) <= 0:
         raise InvalidInputError("--c-grid/--gamma-grid", (c_grid, g_grid), "positive numbers")
     check_seed(args.seed)  # before the data is read
-    x, y, info = load_labelled(args.data)
+    x, y, info = load_labelled(args.data, args.rows)
     report = train_jfc(
         x,
         y,

@@ -525,10 +525,21 @@ def _versions() -> dict[str, str]:
 # ---------------------------------------------------------------------------- datasets
 
 
-def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str, Any]]:
-    """Parameter rows, labels and a description of a dataset directory or rows file."""
+ROW_SETS = ("all", "uniform")  # which rows of a dataset load_labelled returns
+
+
+def load_labelled(
+    source: str | Path, rows: str = "all"
+) -> tuple[FloatArray, np.ndarray, dict[str, Any]]:
+    """Parameter rows, labels and a description of a dataset directory or rows file.
+
+    ``rows``: ``all``, or ``uniform`` for the uniform samples alone, without the batches of
+    chosen rows (`omnijump.learn.boundary`) that follow them.
+    """
     import pyarrow.parquet as pq
 
+    if rows not in ROW_SETS:
+        raise InvalidInputError("rows", rows, f"one of {ROW_SETS}")
     src = Path(source)
     if src.is_dir():
         table = read_rows(src)
@@ -537,6 +548,8 @@ def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str,
             "source": str(src),
             "seed": manifest.get("seed"),
             "pipeline_sha256": manifest.get("pipeline_sha256"),
+            "samples": manifest.get("samples"),
+            "batches": manifest.get("batches", []),
         }
     elif src.is_file():
         try:
@@ -554,7 +567,12 @@ def load_labelled(source: str | Path) -> tuple[FloatArray, np.ndarray, dict[str,
     missing = [c for c in (*PARAM_NAMES, "label") if c not in table.column_names]
     if missing:
         raise DatasetError(f"{src}: no column(s) {missing}")
+    if rows == "uniform" and info.get("batches"):
+        if "index" not in table.column_names or not isinstance(info.get("samples"), int):
+            raise DatasetError(f"{src}: no index column or sample count to tell uniform rows")
+        table = table.filter(np.asarray(table["index"].to_numpy() < info["samples"]))
     x = np.column_stack([table[n].to_numpy() for n in PARAM_NAMES]).astype(float)
     y = table["label"].to_numpy().astype(bool)
     info["rows"] = len(y)
+    info["row_set"] = rows
     return x, y, info
