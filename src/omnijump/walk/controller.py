@@ -90,11 +90,11 @@ class WalkController:
     def stance(self, t: float, cmd: Command) -> np.ndarray:
         if cmd.gait == "stand":
             return np.ones(4, dtype=bool)
-        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        phase: FloatArray = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
         return phase < self.stance_fraction
 
     def swing_progress(self, t: float) -> FloatArray:
-        phase = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
+        phase: FloatArray = ((t - self._phase_t0) / self.gait_period_s + TROT_OFFSETS) % 1.0
         return np.clip((phase - self.stance_fraction) / (1 - self.stance_fraction), 0.0, 1.0)
 
     def _transition(self, t: float, cmd: Command) -> Command:
