@@ -14,7 +14,8 @@ and succeeds when the robot reaches the goal. A method without a plan on a scene
 its trials there ("no plan").
 
 Results go to ``OUT/results.jsonl`` one trial per line as they finish, so an interrupted run
-resumes where it stopped; trials run in parallel processes, which end with the run. One run
+resumes where it stopped, and `summarise_folder` summarises what a folder holds without
+running a trial; trials run in parallel processes, which end with the run. One run
 at a time writes a folder (``OUT/.lock``); a resumed run counts each (scene, method, trial)
 once, whatever duplicate, cut or foreign lines the file holds. Every input (the scenes
 included) is checked before the folder is created.
@@ -34,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from omnijump.bench.common import machine_info
+from omnijump.bench.margin import by_margin, format_margin, wilson_interval
 from omnijump.errors import InvalidInputError, check_count, check_seed
 from omnijump.execute import PlanExecutor
 from omnijump.files import atomic_write, atomic_write_text, check_output_path
@@ -97,17 +99,6 @@ class RobustnessConfig:
             pos_x_m=self.noise_pos_m, pos_y_m=self.noise_pos_m, yaw_rad=self.noise_yaw_rad,
             seed=seed,
         )  # fmt: skip
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (sound at 0 % and 100 % too)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 # ---------------------------------------------------------------------- one trial (worker)
@@ -409,7 +400,42 @@ def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, An
             m: round(v["successes"] / v["trials"], 4) if v["trials"] else None
             for m, v in per_method.items()
         },
+        # Single jumps against their planned margin, all methods and scenes pooled: the
+        # margin, not the method, is what should predict a landing (`bench.margin`).
+        "by_margin": by_margin(rows),
     }
+
+
+def summarise_folder(out: Path) -> dict[str, Any]:
+    """The summary of the trials folder ``out`` holds, under the settings its results file
+    names; no trial runs, nothing is written or locked (a running run's folder reads too)."""
+    path = out / RESULTS_FILE
+    if not path.is_file():
+        raise InvalidInputError("out", str(out), f"a folder holding a {RESULTS_FILE}")
+    try:
+        with path.open() as f:
+            header = json.loads(f.readline())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        header = None
+    config = header.get("config") if isinstance(header, dict) else None
+    cfg = None
+    if isinstance(config, dict):
+        # JSON gave the tuples back as lists; the values are checked by the config itself.
+        fields: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in config.items()
+        }
+        try:
+            cfg = RobustnessConfig(**fields)
+        except (TypeError, ValueError):  # unknown or missing keys, values out of range
+            cfg = None
+    if cfg is None:
+        raise InvalidInputError(
+            "out", str(path), "a results file whose first line holds a run's settings"
+        )
+    rows = _load_done(out, cfg)
+    if not rows:
+        raise InvalidInputError("out", str(path), "a results file holding at least one trial")
+    return summarise(cfg, rows)
 
 
 def _reason_kind(reason: str) -> str:
@@ -451,6 +477,8 @@ def format_robustness(r: dict[str, Any]) -> str:
         count = f"{v['successes']:4d}/{v['trials']:<4d}"
         lines.append(f"    {m:16s} {count} [{lo * 100:5.1f}, {hi * 100:5.1f}] %")
     lines.append("  target: pia >= 95 % and clearly above random-feasible and terrain-centre")
+    if "by_margin" in r:  # summaries made before it was added have none
+        lines += format_margin(r["by_margin"])
     return "\n".join(lines)
 
 

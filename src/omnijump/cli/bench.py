@@ -19,6 +19,7 @@ def register(commands: Any) -> None:
     _add_labels(sub)
     _add_jfc(sub)
     _add_pia(sub)
+    _add_executable(sub)
     _add_planner(sub)
     _add_robustness(sub)
     _add_walk(sub)
@@ -171,6 +172,29 @@ def _add_pia(sub: Any) -> None:
     pia.set_defaults(handler=run_pia)
 
 
+def _add_executable(sub: Any) -> None:
+    ex = sub.add_parser(
+        "executable",
+        help="share of the collision-free jumps (J_T) the classifier rejects, at the jump "
+        "crossings of scenes, and a simulated check of a sample",
+    )
+    ex.add_argument(
+        "--scenes", type=Path, nargs="+", default=None,
+        help="scenes (.yaml; default: scenes/*.yaml and the demo course)",
+    )  # fmt: skip
+    ex.add_argument(
+        "--samples", type=int, default=20,
+        help="rejected jumps solved and simulated, and as many accepted ones (0: none)",
+    )  # fmt: skip
+    ex.add_argument("--seed", type=int, default=0, help="seed of the simulated sample")
+    ex.add_argument(
+        "--field", type=Path, default=None,
+        help="classifier distance field (default: shipped; see classifier field)",
+    )  # fmt: skip
+    ex.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    ex.set_defaults(handler=run_executable)
+
+
 def _add_planner(sub: Any) -> None:
     pl = sub.add_parser("planner", help="planning time and success on random terrains")
     pl.add_argument("--scenes", type=int, default=50, help="random scenes")
@@ -222,6 +246,12 @@ def _add_robustness(sub: Any) -> None:
     rb.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     rb.add_argument(
         "--out", type=Path, default=Path("omnijump_robustness"), help="folder (resumable)"
+    )
+    rb.add_argument(
+        "--summarise-only",
+        action="store_true",
+        help="run no trial: summarise and plot the trials --out holds, under the settings it "
+        "was run with (the other flags are ignored)",
     )
     rb.add_argument("--json", action="store_true", help="end with one JSON object of results")
     rb.set_defaults(handler=run_robustness)
@@ -353,6 +383,20 @@ def run_pia(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_executable(args: argparse.Namespace) -> int:
+    from omnijump.bench.executable import bench_executable, default_scenes, format_executable
+    from omnijump.errors import InvalidInputError
+
+    if args.field is not None and not args.field.is_file():
+        raise InvalidInputError("--field", str(args.field), "a distance field file (.npz)")
+    scenes = args.scenes if args.scenes is not None else default_scenes()
+    results = bench_executable(scenes, args.samples, args.seed, args.field)
+    print(format_executable(results))
+    if args.json:
+        print(json.dumps(results))
+    return 1 if results["problems"] else 0
+
+
 def run_planner(args: argparse.Namespace) -> int:
     from omnijump.bench.planner import bench_planner, format_planner
 
@@ -385,18 +429,35 @@ def run_walk(args: argparse.Namespace) -> int:
 
 
 def run_robustness(args: argparse.Namespace) -> int:
+    from omnijump.bench.margin import plot_margin
+    from omnijump.bench.robustness import (
+        format_robustness,
+        plot_robustness,
+        summarise_folder,
+    )
+    from omnijump.files import check_output_path
+
+    check_output_path(args.out, "--out", folder=True)
+    results = summarise_folder(args.out) if args.summarise_only else _robustness_run(args)
+    print(format_robustness(results))
+    plot = plot_robustness(results, args.out / "robustness.png")
+    margin = plot_margin(results["by_margin"], args.out / "margin.png")
+    print(f"plots: {plot}, {margin}; trials: {(args.out / 'results.jsonl').resolve()}")
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def _robustness_run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run (or resume) the trials the flags ask for; their summary."""
     from omnijump.bench.robustness import (
         METHODS,
         RobustnessConfig,
         bench_robustness,
         default_scenes,
-        format_robustness,
-        plot_robustness,
     )
     from omnijump.errors import InvalidInputError
-    from omnijump.files import check_output_path
 
-    check_output_path(args.out, "--out", folder=True)
     scenes = args.scenes if args.scenes is not None else default_scenes()
     for path in scenes:
         if not path.is_file():
@@ -408,10 +469,4 @@ def run_robustness(args: argparse.Namespace) -> int:
         tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
         args.noise_pos_m, args.noise_yaw_rad, methods,
     )  # fmt: skip
-    results = bench_robustness(cfg, args.out, workers=args.workers)
-    print(format_robustness(results))
-    plot = plot_robustness(results, args.out / "robustness.png")
-    print(f"plot: {plot}; trials: {(args.out / 'results.jsonl').resolve()}")
-    if args.json:
-        print(json.dumps(results))
-    return 0
+    return bench_robustness(cfg, args.out, workers=args.workers)
