@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zipfile
 from pathlib import Path
@@ -16,6 +17,7 @@ from omnijump.learn.jfc import (
     conservative_threshold,
     evaluate,
     features,
+    in_ranges,
     metrics,
     mirror_params,
     train_jfc,
@@ -64,12 +66,36 @@ def test_training_learns_the_set_and_holds_out(trained: tuple[JFC, object]) -> N
     assert m.balanced_accuracy > 0.85
     assert m.false_feasible_rate < 0.08
     assert model.metadata["robot_mjcf_sha256"] == robot_sha256()
-    assert set(report.cv_scores) == {  # type: ignore[attr-defined]
+    assert set(report.coarse_scores) == {  # type: ignore[attr-defined]
         "C=10,gamma=0.3",
         "C=10,gamma=1",
         "C=100,gamma=0.3",
         "C=100,gamma=1",
     }
+    # The refinement: the 3 x 3 neighbourhood of the coarse best, which it contains.
+    fine = report.cv_scores  # type: ignore[attr-defined]
+    assert len(fine) == 9 and max(report.coarse_scores, key=report.coarse_scores.get) in fine  # type: ignore[attr-defined]
+    assert f"C={model.metadata['C']:g},gamma={model.gamma:g}" in fine
+
+
+def test_calibrated_probability_is_monotone_and_honest(trained: tuple[JFC, object]) -> None:
+    model = trained[0]
+    cal = model.metadata["calibration"]
+    assert cal["method"] == "platt" and cal["a"] < 0  # higher decision, likelier feasible
+    x, y = synthetic(3000, seed=11)
+    p = model.probability(x)
+    assert np.all((p >= 0) & (p <= 1))
+    order = np.argsort(model.decision(x))
+    assert np.all(np.diff(p[order][in_ranges(x[order], model.param_ranges)]) >= -1e-12)
+    # Honest on fresh rows: in bins of predicted probability, the feasible share is near.
+    for lo, hi in ((0.0, 0.2), (0.8, 1.0)):
+        inside = (p >= lo) & (p < hi)
+        assert inside.sum() > 100 and lo - 0.1 <= y[inside].mean() <= hi + 0.1
+    brier = float(np.mean((p - y) ** 2))
+    assert brier < 0.1 and brier < float(np.mean((y.mean() - y) ** 2))  # beats the base rate
+    bare = dataclasses.replace(model, metadata={})
+    with pytest.raises(InvalidInputError, match="calibration"):
+        bare.probability(x[:2])
 
 
 def test_numpy_decision_equals_sklearn() -> None:

@@ -40,6 +40,7 @@ def model_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Pa
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["rows"] == 500 and summary["holdout"]["samples"] == 100
     assert "best C=" in result.stdout and "holdout" in result.stdout
+    assert "coarse: best" in result.stdout and summary["calibration"]["method"] == "platt"
     return model, train, test
 
 
@@ -50,13 +51,14 @@ def test_predict_last_line(model_file: tuple[Path, Path, Path]) -> None:
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout.strip().splitlines()[-1])
     assert out["feasible"] is True and out["decision"] > out["threshold"]
+    assert 0.5 < out["probability"] <= 1.0 and "P(feasible)" in result.stdout
     high = ("--h-obs", "0.29", "--d-i", "0.35", "--psi-i", "1.9", "--d-f", "0.35", "--psi-f", "2")
     out = json.loads(
         run_cli("classifier", "predict", *high, "--model", str(model), "--json")
         .stdout.strip()
         .splitlines()[-1]
     )
-    assert out["feasible"] is False
+    assert out["feasible"] is False and out["probability"] < 0.5
 
 
 def test_report_and_bench(model_file: tuple[Path, Path, Path], tmp_path: Path) -> None:

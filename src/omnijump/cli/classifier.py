@@ -47,6 +47,13 @@ def register(commands: Any) -> None:
         default=0.02,
         help="share of failed jumps the threshold may let through, on cross-validation",
     )
+    train.add_argument(
+        "--coarse-rows",
+        type=int,
+        default=3000,
+        help="rows of the coarse grid search (a stratified subsample); the best setting's "
+        "3 x 3 neighbourhood is then searched on every training row",
+    )
     train.add_argument("--c-grid", default=None, help="SVM C values tried (comma-separated)")
     train.add_argument("--gamma-grid", default=None, help="RBF gamma values tried")
     train.add_argument("--json", action="store_true", help="end with one JSON object of results")
@@ -121,6 +128,7 @@ def run_train(args: argparse.Namespace) -> int:
         gamma_grid=g_grid,
         holdout_fraction=args.holdout,
         max_false_feasible=args.max_false_feasible,
+        coarse_rows=args.coarse_rows,
         metadata={"dataset": {k: v for k, v in info.items() if k != "source"}},
         progress=lambda msg: print(f"  {msg}", flush=True),
     )
@@ -136,6 +144,8 @@ def run_train(args: argparse.Namespace) -> int:
         "train_time_s": report.train_time_s,
         "cv": report.cv_metrics.to_dict(),
         "holdout": None if report.holdout_metrics is None else report.holdout_metrics.to_dict(),
+        "calibration": report.model.metadata["calibration"],
+        "row_set": args.rows,
     }
     hold = report.holdout_metrics
     print(
@@ -151,6 +161,11 @@ def run_train(args: argparse.Namespace) -> int:
                 f"false-feasible {100 * m.false_feasible_rate:.1f} %, false-infeasible "
                 f"{100 * m.false_infeasible_rate:.1f} %, ROC AUC {m.roc_auc:.3f} (n={m.samples})"
             )
+    cal = summary["calibration"]
+    print(
+        f"  calibrated P(feasible): Platt a={cal['a']:.3f} b={cal['b']:.3f}, "
+        f"Brier {cal['brier_cv']:.4f} on cross-validation"
+    )
     if args.json:
         print(json.dumps(summary))
     return 0
@@ -168,10 +183,14 @@ def run_predict(args: argparse.Namespace) -> int:
     decision = float(model.decision(x)[0])
     feasible = bool(model.feasible(x)[0])
     in_range = params.in_range(model.param_ranges)
+    # Models trained before calibration have no probability; their answer stands without.
+    calibrated = "calibration" in model.metadata
+    probability = float(model.probability(x)[0]) if calibrated else None
     print(
         f"jump {params.to_dict()}: {'feasible' if feasible else 'infeasible'} "
         f"(decision {decision:.3f}, threshold {model.threshold:.3f}"
-        f"{'' if in_range else ', outside the trained parameter ranges'})"
+        + ("" if probability is None else f", P(feasible) {probability:.2f}")
+        + f"{'' if in_range else ', outside the trained parameter ranges'})"
     )
     if args.json:
         out = {
@@ -180,6 +199,7 @@ def run_predict(args: argparse.Namespace) -> int:
             "threshold": model.threshold,
             "feasible": feasible,
             "decision": decision if np.isfinite(decision) else None,
+            "probability": probability,
         }
         print(json.dumps(out))
     return 0

@@ -34,7 +34,13 @@ import numpy as np
 
 from omnijump import __version__
 from omnijump.dataset import DatasetError, read_manifest, read_rows
-from omnijump.errors import InvalidInputError, ModelFileError, check_seed, short_repr
+from omnijump.errors import (
+    InvalidInputError,
+    ModelFileError,
+    check_count,
+    check_seed,
+    short_repr,
+)
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.modelfile import (
@@ -48,8 +54,14 @@ KIND = "omnijump_jfc"
 VERSION = 1
 FEATURE_MODES = ("mirror", "raw")
 N_FEATURES = {"mirror": 6, "raw": 5}  # columns of `features` per mode
-DEFAULT_C_GRID = (1.0, 10.0, 100.0, 1000.0)
-DEFAULT_GAMMA_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
+# The coarse search's grid: two decades past the settings chosen so far on either side (C
+# stopped at the old grid's top, 1000, in dataset v1), a fit costing 4 s at C=100 and 44 s
+# at C=1e4 on 9,600 rows; so it is searched on a subsample (COARSE_ROWS) and only the best
+# setting's neighbourhood on every row (REFINE_STEPS).
+DEFAULT_C_GRID = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
+DEFAULT_GAMMA_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+COARSE_ROWS = 3000
+REFINE_STEPS = {"C": (10**-0.5, 1.0, 10**0.5), "gamma": (3**-0.5, 1.0, 3**0.5)}
 DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
 _CHUNK = 128  # rows per block of the kernel matrix: a block stays in the L2 cache
 
@@ -169,6 +181,17 @@ class JFC:
             np.exp(k, out=k)
             out[start : start + _CHUNK] = k @ coef
         return out + self.intercept
+
+    def probability(self, params: FloatArray) -> FloatArray:
+        """Calibrated P(feasible) of each row (Platt, `platt_calibration`); 0 out of range."""
+        cal = self.metadata.get("calibration")
+        if not isinstance(cal, dict) or cal.get("method") != "platt":
+            raise InvalidInputError(
+                "model", "no calibration", "a model trained with calibration (retrain it)"
+            )
+        x = np.atleast_2d(np.asarray(params, dtype=float))
+        p = 1.0 / (1.0 + np.exp(float(cal["a"]) * self.decision(x) + float(cal["b"])))
+        return np.where(in_ranges(x, self.param_ranges), p, 0.0)
 
     def feasible(self, params: FloatArray) -> np.ndarray:
         """Boolean feasibility of each row; outside ``PARAM_RANGES`` a jump is never feasible."""
@@ -361,7 +384,8 @@ def evaluate(model: JFC, params: FloatArray, labels: np.ndarray) -> Metrics:
 @dataclass(frozen=True)
 class TrainReport:
     model: JFC
-    cv_scores: dict[str, float]  # "C=..,gamma=.." -> mean CV balanced accuracy
+    cv_scores: dict[str, float]  # "C=..,gamma=.." -> mean CV balanced accuracy (all rows)
+    coarse_scores: dict[str, float]  # the coarse search's, on COARSE_ROWS rows at most
     cv_metrics: Metrics  # cross-validated predictions at the chosen threshold
     holdout_metrics: Metrics | None
     train_time_s: float
@@ -398,6 +422,7 @@ def train_jfc(
     folds: int = 5,
     holdout_fraction: float = 0.2,
     max_false_feasible: float = DEFAULT_MAX_FALSE_FEASIBLE,
+    coarse_rows: int = COARSE_ROWS,
     metadata: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrainReport:
@@ -414,6 +439,7 @@ def train_jfc(
     t0 = time.perf_counter()
     check_seed(seed)
     x, y = _check_training_data(params, labels)
+    check_count("coarse_rows", coarse_rows, 10 * folds)
     if not 0.0 <= holdout_fraction < 0.9:
         raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
     if holdout_fraction > 0:
@@ -428,8 +454,8 @@ def train_jfc(
     cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     say = progress or (lambda _msg: None)
     say(
-        f"grid search: {len(c_grid)} x {len(gamma_grid)} settings, {folds}-fold CV, "
-        f"{len(y_tr)} rows"
+        f"grid search: {len(c_grid)} x {len(gamma_grid)} settings on at most {coarse_rows} "
+        f"rows, then 3 x 3 about the best on {len(y_tr)} rows, {folds}-fold CV"
     )
 
     def capped_balanced_accuracy(estimator: Any, z: FloatArray, y_true: np.ndarray) -> float:
@@ -441,30 +467,44 @@ def train_jfc(
             dec, y_true, conservative_threshold(dec, y_true, max_false_feasible)
         ).balanced_accuracy
 
-    search = GridSearchCV(
-        SVC(kernel="rbf", class_weight="balanced", cache_size=500),
-        {"C": list(c_grid), "gamma": list(gamma_grid)},
-        scoring=capped_balanced_accuracy,
-        cv=cv,
-        n_jobs=-1,
-    )
-    search.fit(z_tr, y_tr)
-    best = search.best_params_
-    scores = {
-        f"C={p['C']:g},gamma={p['gamma']:g}": float(s)
-        for p, s in zip(
-            search.cv_results_["params"], search.cv_results_["mean_test_score"], strict=True
+    def search(z: FloatArray, yy: np.ndarray, grid: dict[str, list[float]]) -> Any:
+        found = GridSearchCV(
+            SVC(kernel="rbf", class_weight="balanced", cache_size=500),
+            grid,
+            scoring=capped_balanced_accuracy,
+            cv=cv,
+            n_jobs=-1,
         )
-    }
+        return found.fit(z, yy)
+
+    # Coarse: the wide grid on a stratified subsample (all rows when there are few).
+    sub = np.arange(len(y_tr))
+    if len(sub) > coarse_rows:
+        sub, _ = train_test_split(sub, train_size=coarse_rows, stratify=y_tr, random_state=seed)
+    coarse = search(z_tr[sub], y_tr[sub], {"C": list(c_grid), "gamma": list(gamma_grid)})
+    coarse_scores = _grid_scores(coarse)
+    say(
+        f"coarse: best C={coarse.best_params_['C']:g} gamma={coarse.best_params_['gamma']:g} "
+        f"on {len(sub)} rows ({coarse.best_score_:.3f}); refining on {len(y_tr)} rows"
+    )
+    # Fine: the best setting's neighbourhood, on every training row.
+    fine = search(
+        z_tr,
+        y_tr,
+        {k: [coarse.best_params_[k] * f for f in REFINE_STEPS[k]] for k in ("C", "gamma")},
+    )
+    best = fine.best_params_
+    scores = _grid_scores(fine)
     say(
         f"best C={best['C']:g} gamma={best['gamma']:g} "
-        f"(CV balanced accuracy at the operating threshold {search.best_score_:.3f})"
+        f"(CV balanced accuracy at the operating threshold {fine.best_score_:.3f})"
     )
     svc = SVC(
         kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
     )
     cv_dec = cross_val_predict(svc, z_tr, y_tr, cv=cv, method="decision_function", n_jobs=-1)
     threshold = conservative_threshold(cv_dec, y_tr, max_false_feasible)
+    calibration = platt_calibration(cv_dec, y_tr)
     svc.fit(z_tr, y_tr)
     if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
         raise RuntimeError(f"unexpected class order {svc.classes_}")
@@ -475,6 +515,7 @@ def train_jfc(
         "class_weight": "balanced",
         "cv_folds": folds,
         "max_false_feasible_cv": max_false_feasible,
+        "calibration": calibration,
         "train_rows": len(y_tr),
         "holdout_rows": 0 if y_te is None else len(y_te),
         "data_sha256": data_sha256(x, y),
@@ -491,14 +532,49 @@ def train_jfc(
         "cv": cv_metrics.to_dict(),
         "holdout": None if hold is None else hold.to_dict(),
         "cv_grid": scores,
+        "coarse_grid": {"rows": len(sub), "scores": coarse_scores},
     }
     return TrainReport(
         model=model,
         cv_scores=scores,
+        coarse_scores=coarse_scores,
         cv_metrics=cv_metrics,
         holdout_metrics=hold,
         train_time_s=time.perf_counter() - t0,
     )
+
+
+def _grid_scores(search: Any) -> dict[str, float]:
+    return {
+        f"C={p['C']:g},gamma={p['gamma']:g}": float(s)
+        for p, s in zip(
+            search.cv_results_["params"], search.cv_results_["mean_test_score"], strict=True
+        )
+    }
+
+
+def platt_calibration(decision: FloatArray, labels: np.ndarray) -> dict[str, Any]:
+    """P(feasible | decision) = 1 / (1 + exp(a d + b)), fitted on cross-validated decisions.
+
+    Platt's sigmoid by logistic regression (scikit-learn, no penalty to speak of) on
+    decision values the model did not see in training, so that the probability is honest
+    for rows drawn like the training rows (uniform over the space for ``--rows uniform``).
+    The Brier score of the calibrated probability is kept beside it: the figure to compare.
+    """
+    from sklearn.linear_model import LogisticRegression
+
+    d = np.asarray(decision, dtype=float).reshape(-1, 1)
+    y = np.asarray(labels, dtype=bool)
+    fit = LogisticRegression(C=1e6).fit(d, y)
+    a, b = -float(fit.coef_[0, 0]), -float(fit.intercept_[0])
+    p = 1.0 / (1.0 + np.exp(a * d[:, 0] + b))
+    return {
+        "method": "platt",
+        "a": a,
+        "b": b,
+        "fitted_on": "cross-validated decision values of the training rows",
+        "brier_cv": float(np.mean((p - y) ** 2)),
+    }
 
 
 def conservative_threshold(
