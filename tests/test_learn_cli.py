@@ -80,6 +80,13 @@ def test_report_and_bench(model_file: tuple[Path, Path, Path], tmp_path: Path) -
         assert key in last
     assert last["test_samples"] == 400 and last["test_seed"] == 1
     assert last["balanced_accuracy"] > 0.8
+    # The threshold read off the test set is at least as good as the model's at its target.
+    best = last["best_threshold_at_target"]
+    assert best["false_feasible_rate"] <= 0.03
+    cal = last["calibration"]
+    assert cal["brier"] < cal["brier_base_rate"]  # calibrated probabilities beat the base rate
+    assert sum(b["samples"] for b in cal["bins"]) == 400
+    assert set(last["by_direction"]) <= {"up", "down"} and "calibrated P(feasible)" in bench.stdout
 
 
 def test_user_errors(model_file: tuple[Path, Path, Path], tmp_path: Path) -> None:

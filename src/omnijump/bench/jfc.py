@@ -6,12 +6,15 @@ shipped seed-1 rows), so its samples are new to the classifier.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from omnijump.bench.common import machine_info
 from omnijump.errors import check_count
-from omnijump.learn.jfc import JFC, evaluate, load_labelled, metrics
+from omnijump.learn.jfc import JFC, conservative_threshold, evaluate, load_labelled, metrics
 from omnijump.learn.modelfile import shipped_path
 from omnijump.learn.report import mirror_gap, query_time_us
 
@@ -28,6 +31,18 @@ def bench_jfc(
     # the shift costs in feasible jumps and buys in failures let through.
     at_zero = metrics(model.decision(x), y, 0.0)
     train_seed = (model.metadata.get("dataset") or {}).get("seed")
+    dec = model.decision(x)
+    # What the ranking allows: the best balanced accuracy of any threshold that keeps the
+    # fresh set's false-feasible rate within the target (a threshold read off the test set,
+    # so not a figure of the model: it says how much is the threshold's and how much the
+    # SVM's).
+    oracle = metrics(dec, y, conservative_threshold(dec, y, FALSE_FEASIBLE_TARGET))
+    up = x[:, 0] >= 0.0
+    by_direction = {
+        name: metrics(dec[sel], y[sel], model.threshold).to_dict()
+        for name, sel in (("up", up), ("down", ~up))
+        if sel.sum() > 0 and 0 < y[sel].sum() < sel.sum()
+    }
     return {
         **m.to_dict(),
         "test_samples": m.samples,
@@ -40,7 +55,41 @@ def bench_jfc(
         "mirror_gap_max": mirror_gap(model, x),
         "threshold": model.threshold,
         "at_threshold_0": at_zero.to_dict(),
+        "best_threshold_at_target": {
+            "false_feasible_target": FALSE_FEASIBLE_TARGET,
+            **oracle.to_dict(),
+        },
+        "by_direction": by_direction,
+        "calibration": _calibration(model, x, y),
         "machine": machine_info(),
+    }
+
+
+FALSE_FEASIBLE_TARGET = 0.03  # issue 24's target on fresh samples
+RELIABILITY_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+
+def _calibration(model: JFC, x: Any, y: Any) -> dict[str, Any] | None:
+    """Brier score and reliability of the calibrated P(feasible) on the fresh samples."""
+    if "calibration" not in model.metadata:
+        return None  # a model trained before calibration
+    p = model.probability(x)
+    bins = []
+    for lo, hi in itertools.pairwise(RELIABILITY_BINS):
+        inside = (p >= lo) & ((p < hi) if hi < 1.0 else (p <= hi))
+        n = int(inside.sum())
+        bins.append(
+            {
+                "p_range": [lo, hi],
+                "samples": n,
+                "mean_p": float(p[inside].mean()) if n else None,
+                "feasible_share": float(y[inside].mean()) if n else None,
+            }
+        )
+    return {
+        "brier": float(np.mean((p - y) ** 2)),
+        "brier_base_rate": float(np.mean((y.mean() - y) ** 2)),
+        "bins": bins,
     }
 
 
@@ -62,6 +111,29 @@ def format_jfc(r: dict[str, Any]) -> str:
             f"  query {r['query_us_per_point']:.2f} us per point in batches of {r['query_batch']} "
             f"(target <= 5 us), {r['support_vectors']} support vectors; mirror gap "
             f"{r['mirror_gap_max']:.1e}",
+            f"  best threshold read off this set for false-feasible <= "
+            f"{100 * r['best_threshold_at_target']['false_feasible_target']:.0f} %: balanced "
+            f"accuracy {100 * r['best_threshold_at_target']['balanced_accuracy']:.2f} % "
+            "(what the ranking allows)",
+            *(
+                f"  jumps {k}: balanced accuracy {100 * v['balanced_accuracy']:.2f} %, "
+                f"false-feasible {100 * v['false_feasible_rate']:.2f} % (n={v['samples']})"
+                for k, v in r["by_direction"].items()
+            ),
+            *(
+                []
+                if r["calibration"] is None
+                else [
+                    f"  calibrated P(feasible): Brier {r['calibration']['brier']:.4f} (base rate "
+                    f"{r['calibration']['brier_base_rate']:.4f}); by bin, mean P / feasible "
+                    "share: "
+                    + ", ".join(
+                        f"{b['mean_p']:.2f}/{b['feasible_share']:.2f} (n={b['samples']})"
+                        for b in r["calibration"]["bins"]
+                        if b["samples"]
+                    )
+                ]
+            ),
             f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}",
         ]
     )
