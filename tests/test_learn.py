@@ -14,6 +14,7 @@ from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.jfc import (
     JFC,
+    STANCE_REJECTED,
     conservative_threshold,
     evaluate,
     features,
@@ -23,6 +24,7 @@ from omnijump.learn.jfc import (
     train_jfc,
 )
 from omnijump.learn.modelfile import load_model_file, robot_sha256, save_model_file
+from omnijump.learn.stance import StanceCheck
 from omnijump.learn.warmstart import WarmStartModel, train_warmstart
 
 LO = np.array([PARAM_RANGES[n][0] for n in PARAM_NAMES])
@@ -267,3 +269,63 @@ def test_boundary_rows_are_the_candidates_nearest_the_threshold(
     # Nearer the boundary than uniform rows are: what the extra rows are for.
     uniform = np.abs(model.decision(rng.uniform(lo, hi, size=(300, 5))) - model.threshold)
     assert np.median(np.abs(dec - model.threshold)) < 0.5 * np.median(uniform)
+
+
+@pytest.fixture(scope="module")
+def stance() -> StanceCheck:
+    return StanceCheck.for_robot()
+
+
+def test_the_stance_check_is_the_optimisers_precheck(stance: StanceCheck) -> None:
+    """Exactly the jumps the optimiser refuses before solving (`JumpProblem._precheck`),
+    over the whole space (jumps down and up, every yaw, the edge's neighbourhood)."""
+    from omnijump.dataset import dataset_config
+    from omnijump.jump import JumpParams, JumpProblem
+    from omnijump.jump.terrain import SigmoidTerrain
+
+    problem = JumpProblem(config=dataset_config())
+    rng = np.random.default_rng(3)
+    x = rng.uniform(LO, HI, size=(400, 5))
+    x[:100, 1] = rng.uniform(0.1, 0.3, 100)  # near the edge, where the stance decides
+    valid = stance.valid(x)
+    for row, ok in zip(x, valid, strict=True):
+        params = JumpParams.from_array(row)
+        terrain = SigmoidTerrain.canonical(params.h_obs_m, dataset_config().terrain_gamma_per_m)
+        refused = problem._precheck(params, terrain, problem.initial_state(params)[0])
+        assert (refused is None) == ok, (row, refused)
+    assert 0.1 < valid.mean() < 0.9  # both answers are exercised
+
+
+def test_a_model_with_the_stance_check_never_passes_a_refused_stance(
+    stance: StanceCheck, tmp_path: Path
+) -> None:
+    from omnijump.robust.physical import decision_grid, default_axes
+
+    x, y = synthetic(800)
+    ok = stance.valid(x)
+    y = y & ok  # as the dataset labels them: a refused stance fails
+    with pytest.raises(InvalidInputError, match="stance check"):
+        train_jfc(x, y | ~ok, stance=stance, c_grid=(10.0,), gamma_grid=(1.0,), folds=3)
+    report = train_jfc(x, y, stance=stance, c_grid=(10.0, 100.0), gamma_grid=(1.0,), folds=3)
+    model = report.model
+    assert model.metadata["svm_rows"] < model.metadata["train_rows"]
+    fresh, fresh_y = synthetic(3000, seed=5)
+    refused = ~stance.valid(fresh)
+    assert refused.sum() > 100
+    assert not model.feasible(fresh[refused]).any()
+    assert np.all(model.probability(fresh[refused]) == 0.0)
+    assert evaluate(model, fresh, fresh_y & ~refused).balanced_accuracy > 0.85
+    loaded = JFC.load(model.save(tmp_path / "m.npz"), check_robot=None)
+    assert loaded.stance is not None and loaded.metadata["stance_check"] == "exact"
+    np.testing.assert_array_equal(loaded.decision(fresh), model.decision(fresh))
+    # The classifier field's grid applies the same check (J_P for the robust selection).
+    axes = default_axes(model)
+    k = 6
+    grid = decision_grid(model, axes, k)
+    h = axes[0].points()[k]
+    di, pi = np.meshgrid(axes[1].points(), axes[2].points(), indexing="ij")
+    rows = np.column_stack([np.full(di.size, h), di.ravel(), pi.ravel(), np.full(di.size, 0.3),
+                            np.zeros(di.size)])  # fmt: skip
+    assert np.all(grid[~stance.valid(rows).reshape(di.shape)] == STANCE_REJECTED)
+    sample = grid[stance.valid(rows).reshape(di.shape)]
+    assert sample.max() > model.threshold  # the valid stances keep the SVM's decision

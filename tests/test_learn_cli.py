@@ -34,7 +34,7 @@ def model_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Pa
     model = root / "jfc.npz"
     result = run_cli(
         "classifier", "train", str(train), "--out", str(model), "--c-grid", "10,100",
-        "--gamma-grid", "0.3,1", "--json",
+        "--gamma-grid", "0.3,1", "--stance", "learned", "--json",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
@@ -110,6 +110,12 @@ def test_user_errors(model_file: tuple[Path, Path, Path], tmp_path: Path) -> Non
     assert_user_error(
         run_cli("classifier", "train", str(train), "--out", str(model), "--c-grid", "-1"),
         "--c-grid",
+    )
+    # Synthetic labels ignore the take-off stance: the exact check (the default) refuses them.
+    assert_user_error(
+        run_cli("classifier", "train", str(train), "--out", str(tmp_path / "s.npz")),
+        "stance check",
+        "feasible rows refused",
     )
 
 

@@ -48,6 +48,13 @@ def register(commands: Any) -> None:
         help="share of failed jumps the threshold may let through, on cross-validation",
     )
     train.add_argument(
+        "--stance",
+        choices=("exact", "learned"),
+        default="exact",
+        help="exact: the take-off stance checked as the optimiser does, the SVM fitted to the "
+        "rest; learned: the SVM judges every jump (the paper's)",
+    )
+    train.add_argument(
         "--coarse-rows",
         type=int,
         default=3000,
@@ -101,6 +108,7 @@ def register(commands: Any) -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     from omnijump.learn.jfc import DEFAULT_C_GRID, DEFAULT_GAMMA_GRID, load_labelled, train_jfc
+    from omnijump.learn.stance import StanceCheck
 
     check_output_path(args.out, "--out", suffixes=(".npz",), any_case=False, inputs=(args.data,))
     for flag, value in (
@@ -129,6 +137,7 @@ def run_train(args: argparse.Namespace) -> int:
         holdout_fraction=args.holdout,
         max_false_feasible=args.max_false_feasible,
         coarse_rows=args.coarse_rows,
+        stance=StanceCheck.for_robot() if args.stance == "exact" else None,
         metadata={"dataset": {k: v for k, v in info.items() if k != "source"}},
         progress=lambda msg: print(f"  {msg}", flush=True),
     )
@@ -146,6 +155,7 @@ def run_train(args: argparse.Namespace) -> int:
         "holdout": None if report.holdout_metrics is None else report.holdout_metrics.to_dict(),
         "calibration": report.model.metadata["calibration"],
         "row_set": args.rows,
+        "stance": args.stance,
     }
     hold = report.holdout_metrics
     print(

@@ -49,6 +49,7 @@ from omnijump.learn.modelfile import (
     robot_sha256,
     save_model_file,
 )
+from omnijump.learn.stance import StanceCheck
 
 KIND = "omnijump_jfc"
 VERSION = 1
@@ -64,6 +65,9 @@ COARSE_ROWS = 3000
 REFINE_STEPS = {"C": (10**-0.5, 1.0, 10**0.5), "gamma": (3**-0.5, 1.0, 3**0.5)}
 DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
 _CHUNK = 128  # rows per block of the kernel matrix: a block stays in the L2 cache
+# The decision of a jump whose take-off stance the optimiser refuses: far below any SVM
+# decision (|d| stays within a few units), so no threshold lets it through.
+STANCE_REJECTED = -10.0
 
 
 def features(params: FloatArray, mode: str = "mirror") -> FloatArray:
@@ -99,6 +103,9 @@ class JFC:
     threshold: float
     feature_mode: str
     metadata: dict[str, Any]
+    # The take-off stance checked exactly (`learn.stance`); the SVM then judges only jumps
+    # whose stance the optimiser accepts. None: the SVM judges every jump (models before it).
+    stance: StanceCheck | None = None
 
     def __post_init__(self) -> None:
         self._check_arrays()
@@ -158,7 +165,8 @@ class JFC:
         return (features(params, self.feature_mode) - self.scaler_mean) / self.scaler_scale
 
     def decision(self, params: FloatArray, precision: str = "float64") -> FloatArray:
-        """SVM decision value of each parameter row (n, 5).
+        """Decision value of each parameter row (n, 5): the SVM's, and `STANCE_REJECTED`
+        where the take-off stance is invalid (`stance`; never below for a valid one).
 
         ``float64`` equals scikit-learn's ``decision_function`` (to 1e-10); ``float32``, what
         ``feasible`` uses, computes the kernel in single precision, about 3 times faster
@@ -180,7 +188,10 @@ class JFC:
             np.minimum(k, 0.0, out=k)  # rounding can make a tiny squared distance negative
             np.exp(k, out=k)
             out[start : start + _CHUNK] = k @ coef
-        return out + self.intercept
+        out += self.intercept
+        if self.stance is not None:
+            out[~self.stance.valid(np.atleast_2d(params))] = STANCE_REJECTED
+        return out
 
     def probability(self, params: FloatArray) -> FloatArray:
         """Calibrated P(feasible) of each row (Platt, `platt_calibration`); 0 out of range."""
@@ -190,8 +201,10 @@ class JFC:
                 "model", "no calibration", "a model trained with calibration (retrain it)"
             )
         x = np.atleast_2d(np.asarray(params, dtype=float))
-        p = 1.0 / (1.0 + np.exp(float(cal["a"]) * self.decision(x) + float(cal["b"])))
-        return np.where(in_ranges(x, self.param_ranges), p, 0.0)
+        dec = self.decision(x)
+        p = 1.0 / (1.0 + np.exp(float(cal["a"]) * dec + float(cal["b"])))
+        # Out of range, or a stance the optimiser refuses: certainly not feasible.
+        return np.where(in_ranges(x, self.param_ranges) & (dec > STANCE_REJECTED), p, 0.0)
 
     def feasible(self, params: FloatArray) -> np.ndarray:
         """Boolean feasibility of each row; outside ``PARAM_RANGES`` a jump is never feasible."""
@@ -218,8 +231,14 @@ class JFC:
                 "scaler_mean": self.scaler_mean,
                 "scaler_scale": self.scaler_scale,
                 "threshold": np.array(self.threshold),
+                **({} if self.stance is None else self.stance.to_arrays()),
             },
-            {**self.metadata, "feature_mode": self.feature_mode, "kernel": "rbf"},
+            {
+                **self.metadata,
+                "feature_mode": self.feature_mode,
+                "kernel": "rbf",
+                "stance_check": "exact" if self.stance is not None else "learned",
+            },
         )
 
     @classmethod
@@ -231,7 +250,13 @@ class JFC:
 
     @classmethod
     def from_svc(
-        cls, svc: Any, scaler: Any, threshold: float, feature_mode: str, metadata: dict[str, Any]
+        cls,
+        svc: Any,
+        scaler: Any,
+        threshold: float,
+        feature_mode: str,
+        metadata: dict[str, Any],
+        stance: StanceCheck | None = None,
     ) -> JFC:
         """The arrays of a fitted binary RBF ``sklearn.svm.SVC`` and its ``StandardScaler``."""
         if getattr(svc, "kernel", None) != "rbf" or len(svc.classes_) != 2:
@@ -248,6 +273,7 @@ class JFC:
             threshold=float(threshold),
             feature_mode=feature_mode,
             metadata=metadata,
+            stance=stance,
         )
 
     @classmethod
@@ -270,9 +296,21 @@ class JFC:
                 threshold=mf.scalar("threshold"),
                 feature_mode=mode,
                 metadata=mf.metadata,
+                stance=_stance_of(mf),
             )
         except InvalidInputError as exc:
             raise ModelFileError(f"{mf.source}: {exc}") from None
+
+
+def _stance_of(mf: ModelFile) -> StanceCheck | None:
+    if "stance_feet_xy_m" not in mf.arrays:
+        return None
+    return StanceCheck(
+        feet_xy_m=mf.array("stance_feet_xy_m", shape=(4, 2)),
+        points_m=mf.array("stance_points_m", shape=(None, 3)),
+        clearance_m=mf.scalar("stance_clearance_m"),
+        gamma_per_m=mf.scalar("stance_gamma_per_m"),
+    )
 
 
 def _check_ranges(source: str, ranges: Any) -> None:
@@ -423,16 +461,17 @@ def train_jfc(
     holdout_fraction: float = 0.2,
     max_false_feasible: float = DEFAULT_MAX_FALSE_FEASIBLE,
     coarse_rows: int = COARSE_ROWS,
+    stance: StanceCheck | None = None,
     metadata: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrainReport:
-    """Fit the JFC on labelled parameter rows (module doc); hold out a stratified split."""
-    from sklearn.model_selection import (
-        GridSearchCV,
-        StratifiedKFold,
-        cross_val_predict,
-        train_test_split,
-    )
+    """Fit the JFC on labelled parameter rows (module doc); hold out a stratified split.
+
+    ``stance``: the exact take-off stance check (`learn.stance`). Rows it refuses are left
+    out of the SVM's fit (their label is known: infeasible) but counted, at
+    `STANCE_REJECTED`, where the threshold and the metrics are computed.
+    """
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict, train_test_split
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
@@ -442,70 +481,38 @@ def train_jfc(
     check_count("coarse_rows", coarse_rows, 10 * folds)
     if not 0.0 <= holdout_fraction < 0.9:
         raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
+    ok = _stance_rows(stance, x, y)
     if holdout_fraction > 0:
-        x_tr, x_te, y_tr, y_te = train_test_split(
-            x, y, test_size=holdout_fraction, stratify=y, random_state=seed
+        x_tr, x_te, y_tr, y_te, ok_tr, _ = train_test_split(
+            x, y, ok, test_size=holdout_fraction, stratify=y, random_state=seed
         )
     else:
-        x_tr, y_tr, x_te, y_te = x, y, None, None
-    f_tr = features(x_tr, feature_mode)
+        x_tr, y_tr, ok_tr, x_te, y_te = x, y, ok, None, None
+    xs, ys = _check_training_data(x_tr[ok_tr], y_tr[ok_tr])
+    f_tr = features(xs, feature_mode)
     scaler = StandardScaler().fit(f_tr)
     z_tr = scaler.transform(f_tr)
     cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     say = progress or (lambda _msg: None)
     say(
         f"grid search: {len(c_grid)} x {len(gamma_grid)} settings on at most {coarse_rows} "
-        f"rows, then 3 x 3 about the best on {len(y_tr)} rows, {folds}-fold CV"
+        f"rows, then 3 x 3 about the best on {len(ys)} rows, {folds}-fold CV"
+        + ("" if stance is None else f" ({int((~ok_tr).sum())} rows of invalid stance apart)")
     )
-
-    def capped_balanced_accuracy(estimator: Any, z: FloatArray, y_true: np.ndarray) -> float:
-        # Scored where the model will operate: balanced accuracy once the threshold lets at
-        # most max_false_feasible of the fold's failures through. Plain balanced accuracy
-        # at threshold 0 preferred settings that lose half the feasible jumps once raised.
-        dec = estimator.decision_function(z)
-        return metrics(
-            dec, y_true, conservative_threshold(dec, y_true, max_false_feasible)
-        ).balanced_accuracy
-
-    def search(z: FloatArray, yy: np.ndarray, grid: dict[str, list[float]]) -> Any:
-        found = GridSearchCV(
-            SVC(kernel="rbf", class_weight="balanced", cache_size=500),
-            grid,
-            scoring=capped_balanced_accuracy,
-            cv=cv,
-            n_jobs=-1,
-        )
-        return found.fit(z, yy)
-
-    # Coarse: the wide grid on a stratified subsample (all rows when there are few).
-    sub = np.arange(len(y_tr))
-    if len(sub) > coarse_rows:
-        sub, _ = train_test_split(sub, train_size=coarse_rows, stratify=y_tr, random_state=seed)
-    coarse = search(z_tr[sub], y_tr[sub], {"C": list(c_grid), "gamma": list(gamma_grid)})
-    coarse_scores = _grid_scores(coarse)
-    say(
-        f"coarse: best C={coarse.best_params_['C']:g} gamma={coarse.best_params_['gamma']:g} "
-        f"on {len(sub)} rows ({coarse.best_score_:.3f}); refining on {len(y_tr)} rows"
-    )
-    # Fine: the best setting's neighbourhood, on every training row.
-    fine = search(
-        z_tr,
-        y_tr,
-        {k: [coarse.best_params_[k] * f for f in REFINE_STEPS[k]] for k in ("C", "gamma")},
-    )
-    best = fine.best_params_
-    scores = _grid_scores(fine)
-    say(
-        f"best C={best['C']:g} gamma={best['gamma']:g} "
-        f"(CV balanced accuracy at the operating threshold {fine.best_score_:.3f})"
-    )
+    # The share of the fitted rows' failures that may pass, so that of all failures (those
+    # of invalid stance always refused) at most max_false_feasible do.
+    cap = min(1.0, max_false_feasible * int((~y_tr).sum()) / max(1, int((~ys).sum())))
+    found = _search(z_tr, ys, cv, cap, c_grid, gamma_grid, coarse_rows, seed, say)
+    best = found.best
     svc = SVC(
         kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
     )
-    cv_dec = cross_val_predict(svc, z_tr, y_tr, cv=cv, method="decision_function", n_jobs=-1)
+    fit_dec = cross_val_predict(svc, z_tr, ys, cv=cv, method="decision_function", n_jobs=-1)
+    cv_dec = np.full(len(y_tr), STANCE_REJECTED)
+    cv_dec[ok_tr] = fit_dec
     threshold = conservative_threshold(cv_dec, y_tr, max_false_feasible)
-    calibration = platt_calibration(cv_dec, y_tr)
-    svc.fit(z_tr, y_tr)
+    calibration = platt_calibration(fit_dec, ys)
+    svc.fit(z_tr, ys)
     if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
         raise RuntimeError(f"unexpected class order {svc.classes_}")
     meta = {
@@ -517,6 +524,7 @@ def train_jfc(
         "max_false_feasible_cv": max_false_feasible,
         "calibration": calibration,
         "train_rows": len(y_tr),
+        "svm_rows": len(ys),
         "holdout_rows": 0 if y_te is None else len(y_te),
         "data_sha256": data_sha256(x, y),
         "seed": seed,
@@ -525,23 +533,98 @@ def train_jfc(
         "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         **(metadata or {}),
     }
-    model = JFC.from_svc(svc, scaler, threshold, feature_mode, meta)
+    model = JFC.from_svc(svc, scaler, threshold, feature_mode, meta, stance)
     cv_metrics = metrics(cv_dec, y_tr, threshold)
     hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
     meta["metrics"] = {
         "cv": cv_metrics.to_dict(),
         "holdout": None if hold is None else hold.to_dict(),
-        "cv_grid": scores,
-        "coarse_grid": {"rows": len(sub), "scores": coarse_scores},
+        "cv_grid": found.scores,
+        "coarse_grid": {"rows": found.coarse_rows, "scores": found.coarse_scores},
     }
     return TrainReport(
         model=model,
-        cv_scores=scores,
-        coarse_scores=coarse_scores,
+        cv_scores=found.scores,
+        coarse_scores=found.coarse_scores,
         cv_metrics=cv_metrics,
         holdout_metrics=hold,
         train_time_s=time.perf_counter() - t0,
     )
+
+
+def _stance_rows(stance: StanceCheck | None, x: FloatArray, y: np.ndarray) -> np.ndarray:
+    """Rows whose stance ``stance`` accepts (all without one); a feasible row it refuses
+    means the check is not the optimiser's that labelled the rows."""
+    if stance is None:
+        return np.ones(len(y), dtype=bool)
+    ok = stance.valid(x)
+    if np.any(y & ~ok):
+        raise InvalidInputError(
+            "stance check",
+            f"{int(np.sum(y & ~ok))} feasible rows refused",
+            "no feasible row refused: the check of the optimiser that labelled the rows",
+        )
+    return ok
+
+
+@dataclass(frozen=True)
+class _Found:
+    best: dict[str, float]
+    scores: dict[str, float]
+    coarse_scores: dict[str, float]
+    coarse_rows: int
+
+
+def _search(
+    z: FloatArray,
+    y: np.ndarray,
+    cv: Any,
+    cap: float,
+    c_grid: tuple[float, ...],
+    gamma_grid: tuple[float, ...],
+    coarse_rows: int,
+    seed: int,
+    say: Callable[[str], None],
+) -> _Found:
+    """C and gamma: the coarse grid on a subsample, then the best one's neighbourhood."""
+    from sklearn.model_selection import GridSearchCV, train_test_split
+    from sklearn.svm import SVC
+
+    def capped_balanced_accuracy(estimator: Any, zz: FloatArray, y_true: np.ndarray) -> float:
+        # Scored where the model will operate: balanced accuracy once the threshold lets at
+        # most ``cap`` of the fold's failures through. Plain balanced accuracy at threshold
+        # 0 preferred settings that lose half the feasible jumps once raised.
+        dec = estimator.decision_function(zz)
+        return metrics(dec, y_true, conservative_threshold(dec, y_true, cap)).balanced_accuracy
+
+    def search(zz: FloatArray, yy: np.ndarray, grid: dict[str, list[float]]) -> Any:
+        found = GridSearchCV(
+            SVC(kernel="rbf", class_weight="balanced", cache_size=500),
+            grid,
+            scoring=capped_balanced_accuracy,
+            cv=cv,
+            n_jobs=-1,
+        )
+        return found.fit(zz, yy)
+
+    # Coarse: the wide grid on a stratified subsample (all rows when there are few).
+    sub = np.arange(len(y))
+    if len(sub) > coarse_rows:
+        sub, _ = train_test_split(sub, train_size=coarse_rows, stratify=y, random_state=seed)
+    coarse = search(z[sub], y[sub], {"C": list(c_grid), "gamma": list(gamma_grid)})
+    say(
+        f"coarse: best C={coarse.best_params_['C']:g} gamma={coarse.best_params_['gamma']:g} "
+        f"on {len(sub)} rows ({coarse.best_score_:.3f}); refining on {len(y)} rows"
+    )
+    # Fine: the best setting's neighbourhood, on every row.
+    fine = search(
+        z, y, {k: [coarse.best_params_[k] * f for f in REFINE_STEPS[k]] for k in ("C", "gamma")}
+    )
+    say(
+        f"best C={fine.best_params_['C']:g} gamma={fine.best_params_['gamma']:g} "
+        f"(CV balanced accuracy at the operating threshold {fine.best_score_:.3f})"
+    )
+    return _Found(fine.best_params_, _grid_scores(fine), _grid_scores(coarse), len(sub))
 
 
 def _grid_scores(search: Any) -> dict[str, float]:

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from omnijump.errors import InvalidInputError, ModelFileError, short_repr
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import PARAM_NAMES
-from omnijump.learn.jfc import JFC, features
+from omnijump.learn.jfc import JFC, STANCE_REJECTED, features
 from omnijump.learn.modelfile import open_model, save_model_file
 from omnijump.robust.grid import (
     Axis,
@@ -82,6 +82,9 @@ def jfc_fingerprint(jfc: JFC) -> str:
     h.update(np.array([jfc.intercept, jfc.gamma, jfc.threshold], dtype=np.float64).tobytes())
     h.update(jfc.feature_mode.encode())
     h.update(json.dumps(jfc.param_ranges, sort_keys=True).encode())
+    if jfc.stance is not None:  # absent, the hash is what it was before the stance check
+        for arr in jfc.stance.to_arrays().values():
+            h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     return h.hexdigest()
 
 
@@ -120,8 +123,13 @@ def decision_grid(jfc: JFC, axes: tuple[Axis, ...], h_index: int) -> FloatArray:
     e = _factor(jfc, groups["yaw"], rows(psi_i=pi.ravel(), psi_f=pf.ravel()))  # (m, npi npf)
     left = (jfc.dual_coef * a)[:, None, None] * b[:, :, None] * c[:, None, :]  # (m, ndi, ndf)
     d = left.reshape(len(a), -1).T @ e + jfc.intercept  # (ndi ndf, npi npf)
-    d = d.reshape(di_ax.n, df_ax.n, pi_ax.n, pf_ax.n)
-    return np.ascontiguousarray(d.transpose(0, 2, 1, 3))
+    d = np.ascontiguousarray(d.reshape(di_ax.n, df_ax.n, pi_ax.n, pf_ax.n).transpose(0, 2, 1, 3))
+    if jfc.stance is not None:  # as `JFC.decision`: a refused stance is never feasible
+        di, pi = np.meshgrid(di_ax.points(), pi_ax.points(), indexing="ij")
+        n = di.size
+        take_off = np.column_stack([np.full(n, h), di.ravel(), pi.ravel(), np.zeros((n, 2))])
+        d[~jfc.stance.valid(take_off).reshape(di.shape)] = STANCE_REJECTED
+    return d
 
 
 @dataclass(frozen=True)
