@@ -88,13 +88,14 @@ def test_the_crossings_are_the_midpoints_of_the_edges_the_planner_could_jump(
 ) -> None:
     terrain = terrain_of(load_scene(scene_file))
     crossings = jump_crossings(terrain, selector.h_range_m)
-    # The platform's four sides, upwards only: the shipped classifier has no jump down, and
-    # the 0.60 m wall is too tall to jump onto.
-    assert len(crossings) == 4
+    # The platform's four sides, up onto it and down off it (the shipped classifier judges
+    # jumps down); the 0.60 m wall is too tall to jump onto and too deep to jump down from.
+    assert len(crossings) == 8
     for c in crossings:
         assert c.at == 0.5
-        assert c.h_obs_m == pytest.approx(0.20, abs=1e-6)
-        assert terrain.edges[c.edge_index].height_diff_m > 0
+        assert abs(c.h_obs_m) == pytest.approx(0.20, abs=1e-6)
+        assert np.sign(terrain.edges[c.edge_index].height_diff_m) == np.sign(c.h_obs_m)
+    assert sum(c.h_obs_m > 0 for c in crossings) == 4
 
 
 def test_shares_equal_an_independent_count_on_the_grid(
@@ -102,7 +103,7 @@ def test_shares_equal_an_independent_count_on_the_grid(
 ) -> None:
     terrain = terrain_of(load_scene(scene_file))
     rows = {c["edge"]: c for c in result["crossings"]}
-    assert len(rows) == 4
+    assert len(rows) == 8
     for crossing in jump_crossings(terrain, selector.h_range_m):
         row = rows[crossing.edge_index]
         fa = selector.feasible_set(terrain, crossing)
@@ -182,7 +183,7 @@ def test_drawn_jumps_belong_to_their_set(scene_file: Path, selector: JumpSelecto
 
 def test_the_text_names_every_crossing_and_the_pooled_share(result: dict[str, Any]) -> None:
     text = format_executable(result)
-    assert text.count("small-crossing") == 4
+    assert text.count("small-crossing") == 8
     assert f"{result['pooled']['jt_rejected_share'] * 100:.1f} % of J_T's volume" in text
     assert "SELF-CHECK" not in text
 
@@ -225,7 +226,7 @@ def test_cli_prints_the_table_and_one_json_object(scene_file: Path) -> None:
     assert {"scene", "edge", "h_obs_m", "jt_cells", "jt_rejected_share"} <= set(out["crossings"][0])
     assert "terrain_centre_rejected" in out["crossings"][0]
     assert out["sim_check"] is None and out["problems"] == []
-    assert "pooled over 4 crossings" in run.stdout
+    assert "pooled over 8 crossings" in run.stdout
 
 
 @pytest.mark.slow

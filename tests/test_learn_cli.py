@@ -12,6 +12,7 @@ import pytest
 from tests.test_cli import assert_user_error, run_cli
 from tests.test_learn import synthetic
 
+from omnijump.dataset import DATASET_MAX_ITER
 from omnijump.jump.params import PARAM_NAMES
 from omnijump.learn.jfc import JFC, data_sha256, load_labelled
 from omnijump.learn.modelfile import SHIPPED_FILES, shipped_path
@@ -125,9 +126,14 @@ def test_shipped_models_load_and_match_the_shipped_rows() -> None:
     jfc = JFC.load()
     x, y, info = load_labelled(shipped_path("train_rows"))
     assert jfc.metadata["data_sha256"] == data_sha256(x, y)
-    assert info["seed"] == 0 and info["optimiser"]["max_iter"] == 150
+    # Dataset v2: the widened space (jumps down), the dataset's optimiser settings, and
+    # the exact stance check; the fresh test rows from another seed, the same code.
+    assert info["seed"] == 0 and info["optimiser"]["max_iter"] == DATASET_MAX_ITER
+    assert info["param_ranges"]["h_obs_m"] == [-0.3, 0.3] and len(x) >= 12_000
+    assert jfc.stance is not None and jfc.param_ranges["h_obs_m"] == (-0.3, 0.3)
     test_x, _, test_info = load_labelled(shipped_path("test_rows"))
-    assert test_info["seed"] == 1 and len(test_x) > 0
+    assert test_info["seed"] == 1 and len(test_x) >= 1000
+    assert test_info["pipeline_sha256"] == info["pipeline_sha256"]
     warm = WarmStartModel.load()
     assert warm.predict(x[:3]).shape == (3, warm.n_decision)
     assert np.all(np.isfinite(warm.predict(x[:3])))

@@ -321,7 +321,8 @@ def test_inconsistent_classifier_arrays_are_named_with_their_shapes(
         JFC.load(path)
     message = str(info.value)
     assert str(path) in message
-    assert "support_vectors (1495, 2)" in message and "dual_coef (1495,)" in message
+    m = JFC.load(shipped_path("jfc")).n_support
+    assert f"support_vectors ({m}, 2)" in message and f"dual_coef ({m},)" in message
     assert "scaler_mean (6,)" in message and "support_vectors (m, 6)" in message
     model = JFC.load(originals["jfc"])
     with pytest.raises(InvalidInputError, match="scaler_scale"):

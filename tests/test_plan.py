@@ -24,6 +24,7 @@ from omnijump.plan import (
 )
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
 from omnijump.robust import JumpSelector
+from omnijump.robust.physical import FeasibleField
 from omnijump.terrain import load_scene
 from omnijump.terrain.scene_file import Bounds, Scene
 
@@ -63,34 +64,60 @@ def test_lateral_plan_verifies_and_takes_off_facing_along_the_corridor(selector)
     assert jump.gamma_sigma > 0
 
 
-def test_with_a_classifier_of_jumps_up_a_drop_has_no_plan_and_says_why(selector) -> None:
-    """From the lateral scene's platform down to the ground every way is a 0.20 m drop:
-    the shipped classifier judges jumps up only (h_obs 0..0.30 m), so no jump down is a
-    candidate, and the reason says so (not a search that times out on refused jumps)."""
-    assert selector.h_range_m[0] >= 0.0
+def up_only(field: FeasibleField) -> FeasibleField:
+    """The field of a classifier of jumps up only: the shipped field's slices from h_obs 0."""
+    h = field.axes[0]
+    k = round(-h.lo / h.step)
+    assert h.lo < 0.0 and abs(h.lo + k * h.step) < 1e-9  # h_obs 0 is a slice of the grid
+    axis = dataclasses.replace(h, lo=0.0, n=h.n - k)
+    return FeasibleField((axis, *field.axes[1:]), field.sdf_q[k:], field.noise, field.metadata)
+
+
+def test_a_drop_is_jumped_down_and_without_jumps_down_has_no_plan_and_says_why(
+    selector,
+) -> None:
+    """From the lateral scene's platform down to the ground every way is a 0.20 m drop. The
+    shipped classifier judges jumps down (dataset v2, h_obs -0.30..0.30 m): the plan jumps
+    down. A classifier of jumps up only proposes no jump down, and the reason says so (not
+    a search that times out on refused jumps)."""
+    assert selector.h_range_m[0] < 0.0
     sc = load_scene(SCENES / "lateral-jump.yaml")
     down = dataclasses.replace(sc, start=Pose2(2.0, 0.6, 0.0), goal=Pose2(0.0, -0.03, 0.0))
+    options = PlanOptions(PlanSettings(**BUDGET | {"seed": 0}))
+    t = terrain_of(sc)
+    r = plan_scene(down, options, terrain=t, selector=selector)
+    assert r.found and r.plan is not None, r.reason
+    (jump,) = [s for s in r.plan.segments if isinstance(s, JumpSegment)]
+    assert jump.params.h_obs_m < -0.15 and jump.gamma_sigma > 0
+    assert r.plan.verify(t, selector).ok
+    up = JumpSelector(up_only(selector.field))
     options = PlanOptions(PlanSettings(**BUDGET | {"coarse_iterations": 2000}))
-    r = plan_scene(down, options, terrain=terrain_of(sc), selector=selector)
+    r = plan_scene(down, options, terrain=t, selector=up)
     assert not r.found
     assert r.reason.startswith("unreachable") and "drops deeper than a walk step" in r.reason
 
 
-def test_the_up_and_down_course_needs_the_jumps_down(selector) -> None:
-    """Two jumps up and two down: with the shipped classifier (jumps up only) no plan, and
-    the reason names the drops. (With dataset v2's classifier it is planned and executed:
-    issue 24.)"""
-    _, r = plan_named("up-and-down", selector, seed=0)
-    assert not r.found and "drops deeper than a walk step" in r.reason
+def test_the_up_and_down_course_is_planned_with_its_jumps_down(selector) -> None:
+    """Two jumps up (0.15 m each) and two down, planned and verified."""
+    t, r = plan_named("up-and-down", selector, seed=0)
+    assert r.found and r.plan is not None, r.reason
+    jumps = [s for s in r.plan.segments if isinstance(s, JumpSegment)]
+    rises = sorted(round(j.params.h_obs_m, 2) for j in jumps)
+    assert rises == [-0.15, -0.15, 0.15, 0.15]
+    assert r.plan.verify(t, selector).ok
 
 
-def test_plan_cli_plans_with_the_field_it_is_given(tmp_path: Path) -> None:
-    """``--field``: the classifier's field to plan with. The shipped one (jumps up only)
-    finds no way down the up-and-down course and says why; a file that is no field is a
-    clear error."""
+def test_plan_cli_plans_with_the_field_it_is_given(tmp_path: Path, selector) -> None:
+    """``--field``: the classifier's field to plan with. The shipped one plans the way down
+    the up-and-down course; one of jumps up only finds none and says why; a file that is no
+    field is a clear error."""
     scene = str(SCENES / "up-and-down.yaml")
     out = tmp_path / "plan.json"
-    none = run_cli("plan", scene, "--out", str(out), "--json", *BUDGET_FLAGS)
+    found = run_cli("plan", scene, "--out", str(out), "--json", *BUDGET_FLAGS)
+    assert found.returncode == 0, found.stderr
+    assert json.loads(found.stdout.strip().splitlines()[-1])["jumps"] == 4
+    field = up_only(selector.field).save(tmp_path / "up.npz")
+    none = run_cli("plan", scene, "--out", str(out), "--json", "--field", str(field), *BUDGET_FLAGS)
     assert none.returncode == 3, none.stderr
     assert (
         "drops deeper than a walk step"

@@ -355,10 +355,14 @@ def test_rotational_jump_lands_turned(selector: JumpSelector) -> None:
 
 
 def test_a_step_beyond_the_classifier_range_has_no_jump(selector: JumpSelector) -> None:
+    """A drop, judged by a classifier of jumps up only (the shipped field cut at h_obs 0)."""
+    from tests.test_plan import up_only
+
     t = terrain_of("lateral-jump")
     k = next(k for k, e in enumerate(t.edges) if e.to_surface is not None and e.height_diff_m < 0)
-    sel = selector.select(t, crossing_on_edge(t, k))
+    sel = JumpSelector(up_only(selector.field)).select(t, crossing_on_edge(t, k))
     assert sel.empty and "range" in sel.reason
+    assert not selector.select(t, crossing_on_edge(t, k)).empty  # the shipped one jumps down
 
 
 def test_slices_plot(lateral: Terrain, selector: JumpSelector, tmp_path: Path) -> None:

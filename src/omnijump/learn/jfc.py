@@ -303,7 +303,10 @@ class JFC:
 
 
 def _stance_of(mf: ModelFile) -> StanceCheck | None:
-    if "stance_feet_xy_m" not in mf.arrays:
+    # A model trained with the check says so; then every array of it must be there (a
+    # file missing one would otherwise load as a model that judges every stance).
+    names = ("stance_feet_xy_m", "stance_points_m", "stance_clearance_m", "stance_gamma_per_m")
+    if mf.metadata.get("stance_check") != "exact" and not any(n in mf.arrays for n in names):
         return None
     return StanceCheck(
         feet_xy_m=mf.array("stance_feet_xy_m", shape=(4, 2)),
