@@ -308,5 +308,8 @@ def test_every_method_records_the_j_fa_signed_distance_of_its_jump() -> None:
         assert s.gamma_sigma == pytest.approx(min(float(v[0]) for v in parts.values()), abs=1e-9)
         found[method] = s.gamma_sigma
     assert set(found) >= {"pia", "random-feasible", "terrain-centre", "frontal"}
-    # The centre of J_T lies outside J_P in this corridor: a negative margin, as it should be.
-    assert found["terrain-centre"] < 0 < found["pia"]
+    # The PIA is the point of J_FA furthest inside: no method's jump has a larger margin
+    # (within the search's proven tolerance), the centre of J_T included.
+    assert found["pia"] > 0
+    for method, gamma in found.items():
+        assert gamma <= found["pia"] + selector.tolerance_sigma + 1e-9, method
