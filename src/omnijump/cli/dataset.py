@@ -20,21 +20,7 @@ def register(commands: Any) -> None:
     gen.add_argument("--samples", type=int, required=True, help="number of samples N")
     gen.add_argument("--seed", type=int, default=0, help="sample i depends on (seed, i) only")
     gen.add_argument("--out", type=Path, required=True, help="dataset directory DIR")
-    gen.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
-    )
-    gen.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="run on this dask.distributed scheduler (tcp://host:8786) instead of locally",
-    )
-    gen.add_argument(
-        "--scheduler-timeout",
-        type=float,
-        default=10.0,
-        help="seconds to wait for the scheduler before giving up",
-    )
+    _workers(gen)
     gen.add_argument(
         "--region",
         choices=("full", "core"),
@@ -93,6 +79,21 @@ def _register_boundary(sub: Any) -> None:
     bnd.set_defaults(handler=run_boundary)
 
 
+def _how(args: argparse.Namespace) -> dict[str, Any]:
+    """Where and how the rows are computed: the flags `generate` and `boundary` share."""
+    from omnijump.errors import InvalidInputError
+
+    if not args.scheduler_timeout > 0:
+        raise InvalidInputError("--scheduler-timeout", args.scheduler_timeout, "seconds > 0")
+    return {
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "scheduler_timeout_s": args.scheduler_timeout,
+        "mjcf_path": args.mjcf,
+        "progress": not args.no_progress,
+    }
+
+
 def run_boundary(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -100,8 +101,7 @@ def run_boundary(args: argparse.Namespace) -> int:
     from omnijump.errors import InvalidInputError
     from omnijump.learn.boundary import choose_boundary
 
-    if not args.scheduler_timeout > 0:
-        raise InvalidInputError("--scheduler-timeout", args.scheduler_timeout, "seconds > 0")
+    how = _how(args)
     if not args.model.is_file():
         raise InvalidInputError("--model", str(args.model), "an existing classifier file")
     chosen = choose_boundary(args.dir, args.model, args.samples, args.candidates)
@@ -112,16 +112,7 @@ def run_boundary(args: argparse.Namespace) -> int:
         f"{np.median(gap):.3f}, max {gap.max():.3f})",
         flush=True,
     )
-    result = extend(
-        args.dir,
-        chosen.params,
-        chosen.about,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        scheduler_timeout_s=args.scheduler_timeout,
-        mjcf_path=args.mjcf,
-        progress=not args.no_progress,
-    )
+    result = extend(args.dir, chosen.params, chosen.about, **how)
     print(format_result(result))
     if args.json:
         print(json.dumps({**result.to_dict(), "round": chosen.about["round"]}))
@@ -130,22 +121,10 @@ def run_boundary(args: argparse.Namespace) -> int:
 
 def run_generate(args: argparse.Namespace) -> int:
     from omnijump.dataset import format_result, generate
-    from omnijump.errors import InvalidInputError
     from omnijump.jump import CORE_REGION, PARAM_RANGES
 
-    if not args.scheduler_timeout > 0:
-        raise InvalidInputError("--scheduler-timeout", args.scheduler_timeout, "seconds > 0")
-    result = generate(
-        args.out,
-        args.samples,
-        args.seed,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        scheduler_timeout_s=args.scheduler_timeout,
-        ranges=CORE_REGION if args.region == "core" else PARAM_RANGES,
-        mjcf_path=args.mjcf,
-        progress=not args.no_progress,
-    )
+    ranges = CORE_REGION if args.region == "core" else PARAM_RANGES
+    result = generate(args.out, args.samples, args.seed, ranges=ranges, **_how(args))
     print(format_result(result))
     if args.json:
         print(json.dumps(result.to_dict()))
