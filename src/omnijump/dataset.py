@@ -422,8 +422,12 @@ def _write_manifest(out: Path, manifest: dict[str, Any]) -> dict[str, Any]:
     for sub in (SHARD_DIR, SOLUTION_DIR):
         (out / sub).mkdir(parents=True, exist_ok=True)
     if old != manifest:
-        atomic_write_bytes(out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode())
+        _save_manifest(out, manifest)
     return manifest
+
+
+def _save_manifest(out: Path, manifest: dict[str, Any]) -> None:
+    atomic_write_bytes(out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode())
 
 
 def _remove_debris(out: Path) -> None:
@@ -476,6 +480,7 @@ class _Computed:
     compute_s: float
     workers: int
     backend: str
+    table: pa.Table  # every row of the directory after the run, compacted
 
 
 def generate(
@@ -508,8 +513,7 @@ def generate(
             return tuple(sample_params(seed, i, ranges).to_array().tolist())
 
         done = _compute_range(out, manifest["robot_mjcf"], 0, samples, params_of, how)
-    table = read_rows(out)
-    table = table.filter(pc.less(table["index"], samples))
+    table = done.table.filter(pc.less(done.table["index"], samples))
     return _result(out, table, samples, done, time.perf_counter() - started)
 
 
@@ -582,8 +586,9 @@ def _compute_range(
     elif n_tasks:
         n_workers = _run_dask(tasks, how.scheduler or "", how.scheduler_timeout_s, mjcf, commit)
     bar.close()
-    _compact(out, read_rows(out), run_id)
-    return _Computed(n_found, computed, compute_s, n_workers, backend)
+    table = read_rows(out)
+    _compact(out, table, run_id)
+    return _Computed(n_found, computed, compute_s, n_workers, backend, table)
 
 
 # ---------------------------------------------------------------------------- chosen rows
@@ -649,17 +654,14 @@ def extend(
             batch = {"first_index": first, "samples": len(x), "params_sha256": sha, **about}
             batch["created_utc"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
             manifest["batches"] = [*batches(manifest), batch]
-            atomic_write_bytes(
-                out / MANIFEST_NAME, (json.dumps(manifest, indent=2) + "\n").encode()
-            )
+            _save_manifest(out, manifest)
 
         def params_of(i: int) -> tuple[float, ...]:
             return tuple(x[i - first].tolist())
 
         done = _compute_range(out, manifest["robot_mjcf"], first, first + len(x), params_of, how)
-    table = read_rows(out)
-    index = table["index"].to_numpy()
-    table = table.filter(pa.array((index >= first) & (index < first + len(x))))
+    index = done.table["index"].to_numpy()
+    table = done.table.filter(pa.array((index >= first) & (index < first + len(x))))
     return _result(out, table, len(x), done, time.perf_counter() - started)
 
 
