@@ -298,6 +298,11 @@ def test_extend_adds_a_batch_after_the_rows_and_resumes_it(reference: Path, tmp_
     from omnijump.dataset import batches, extend, read_manifest, row_kinds
 
     out = _copy(reference, tmp_path)
+    # The dataset began in another checkout: its robot's path is gone, the robot is the same.
+    manifest_path = out / "manifest.json"
+    moved = json.loads(manifest_path.read_text())
+    moved["robot_mjcf"] = str(tmp_path / "elsewhere" / "mini_cheetah.xml")
+    manifest_path.write_text(json.dumps(moved))
     params = np.array([sample_params(5, i, CORE_REGION).to_array() for i in range(2)])
     about = {"kind": "boundary", "note": "test"}
     first = extend(out, params, about, workers=1, progress=False)

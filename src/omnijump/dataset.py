@@ -642,9 +642,10 @@ def extend(
     with lock_folder(out):
         manifest = read_manifest(out) or {}
         ranges = {n: (float(lo), float(hi)) for n, (lo, hi) in manifest["param_ranges"].items()}
-        _check_manifest(
-            manifest, _manifest(out, manifest["samples"], manifest["seed"], ranges, mjcf_path), out
-        )
+        # The robot is the one this run resolves (its hash checked to be the dataset's): the
+        # manifest's path only records where it was when the dataset began, another checkout.
+        current = _manifest(out, manifest["samples"], manifest["seed"], ranges, mjcf_path)
+        _check_manifest(manifest, current, out)
         _remove_debris(out)
         known = [b for b in batches(manifest) if b["params_sha256"] == sha]
         if known:
@@ -659,7 +660,7 @@ def extend(
         def params_of(i: int) -> tuple[float, ...]:
             return tuple(x[i - first].tolist())
 
-        done = _compute_range(out, manifest["robot_mjcf"], first, first + len(x), params_of, how)
+        done = _compute_range(out, current["robot_mjcf"], first, first + len(x), params_of, how)
     index = done.table["index"].to_numpy()
     table = done.table.filter(pa.array((index >= first) & (index < first + len(x))))
     return _result(out, table, len(x), done, time.perf_counter() - started)
