@@ -106,7 +106,7 @@ def test_wilson_interval() -> None:
     assert lo < 0.95 < hi and hi - lo < 0.12
 
 
-def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
+def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_steps_back_first(
     robot: Robot, lateral_plan: Plan
 ) -> None:
     scene = load_scene(SCENES / "lateral-jump.yaml")
@@ -123,11 +123,20 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_is_refused(
     assert report.landing.rest_position_error_m <= 0.08
     assert report.landing.rest_yaw_error_rad <= 0.15
     assert report.realised["d_f_m"] == pytest.approx(seg.params.d_f_m, abs=0.08)
-    # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin.
+    # Standing 10 cm nearer the edge puts the feet within the optimisation's 3 cm margin: the
+    # robot steps back onto the planned take-off and jumps from there...
     shift = 0.1 * np.array(seg.frame.normal_world)
-    near = executor.execute_jump(seg, (float(shift[0]), float(shift[1]), 0.0))
-    assert not near.ok and near.landing is None
-    assert "does not jump" in (near.failure_reason or "")
+    offset = (float(shift[0]), float(shift[1]), 0.0)
+    near = executor.execute_jump(seg, offset)
+    assert near.stepped_back and near.ok, near.failure_reason
+    assert near.reoptimised is not None
+    assert near.reoptimised.d_i_m == pytest.approx(seg.params.d_i_m, abs=0.03)
+    assert near.to_dict()["reoptimisation"]["stepped_back"] is True
+    # ... or, told not to step back, does not jump.
+    strict = PlanExecutor(robot, scene, problem=executor.problem, step_back=False)
+    refused = strict.execute_jump(seg, offset)
+    assert not refused.ok and refused.landing is None and not refused.stepped_back
+    assert "does not jump" in (refused.failure_reason or "")
 
 
 @pytest.mark.parametrize(

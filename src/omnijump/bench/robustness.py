@@ -387,6 +387,7 @@ def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, An
                 "trials": len(here),
                 "ci95": [round(lo_s, 4), round(hi_s, 4)],
                 "failures": reasons,
+                "stepped_back": sum(_stepped_back(r) for r in here),
             }
     return {
         "mode": cfg.mode,
@@ -438,6 +439,14 @@ def summarise_folder(out: Path) -> dict[str, Any]:
     return summarise(cfg, rows)
 
 
+def _stepped_back(row: dict[str, Any]) -> bool:
+    """Whether a trial's robot stepped back onto a planned take-off (its jump from where the
+    noise put it could not be solved); trials run before this was recorded did not."""
+    return any(
+        d.get("reoptimisation", {}).get("stepped_back", False) for d in row.get("details", [])
+    )
+
+
 def _reason_kind(reason: str) -> str:
     """A failure's kind, for counting: the text before any figures."""
     for kind in (
@@ -467,9 +476,12 @@ def format_robustness(r: dict[str, Any]) -> str:
         for m, v in methods.items():
             lo, hi = v["ci95"]
             fails = ", ".join(f"{k} {n}" for k, n in v["failures"].items())
+            back = v.get("stepped_back", 0)
             lines.append(
                 f"    {m:16s} {v['successes']:4d}/{v['trials']:<4d} "
-                f"[{lo * 100:5.1f}, {hi * 100:5.1f}] %" + (f"  ({fails})" if fails else "")
+                f"[{lo * 100:5.1f}, {hi * 100:5.1f}] %"
+                + (f"  ({fails})" if fails else "")
+                + (f"  [stepped back in {back}]" if back else "")
             )
     lines.append("  all scenes:")
     for m, v in r["per_method"].items():

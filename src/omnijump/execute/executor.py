@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from omnijump.execute.jump_control import Landing, run_jump
-from omnijump.geometry import FloatArray, PoseTuple, quat_to_rpy
+from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, quat_to_rpy
 from omnijump.jump import JumpProblem
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
@@ -65,6 +65,9 @@ class JumpReport:
     warm_started: bool
     landing: Landing | None
     failure_reason: str | None
+    # The robot stepped back onto the planned take-off: the jump from where the noise put it
+    # could not be solved (or its stance was too near the edge).
+    stepped_back: bool = False
 
     @property
     def ok(self) -> bool:
@@ -92,6 +95,7 @@ class JumpReport:
                 "solve_time_s": round(self.solve_time_s, 4),
                 "iterations": self.iterations,
                 "warm_started": self.warm_started,
+                "stepped_back": self.stepped_back,
             },
             "failure_reason": self.failure_reason,
         }
@@ -153,8 +157,11 @@ class PlanExecutor:
         trace_every: int = 10,
         sim_config: JumpSimConfig | None = None,
         problem: JumpProblem | None = None,
+        step_back: bool = True,
     ) -> None:
-        """``problem``: a `JumpProblem` of this robot to reuse (building one takes seconds)."""
+        """``problem``: a `JumpProblem` of this robot to reuse (building one takes seconds);
+        ``step_back``: a robot whose jump from the actual take-off cannot be solved steps back
+        onto the planned take-off and tries once more (False: it does not jump)."""
 
         self.robot = robot
         self.scene = scene
@@ -162,6 +169,7 @@ class PlanExecutor:
         self.trace_every = trace_every
         self.sim_config = sim_config if sim_config is not None else JumpSimConfig()
         self.problem = problem if problem is not None else JumpProblem(robot)
+        self.step_back = step_back
         self.warm = WarmStartModel.load()
         self.warm.check_problem(self.problem)
         self._nominal: dict[JumpParams, JumpTrajectory] = {}
@@ -201,7 +209,8 @@ class PlanExecutor:
     ) -> JumpReport:
         """Square up the stance (``square``: steps in place onto the take-off pose), displace
         the standing robot by ``offset``, let it settle, re-optimise the jump from its actual
-        state and execute it."""
+        state (stepping back onto the planned take-off once if that fails, ``step_back``) and
+        execute it."""
         robot = self.robot
         planned = seg.params
         z_s = self.scene.surface_height_m(seg.takeoff[0], seg.takeoff[1])
@@ -213,6 +222,41 @@ class PlanExecutor:
         if any(offset):
             _displace(model, data, robot, offset)
             _stand(robot, model, data, z_s, STAND_BEFORE_JUMP_S, trace, motor_scale)
+        params, frame, traj, solve_time, iters, warm = self._reoptimise(model, data, seg, z_s)
+        stepped_back = False
+        if not traj.optimal and self.step_back:
+            # Too near the edge, or a jump the solver cannot find from here: a robot that
+            # does not jump steps back onto the planned take-off, where the plan's jump was
+            # solved, and tries once more from where it then stands.
+            square_up(
+                robot, model, data, seg.takeoff, ground_height_m=z_s, trace=trace,
+                motor_scale=motor_scale,
+            )  # fmt: skip
+            params, frame, traj, more_s, more_iters, warm = self._reoptimise(model, data, seg, z_s)
+            solve_time, iters, stepped_back = solve_time + more_s, iters + more_iters, True
+        if not traj.optimal:
+            return JumpReport(
+                index, planned, params, offset, traj.status, solve_time, iters, warm, None,
+                f"jump {index + 1}: re-optimisation from the actual take-off failed "
+                f"({traj.status}: {traj.info.reason}); the robot does not jump", stepped_back,
+            )  # fmt: skip
+        landing = run_jump(
+            robot, model, data, traj, frame, self.scene.surface_height_m,
+            config=self.sim_config, motor_scale=motor_scale, trace=trace,
+        )  # fmt: skip
+        reason = None if landing.landed else f"jump {index + 1}: {landing.failure_reason}"
+        return JumpReport(
+            index, planned, params, offset, traj.status, solve_time, iters, warm, landing, reason,
+            stepped_back,
+        )  # fmt: skip
+
+    def _reoptimise(
+        self, model: mujoco.MjModel, data: mujoco.MjData, seg: JumpSegment, z_s: float
+    ) -> tuple[JumpParams, JumpFrame, JumpTrajectory, float, int, bool]:
+        """The jump from the robot's actual standing state: its parameters, frame, solution,
+        seconds, iterations and whether the solution was warm-started from the plan's jump
+        (else from the learned guess, the second try)."""
+        robot, planned = self.robot, seg.params
         com_x, com_y = (float(v) for v in data.subtree_com[robot.trunk_id][:2])
         # The plan's frame slid along the edge to the crossing of a jump from where the robot
         # stands (the jumps are perpendicular to the edge), on the scene's true take-off height.
@@ -230,29 +274,16 @@ class PlanExecutor:
         traj = self.problem.solve(
             params, initial_state=(q0, v0), warm_start=nominal if nominal.optimal else None
         )
-        solve_time, iters, warm = traj.info.solve_time_s, traj.info.iterations, True
-        if not traj.optimal:
-            retry = self.problem.solve(
-                params, initial_state=(q0, v0), initial_guess_x=self.warm.guess(params)
-            )
-            solve_time += retry.info.solve_time_s
-            iters += retry.info.iterations
-            warm = False
-            traj = retry
-        if not traj.optimal:
-            return JumpReport(
-                index, planned, params, offset, traj.status, solve_time, iters, warm, None,
-                f"jump {index + 1}: re-optimisation from the actual take-off failed "
-                f"({traj.status}: {traj.info.reason}); the robot does not jump",
-            )  # fmt: skip
-        landing = run_jump(
-            robot, model, data, traj, frame, self.scene.surface_height_m,
-            config=self.sim_config, motor_scale=motor_scale, trace=trace,
-        )  # fmt: skip
-        reason = None if landing.landed else f"jump {index + 1}: {landing.failure_reason}"
-        return JumpReport(
-            index, planned, params, offset, traj.status, solve_time, iters, warm, landing, reason
+        solve_time, iters = traj.info.solve_time_s, traj.info.iterations
+        if traj.optimal:
+            return params, frame, traj, solve_time, iters, True
+        retry = self.problem.solve(
+            params, initial_state=(q0, v0), initial_guess_x=self.warm.guess(params)
         )
+        return (
+            params, frame, retry, solve_time + retry.info.solve_time_s,
+            iters + retry.info.iterations, False,
+        )  # fmt: skip
 
     def execute_jump(
         self, seg: JumpSegment, offset: PoseTuple, *, friction_scale: float = 1.0,
