@@ -457,6 +457,7 @@ def _reason_kind(reason: str) -> str:
         "CoM not over",
         "CoM at",
         "not on the landing surface",
+        "rest off the plan",
         "fell",
         "did not reach",
         "from the goal",
