@@ -16,10 +16,12 @@ from omnijump.mission.transfer import label_at
 from omnijump.plan import Plan, PlanSettings, PlanTask, WalkSegment, make_plan
 from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
+from omnijump.robust.terrain_set import crossing_on_edge
 from omnijump.terrain import HeightMap, load_scene, rasterize_scene, segment
-from omnijump.terrain.fusion import FusedMap, MapFusion
+from omnijump.terrain.fusion import FusedMap, MapFusion, _level_gaps
 from omnijump.terrain.scan import DepthCamera, Scanner
 from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.terrain.surfaces import Terrain
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -205,6 +207,18 @@ def test_the_staircase_is_reached_by_replanning_kinematically() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_lateral_jump_is_reached_from_scans_kinematically(seed: int) -> None:
+    # About 6 s each. The scanned corridor is narrower than the robot is long, and at most
+    # crossings J_FA's pole takes off facing back the way the robot came (its mirror's
+    # margin well below): the robot cannot turn round to it, and every coarse path was
+    # dropped for its walk (seeds 0 and 2 found no plan from the start).
+    scene = load_scene(SCENES / "lateral-jump.yaml")
+    result = run_mission(scene, MissionOptions(execution="kinematic", seed=seed))
+    assert result.success, result.failure_reason
+
+
+@pytest.mark.slow
 def test_a_small_scene_is_reached_in_mujoco_from_scans() -> None:
     result = run_mission(_step_scene(), MissionOptions(execution="sim"))
     assert result.success, result.failure_reason
@@ -259,6 +273,79 @@ def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) 
     task = PlanTask((0.0, -0.03, 0.0), (0.8, -0.05), None, scene.name)
     result = make_plan(terrain, task, JumpSelector(), PlanSettings(seed=0, time_limit_s=20.0))
     assert result.found, result.reason
+
+
+def _off_edge(terrain: Terrain, k: int, p: tuple[float, float]) -> float:
+    """How far ``p`` lies from edge ``k``'s segment."""
+    e = terrain.edges[k]
+    a, b, q = np.asarray(e.start_world_m), np.asarray(e.end_world_m), np.asarray(p)
+    t = float(np.clip((q - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * (b - a) - q))
+
+
+def test_a_sampling_gap_one_cell_from_a_face_is_known() -> None:
+    # Floor (0 m) with a face's cells (0.5 m) along row 2 and the wall's top behind them
+    # never seen; a floor cell two rows off the face is a sampling gap. A 2-cell disc about
+    # it reaches the face (its heights disagree): only a 1-cell disc closes it. The top
+    # behind the face and a gap at a step stay unknown.
+    heights = np.zeros((12, 14))
+    observed = np.ones_like(heights, dtype=bool)
+    heights[2, :] = 0.5
+    observed[:2, :] = False  # the wall's top
+    heights[:, 10:] = 0.2  # a step up at column 10
+    observed[4, 6] = False  # the gap beside the face
+    observed[7, 10] = False  # a gap at the step's foot
+    known = observed | _level_gaps(observed, heights, 5, 0.03)
+    assert known[4, 6]
+    assert not known[:2, :].any() and not known[7, 10]
+
+
+def test_a_corridor_is_known_its_whole_width_far_from_the_robot(robot: Robot) -> None:
+    # The demo course's corridor (0.44 m, between a 0.6 m wall and a 0.2 m platform) seen
+    # from its start: 1.4 m and more ahead the rows of floor points are sparse and the cells
+    # before both faces hold face points; the gaps between them were left unknown, and the
+    # corridor was 0.32 m wide there, too narrow to walk or take off side-on (issue 23).
+    from omnijump.mission.run import MISSION_SCAN_POSES
+
+    scene = Scene(
+        "corridor",
+        (Box((1.25, 0.54, 0.10), (3.5, 0.80, 0.20)), Box((1.25, -0.40, 0.30), (3.5, 0.20, 0.60))),
+        Pose2(0.0, -0.03, 0.0), Bounds((-1.0, 3.0), (-1.2, 1.6)), Pose2(2.0, 0.54, 0.0),
+    )  # fmt: skip
+    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
+    scan = Scanner(scene, robot, poses=MISSION_SCAN_POSES).scan(
+        scene.start, np.random.default_rng(0), footprint_margin_m=0.1
+    )
+    fusion.add(scan.cloud)
+    fused = fusion.fused()
+    terrain = fused.terrain()
+    ground = label_at(terrain, 0.0, -0.03)
+    # Across each column of cells from 1.3 to 1.8 m, the longest run of ground (the robot
+    # side-on with its 2 cm margins needs 0.31 m).
+    xs, ys = np.arange(1.31, 1.8, 0.02), np.arange(-0.29, 0.14, 0.02)
+    width = []
+    for x in xs:
+        run = best = 0
+        for y in ys:
+            run = run + 1 if label_at(terrain, x, y) == ground else 0
+            best = max(best, run)
+        width.append(best * fused.heightmap.resolution_m)
+    assert min(width) >= 0.36, dict(zip(np.round(xs, 2), np.round(width, 2), strict=True))
+    # So a side-on jump onto the platform can take off there.
+    platform = label_at(terrain, 1.4, 0.5)
+    edges = [
+        k for k, e in enumerate(terrain.edges)
+        if e.from_surface == ground and e.to_surface == platform
+    ]  # fmt: skip
+    selector = JumpSelector()
+    for x in (1.36, 1.5):
+        k = min(edges, key=lambda k: _off_edge(terrain, k, (x, 0.14)))
+        crossing = crossing_on_edge(terrain, k, (x, 0.14))
+        takeoff = selector.terrain_set(terrain, crossing).takeoff.values
+        assert takeoff.max() > 0.0, x
+    # The wall's top, above the camera, is never seen: unknown, on no surface.
+    for x in (0.5, 1.0, 1.5):
+        assert not fused.known_at(x, -0.40) and label_at(terrain, x, -0.40) < 0
 
 
 def test_a_landing_surfaces_own_noisy_cells_do_not_block_the_sweep() -> None:

@@ -9,11 +9,13 @@ grid (the area the robot maps). A cell with points is *observed*; a cell is *kno
 is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
 of radius at most ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the
 camera, is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree
-within ``level_m``. Each radius from 2 cells up is tried, so a small gap beside a wall is
-closed by a disc that does not reach the wall; a gap at a step or beside a box, a shadow,
-stays unknown. Unknown cells keep the gridding's nearest-neighbour fill as their height (what
-a jump over them assumes) and are never part of a surface: `FusedMap.terrain` segments with
-``known`` (`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
+within ``level_m``. Each radius from 1 cell up is tried, so a small gap beside a wall is
+closed by a disc that does not reach the wall (the ground cell before a face seen from afar
+holds face points and no level height: a gap one cell from it is closed only by a disc of
+1 cell); a gap at a step or beside a box, a shadow, stays unknown. Unknown cells keep the
+gridding's nearest-neighbour fill as their height (what a jump over them assumes) and are
+never part of a surface: `FusedMap.terrain` segments with ``known``
+(`omnijump.terrain.segment.segment`), so no plan walks, stands or lands there.
 
 Each voxel keeps the point measured nearest (the camera's range noise grows with the square
 of the range: 2 cm at 1.9 m against 3 mm at 0.5 m), and a cell's height uses only the points
@@ -367,9 +369,12 @@ def _level_gaps(
     of at most ``reach`` cells) where every observed cell within that disc lies within
     ``level_m`` of the others: a gap in one flat stretch, not at a step or an edge."""
     gaps = np.zeros_like(observed)
-    # Each disc from 2 cells up to ``reach``: a small gap beside a wall is closed by a disc
-    # too small to reach the wall, whose heights then agree.
-    for radius in range(min(2, reach), reach + 1):
+    # Each disc from 1 cell up to ``reach``: a small gap beside a wall is closed by a disc
+    # too small to reach the wall, whose heights then agree. From 2 cells, a gap one cell
+    # from a face's cell stayed unknown: far along a corridor (1.4 m and more from the
+    # camera, its rows of floor points sparse) such gaps beside both faces left the robot
+    # 0.32 m of its 0.44 m, too narrow to take off side-on or walk (issue 23).
+    for radius in range(min(1, reach), reach + 1):
         disc = _disc(radius)
         # Closing, padded so that the map's border does not erode what was seen there.
         pad = radius + 1
