@@ -14,6 +14,7 @@ from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.geometry import Box, Pose2
+from omnijump.jump.params import JumpParams
 from omnijump.plan import (
     PlanOptions,
     PlanSettings,
@@ -22,9 +23,13 @@ from omnijump.plan import (
     selection_method,
     terrain_of,
 )
-from omnijump.plan.plan import JumpSegment, Plan, WalkSegment
+from omnijump.plan.coarse import TerrainIndex
+from omnijump.plan.options import PlanTask
+from omnijump.plan.plan import JumpSegment, Plan, WalkSegment, walk_is_clear, walk_map
+from omnijump.plan.refine import PlanContext, _segment, _walk, _walk_to_jump
 from omnijump.robust import JumpSelector
 from omnijump.robust.physical import FeasibleField
+from omnijump.robust.terrain_set import crossing_on_edge
 from omnijump.terrain import load_scene
 from omnijump.terrain.scene_file import Bounds, Scene
 
@@ -71,6 +76,50 @@ def up_only(field: FeasibleField) -> FeasibleField:
     assert h.lo < 0.0 and abs(h.lo + k * h.step) < 1e-9  # h_obs 0 is a slice of the grid
     axis = dataclasses.replace(h, lo=0.0, n=h.n - k)
     return FeasibleField((axis, *field.axes[1:]), field.sdf_q[k:], field.noise, field.metadata)
+
+
+def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks_to(
+    selector,
+) -> None:
+    """The robot cannot turn round in the corridor: where the jump selected at a crossing
+    takes off facing the way it came (on a scanned lateral-jump map J_FA's pole did, its
+    mirror well inside the margin's tolerance below it), the refinement takes a jump of J_FA
+    whose take-off the robot can walk to, and keeps one it can walk to as it is."""
+    t = terrain_of(load_scene(SCENES / "lateral-jump.yaml"))
+    start = (0.0, -0.08, 0.0)  # on the corridor's centre line, facing along it
+    ctx = PlanContext(t, TerrainIndex(t), PlanTask(start, (2.0, 0.6)), PlanSettings(), {})
+    k = next(  # the platform's long edge beside the corridor, up
+        i
+        for i, e in enumerate(t.edges)
+        if e.height_diff_m > 0.1
+        and abs(e.start_world_m[1] - e.end_world_m[1]) < 1e-6
+        and min(e.start_world_m[1], e.end_world_m[1]) < 0.3
+    )
+    sel = selector.select(t, crossing_on_edge(t, k, (1.2, 0.14)))
+    assert sel.params is not None and sel.feasible_set is not None
+    fa = sel.feasible_set
+
+    def margin(p: JumpParams) -> float:
+        return float(fa.value(np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]]))[0])
+
+    jumps = [_segment(sel, p, margin(p)) for p in (sel.params, sel.params.mirrored())]
+    back = next(j for j in jumps if math.cos(j.takeoff[2]) < 0)
+    ahead = next(j for j in jumps if math.cos(j.takeoff[2]) > 0)
+    assert back.gamma_sigma > 0 and ahead.gamma_sigma > 0
+    cmap = walk_map(t, 0, {})
+    walk_xy = [start[:2]]
+    for chosen in (back, ahead):
+        walk, jump = _walk_to_jump(ctx, selector, (chosen, sel), walk_xy, 0.0, 0.0)
+        assert walk_is_clear(cmap, walk.waypoints)
+        assert walk.waypoints[-1] == pytest.approx(jump.takeoff, abs=1e-9)
+        assert math.cos(jump.takeoff[2]) > 0.95 and margin(jump.params) > 0
+        assert jump.gamma_sigma == pytest.approx(margin(jump.params))
+    # The walk to the one facing back does not fit: the robot would turn round at its end.
+    assert not walk_is_clear(
+        cmap, _walk(ctx, [*walk_xy, back.takeoff[:2]], 0.0, back.takeoff[2]).waypoints
+    )
+    kept = _walk_to_jump(ctx, selector, (ahead, sel), walk_xy, 0.0, 0.0)[1]
+    assert kept == ahead
 
 
 def test_a_drop_is_jumped_down_and_without_jumps_down_has_no_plan_and_says_why(

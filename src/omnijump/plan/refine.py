@@ -4,7 +4,11 @@
   (the PIA by default; `omnijump.robust`). Of the selected jump and its mirror image (the
   classifier is left-right symmetric) the one whose take-off heading is nearer the heading
   the robot arrives with is kept when both have the margin to within the tolerance: a robot
-  walking along a corridor cannot turn round in it.
+  walking along a corridor cannot turn round in it. Where the robot's footprint does not
+  fit along the walk to that jump's take-off (a corridor narrower than the robot is long,
+  J_FA's pole facing back the way it came), the other of the two where it lies in J_FA, and
+  for the PIA the pole of J_FA among the take-off yaws within 90 degrees of the yaw the
+  robot holds, are tried in turn; the first whose walk fits is kept.
 - When J_FA is empty at a crossing, two points of the same edge nearer its middle are tried
   (near an edge's end there is often no room to land); when all three are empty the
   crossing is forbidden and the coarse planner runs again, up to ``max_attempts`` times and
@@ -24,6 +28,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +36,9 @@ import numpy as np
 from omnijump.geometry import wrap_angle_rad
 from omnijump.jump.params import JumpParams
 from omnijump.plan.coarse import CoarsePath, Forbidden, TerrainIndex, _Checker
-from omnijump.plan.options import PlanSettings, PlanTask
+from omnijump.plan.options import PlanSettings, PlanTask, SelectionMethod
 from omnijump.plan.plan import JumpSegment, Plan, Pose, WalkSegment, walk_is_clear, walk_map
+from omnijump.robust.pia import pia_search
 from omnijump.robust.reuse import PlanCache
 from omnijump.robust.select import JumpSelection, JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge
@@ -162,13 +168,11 @@ def refine(
         if len(walk_xy) > 1:
             arrival = _heading(np.array(walk_xy[-2]), np.array(walk_xy[-1]), first_yaw)
         last_jump = all(kd == "walk" for kd in coarse.kinds[k + 1 :])
-        jump = _jump_at(ctx, selector, crossing_k, arrival, last_jump)
-        if isinstance(jump, Rejection):
-            return Candidate(None, jump)
-        if math.dist(walk_xy[-1], jump.takeoff[:2]) > 1e-9:
-            walk_xy.append(jump.takeoff[:2])
-        segments.append(_walk(ctx, walk_xy, first_yaw, jump.takeoff[2]))
-        segments.append(jump)
+        at = _jump_at(ctx, selector, crossing_k, arrival, last_jump)
+        if isinstance(at, Rejection):
+            return Candidate(None, at)
+        walk, jump = _walk_to_jump(ctx, selector, at, walk_xy, first_yaw, arrival)
+        segments += [walk, jump]
         walk_xy = [jump.landing[:2]]
         first_yaw = jump.landing[2]
     segments.append(_last_walk(ctx, walk_xy, first_yaw))
@@ -191,7 +195,7 @@ def _jump_at(
     crossing_k: tuple[int, tuple[float, float]],
     arrival_yaw: float,
     last_jump: bool,
-) -> JumpSegment | Rejection:
+) -> tuple[JumpSegment, JumpSelection] | Rejection:
     """The selected jump at a coarse crossing, else at points of the same edge towards its
     middle (a crossing near an edge's end often leaves no room to land)."""
     terrain, settings = ctx.terrain, ctx.settings
@@ -210,17 +214,96 @@ def _jump_at(
             Forbidden(edge_k, point),
             f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}",
         )
-    params, gamma = chosen
-    e = crossing.edge
+    return _segment(sel, *chosen), sel
+
+
+def _segment(sel: JumpSelection, params: JumpParams, gamma: float) -> JumpSegment:
+    """The jump ``params`` at the selection's crossing."""
+    e = sel.crossing.edge
     assert e.to_surface is not None  # crossings are between surfaces
     return JumpSegment(
         e.from_surface,
         e.to_surface,
         (e.start_world_m, e.end_world_m),
-        crossing.frame,
+        sel.crossing.frame,
         params,
         gamma,
     )
+
+
+def _walk_to_jump(
+    ctx: PlanContext,
+    selector: JumpSelector,
+    at: tuple[JumpSegment, JumpSelection],
+    walk_xy: list[tuple[float, float]],
+    first_yaw: float,
+    arrival_yaw: float,
+) -> tuple[WalkSegment, JumpSegment]:
+    """The walk through ``walk_xy`` to the jump's take-off, and the jump.
+
+    Where the footprint does not fit along that walk, the other jumps at the crossing
+    (`_other_jumps`) in turn, the first whose walk fits: a robot in a corridor narrower than
+    it is long cannot turn round in it, and the pole of J_FA, or its mirror, may take off
+    facing the way it came (a lateral jump's J_FA has a lobe on either side, and a scanned
+    map's unequal sides make either the larger). Where none fits, the selected jump (the
+    plan fails `Plan.verify` and the coarse planner tries again)."""
+    jump, sel = at
+
+    def walk_to(j: JumpSegment) -> WalkSegment:
+        xy = walk_xy if math.dist(walk_xy[-1], j.takeoff[:2]) <= 1e-9 else [*walk_xy, j.takeoff[:2]]
+        return _walk(ctx, xy, first_yaw, j.takeoff[2])
+
+    walk = walk_to(jump)
+    if _fits(ctx, walk):
+        return walk, jump
+    others = _other_jumps(
+        sel, jump, selector.tolerance_sigma, (arrival_yaw, first_yaw), ctx.settings.method
+    )
+    for params, gamma in others:
+        other = _segment(sel, params, gamma)
+        other_walk = walk_to(other)
+        if _fits(ctx, other_walk):
+            return other_walk, other
+    return walk, jump
+
+
+def _other_jumps(
+    sel: JumpSelection,
+    chosen: JumpSegment,
+    tol: float,
+    held_yaws: tuple[float, ...],
+    method: SelectionMethod,
+) -> Iterator[tuple[JumpParams, float]]:
+    """Jumps other than ``chosen`` (with their J_FA margins), best first.
+
+    The other of the selection and its mirror, where it lies in J_FA or has the chosen
+    jump's margin to within ``tol`` (`_choose`'s rule, for a method whose jumps may lie
+    outside J_FA). Then, for the PIA alone (the other methods' jumps are theirs to pick,
+    the restricted ones' directions too), for each yaw the robot may hold on its way (the
+    heading it arrives along, the yaw it started the walk with) the pole of J_FA among the
+    take-off yaws within 90 degrees of it: the half it faces without turning round."""
+    fa = sel.feasible_set
+    assert fa is not None and sel.params is not None  # a jump was selected
+    for p in (sel.params, sel.params.mirrored()):
+        g = float(fa.value(np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]]))[0])
+        if p != chosen.params and (g > 0 or g >= chosen.gamma_sigma - tol):
+            yield p, g
+    if method is not SelectionMethod.PIA:
+        return
+    frame_yaw = sel.crossing.frame.yaw_rad
+    for held in dict.fromkeys(held_yaws):
+        centre = wrap_angle_rad(held - frame_yaw)  # psi_i facing the held yaw
+        if abs(wrap_angle_rad(chosen.params.psi_i_rad - centre)) <= math.pi / 2:
+            continue  # the chosen jump takes off in that half already
+        for shift in (-2 * math.pi, 0.0, 2 * math.pi):  # the half may wrap round +-pi
+            lo, hi = fa.box_lo.copy(), fa.box_hi.copy()
+            lo[1] = max(lo[1], centre - math.pi / 2 + shift)
+            hi[1] = min(hi[1], centre + math.pi / 2 + shift)
+            if lo[1] > hi[1]:
+                continue
+            r = pia_search(fa, lo, hi, tolerance_sigma=tol)
+            if not r.empty and r.x is not None and r.gamma_sigma > 0:
+                yield JumpParams(fa.h_obs_m, *(float(v) for v in r.x)), r.gamma_sigma
 
 
 def _last_walk(
