@@ -243,11 +243,10 @@ def test_a_pose_error_moves_the_scan_rigidly(robot: Robot) -> None:
         scanner.scan(scene.start, np.random.default_rng(5), footprint_margin_m=-1.0)
 
 
-def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) -> None:
-    # A 0.44 m corridor between a 0.6 m wall and a 0.2 m platform whose face (y = 0.14) lies
-    # on a cell border; the robot starts 3.5 cm from the face. The camera's noise puts face
-    # points in the ground cell beside it: that cell must still be the ground (its level
-    # part), the cell behind the face not, and a walk along the corridor must be planned.
+def _corridor_scanned(robot: Robot) -> tuple[Scene, FusedMap, Terrain, int]:
+    """The demo course's corridor (0.44 m between a 0.6 m wall and a 0.2 m platform, the
+    robot 3.5 cm from the platform's face) scanned from its start: the scene, the fused map,
+    its terrain and the label of the corridor's ground."""
     from omnijump.mission.run import MISSION_SCAN_POSES
 
     scene = Scene(
@@ -262,7 +261,15 @@ def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) 
     fusion.add(scan.cloud)
     fused = fusion.fused()
     terrain = fused.terrain()
-    ground = label_at(terrain, 0.0, -0.03)
+    return scene, fused, terrain, label_at(terrain, 0.0, -0.03)
+
+
+def test_a_corridor_start_beside_a_step_has_ground_up_to_the_face(robot: Robot) -> None:
+    # A 0.44 m corridor between a 0.6 m wall and a 0.2 m platform whose face (y = 0.14) lies
+    # on a cell border; the robot starts 3.5 cm from the face. The camera's noise puts face
+    # points in the ground cell beside it: that cell must still be the ground (its level
+    # part), the cell behind the face not, and a walk along the corridor must be planned.
+    scene, fused, terrain, ground = _corridor_scanned(robot)
     assert ground >= 0
     hm = fused.heightmap
     for x in np.arange(0.05, 1.0, 0.1):
@@ -305,21 +312,7 @@ def test_a_corridor_is_known_its_whole_width_far_from_the_robot(robot: Robot) ->
     # from its start: 1.4 m and more ahead the rows of floor points are sparse and the cells
     # before both faces hold face points; the gaps between them were left unknown, and the
     # corridor was 0.32 m wide there, too narrow to walk or take off side-on (issue 23).
-    from omnijump.mission.run import MISSION_SCAN_POSES
-
-    scene = Scene(
-        "corridor",
-        (Box((1.25, 0.54, 0.10), (3.5, 0.80, 0.20)), Box((1.25, -0.40, 0.30), (3.5, 0.20, 0.60))),
-        Pose2(0.0, -0.03, 0.0), Bounds((-1.0, 3.0), (-1.2, 1.6)), Pose2(2.0, 0.54, 0.0),
-    )  # fmt: skip
-    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
-    scan = Scanner(scene, robot, poses=MISSION_SCAN_POSES).scan(
-        scene.start, np.random.default_rng(0), footprint_margin_m=0.1
-    )
-    fusion.add(scan.cloud)
-    fused = fusion.fused()
-    terrain = fused.terrain()
-    ground = label_at(terrain, 0.0, -0.03)
+    _, fused, terrain, ground = _corridor_scanned(robot)
     # Across each column of cells from 1.3 to 1.8 m, the longest run of ground (the robot
     # side-on with its 2 cm margins needs 0.31 m).
     xs, ys = np.arange(1.31, 1.8, 0.02), np.arange(-0.29, 0.14, 0.02)
