@@ -12,13 +12,15 @@ from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box, Pose2
 from omnijump.mission import MissionOptions, map_change, run_mission, transfer_plan, viewpoints
 from omnijump.mission.explore import Exploring
+from omnijump.mission.run import MISSION_SCAN_POSES
 from omnijump.mission.transfer import label_at
 from omnijump.plan import Plan, PlanSettings, PlanTask, WalkSegment, make_plan
 from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
 from omnijump.robust.terrain_set import crossing_on_edge
 from omnijump.terrain import HeightMap, load_scene, rasterize_scene, segment
-from omnijump.terrain.fusion import FusedMap, MapFusion, _level_gaps
+from omnijump.terrain.fusion import FusedMap, FusionConfig, MapFusion, _level_gaps
+from omnijump.terrain.pointcloud import PointCloud
 from omnijump.terrain.scan import DepthCamera, Scanner
 from omnijump.terrain.scene_file import Bounds, Scene
 from omnijump.terrain.surfaces import Terrain
@@ -365,3 +367,55 @@ def test_a_landing_surfaces_own_noisy_cells_do_not_block_the_sweep() -> None:
         terrain, heightmap=dataclasses.replace(terrain.heightmap, heights_m=heights)
     )
     assert np.array_equal(selector.terrain_set(noisy, crossing).sweep.values, clean)
+
+
+def test_flying_pixels_above_sparse_ground_make_no_bump() -> None:
+    # Ground hit every 1.5 cm (a top seen far off), seen from 1.5 m away. A flying pixel
+    # 3 cm up alone in a cell the ground rays missed, and three 3.5-4.5 cm up in one cell
+    # with ground points (seeds 3 and 5 of the demo course's start scan: a hole in the
+    # platform where every landing lay, a post in the corridor): the ground under them is
+    # the ground surface. A real block 6 cm across and 5 cm tall, hit by every ray, stays.
+    # (Without the outlier filter, which catches them on ground this evenly sampled.)
+    g = np.arange(0.0, 1.0, 0.015) + 0.004
+    gx, gy = np.meshgrid(g, g)
+    pts = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    lone = (np.abs(pts[:, 0] - 0.31) < 0.01) & (np.abs(pts[:, 1] - 0.31) < 0.01)
+    block = (np.abs(pts[:, 0] - 0.75) < 0.03) & (np.abs(pts[:, 1] - 0.25) < 0.03)
+    b = np.arange(0.721, 0.78, 0.01)
+    bx, by = np.meshgrid(b, b)
+    top = np.column_stack([bx.ravel(), by.ravel() - 0.5, np.full(bx.size, 0.05)])
+    flying = np.array(
+        [[0.31, 0.31, 0.03], [0.611, 0.605, 0.0337], [0.613, 0.612, 0.0373], [0.615, 0.608, 0.0458]]
+    )
+    cloud = np.vstack([pts[~lone & ~block], top, flying])
+    fusion = MapFusion((-0.2, 1.2), (-0.2, 1.2), FusionConfig(outlier_k=0))
+    fusion.add(PointCloud(cloud, viewpoint_world_m=(-1.5, 0.5, 0.4)))
+    fused = fusion.fused()
+    terrain = fused.terrain()
+    ground = label_at(terrain, 0.1, 0.1)
+    for x, y in ((0.31, 0.31), (0.61, 0.61)):
+        assert fused.known_at(x, y) and label_at(terrain, x, y) == ground
+        i, j, _ = fused.heightmap.cell_index(x, y)
+        assert abs(float(fused.heightmap.heights_m[int(i), int(j)])) < 0.01
+    i, j, _ = fused.heightmap.cell_index(0.75, 0.25)
+    assert abs(float(fused.heightmap.heights_m[int(i), int(j)]) - 0.05) < 0.01
+
+
+@pytest.mark.parametrize(
+    ("seed", "where", "surface_at"),
+    [(3, (1.29, 0.47), (1.25, 0.6)), (5, (0.29, -0.09), (0.3, 0.0))],
+)
+def test_the_demo_courses_start_scan_has_no_flying_pixel_bump(
+    robot: Robot, seed: int, where: tuple[float, float], surface_at: tuple[float, float]
+) -> None:
+    # Seed 3: one flying pixel alone in a platform cell, 3 cm up (every landing near it
+    # lost); seed 5: three in a corridor cell, 3.5-4.5 cm up, taken for a solid's top (the
+    # corridor pinched to 0.22 m in front of the start: no coarse path). Both cells are
+    # their surface's.
+    scene = load_scene(Path(__file__).resolve().parents[1] / "src/omnijump/data/demo_course.yaml")
+    scanner = Scanner(scene, robot, DepthCamera(), MISSION_SCAN_POSES)
+    scan = scanner.scan(scene.start, np.random.default_rng(seed), (0.0, 0.0, 0.0), 0.10)
+    fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m)
+    fusion.add(scan.cloud)
+    terrain = fusion.fused().terrain()
+    assert label_at(terrain, *where) == label_at(terrain, *surface_at) >= 0

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
@@ -84,6 +85,9 @@ class FusionConfig:
     outlier_k: int = 8
     outlier_std_ratio: float = 2.5
     range_ratio: float = 2.0
+    # A point above the terrain around it counts only with this many points at its level
+    # near it, itself included (`_unsupported`); 0 keeps every point.
+    min_support: int = 4
 
     def __post_init__(self) -> None:
         check_resolution(self.resolution_m)
@@ -96,6 +100,8 @@ class FusionConfig:
             raise InvalidInputError("fusion.range_ratio", r, "a ratio >= 1")
         if not isinstance(self.outlier_k, int) or self.outlier_k < 0:
             raise InvalidInputError("fusion.outlier_k", self.outlier_k, "an integer >= 0")
+        if not isinstance(self.min_support, int) or self.min_support < 0:
+            raise InvalidInputError("fusion.min_support", self.min_support, "an integer >= 0")
 
 
 @dataclass(frozen=True)
@@ -209,7 +215,8 @@ class MapFusion:
             empty = HeightMap(np.zeros((ny, nx)), c.resolution_m, (self.x_m[0], self.y_m[0]), none)
             return FusedMap(empty, 0, self.scans, self.points)
         precise = _precise(self._points, self._ranges, (self.x_m[0], self.y_m[0]), (ny, nx), c)
-        cloud = PointCloud(self._points[precise])
+        pts = self._points[precise]
+        cloud = PointCloud(pts[~_unsupported(pts, (self.x_m[0], self.y_m[0]), (ny, nx), c)])
         faces, no_level, disagree = _face_points(
             cloud.points_world_m, (self.x_m[0], self.y_m[0]), c
         )
@@ -250,6 +257,46 @@ def _precise(
     nearest = np.full(ny * nx, np.inf)
     np.minimum.at(nearest, flat, ranges_m)
     return np.asarray(ranges_m <= c.range_ratio * nearest[flat] + 1e-9)
+
+
+def _unsupported(
+    pts: FloatArray, origin_m: tuple[float, float], shape: tuple[int, int], c: FusionConfig
+) -> BoolArray:
+    """The points that stand above the terrain around them with too few points at their
+    level to be anything but a flying pixel: a point with points more than ``level_m / 2``
+    below it in the 3 x 3 cells about its own, but fewer than ``min_support`` (itself
+    included) within two cells of it (in x and y) and ``level_m / 2`` of its height.
+
+    A flying pixel is a range measured short of the surface, so it lies in the free space
+    above it; the camera's 0.2 % of them add up over the many views of a spot (each voxel
+    keeps its nearest point, and they are the nearest), and where the terrain is hit
+    sparsely (a top a few centimetres below the camera, far off) the outlier filter, which
+    compares a point's neighbours with the cloud's, keeps them. Alone in a cell one makes a
+    bump the segmentation leaves off the surface (a hole in a landing, a post in a
+    corridor); beside ground points the face rule takes a pair of them for a solid's top.
+    A real thing is hit by every ray towards it, so one a cell across and ``level_m / 2``
+    tall is hit by several as soon as the rays are two centimetres apart (about 3 m from the
+    D435); its cell, with too few, is a gap like any other (`_level_gaps`)."""
+    if c.min_support <= 0 or len(pts) < c.min_support:
+        return np.zeros(len(pts), dtype=bool)
+    half = 0.5 * c.level_m
+    ny, nx = shape
+    j = np.clip(np.floor((pts[:, 0] - origin_m[0]) / c.resolution_m).astype(np.int64), 0, nx - 1)
+    i = np.clip(np.floor((pts[:, 1] - origin_m[1]) / c.resolution_m).astype(np.int64), 0, ny - 1)
+    lowest = np.full(ny * nx, np.inf)
+    np.minimum.at(lowest, i * nx + j, pts[:, 2])
+    # The lowest point of the 3 x 3 cells about each cell: what lies below a point there.
+    below = ndimage.minimum_filter(lowest.reshape(ny, nx), size=3, mode="nearest")
+    above = np.flatnonzero(pts[:, 2] > below[i, j] + half)
+    out = np.zeros(len(pts), dtype=bool)
+    if len(above) == 0:
+        return out
+    # Two cells: a face seen from afar is hit about every 2 cm (3 m from the D435), and each
+    # of its points has its row's neighbours to count on.
+    scaled = np.column_stack([pts[:, :2] / (2 * c.resolution_m), pts[:, 2] / max(half, 1e-9)])
+    level = cKDTree(scaled).query_ball_point(scaled[above], 1.0, p=np.inf, return_length=True)
+    out[above] = np.asarray(level) < c.min_support
+    return out
 
 
 def _face_points(
