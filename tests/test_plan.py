@@ -14,7 +14,6 @@ from tests.test_cli import assert_user_error, run_cli
 
 from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.geometry import Box, Pose2
-from omnijump.jump.params import JumpParams
 from omnijump.plan import (
     PlanOptions,
     PlanSettings,
@@ -97,11 +96,7 @@ def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks
     )
     sel = selector.select(t, crossing_on_edge(t, k, (1.2, 0.14)))
     assert sel.params is not None and sel.feasible_set is not None
-    fa = sel.feasible_set
-
-    def margin(p: JumpParams) -> float:
-        return float(fa.value(np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]]))[0])
-
+    margin = sel.feasible_set.margin_of
     jumps = [_segment(sel, p, margin(p)) for p in (sel.params, sel.params.mirrored())]
     back = next(j for j in jumps if math.cos(j.takeoff[2]) < 0)
     ahead = next(j for j in jumps if math.cos(j.takeoff[2]) > 0)

@@ -474,8 +474,7 @@ def _check_jump(terrain: Terrain, seg: JumpSegment, selector: Any | None) -> lis
             out.append(f"the {name} ({at[0]:.3f}, {at[1]:.3f}) is not on surface {surface}")
     if selector is not None and not out:
         fa = selector.feasible_set(terrain, crossing_on_edge(terrain, k, frame.origin_world_m))
-        x = np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]])
-        if fa is None or float(fa.value(x)[0]) < -1e-6:
+        if fa is None or fa.margin_of(p) < -1e-6:
             out.append("the jump's parameters are not in J_FA")
     return out
 

@@ -126,11 +126,7 @@ def _choose(
     frame_yaw = sel.crossing.frame.yaw_rad
     options = [(p, sel.gamma_sigma)]
     mirror = p.mirrored()
-    g = float(
-        sel.feasible_set.value(
-            np.array([[mirror.d_i_m, mirror.psi_i_rad, mirror.d_f_m, mirror.psi_f_rad]])
-        )[0]
-    )
+    g = sel.feasible_set.margin_of(mirror)
     # After the last jump a robot that lands facing away from the goal's yaw may have no
     # room to turn round: there any feasible mirror is an option, margin or not.
     if g >= sel.gamma_sigma - tol or (departure_yaw is not None and g > 0):
@@ -285,7 +281,7 @@ def _other_jumps(
     fa = sel.feasible_set
     assert fa is not None and sel.params is not None  # a jump was selected
     for p in (sel.params, sel.params.mirrored()):
-        g = float(fa.value(np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]]))[0])
+        g = fa.margin_of(p)
         if p != chosen.params and (g > 0 or g >= chosen.gamma_sigma - tol):
             yield p, g
     if method is not SelectionMethod.PIA:

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
+from omnijump.jump.params import JumpParams
 from omnijump.robust import kernels
 from omnijump.robust.grid import Axis, Grid, NoiseScale, cell_max, max_pyramid
 from omnijump.robust.physical import PhysicalSlice
@@ -145,6 +146,12 @@ class FeasibleActionSet:
         x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
         out: FloatArray = kernels.set_value(*self._packed, x)  # type: ignore[attr-defined]
         return out
+
+    def margin_of(self, params: JumpParams) -> float:
+        """One jump's signed distance (sigmas) to the boundary of the set (`value` at its
+        free parameters; its h_obs is the set's)."""
+        p = params
+        return float(self.value(np.array([[p.d_i_m, p.psi_i_rad, p.d_f_m, p.psi_f_rad]]))[0])
 
     # ------------------------------------------------------------ bounds
     def _box_max(self, lo: FloatArray, hi: FloatArray) -> FloatArray:

@@ -49,6 +49,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
@@ -241,6 +242,17 @@ class MapFusion:
         return FusedMap(known_map, int(np.count_nonzero(observed)), self.scans, self.points, top_m)
 
 
+def _cell_of(
+    pts: FloatArray, origin_m: tuple[float, float], shape: tuple[int, int], resolution_m: float
+) -> NDArray[np.int64]:
+    """The flat index (row-major) of the grid cell of each point, the edge cells taking the
+    points past the grid's border."""
+    ny, nx = shape
+    j = np.clip(np.floor((pts[:, 0] - origin_m[0]) / resolution_m).astype(np.int64), 0, nx - 1)
+    i = np.clip(np.floor((pts[:, 1] - origin_m[1]) / resolution_m).astype(np.int64), 0, ny - 1)
+    return i * nx + j
+
+
 def _precise(
     pts: FloatArray,
     ranges_m: FloatArray,
@@ -251,9 +263,7 @@ def _precise(
     """The points measured at most ``range_ratio`` times as far as the nearest one in their
     cell (the module docstring)."""
     ny, nx = shape
-    j = np.clip(np.floor((pts[:, 0] - origin_m[0]) / c.resolution_m).astype(np.int64), 0, nx - 1)
-    i = np.clip(np.floor((pts[:, 1] - origin_m[1]) / c.resolution_m).astype(np.int64), 0, ny - 1)
-    flat = i * nx + j
+    flat = _cell_of(pts, origin_m, shape, c.resolution_m)
     nearest = np.full(ny * nx, np.inf)
     np.minimum.at(nearest, flat, ranges_m)
     return np.asarray(ranges_m <= c.range_ratio * nearest[flat] + 1e-9)
@@ -281,13 +291,12 @@ def _unsupported(
         return np.zeros(len(pts), dtype=bool)
     half = 0.5 * c.level_m
     ny, nx = shape
-    j = np.clip(np.floor((pts[:, 0] - origin_m[0]) / c.resolution_m).astype(np.int64), 0, nx - 1)
-    i = np.clip(np.floor((pts[:, 1] - origin_m[1]) / c.resolution_m).astype(np.int64), 0, ny - 1)
+    flat = _cell_of(pts, origin_m, shape, c.resolution_m)
     lowest = np.full(ny * nx, np.inf)
-    np.minimum.at(lowest, i * nx + j, pts[:, 2])
+    np.minimum.at(lowest, flat, pts[:, 2])
     # The lowest point of the 3 x 3 cells about each cell: what lies below a point there.
-    below = ndimage.minimum_filter(lowest.reshape(ny, nx), size=3, mode="nearest")
-    above = np.flatnonzero(pts[:, 2] > below[i, j] + half)
+    below = ndimage.minimum_filter(lowest.reshape(ny, nx), size=3, mode="nearest").ravel()
+    above = np.flatnonzero(pts[:, 2] > below[flat] + half)
     out = np.zeros(len(pts), dtype=bool)
     if len(above) == 0:
         return out
