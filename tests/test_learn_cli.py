@@ -88,6 +88,39 @@ def test_report_and_bench(model_file: tuple[Path, Path, Path], tmp_path: Path) -
     assert cal["brier"] < cal["brier_base_rate"]  # calibrated probabilities beat the base rate
     assert sum(b["samples"] for b in cal["bins"]) == 400
     assert set(last["by_direction"]) <= {"up", "down"} and "calibrated P(feasible)" in bench.stdout
+    lo, hi = last["balanced_accuracy_interval_95"]
+    assert lo < last["balanced_accuracy"] < hi and hi - lo < 0.2
+    lo, hi = last["false_feasible_rate_interval_95"]
+    assert lo <= last["false_feasible_rate"] <= hi
+
+
+def test_bench_pools_test_sets_and_refuses_the_training_seed(
+    model_file: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    model, train, test = model_file
+    other = write_rows(tmp_path / "seed2.parquet", 300, 2)
+    bench = run_cli(
+        "bench", "jfc", "--model", str(model), "--test-data", str(test), str(other), "--json"
+    )
+    assert bench.returncode == 0, bench.stderr
+    last = json.loads(bench.stdout.strip().splitlines()[-1])
+    assert last["test_samples"] == 700 and last["test_seeds"] == [1, 2]
+    per_set = last["by_test_set"]
+    assert [t["samples"] for t in per_set] == [400, 300]
+    # The pooled confusion counts are the sum of the sets' own.
+    for key in ("true_feasible", "false_feasible", "true_infeasible", "false_infeasible"):
+        assert last[key] == sum(t[key] for t in per_set)
+    assert "seed 2 alone (300 samples)" in bench.stdout
+    # Rows of the training seed are not fresh; one seed twice counts rows twice.
+    assert_user_error(
+        run_cli("bench", "jfc", "--model", str(model), "--test-data", str(train)),
+        "--test-data",
+        "another seed",
+    )
+    assert_user_error(
+        run_cli("bench", "jfc", "--model", str(model), "--test-data", str(test), str(test)),
+        "different seeds",
+    )
 
 
 def test_user_errors(model_file: tuple[Path, Path, Path], tmp_path: Path) -> None:
@@ -131,9 +164,10 @@ def test_shipped_models_load_and_match_the_shipped_rows() -> None:
     assert info["seed"] == 0 and info["optimiser"]["max_iter"] == DATASET_MAX_ITER
     assert info["param_ranges"]["h_obs_m"] == [-0.3, 0.3] and len(x) >= 12_000
     assert jfc.stance is not None and jfc.param_ranges["h_obs_m"] == (-0.3, 0.3)
-    test_x, _, test_info = load_labelled(shipped_path("test_rows"))
-    assert test_info["seed"] == 1 and len(test_x) >= 1000
-    assert test_info["pipeline_sha256"] == info["pipeline_sha256"]
+    for name, seed in (("test_rows", 1), ("test_rows_seed2", 2)):
+        test_x, _, test_info = load_labelled(shipped_path(name))
+        assert test_info["seed"] == seed and len(test_x) >= 1000
+        assert test_info["pipeline_sha256"] == info["pipeline_sha256"]
     warm = WarmStartModel.load()
     assert warm.predict(x[:3]).shape == (3, warm.n_decision)
     assert np.all(np.isfinite(warm.predict(x[:3])))

@@ -1,36 +1,60 @@
 """``omnijump bench jfc``: the classifier's accuracy on fresh samples and its query cost.
 
-The test set is a dataset drawn with another seed than the training set (by default the
-shipped seed-1 rows), so its samples are new to the classifier.
+The test set is one or more datasets drawn with other seeds than the training set (by
+default the shipped seed-1 and seed-2 rows, 2,000 samples), so its samples are new to the
+classifier. The figures are over the pooled rows, with 95 % intervals, and per set: on 1,000
+samples one failed jump called feasible moves the balanced accuracy by 0.1-0.2 points, and
+two sets of the same size have differed by 2 points in false-feasible rate.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from omnijump.bench.common import machine_info
-from omnijump.errors import check_count
-from omnijump.learn.jfc import JFC, conservative_threshold, evaluate, load_labelled, metrics
+from omnijump.bench.margin import wilson_interval
+from omnijump.errors import InvalidInputError, check_count
+from omnijump.learn.jfc import (
+    JFC,
+    Metrics,
+    conservative_threshold,
+    evaluate,
+    load_labelled,
+    metrics,
+)
 from omnijump.learn.modelfile import shipped_path
 from omnijump.learn.report import mirror_gap, query_time_us
 
+# The fresh rows shipped for testing: seeds 1 and 2, 1,000 uniform samples each.
+SHIPPED_TEST_ROWS = ("test_rows", "test_rows_seed2")
+
+
+TestData = str | Path | Sequence[str | Path] | None
+
 
 def bench_jfc(
-    model_path: str | Path | None = None, test_data: str | Path | None = None, batch: int = 10_000
+    model_path: str | Path | None = None, test_data: TestData = None, batch: int = 10_000
 ) -> dict[str, Any]:
+    """The classifier of ``model_path`` (default: shipped) on the rows of ``test_data`` (one
+    dataset or several, pooled; default: the shipped test rows of seeds 1 and 2)."""
     # Ten million points a query are 1.5 GB of features: past that a batch measures swap.
     check_count("batch", batch, 1, 10_000_000)
     model = JFC.load(model_path)
-    x, y, info = load_labelled(test_data or shipped_path("test_rows"))
+    train_seed = (model.metadata.get("dataset") or {}).get("seed")
+    sets = _test_sets(test_data, train_seed)
+    x = np.concatenate([s[0] for s in sets])
+    y = np.concatenate([s[1] for s in sets])
+    info = sets[0][2]
     m = evaluate(model, x, y)
     # The same SVM at its own boundary (threshold 0), before the conservative shift: what
     # the shift costs in feasible jumps and buys in failures let through.
     at_zero = metrics(model.decision(x), y, 0.0)
-    train_seed = (model.metadata.get("dataset") or {}).get("seed")
     dec = model.decision(x)
     # What the ranking allows: the best balanced accuracy of any threshold that keeps the
     # fresh set's false-feasible rate within the target (a threshold read off the test set,
@@ -45,9 +69,20 @@ def bench_jfc(
     }
     return {
         **m.to_dict(),
+        **_intervals(m),
         "test_samples": m.samples,
-        "test_source": str(info.get("source")),
-        "test_seed": info.get("seed"),
+        "test_source": str(info.get("source")) if len(sets) == 1 else None,
+        "test_seed": info.get("seed") if len(sets) == 1 else None,
+        "test_sources": [str(s[2].get("source")) for s in sets],
+        "test_seeds": [s[2].get("seed") for s in sets],
+        "by_test_set": [
+            {
+                "source": str(i.get("source")),
+                "seed": i.get("seed"),
+                **evaluate(model, a, b).to_dict(),
+            }
+            for a, b, i in sets
+        ],
         "train_seed": train_seed,
         "support_vectors": model.n_support,
         "query_us_per_point": query_time_us(model, batch=batch),
@@ -62,6 +97,46 @@ def bench_jfc(
         "by_direction": by_direction,
         "calibration": _calibration(model, x, y),
         "machine": machine_info(),
+    }
+
+
+def _test_sets(
+    test_data: TestData, train_seed: Any
+) -> list[tuple[np.ndarray, np.ndarray, dict[str, Any]]]:
+    """The labelled rows of each test dataset; refused: the training rows' seed (not fresh)
+    or one seed twice (the same rows counted twice)."""
+    if test_data is None:
+        paths: list[str | Path] = [shipped_path(n) for n in SHIPPED_TEST_ROWS]
+    elif isinstance(test_data, str | Path):
+        paths = [test_data]
+    else:
+        paths = list(test_data)
+    if not paths:
+        raise InvalidInputError("test_data", "[]", "one dataset or more")
+    sets = [load_labelled(p) for p in paths]
+    seeds = [i.get("seed") for _, _, i in sets]
+    for p, seed in zip(paths, seeds, strict=True):
+        if seed is not None and seed == train_seed:
+            raise InvalidInputError(
+                "test_data", str(p), f"a dataset of another seed than the training rows' ({seed})"
+            )
+    known = [s for s in seeds if s is not None]
+    if len(set(known)) < len(known):
+        raise InvalidInputError("test_data", seeds, "datasets of different seeds")
+    return sets
+
+
+def _intervals(m: Metrics) -> dict[str, list[float]]:
+    """95 % intervals: Wilson's for the false-feasible rate; for the balanced accuracy the
+    normal approximation of the mean of the two independent rates (true-feasible over the
+    feasible jumps, true-infeasible over the failed ones)."""
+    pos, neg = m.true_feasible + m.false_infeasible, m.false_feasible + m.true_infeasible
+    tpr, tnr = m.true_feasible / max(1, pos), m.true_infeasible / max(1, neg)
+    se = 0.5 * math.sqrt(tpr * (1 - tpr) / max(1, pos) + tnr * (1 - tnr) / max(1, neg))
+    ba = m.balanced_accuracy
+    return {
+        "balanced_accuracy_interval_95": [max(0.0, ba - 1.96 * se), min(1.0, ba + 1.96 * se)],
+        "false_feasible_rate_interval_95": list(wilson_interval(m.false_feasible, neg)),
     }
 
 
@@ -98,10 +173,13 @@ def format_jfc(r: dict[str, Any]) -> str:
     return "\n".join(
         [
             f"jump feasibility classifier on {r['test_samples']} fresh samples "
-            f"(seed {r['test_seed']}; trained on seed {r['train_seed']}), "
+            f"(seed{'s' if len(r['test_seeds']) > 1 else ''} "
+            f"{', '.join(str(s) for s in r['test_seeds'])}; trained on seed {r['train_seed']}), "
             f"{r['positives']} of them feasible",
-            f"  balanced accuracy {100 * r['balanced_accuracy']:.2f} % (target >= 95 %), "
-            f"false-feasible {100 * r['false_feasible_rate']:.2f} % (target <= 3 %), "
+            f"  balanced accuracy {100 * r['balanced_accuracy']:.2f} % "
+            f"[{_pct(r['balanced_accuracy_interval_95'])}] (target >= 95 %), "
+            f"false-feasible {100 * r['false_feasible_rate']:.2f} % "
+            f"[{_pct(r['false_feasible_rate_interval_95'])}] (target <= 3 %), "
             f"false-infeasible {100 * r['false_infeasible_rate']:.2f} %, "
             f"ROC AUC {r['roc_auc']:.3f}",
             f"  of the jumps called feasible {100 * r['feasible_but_failed_share']:.1f} % failed "
@@ -115,6 +193,12 @@ def format_jfc(r: dict[str, Any]) -> str:
             f"{100 * r['best_threshold_at_target']['false_feasible_target']:.0f} %: balanced "
             f"accuracy {100 * r['best_threshold_at_target']['balanced_accuracy']:.2f} % "
             "(what the ranking allows)",
+            *(
+                f"  seed {t['seed']} alone ({t['samples']} samples): balanced accuracy "
+                f"{100 * t['balanced_accuracy']:.2f} %, false-feasible "
+                f"{100 * t['false_feasible_rate']:.2f} %"
+                for t in (r["by_test_set"] if len(r["by_test_set"]) > 1 else [])
+            ),
             *(
                 f"  jumps {k}: balanced accuracy {100 * v['balanced_accuracy']:.2f} %, "
                 f"false-feasible {100 * v['false_feasible_rate']:.2f} % (n={v['samples']})"
@@ -137,3 +221,7 @@ def format_jfc(r: dict[str, Any]) -> str:
             f"  machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['date_utc']}",
         ]
     )
+
+
+def _pct(interval: list[float]) -> str:
+    return f"{100 * interval[0]:.1f}, {100 * interval[1]:.1f}"

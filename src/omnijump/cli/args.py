@@ -69,8 +69,9 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "perturbation.motor_strength_frac": "--noise-motor",
     },
     "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
-    "bench": {  # bench to, bench labels
+    "bench": {  # bench to, bench labels, bench jfc
         "solvers": "--solver",
+        "test_data": "--test-data",
         "rows": "--rows",
         "max_iter": "--max-iter",
         "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",

@@ -153,7 +153,11 @@ def _add_jfc(sub: Any) -> None:
     jfc = sub.add_parser("jfc", help="classifier accuracy on fresh samples and query cost")
     jfc.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
     jfc.add_argument(
-        "--test-data", type=Path, default=None, help="dataset of another seed (default: shipped)"
+        "--test-data",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="datasets of other seeds, pooled (default: the shipped seeds 1 and 2)",
     )
     jfc.add_argument("--batch", type=int, default=10_000, help="points per timed query")
     jfc.add_argument("--json", action="store_true", help="end with one JSON object of results")

@@ -78,6 +78,7 @@ SHIPPED_FILES = {
     "jfc_field": "jfc_field.npz",
     "train_rows": "jump_dataset_seed0.parquet",
     "test_rows": "jump_dataset_seed1.parquet",
+    "test_rows_seed2": "jump_dataset_seed2.parquet",
 }
 
 
