@@ -115,6 +115,10 @@ def test_the_map_changes_that_call_for_a_new_plan() -> None:
     heading = Exploring((1.6, 0.6), 0.32, [(0.4, 0.6)])
     change = map_change(plan, (old_map, old), (more_map, more), (2.8, 0.6), heading)
     assert "the goal's surface came into view" in change.reasons
+    # The plan still holds there: its remainder is kept to fall back on; not where it lost
+    # its support.
+    assert change.kept is not None and change.kept.segments == plan.segments
+    assert map_change(plan, (old_map, old), (step_map, step), (2.5, 0.6)).kept is None
     # ... which, without exploring, a plan that still holds does not need.
     assert not map_change(plan, (old_map, old), (more_map, more), (2.8, 0.6)).replan
 
@@ -419,3 +423,36 @@ def test_the_demo_courses_start_scan_has_no_flying_pixel_bump(
     fusion.add(scan.cloud)
     terrain = fusion.fused().terrain()
     assert label_at(terrain, *where) == label_at(terrain, *surface_at) >= 0
+
+
+def test_a_replan_that_finds_nothing_keeps_the_plan_that_still_holds(robot: Robot) -> None:
+    """A better viewpoint comes into view at a stop, but no plan reaches it: the robot goes
+    on with its plan, which still holds, instead of failing (seen in MuJoCo on the demo
+    course from scans: seed 3 gave up in the corridor with a good plan in hand). A plan
+    that lost its support is not kept."""
+    from omnijump.mission.explore import MapChange
+    from omnijump.mission.run import _Mission
+
+    walk = WalkSegment(0, 0.0, ((0.0, 0.0, 0.0), (0.5, 0.0, 0.0)))
+    first = Plan("step", walk.waypoints[0], (0.5, 0.0), (walk,))
+    rest = Plan("step", walk.waypoints[-1], (0.5, 0.0), (walk,))
+
+    def mission(change: MapChange) -> tuple[_Mission, list[Plan]]:
+        m = _Mission(_step_scene(), MissionOptions(execution="kinematic"), robot, print, None)
+        followed: list[Plan] = []
+        plans = iter([(first, "goal"), None])
+        m.scan = lambda where: None  # type: ignore[method-assign]
+        m.plan = lambda why: next(plans)  # type: ignore[method-assign]
+
+        def follow(plan: Plan, exploring: bool) -> MapChange | bool:
+            followed.append(plan)
+            return change if len(followed) == 1 else True
+
+        m.follow = follow  # type: ignore[method-assign]
+        return m, followed
+
+    better = ("a viewpoint 1.00 m nearer the goal",)
+    m, followed = mission(MapChange(better, kept=rest))
+    assert m.run() and followed == [first, rest] and m.failure is None
+    m, followed = mission(MapChange(("the plan lost its support: a walk",), kept=None))
+    assert not m.run() and followed == [first]

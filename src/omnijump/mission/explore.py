@@ -20,7 +20,9 @@ longer in J_FA: replan. So does a surface of at least ``min_area_m2`` that the p
 did not hold (half of it or more new), and, while exploring, the goal's surface coming into
 view (on no surface of the plan's map, on one now) or a viewpoint appearing that is at least
 ``visited_radius_m`` nearer the goal than the plan's (the map grows at every stop: a new
-plan for each bit of it would only shuffle the robot).
+plan for each bit of it would only shuffle the robot). Those last three are opportunities,
+not faults: where the plan's remainder still holds on the new map and no new plan is found,
+the robot goes on with the remainder (`MapChange.kept`).
 """
 
 from __future__ import annotations
@@ -124,9 +126,14 @@ def viewpoints(
 
 @dataclass(frozen=True)
 class MapChange:
-    """Why the new map calls for a new plan (empty: it does not)."""
+    """Why the new map calls for a new plan (empty: it does not), and the plan's remainder
+    moved onto the new map where it still holds there (``kept``; None where it lost its
+    support or nothing is left): what the robot goes on with when the new plan that an
+    opportunity called for (a viewpoint nearer the goal, a surface that appeared) is not
+    found."""
 
     reasons: tuple[str, ...]
+    kept: Plan | None = None
 
     @property
     def replan(self) -> bool:
@@ -166,6 +173,7 @@ def map_change(
     c = config or ExploreConfig()
     (_, old), (new_map, new) = planned_on, now
     reasons: list[str] = []
+    kept: Plan | None = None
     if rest is not None:
         moved = transfer_plan(rest, new)
         if isinstance(moved, str):
@@ -174,6 +182,8 @@ def map_change(
             check = moved.verify(new, selector, check_jfa=selector is not None)
             if not check.ok:
                 reasons.append(f"the plan lost its support: {check.problems[0]}")
+            else:
+                kept = moved
     before = unary_union([s.polygon_world_m for s in old.surfaces])
     for s in new.surfaces:
         if s.area_m2 < c.min_area_m2:
@@ -190,4 +200,4 @@ def map_change(
             reasons.append(
                 f"a viewpoint {now_m - math.dist(best[0], goal_xy):.2f} m nearer the goal"
             )
-    return MapChange(tuple(reasons))
+    return MapChange(tuple(reasons), kept)

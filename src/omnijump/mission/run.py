@@ -6,6 +6,8 @@ at the start, at each stop (the end of each walk, a turn of ``turn_rad`` within 
 take-off stand) and after each landing, from the simulator's pose (optionally with a pose
 error drawn per scan). After each scan the map is segmented again and `explore.map_change`
 decides whether the plan still holds; if not, the robot plans again from where it stands.
+A replan that finds nothing while the plan in hand still holds (it was called for by
+something better in view, not a fault) leaves the robot on the plan in hand.
 A goal not yet seen is explored towards (`omnijump.mission.explore`). Every plan made is
 also read on the scene's ground truth (`transfer.transfer_plan`) and verified there with
 J_FA (`Plan.verify`), which the planner never saw: ``truth_ok`` per plan.
@@ -330,6 +332,12 @@ class _Mission:
                 return False
             self.replans += 1
             planned = self.plan(why)
+            if planned is None and isinstance(outcome, MapChange) and outcome.kept is not None:
+                # The map offered something better and no plan reaches it, but the plan in
+                # hand still holds on the new map: giving up would throw a good plan away.
+                self.say("no new plan: going on with the plan in hand, which still holds")
+                self.failure = None
+                planned = (outcome.kept, target)
         return False
 
 
