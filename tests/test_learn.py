@@ -318,6 +318,15 @@ def test_a_model_with_the_stance_check_never_passes_a_refused_stance(
     loaded = JFC.load(model.save(tmp_path / "m.npz"), check_robot=None)
     assert loaded.stance is not None and loaded.metadata["stance_check"] == "exact"
     np.testing.assert_array_equal(loaded.decision(fresh), model.decision(fresh))
+    # The kernel runs only on the stances the check accepts: there each row keeps the SVM's
+    # own decision (the same model without the check), in its own place (to the rounding of
+    # a product blocked otherwise).
+    svm_only = dataclasses.replace(model, stance=None)
+    for precision, tol in (("float64", 1e-12), ("float32", 1e-5)):
+        both, alone = model.decision(fresh, precision), svm_only.decision(fresh, precision)
+        np.testing.assert_allclose(both[~refused], alone[~refused], rtol=0, atol=tol)
+        assert np.all(both[refused] == STANCE_REJECTED)
+    assert model.decision(fresh[refused]).tolist() == [STANCE_REJECTED] * int(refused.sum())
     # The classifier field's grid applies the same check (J_P for the robust selection).
     axes = default_axes(model)
     k = 6

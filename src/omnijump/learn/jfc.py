@@ -176,10 +176,18 @@ class JFC:
         if precision not in ("float64", "float32"):
             raise InvalidInputError("precision", precision, "float64 or float32")
         dtype: Any = np.float64 if precision == "float64" else np.float32
-        z: Any = self.standardise(np.atleast_2d(params)).astype(dtype)
+        x = np.atleast_2d(np.asarray(params, dtype=float))
+        if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES):
+            raise InvalidInputError("params", x.shape, f"an array of shape (n, {len(PARAM_NAMES)})")
+        out = np.full(len(x), STANCE_REJECTED)
+        # The stance check first: a row it refuses takes STANCE_REJECTED whatever the SVM
+        # says, so the kernel (the cost) is evaluated only for the others (about 72 % of
+        # uniform draws).
+        keep = self.stance.valid(x) if self.stance is not None else np.ones(len(x), dtype=bool)
+        z: Any = self.standardise(x[keep]).astype(dtype)
         # A block costs one product, two additions and the exp (terms: __post_init__).
         sv2g, sv_term, coef = self._kernel_terms[dtype]  # type: ignore[attr-defined]
-        out = np.empty(len(z))
+        svm = np.empty(len(z))
         for start in range(0, len(z), _CHUNK):
             block = z[start : start + _CHUNK]
             k = block @ sv2g.T
@@ -187,10 +195,8 @@ class JFC:
             k -= (self.gamma * np.einsum("ij,ij->i", block, block))[:, None].astype(dtype)
             np.minimum(k, 0.0, out=k)  # rounding can make a tiny squared distance negative
             np.exp(k, out=k)
-            out[start : start + _CHUNK] = k @ coef
-        out += self.intercept
-        if self.stance is not None:
-            out[~self.stance.valid(np.atleast_2d(params))] = STANCE_REJECTED
+            svm[start : start + _CHUNK] = k @ coef
+        out[keep] = svm + self.intercept
         return out
 
     def probability(self, params: FloatArray) -> FloatArray:
