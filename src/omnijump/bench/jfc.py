@@ -54,8 +54,8 @@ def bench_jfc(
     m = evaluate(model, x, y)
     # The same SVM at its own boundary (threshold 0), before the conservative shift: what
     # the shift costs in feasible jumps and buys in failures let through.
-    at_zero = metrics(model.decision(x), y, 0.0)
     dec = model.decision(x)
+    at_zero = metrics(dec, y, 0.0)
     # What the ranking allows: the best balanced accuracy of any threshold that keeps the
     # fresh set's false-feasible rate within the target (a threshold read off the test set,
     # so not a figure of the model: it says how much is the threshold's and how much the

@@ -70,11 +70,17 @@ _CHUNK = 128  # rows per block of the kernel matrix: a block stays in the L2 cac
 STANCE_REJECTED = -10.0
 
 
-def features(params: FloatArray, mode: str = "mirror") -> FloatArray:
-    """Classifier features of parameter rows ``(n, 5)`` in ``PARAM_NAMES`` order."""
+def param_rows(params: FloatArray) -> FloatArray:
+    """``params`` as float rows ``(n, 5)`` in ``PARAM_NAMES`` order, or a user error."""
     x = np.asarray(params, dtype=float)
     if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES):
         raise InvalidInputError("params", x.shape, f"an array of shape (n, {len(PARAM_NAMES)})")
+    return x
+
+
+def features(params: FloatArray, mode: str = "mirror") -> FloatArray:
+    """Classifier features of parameter rows ``(n, 5)`` in ``PARAM_NAMES`` order."""
+    x = param_rows(params)
     if mode == "raw":
         return x
     if mode != "mirror":
@@ -176,9 +182,7 @@ class JFC:
         if precision not in ("float64", "float32"):
             raise InvalidInputError("precision", precision, "float64 or float32")
         dtype: Any = np.float64 if precision == "float64" else np.float32
-        x = np.atleast_2d(np.asarray(params, dtype=float))
-        if x.ndim != 2 or x.shape[1] != len(PARAM_NAMES):
-            raise InvalidInputError("params", x.shape, f"an array of shape (n, {len(PARAM_NAMES)})")
+        x = param_rows(np.atleast_2d(params))
         out = np.full(len(x), STANCE_REJECTED)
         # The stance check first: a row it refuses takes STANCE_REJECTED whatever the SVM
         # says, so the kernel (the cost) is evaluated only for the others (about 72 % of
