@@ -111,6 +111,20 @@ def test_bench_pools_test_sets_and_refuses_the_training_seed(
     for key in ("true_feasible", "false_feasible", "true_infeasible", "false_infeasible"):
         assert last[key] == sum(t[key] for t in per_set)
     assert "seed 2 alone (300 samples)" in bench.stdout
+    # The report measures on the same pooled rows, and refuses the same.
+    rep = run_cli(
+        "classifier", "report", "--out", str(tmp_path / "rep"), "--model", str(model),
+        "--train-data", str(train), "--test-data", str(test), str(other), "--json",
+    )  # fmt: skip
+    assert rep.returncode == 0, rep.stderr
+    summary = json.loads(rep.stdout.strip().splitlines()[-1])
+    assert summary["test"]["samples"] == 700 and summary["test_seeds"] == [1, 2]
+    assert summary["test"]["false_feasible"] == last["false_feasible"]
+    assert "fresh rows (seeds 1, 2)" in (tmp_path / "rep" / "report.md").read_text()
+    bad = ("--out", str(tmp_path / "r2"), "--train-data", str(train), "--test-data", str(train))
+    assert_user_error(
+        run_cli("classifier", "report", "--model", str(model), *bad), "--test-data", "another seed"
+    )
     # Rows of the training seed are not fresh; one seed twice counts rows twice.
     assert_user_error(
         run_cli("bench", "jfc", "--model", str(model), "--test-data", str(train)),

@@ -260,3 +260,20 @@ def test_the_term_is_part_of_j_t_and_of_its_key(tmp_path: Path) -> None:
     open_t = _scene(tmp_path, WALL_BEHIND.replace("center_m: [-0.48", "center_m: [-1.40"))
     far = build_terrain_set(open_t, crossing_on_edge(open_t, _up_edge(open_t)), selector.axes)
     assert far.flight.values.min() > 0
+
+
+def test_a_warm_selector_leaves_no_sample_set_for_the_first_crossing_to_make(
+    tmp_path: Path,
+) -> None:
+    """The footprints, flight envelopes and swept outlines every J_T reads are made when a
+    warm selector is (`prepare_geometry`), not at the first crossing of a plan, where they
+    cost about 0.2 s: J_T at a crossing with walls behind it (islands: the envelopes'
+    interiors too) then finds every one in its cache."""
+    cached = (ts_module.footprint_samples, envelope_samples, ts_module._swept_outlines)
+    for f in cached:
+        f.cache_clear()
+    selector = JumpSelector()
+    t = _scene(tmp_path, WALL_BEHIND)
+    misses = [f.cache_info().misses for f in cached]
+    selector.terrain_set(t, crossing_on_edge(t, _up_edge(t), (0.2, 0.0)))
+    assert [f.cache_info().misses for f in cached] == misses

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,23 +18,21 @@ import numpy as np
 
 from omnijump.bench.common import machine_info
 from omnijump.bench.margin import wilson_interval
-from omnijump.errors import InvalidInputError, check_count
+from omnijump.errors import check_count
 from omnijump.learn.jfc import (
     JFC,
     Metrics,
     conservative_threshold,
     evaluate,
-    load_labelled,
     metrics,
 )
-from omnijump.learn.modelfile import shipped_path
-from omnijump.learn.report import mirror_gap, query_time_us
-
-# The fresh rows shipped for testing: seeds 1 and 2, 1,000 uniform samples each.
-SHIPPED_TEST_ROWS = ("test_rows", "test_rows_seed2")
-
-
-TestData = str | Path | Sequence[str | Path] | None
+from omnijump.learn.report import (
+    TestData,
+    load_test_sets,
+    mirror_gap,
+    query_time_us,
+    train_seed_of,
+)
 
 
 def bench_jfc(
@@ -46,8 +43,8 @@ def bench_jfc(
     # Ten million points a query are 1.5 GB of features: past that a batch measures swap.
     check_count("batch", batch, 1, 10_000_000)
     model = JFC.load(model_path)
-    train_seed = (model.metadata.get("dataset") or {}).get("seed")
-    sets = _test_sets(test_data, train_seed)
+    train_seed = train_seed_of(model)
+    sets = load_test_sets(test_data, train_seed)
     x = np.concatenate([s[0] for s in sets])
     y = np.concatenate([s[1] for s in sets])
     info = sets[0][2]
@@ -98,32 +95,6 @@ def bench_jfc(
         "calibration": _calibration(model, x, y),
         "machine": machine_info(),
     }
-
-
-def _test_sets(
-    test_data: TestData, train_seed: Any
-) -> list[tuple[np.ndarray, np.ndarray, dict[str, Any]]]:
-    """The labelled rows of each test dataset; refused: the training rows' seed (not fresh)
-    or one seed twice (the same rows counted twice)."""
-    if test_data is None:
-        paths: list[str | Path] = [shipped_path(n) for n in SHIPPED_TEST_ROWS]
-    elif isinstance(test_data, str | Path):
-        paths = [test_data]
-    else:
-        paths = list(test_data)
-    if not paths:
-        raise InvalidInputError("test_data", "[]", "one dataset or more")
-    sets = [load_labelled(p) for p in paths]
-    seeds = [i.get("seed") for _, _, i in sets]
-    for p, seed in zip(paths, seeds, strict=True):
-        if seed is not None and seed == train_seed:
-            raise InvalidInputError(
-                "test_data", str(p), f"a dataset of another seed than the training rows' ({seed})"
-            )
-    known = [s for s in seeds if s is not None]
-    if len(set(known)) < len(known):
-        raise InvalidInputError("test_data", seeds, "datasets of different seeds")
-    return sets
 
 
 def _intervals(m: Metrics) -> dict[str, list[float]]:

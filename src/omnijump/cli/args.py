@@ -68,7 +68,7 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "perturbation.friction_frac": "--noise-friction",
         "perturbation.motor_strength_frac": "--noise-motor",
     },
-    "classifier": _JUMP_PARAM_FLAGS,  # classifier predict
+    "classifier": {**_JUMP_PARAM_FLAGS, "test_data": "--test-data"},  # predict, report
     "bench": {  # bench to, bench labels, bench jfc
         "solvers": "--solver",
         "test_data": "--test-data",

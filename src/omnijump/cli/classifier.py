@@ -79,7 +79,13 @@ def register(commands: Any) -> None:
     rep.add_argument("--out", type=Path, required=True, help="folder to write")
     rep.add_argument("--model", type=Path, default=None, help="model file (default: shipped)")
     rep.add_argument("--train-data", type=Path, default=None, help="default: shipped rows")
-    rep.add_argument("--test-data", type=Path, default=None, help="default: shipped test rows")
+    rep.add_argument(
+        "--test-data",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="one dataset or more, pooled (default: the shipped fresh rows of seeds 1 and 2)",
+    )
     rep.add_argument(
         "--centre",
         default="0.2,0.3,0,0.3,0",

@@ -1,13 +1,54 @@
-"""Classifier quality figures beside its accuracy: query cost and mirror symmetry."""
+"""Classifier quality figures beside its accuracy: the fresh rows it is measured on, query
+cost and mirror symmetry."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from omnijump.errors import check_seed
-from omnijump.learn.jfc import JFC, mirror_params
+from omnijump.errors import InvalidInputError, check_seed
+from omnijump.learn.jfc import JFC, load_labelled, mirror_params
+from omnijump.learn.modelfile import shipped_path
+
+# The fresh rows shipped for testing: seeds 1 and 2, 1,000 uniform samples each.
+SHIPPED_TEST_ROWS = ("test_rows", "test_rows_seed2")
+
+TestData = str | Path | Sequence[str | Path] | None
+LabelledSet = tuple[np.ndarray, np.ndarray, dict[str, Any]]
+
+
+def load_test_sets(test_data: TestData, train_seed: Any) -> list[LabelledSet]:
+    """The labelled rows of each test dataset (default: the shipped fresh rows of seeds 1
+    and 2); refused: the training rows' seed (not fresh) or one seed twice (the same rows
+    counted twice)."""
+    if test_data is None:
+        paths: list[str | Path] = [shipped_path(n) for n in SHIPPED_TEST_ROWS]
+    elif isinstance(test_data, str | Path):
+        paths = [test_data]
+    else:
+        paths = list(test_data)
+    if not paths:
+        raise InvalidInputError("test_data", "[]", "one dataset or more")
+    sets = [load_labelled(p) for p in paths]
+    seeds = [i.get("seed") for _, _, i in sets]
+    for p, seed in zip(paths, seeds, strict=True):
+        if seed is not None and seed == train_seed:
+            raise InvalidInputError(
+                "test_data", str(p), f"a dataset of another seed than the training rows' ({seed})"
+            )
+    known = [s for s in seeds if s is not None]
+    if len(set(known)) < len(known):
+        raise InvalidInputError("test_data", seeds, "datasets of different seeds")
+    return sets
+
+
+def train_seed_of(model: JFC) -> Any:
+    """The seed of the dataset the model was trained on (None where its file does not say)."""
+    return (model.metadata.get("dataset") or {}).get("seed")
 
 
 def query_time_us(model: JFC, batch: int = 10_000, repeats: int = 5, seed: int = 0) -> float:

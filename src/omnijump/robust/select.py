@@ -35,6 +35,7 @@ from omnijump.robust.terrain_set import (
     TerrainSet,
     build_terrain_set,
     landing_travel,
+    prepare_geometry,
     terrain_set_key,
 )
 from omnijump.terrain.surfaces import Terrain
@@ -129,6 +130,8 @@ class JumpSelector:
         self.axes: tuple[Axis, Axis, Axis, Axis] = (axes[1], axes[2], axes[3], axes[4])
         self.box_lo = np.array([a.lo for a in self.axes])
         self.box_hi = np.array([a.hi for a in self.axes])
+        if warm:  # and the robot's sample sets every J_T reads
+            prepare_geometry(self.axes[3], self.margin_m, self.landing_travel_m)
 
     @property
     def h_range_m(self) -> tuple[float, float]:

@@ -251,6 +251,21 @@ def envelope_samples(
     return pts, cover
 
 
+def prepare_geometry(ax_pf: Axis, margin_m: float, travel_m: float) -> None:
+    """Compute now the robot's sample sets that every J_T reads (cached: footprints,
+    flight envelopes, swept outlines on the ``ax_pf`` yaws), so that the first crossing a
+    process meets does not pay for them (about 0.2 s here, mostly the envelopes' covers
+    found on their 2 mm probe grids)."""
+    # Called as `build_terrain_set` calls them: lru_cache keys on how arguments are passed.
+    footprint_samples(margin_m)
+    footprint_samples(margin_m, interior=False, subdivide=1)
+    footprint_samples(margin_m, interior=False)
+    for islands in (True, False):
+        for envelope in (ROBOT_STANCE_OUTLINE_M, ROBOT_FLIGHT_OUTLINE_M):
+            envelope_samples(islands, envelope)
+    _swept_outlines(tuple(ax_pf.points().tolist()), margin_m, travel_m)
+
+
 def _convex_inside(poly: FloatArray, spacing: float) -> FloatArray:
     """The points of a grid of ``spacing`` inside a convex polygon (vertices in order)."""
     lo, hi = poly.min(axis=0), poly.max(axis=0)

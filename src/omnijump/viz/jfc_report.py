@@ -1,5 +1,6 @@
-"""The classifier's report: metrics on the training rows and a fresh test set, the slices of
-its feasible set (paper Fig. 5) and its ROC, as ``report.md`` with pictures and JSON."""
+"""The classifier's report: metrics on the training rows and fresh test rows (by default the
+shipped seeds 1 and 2, pooled, as `omnijump bench jfc` measures it), the slices of its
+feasible set (paper Fig. 5) and its ROC, as ``report.md`` with pictures and JSON."""
 
 from __future__ import annotations
 
@@ -7,11 +8,19 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from omnijump.files import atomic_write_text, check_output_path
 from omnijump.jump.params import JumpParams
 from omnijump.learn.jfc import JFC, evaluate, load_labelled
 from omnijump.learn.modelfile import shipped_path
-from omnijump.learn.report import mirror_gap, query_time_us
+from omnijump.learn.report import (
+    TestData,
+    load_test_sets,
+    mirror_gap,
+    query_time_us,
+    train_seed_of,
+)
 from omnijump.viz.jfc_plot import plot_roc, plot_slices
 
 
@@ -20,14 +29,16 @@ def write_report(
     *,
     model_path: str | Path | None = None,
     train_data: str | Path | None = None,
-    test_data: str | Path | None = None,
+    test_data: TestData = None,
     centre: tuple[float, ...] = (0.2, 0.3, 0.0, 0.3, 0.0),
 ) -> dict[str, Any]:
     folder = check_output_path(out, "out", folder=True)
     model = JFC.load(model_path)
     centre_params = JumpParams(*centre)
     x_tr, y_tr, _ = load_labelled(train_data or shipped_path("train_rows"))
-    x_te, y_te, te_info = load_labelled(test_data or shipped_path("test_rows"))
+    sets = load_test_sets(test_data, train_seed_of(model))
+    x_te = np.concatenate([a for a, _, _ in sets])
+    y_te = np.concatenate([b for _, b, _ in sets])
     test = evaluate(model, x_te, y_te)
     train = evaluate(model, x_tr, y_tr)
     slices = plot_slices(model, centre_params, folder / "slices.png", points=(x_tr, y_tr))
@@ -40,7 +51,8 @@ def write_report(
         "support_vectors": model.n_support,
         "threshold": model.threshold,
         "feature_mode": model.feature_mode,
-        "test_source": str(te_info.get("source")),
+        "test_sources": [str(i.get("source")) for _, _, i in sets],
+        "test_seeds": [i.get("seed") for _, _, i in sets],
         "test": test.to_dict(),
         "training_rows": train.to_dict(),
         "training_metrics": model.metadata.get("metrics"),
@@ -60,7 +72,9 @@ def write_report(
         "| set | rows | balanced accuracy | false-feasible | false-infeasible | ROC AUC |",
         "|---|---|---|---|---|---|",
     ]
-    for name, m in (("fresh test set", test.to_dict()), ("training rows", train.to_dict())):
+    seeds = ", ".join(str(v) for v in summary["test_seeds"] if v is not None)
+    fresh = f"fresh rows (seeds {seeds})" if seeds else "fresh rows"
+    for name, m in ((fresh, test.to_dict()), ("training rows", train.to_dict())):
         md.append(
             f"| {name} | {m['samples']} | {100 * m['balanced_accuracy']:.1f} % | "
             f"{100 * m['false_feasible_rate']:.1f} % | {100 * m['false_infeasible_rate']:.1f} % "
