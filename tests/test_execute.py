@@ -258,3 +258,55 @@ def test_a_jump_that_falls_back_behind_the_edge_is_reported_not_raised() -> None
     out = report.to_dict()
     assert not out["ok"] and out["realised"]["d_f_m"] == pytest.approx(-0.07)
     assert out["realised"]["d_i_m"] == pytest.approx(0.34)
+
+
+def test_the_robot_crouches_into_the_jump_stance_where_the_labelled_jump_starts(
+    robot: Robot,
+) -> None:
+    """Before a take-off is re-optimised the robot crouches from the walking stand into the
+    jump stance, the optimiser's initial state, where the dataset's jump was labelled: its
+    CoM comes down to the stance's height over feet that stay put, and the jump (a fresh
+    seed-1 row labelled feasible, turning 3.7 rad onto a 0.26 m step; re-optimised from the
+    walking stand it took 46 iterations and struck the edge) is found again in a few
+    iterations and lands."""
+    from omnijump.bench.transfer import step_jump, step_scene
+    from omnijump.walk.tracker import crouch, place_standing
+
+    params = JumpParams(
+        0.2635071689966701, 0.5029938344622629, -1.718055111887478, 0.20785492068232972,
+        2.008056185964227,
+    )  # fmt: skip
+    scene = step_scene(params.h_obs_m)
+    executor = PlanExecutor(robot, scene)
+    height = executor.stance_com_height_m
+    stand = PlanExecutor(robot, scene, problem=executor.problem, crouch_s=0.0)
+    assert 0.2 < height < 0.27 and executor.crouch_s > 0 and stand.crouch_s == 0
+    # The crouch itself: the walking stand's CoM (0.29 m up) down to the stance's.
+    model, data = executor._world(1.0)
+    place_standing(robot, model, data, (-0.5, 0.0, 0.3), 0.0)
+    feet = data.site_xpos[list(robot.foot_site_ids), :2].copy()
+    assert data.subtree_com[robot.trunk_id][2] > height + 0.04
+    crouch(robot, model, data, height, executor.crouch_s)
+    assert data.subtree_com[robot.trunk_id][2] == pytest.approx(height, abs=0.01)
+    assert np.abs(data.site_xpos[list(robot.foot_site_ids), :2] - feet).max() < 0.01
+    assert np.linalg.norm(data.qvel[:3]) < 0.05
+    # The labelled jump, from its nominal take-off.
+    report = executor.execute_jump(step_jump(scene, params), (0.0, 0.0, 0.0))
+    assert report.ok, report.failure_reason
+    assert report.iterations <= 20
+    with pytest.raises(InvalidInputError, match="crouch_s"):
+        PlanExecutor(robot, scene, problem=executor.problem, crouch_s=-1.0)
+
+
+def test_bench_transfer_runs_the_datasets_feasible_jumps_on_the_executor() -> None:
+    result = run_cli("bench", "transfer", "--rows", "2", "--json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout.strip().splitlines()[-1])
+    assert out["rows"] == 2 and len(out["per_row"]) == 2 and out["test_seeds"] == [1, 2]
+    assert out["landed"] == sum(r["landed"] for r in out["per_row"])
+    lo, hi = out["landed_interval_95"]
+    assert lo <= out["landed_fraction"] <= hi
+    assert sum(out["failures"].values()) == out["rows"] - out["landed"]
+    assert "landed" in result.stdout and out["crouch_s"] > 0
+    assert_user_error(run_cli("bench", "transfer", "--rows", "0"), "--rows")
+    assert_user_error(run_cli("bench", "transfer", "--rows", "1", "--crouch-s", "-1"), "--crouch-s")

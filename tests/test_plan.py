@@ -117,6 +117,41 @@ def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks
     assert kept == ahead
 
 
+def test_a_walk_that_cannot_pass_the_coarse_paths_last_vertex_goes_straight_to_the_take_off(
+    selector,
+) -> None:
+    """The coarse path's last vertex before a jump lies near the edge, often past the
+    take-off. Where the robot's footprint cannot pass it (here a vertex against the
+    corridor's wall, where the coarse disc fits and the robot at no yaw does), the walk goes
+    from the vertex before it straight to the take-off, and the jump is kept."""
+    t = terrain_of(load_scene(SCENES / "lateral-jump.yaml"))
+    start = (0.0, -0.03, 0.0)
+    ctx = PlanContext(t, TerrainIndex(t), PlanTask(start, (2.0, 0.6)), PlanSettings(), {})
+    k = next(
+        i
+        for i, e in enumerate(t.edges)
+        if e.height_diff_m > 0.1
+        and abs(e.start_world_m[1] - e.end_world_m[1]) < 1e-6
+        and min(e.start_world_m[1], e.end_world_m[1]) < 0.3
+    )
+    sel = selector.select(t, crossing_on_edge(t, k, (1.2, 0.14)))
+    assert sel.params is not None and sel.feasible_set is not None
+    jumps = [
+        _segment(sel, p, sel.feasible_set.margin_of(p)) for p in (sel.params, sel.params.mirrored())
+    ]
+    ahead = next(j for j in jumps if math.cos(j.takeoff[2]) > 0)
+    cmap = walk_map(t, 0, {})
+    wall_side = (ahead.takeoff[0] + 0.3, -0.25)  # the wall's face is at y = -0.30
+    walk_xy = [start[:2], wall_side]
+    through = _walk(ctx, [*walk_xy, ahead.takeoff[:2]], 0.0, ahead.takeoff[2])
+    assert not walk_is_clear(cmap, through.waypoints)
+    walk, jump = _walk_to_jump(ctx, selector, (ahead, sel), walk_xy, 0.0, 0.0)
+    assert jump == ahead
+    assert walk_is_clear(cmap, walk.waypoints)
+    assert walk.waypoints[-1] == pytest.approx(ahead.takeoff, abs=1e-9)
+    assert all(math.dist(w[:2], wall_side) > 0.1 for w in walk.waypoints)
+
+
 def test_a_drop_is_jumped_down_and_without_jumps_down_has_no_plan_and_says_why(
     selector,
 ) -> None:

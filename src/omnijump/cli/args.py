@@ -73,6 +73,7 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "solvers": "--solver",
         "test_data": "--test-data",
         "rows": "--rows",
+        "crouch_s": "--crouch-s",
         "max_iter": "--max-iter",
         "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",
         "config.torque_limit_fraction": "--torque-fraction",

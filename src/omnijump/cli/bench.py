@@ -20,6 +20,7 @@ def register(commands: Any) -> None:
     _add_jfc(sub)
     _add_pia(sub)
     _add_executable(sub)
+    _add_transfer(sub)
     _add_planner(sub)
     _add_robustness(sub)
     _add_walk(sub)
@@ -362,6 +363,42 @@ def run_dataset(args: argparse.Namespace) -> int:
 
     results = bench_dataset(samples=args.samples, seed=args.seed)
     print(format_dataset(results))
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+def _add_transfer(sub: Any) -> None:
+    tr = sub.add_parser(
+        "transfer",
+        help="the dataset's feasible jumps done by the executor: the share whose label holds",
+    )
+    tr.add_argument("--rows", type=int, default=60, help="feasible rows, first by index")
+    tr.add_argument(
+        "--test-data",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="datasets, pooled (default: the shipped fresh rows of seeds 1 and 2)",
+    )
+    tr.add_argument(
+        "--crouch-s",
+        type=float,
+        default=None,
+        help="crouch into the jump stance before the re-optimisation (s; default the "
+        "executor's; 0: from the walking stand)",
+    )
+    tr.add_argument("--json", action="store_true", help="end with one JSON object of results")
+    tr.set_defaults(handler=run_transfer)
+
+
+def run_transfer(args: argparse.Namespace) -> int:
+    from omnijump.bench.transfer import bench_transfer, format_transfer
+    from omnijump.execute.executor import CROUCH_S
+
+    crouch_s = CROUCH_S if args.crouch_s is None else args.crouch_s
+    results = bench_transfer(args.rows, args.test_data, crouch_s)
+    print(format_transfer(results))
     if args.json:
         print(json.dumps(results))
     return 0

@@ -2,13 +2,15 @@
 
 One MuJoCo world (the scene's boxes) runs from the plan's start to its end. Walks are the
 walking controller's (`omnijump.walk`) on the surface's height. At each take-off the robot
-stands; its actual state (from the simulator: omnijump has no estimator) is expressed in the
-jump frame of its crossing, which gives the jump it can actually do: its real take-off
-distance and yaw (d_i, psi_i), the plan's landing distance and yaw (d_f, psi_f), the crossing
-slid along the edge to where the robot stands (the paper's jumps are perpendicular to the
-edge). That jump is re-optimised from the actual state, warm-started from the plan's own
-jump solved before the run (IPOPT's warm start, primal and dual), and executed by the jump
-controller; after the landing the robot stands and walks on.
+stands, then crouches into the jump stance (the optimiser's initial state, where every
+labelled jump of the dataset starts: `CROUCH_S`); its actual state (from the simulator:
+omnijump has no estimator) is expressed in the jump frame of its crossing, which gives the
+jump it can actually do: its real take-off distance and yaw (d_i, psi_i), the plan's
+landing distance and yaw (d_f, psi_f), the crossing slid along the edge to where the robot
+stands (the paper's jumps are perpendicular to the edge). That jump is re-optimised from
+the actual state, warm-started from the plan's own jump solved before the run (IPOPT's warm
+start, primal and dual), and executed by the jump controller; after the landing the robot
+stands and walks on.
 
 Process noise: the walking error (real, from the walking controller), plus a ``Perturbation``
 (omnijump.sim.perturbation): before each take-off the standing robot is displaced by a draw
@@ -20,6 +22,7 @@ before each take-off, so no initial velocity is drawn. A seed fixes every draw.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -29,23 +32,30 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from omnijump.errors import InvalidInputError
 from omnijump.execute.jump_control import Landing, run_jump
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, quat_to_rpy
-from omnijump.jump import JumpProblem
+from omnijump.jump import REFERENCE_JUMPS, JumpProblem
 from omnijump.jump.params import JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.learn import WarmStartModel
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
-from omnijump.robot.kinematics import mujoco_to_euler
+from omnijump.robot.kinematics import euler_to_mujoco, mujoco_to_euler
 from omnijump.sim.frames import displace_states, states_from_world
 from omnijump.sim.jump_sim import JumpSimConfig
 from omnijump.sim.perturbation import Perturbation, draw_perturbation
 from omnijump.sim.scene import ContactConfig, build_scene
 from omnijump.terrain.scene_file import Scene
-from omnijump.walk.tracker import Trace, place_standing, square_up, walk_on
+from omnijump.walk.tracker import Trace, crouch, place_standing, square_up, walk_on
 
 STAND_BEFORE_JUMP_S = 0.3  # the displaced robot settles on its feet before the take-off
+# Before each take-off is re-optimised the robot crouches from the walking stand (CoM 0.29 m
+# up) into the jump stance (0.23 m): the stance every dataset jump, and so every label of the
+# classifier, starts from. Re-optimised from the walking stand instead, 14 of 60 jumps up of
+# the dataset's fresh seed-1 rows labelled feasible failed from their nominal take-off
+# (warm starts of 46 to 265 iterations found other jumps than the labelled ones).
+CROUCH_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -158,10 +168,16 @@ class PlanExecutor:
         sim_config: JumpSimConfig | None = None,
         problem: JumpProblem | None = None,
         step_back: bool = True,
+        crouch_s: float = CROUCH_S,
     ) -> None:
         """``problem``: a `JumpProblem` of this robot to reuse (building one takes seconds);
         ``step_back``: a robot whose jump from the actual take-off cannot be solved steps back
-        onto the planned take-off and tries once more (False: it does not jump)."""
+        onto the planned take-off and tries once more (False: it does not jump);
+        ``crouch_s``: how long it crouches into the jump stance before each take-off is
+        re-optimised (0: it re-optimises from the walking stand, as before the crouch)."""
+        if not (math.isfinite(crouch_s) and 0.0 <= crouch_s <= 5.0):
+            raise InvalidInputError("crouch_s", crouch_s, "a duration in [0, 5] s")
+        self.crouch_s = crouch_s
 
         self.robot = robot
         self.scene = scene
@@ -222,6 +238,7 @@ class PlanExecutor:
         if any(offset):
             _displace(model, data, robot, offset)
             _stand(robot, model, data, z_s, STAND_BEFORE_JUMP_S, trace, motor_scale)
+        self._crouch(model, data, z_s, trace, motor_scale)
         params, frame, traj, solve_time, iters, warm = self._reoptimise(model, data, seg, z_s)
         stepped_back = False
         if not traj.optimal and self.step_back:
@@ -232,6 +249,7 @@ class PlanExecutor:
                 robot, model, data, seg.takeoff, ground_height_m=z_s, trace=trace,
                 motor_scale=motor_scale,
             )  # fmt: skip
+            self._crouch(model, data, z_s, trace, motor_scale)
             params, frame, traj, more_s, more_iters, warm = self._reoptimise(model, data, seg, z_s)
             solve_time, iters, stepped_back = solve_time + more_s, iters + more_iters, True
         if not traj.optimal:
@@ -248,6 +266,33 @@ class PlanExecutor:
         return JumpReport(
             index, planned, params, offset, traj.status, solve_time, iters, warm, landing, reason,
             stepped_back,
+        )  # fmt: skip
+
+    @functools.cached_property
+    def stance_com_height_m(self) -> float:
+        """The CoM's height above the take-off surface in the jump stance (the optimiser's
+        initial state, `JumpProblem.initial_state`: the same for every jump)."""
+        q0, v0 = self.problem.initial_state(REFERENCE_JUMPS["forward"])
+        qpos, _ = euler_to_mujoco(q0, v0)
+        data = mujoco.MjData(self.robot.model)
+        data.qpos[:] = qpos
+        mujoco.mj_fwdPosition(self.robot.model, data)
+        return float(data.subtree_com[self.robot.trunk_id][2])
+
+    def _crouch(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        z_s: float,
+        trace: Trace | None,
+        motor_scale: FloatArray,
+    ) -> None:
+        """Down from the walking stand into the jump stance (``crouch_s``)."""
+        if self.crouch_s <= 0.0:
+            return
+        crouch(
+            self.robot, model, data, self.stance_com_height_m, self.crouch_s,
+            ground_height_m=z_s, trace=trace, motor_scale=motor_scale,
         )  # fmt: skip
 
     def _reoptimise(

@@ -18,11 +18,13 @@
 - Walking vertices are pushed away from the surface's boundary by gradient ascent on its
   clearance field (a few 1 cm steps while the vertex has less than ``push_target_m`` of room
   and the legs beside it stay valid); the walk before a jump ends at its take-off pose, the
-  walk after it starts at its landing pose. Each leg is walked straight at one yaw (facing
-  along it where the footprint has room, else side-stepping at the current yaw, else at the
-  walk's final yaw), turning in place between legs; the last waypoint of a walk takes the
-  take-off (or goal) yaw. A goal without a yaw ends facing along the last leg, or where the
-  robot does not fit so, at the nearest heading (15 degrees apart) that fits.
+  walk after it starts at its landing pose (where the walk through the coarse path's
+  vertex at the edge does not fit, straight from the vertex before it). Each leg is walked
+  straight at one yaw (facing along it where the footprint has room, else side-stepping at
+  the current yaw, else at the walk's final yaw), turning in place between legs; the last
+  waypoint of a walk takes the take-off (or goal) yaw. A goal without a yaw ends facing
+  along the last leg, or where the robot does not fit so, at the nearest heading (15
+  degrees apart) that fits.
 """
 
 from __future__ import annotations
@@ -237,30 +239,45 @@ def _walk_to_jump(
 ) -> tuple[WalkSegment, JumpSegment]:
     """The walk through ``walk_xy`` to the jump's take-off, and the jump.
 
-    Where the footprint does not fit along that walk, the other jumps at the crossing
-    (`_other_jumps`) in turn, the first whose walk fits: a robot in a corridor narrower than
-    it is long cannot turn round in it, and the pole of J_FA, or its mirror, may take off
+    Where the footprint does not fit along that walk, the walk that leaves out the coarse
+    path's last vertex (at the edge, often past the take-off); where neither fits, the
+    other jumps at the crossing (`_other_jumps`) in turn, the first whose walk fits: a
+    robot in a corridor narrower than it is long cannot turn round in it, and the pole of
+    J_FA, or its mirror, may take off
     facing the way it came (a lateral jump's J_FA has a lobe on either side, and a scanned
     map's unequal sides make either the larger). Where none fits, the selected jump (the
     plan fails `Plan.verify` and the coarse planner tries again)."""
     jump, sel = at
 
-    def walk_to(j: JumpSegment) -> WalkSegment:
-        xy = walk_xy if math.dist(walk_xy[-1], j.takeoff[:2]) <= 1e-9 else [*walk_xy, j.takeoff[:2]]
+    def walk_to(j: JumpSegment, xy: list[tuple[float, float]]) -> WalkSegment:
+        if math.dist(xy[-1], j.takeoff[:2]) > 1e-9:
+            xy = [*xy, j.takeoff[:2]]
         return _walk(ctx, xy, first_yaw, j.takeoff[2])
 
-    walk = walk_to(jump)
-    if _fits(ctx, walk):
+    # The coarse path's last vertex before a jump lies at the edge, usually past the
+    # take-off the selection chose: walking there and back means turning round where there
+    # is least room. Where that walk does not fit, the one straight from the vertex before.
+    routes = [walk_xy] + ([walk_xy[:-1]] if len(walk_xy) > 1 else [])
+
+    def fitting(j: JumpSegment) -> WalkSegment | None:
+        for xy in routes:
+            w = walk_to(j, xy)
+            if _fits(ctx, w):
+                return w
+        return None
+
+    walk = fitting(jump)
+    if walk is not None:
         return walk, jump
     others = _other_jumps(
         sel, jump, selector.tolerance_sigma, (arrival_yaw, first_yaw), ctx.settings.method
     )
     for params, gamma in others:
         other = _segment(sel, params, gamma)
-        other_walk = walk_to(other)
-        if _fits(ctx, other_walk):
+        other_walk = fitting(other)
+        if other_walk is not None:
             return other_walk, other
-    return walk, jump
+    return walk_to(jump, walk_xy), jump
 
 
 def _other_jumps(

@@ -284,6 +284,28 @@ def square_up(
         step = _advance(robot, model, data, ctl.torques(data, cmd), motor_scale, trace, step)
 
 
+def crouch(
+    robot: Robot,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    body_height_m: float,
+    duration_s: float,
+    *,
+    ground_height_m: float = 0.0,
+    trace: Trace | None = None,
+    motor_scale: FloatArray | None = None,
+) -> None:
+    """Stand for ``duration_s`` with the CoM at ``body_height_m`` above the surface, where
+    it is in xy: the walking controller's stand (the convex MPC on the feet where they
+    are) at another height, e.g. from the walking stand down into a jump's stance."""
+    ctl = WalkController(robot, model, body_height_m=body_height_m, ground_height_m=ground_height_m)
+    t_end = float(data.time) + duration_s
+    step = 0
+    while data.time < t_end:
+        tau = ctl.torques(data, Command(gait="stand"))
+        step = _advance(robot, model, data, tau, motor_scale, trace, step)
+
+
 def place_standing(
     robot: Robot,
     model: mujoco.MjModel,
