@@ -5,11 +5,11 @@ simulated from it (`omnijump.dataset`). On the robot a jump is done by the execu
 robot walks to the take-off, stands, crouches into the jump stance (``crouch_s``), and the
 jump is optimised again from the state it is actually in, then run by the same jump
 controller (`omnijump.execute`). Here the fresh rows labelled feasible (by default the
-shipped seeds 1 and 2, first by index) are done by the executor in fast mode, from their
-nominal take-off, each in a world of its own step (the edge at x = 0, the take-off surface
-before it, as the dataset's canonical scene): the share that lands is the share of the
-labels that holds for the robot as it runs. ``crouch_s=0`` re-optimises from the walking
-stand, as the executor did before the crouch, for comparison.
+shipped seeds 1 and 2, first by index; steps low enough to walk left out) are done by the
+executor in fast mode, from their nominal take-off, each in a world of its own step (the
+edge at x = 0, the take-off surface before it, as the dataset's canonical scene): the share
+that lands is the share of the labels that holds for the robot as it runs. ``crouch_s=0``
+re-optimises from the walking stand, as the executor did before the crouch, for comparison.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from omnijump.jump import JumpProblem
 from omnijump.jump.params import JumpParams
 from omnijump.learn.report import TestData, load_test_sets
 from omnijump.plan import terrain_of
+from omnijump.plan.coarse import CoarseConfig
 from omnijump.plan.plan import JumpSegment
 from omnijump.progress import Progress
 from omnijump.robot import load_robot
@@ -93,9 +94,13 @@ def bench_transfer(
     sets = load_test_sets(test_data, None)
     x = np.concatenate([a for a, _, _ in sets])
     y = np.concatenate([b for _, b, _ in sets])
-    chosen = np.flatnonzero(y)[:rows]
+    # Steps the planner walks up or down are never jumped (and a map has no edge there).
+    jumped = np.abs(x[:, 0]) > CoarseConfig().max_walk_step_m
+    chosen = np.flatnonzero(y & jumped)[:rows]
     if len(chosen) < rows:
-        raise InvalidInputError("rows", rows, f"at most the {len(chosen)} feasible rows given")
+        raise InvalidInputError(
+            "rows", rows, f"at most the {len(chosen)} feasible rows of jumped steps given"
+        )
     robot = load_robot()
     problem = JumpProblem(robot)
     out: list[dict[str, Any]] = []
