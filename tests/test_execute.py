@@ -308,5 +308,6 @@ def test_bench_transfer_runs_the_datasets_feasible_jumps_on_the_executor() -> No
     assert lo <= out["landed_fraction"] <= hi
     assert sum(out["failures"].values()) == out["rows"] - out["landed"]
     assert "landed" in result.stdout and out["crouch_s"] > 0
+    assert out["reoptimisation_time_median_s"] > 0 and out["reoptimisation_iterations_max"] >= 1
     assert_user_error(run_cli("bench", "transfer", "--rows", "0"), "--rows")
     assert_user_error(run_cli("bench", "transfer", "--rows", "1", "--crouch-s", "-1"), "--crouch-s")

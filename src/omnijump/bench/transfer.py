@@ -119,6 +119,7 @@ def bench_transfer(
                 "failure": _reason_word(reason),
                 "failure_reason": reason,
                 "reoptimisation_iterations": report.iterations,
+                "reoptimisation_time_s": report.solve_time_s,
             }
         )
         bar.step(len(out))
@@ -134,6 +135,7 @@ def bench_transfer(
         "jumps_up": sum(r["params"][0] > 0 for r in out),
         "reoptimisation_iterations_median": statistics.median(iters),
         "reoptimisation_iterations_max": max(iters),
+        "reoptimisation_time_median_s": statistics.median(r["reoptimisation_time_s"] for r in out),
         "crouch_s": crouch_s,
         "test_seeds": [i.get("seed") for _, _, i in sets],
         "wall_time_s": time.perf_counter() - t0,
@@ -160,7 +162,8 @@ def format_transfer(r: dict[str, Any]) -> str:
             f"  landed {r['landed']} of {r['rows']} ({100 * r['landed_fraction']:.1f} %, "
             f"95 % interval {100 * lo:.1f}-{100 * hi:.1f} %); failures: {failures}",
             f"  re-optimisation iterations median {r['reoptimisation_iterations_median']:g}, "
-            f"max {r['reoptimisation_iterations_max']}; {r['wall_time_s']:.0f} s",
+            f"max {r['reoptimisation_iterations_max']}, time median "
+            f"{r['reoptimisation_time_median_s']:.3f} s; {r['wall_time_s']:.0f} s in all",
             f"  machine: {m['cpu']} ({m['cores']} cores), {m['date_utc']}",
         ]
     )
