@@ -77,15 +77,11 @@ def up_only(field: FeasibleField) -> FeasibleField:
     return FeasibleField((axis, *field.axes[1:]), field.sdf_q[k:], field.noise, field.metadata)
 
 
-def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks_to(
-    selector,
-) -> None:
-    """The robot cannot turn round in the corridor: where the jump selected at a crossing
-    takes off facing the way it came (on a scanned lateral-jump map J_FA's pole did, its
-    mirror well inside the margin's tolerance below it), the refinement takes a jump of J_FA
-    whose take-off the robot can walk to, and keeps one it can walk to as it is."""
+def _corridor_jumps(selector, start):
+    """The lateral-jump corridor's terrain, a refinement context from ``start``, the jump
+    selected at the platform's long edge beside the corridor, and it and its mirror as
+    segments."""
     t = terrain_of(load_scene(SCENES / "lateral-jump.yaml"))
-    start = (0.0, -0.08, 0.0)  # on the corridor's centre line, facing along it
     ctx = PlanContext(t, TerrainIndex(t), PlanTask(start, (2.0, 0.6)), PlanSettings(), {})
     k = next(  # the platform's long edge beside the corridor, up
         i
@@ -98,6 +94,19 @@ def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks
     assert sel.params is not None and sel.feasible_set is not None
     margin = sel.feasible_set.margin_of
     jumps = [_segment(sel, p, margin(p)) for p in (sel.params, sel.params.mirrored())]
+    return t, ctx, sel, jumps
+
+
+def test_a_take_off_facing_back_down_a_corridor_gives_way_to_one_the_robot_walks_to(
+    selector,
+) -> None:
+    """The robot cannot turn round in the corridor: where the jump selected at a crossing
+    takes off facing the way it came (on a scanned lateral-jump map J_FA's pole did, its
+    mirror well inside the margin's tolerance below it), the refinement takes a jump of J_FA
+    whose take-off the robot can walk to, and keeps one it can walk to as it is."""
+    start = (0.0, -0.08, 0.0)  # on the corridor's centre line, facing along it
+    t, ctx, sel, jumps = _corridor_jumps(selector, start)
+    margin = sel.feasible_set.margin_of
     back = next(j for j in jumps if math.cos(j.takeoff[2]) < 0)
     ahead = next(j for j in jumps if math.cos(j.takeoff[2]) > 0)
     assert back.gamma_sigma > 0 and ahead.gamma_sigma > 0
@@ -124,21 +133,8 @@ def test_a_walk_that_cannot_pass_the_coarse_paths_last_vertex_goes_straight_to_t
     take-off. Where the robot's footprint cannot pass it (here a vertex against the
     corridor's wall, where the coarse disc fits and the robot at no yaw does), the walk goes
     from the vertex before it straight to the take-off, and the jump is kept."""
-    t = terrain_of(load_scene(SCENES / "lateral-jump.yaml"))
     start = (0.0, -0.03, 0.0)
-    ctx = PlanContext(t, TerrainIndex(t), PlanTask(start, (2.0, 0.6)), PlanSettings(), {})
-    k = next(
-        i
-        for i, e in enumerate(t.edges)
-        if e.height_diff_m > 0.1
-        and abs(e.start_world_m[1] - e.end_world_m[1]) < 1e-6
-        and min(e.start_world_m[1], e.end_world_m[1]) < 0.3
-    )
-    sel = selector.select(t, crossing_on_edge(t, k, (1.2, 0.14)))
-    assert sel.params is not None and sel.feasible_set is not None
-    jumps = [
-        _segment(sel, p, sel.feasible_set.margin_of(p)) for p in (sel.params, sel.params.mirrored())
-    ]
+    t, ctx, sel, jumps = _corridor_jumps(selector, start)
     ahead = next(j for j in jumps if math.cos(j.takeoff[2]) > 0)
     cmap = walk_map(t, 0, {})
     wall_side = (ahead.takeoff[0] + 0.3, -0.25)  # the wall's face is at y = -0.30
