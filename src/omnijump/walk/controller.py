@@ -7,7 +7,8 @@ the velocity error, by Cartesian PD, tau = J^T F. The MPC is re-solved every 30 
 simulated time (33 Hz); torques are set every physics step (1 kHz), through the motors'
 torque-speed curve and the actuators' ranges. The state is read from the simulator (no
 estimator). The trot's period is 0.30 s, half of it in stance; a stand holds the spot where
-it began at the stand keyframe's CoM height, the stance the jump optimisation starts from.
+it began at the stand keyframe's CoM height (0.29 m; the jump stance, where the jump
+optimisation starts, is 6 cm lower: the executor crouches into it, `walk.tracker.crouch`).
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ class WalkController:
 
     def __post_init__(self) -> None:
         if self.body_height_m is None:
-            # Standing in the stance the jump optimisation starts from (the stand keyframe).
+            # Standing at the stand keyframe's height (not the jump stance's, which is lower).
             data = mujoco.MjData(self.robot.model)
             data.qpos[:] = self.robot.stand_qpos
             mujoco.mj_fwdPosition(self.robot.model, data)
