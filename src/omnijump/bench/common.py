@@ -68,3 +68,24 @@ def is_jump_down(h_obs_m: float) -> bool:
     """A jump onto a lower surface. The benchmarks' figures are over the jumps up (the core
     region's and the references'), as they always were; the jumps down are reported apart."""
     return h_obs_m < 0
+
+
+def failure_kind(reason: str) -> str:
+    """A failed run's or jump's kind, for counting: the known words its reason (the
+    executor's, a plan's) contains, else the reason's first 40 characters."""
+    for kind in (
+        "no plan",
+        "re-optimisation",
+        "trunk touched",
+        "not upright",
+        "CoM not over",
+        "CoM at",
+        "not on the landing surface",
+        "rest off the plan",
+        "fell",
+        "did not reach",
+        "from the goal",
+    ):
+        if kind in reason:
+            return kind
+    return reason[:40]

@@ -34,7 +34,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from omnijump.bench.common import machine_info
+from omnijump.bench.common import failure_kind, machine_info
 from omnijump.bench.margin import by_margin, format_margin, wilson_interval
 from omnijump.errors import InvalidInputError, check_count, check_seed
 from omnijump.execute import PlanExecutor
@@ -379,7 +379,7 @@ def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, An
             reasons: dict[str, int] = {}
             for r in here:
                 if not r["success"]:
-                    key = _reason_kind(r["failure_reason"] or "")
+                    key = failure_kind(r["failure_reason"] or "")
                     reasons[key] = reasons.get(key, 0) + 1
             scene_name = here[0]["scene"] if here else Path(name).stem
             per_scene.setdefault(scene_name, {})[m] = {
@@ -445,26 +445,6 @@ def _stepped_back(row: dict[str, Any]) -> bool:
     return any(
         d.get("reoptimisation", {}).get("stepped_back", False) for d in row.get("details", [])
     )
-
-
-def _reason_kind(reason: str) -> str:
-    """A failure's kind, for counting: the text before any figures."""
-    for kind in (
-        "no plan",
-        "re-optimisation",
-        "trunk touched",
-        "not upright",
-        "CoM not over",
-        "CoM at",
-        "not on the landing surface",
-        "rest off the plan",
-        "fell",
-        "did not reach",
-        "from the goal",
-    ):
-        if kind in reason:
-            return kind
-    return reason[:40]
 
 
 def format_robustness(r: dict[str, Any]) -> str:

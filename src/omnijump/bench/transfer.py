@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from omnijump.bench.common import machine_info
+from omnijump.bench.common import failure_kind, machine_info
 from omnijump.bench.margin import wilson_interval
 from omnijump.errors import InvalidInputError, check_count
 from omnijump.execute import PlanExecutor
@@ -116,7 +116,7 @@ def bench_transfer(
             {
                 "params": [round(float(v), 5) for v in x[i]],
                 "landed": report.ok,
-                "failure": _reason_word(reason),
+                "failure": failure_kind(reason) if reason else "",
                 "failure_reason": reason,
                 "reoptimisation_iterations": report.iterations,
                 "reoptimisation_time_s": report.solve_time_s,
@@ -142,12 +142,6 @@ def bench_transfer(
         "per_row": out,
         "machine": machine_info(),
     }
-
-
-def _reason_word(reason: str) -> str:
-    """A failure's kind: its reason without the jump's number and the details."""
-    text = reason.split(": ", 1)[-1]
-    return text.split(" (", 1)[0]
 
 
 def format_transfer(r: dict[str, Any]) -> str:

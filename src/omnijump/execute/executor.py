@@ -41,7 +41,7 @@ from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.learn import WarmStartModel
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
 from omnijump.robot import Robot
-from omnijump.robot.kinematics import euler_to_mujoco, mujoco_to_euler
+from omnijump.robot.kinematics import mujoco_to_euler
 from omnijump.sim.frames import displace_states, states_from_world
 from omnijump.sim.jump_sim import JumpSimConfig
 from omnijump.sim.perturbation import Perturbation, draw_perturbation
@@ -272,12 +272,8 @@ class PlanExecutor:
     def stance_com_height_m(self) -> float:
         """The CoM's height above the take-off surface in the jump stance (the optimiser's
         initial state, `JumpProblem.initial_state`: the same for every jump)."""
-        q0, v0 = self.problem.initial_state(REFERENCE_JUMPS["forward"])
-        qpos, _ = euler_to_mujoco(q0, v0)
-        data = mujoco.MjData(self.robot.model)
-        data.qpos[:] = qpos
-        mujoco.mj_fwdPosition(self.robot.model, data)
-        return float(data.subtree_com[self.robot.trunk_id][2])
+        q0, _ = self.problem.initial_state(REFERENCE_JUMPS["forward"])
+        return self.robot.rest_com_height_m(q0[6:])  # its joints; the base is q0[:6]
 
     def _crouch(
         self,

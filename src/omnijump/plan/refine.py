@@ -243,10 +243,10 @@ def _walk_to_jump(
     path's last vertex (at the edge, often past the take-off); where neither fits, the
     other jumps at the crossing (`_other_jumps`) in turn, the first whose walk fits: a
     robot in a corridor narrower than it is long cannot turn round in it, and the pole of
-    J_FA, or its mirror, may take off
-    facing the way it came (a lateral jump's J_FA has a lobe on either side, and a scanned
-    map's unequal sides make either the larger). Where none fits, the selected jump (the
-    plan fails `Plan.verify` and the coarse planner tries again)."""
+    J_FA, or its mirror, may take off facing the way it came (a lateral jump's J_FA has a
+    lobe on either side, and a scanned map's unequal sides make either the larger). Where
+    none fits, the selected jump (the plan fails `Plan.verify` and the coarse planner tries
+    again)."""
     jump, sel = at
 
     def walk_to(j: JumpSegment, xy: list[tuple[float, float]]) -> WalkSegment:
