@@ -395,6 +395,24 @@ def test_no_plan_removes_an_older_plan_at_out(tmp_path: Path) -> None:
     assert f"removed the older {out}" in none.stdout
 
 
+def test_a_shallow_pole_moves_the_crossing_towards_the_edges_middle(selector) -> None:
+    # two-jumps' second edge (onto the 0.60 m wide top) is 0.60 m long: the coarse path
+    # crosses it off its middle, where little of J_FA is left beside the narrow landing.
+    _, first = plan_named("two-jumps", selector, seed=0, deep_margin_sigma=0.0)
+    _, deep = plan_named("two-jumps", selector, seed=0)
+    assert first.plan is not None and deep.plan is not None
+    a = [s for s in first.plan.segments if isinstance(s, JumpSegment)]
+    b = [s for s in deep.plan.segments if isinstance(s, JumpSegment)]
+    assert len(a) == len(b) == 2
+    assert a[1].gamma_sigma < PlanSettings().deep_margin_sigma  # the paper's crossing: shallow
+    for s in b:  # every jump is now at least as deep as asked, the second much deeper
+        assert s.gamma_sigma >= PlanSettings().deep_margin_sigma
+    mid_y = 0.5 * (b[1].edge[0][1] + b[1].edge[1][1])
+    assert abs(b[1].frame.origin_world_m[1] - mid_y) < abs(a[1].frame.origin_world_m[1] - mid_y)
+    with pytest.raises(InvalidInputError, match="deep_margin_sigma"):
+        PlanSettings(deep_margin_sigma=-1.0)
+
+
 def test_a_seeded_plan_is_the_same_whatever_ran_before(selector) -> None:
     _, first = plan_named("two-jumps", selector, seed=3)
     for name in ("lateral-jump", "staircase"):  # other plans between, other seeds

@@ -61,6 +61,14 @@ class PlanSettings:
     coarse: CoarseConfig = field(default_factory=CoarseConfig)
     # Walking vertices are pushed until they have this much room (or cannot move).
     push_target_m: float = 0.25
+    # A jump whose pole at the coarse path's crossing lies less than this deep in J_FA is
+    # compared with those at the points of the same edge towards its middle, and the deepest
+    # is kept (0: the first point with any jump, as the paper's crossing). The coarse path
+    # crosses an edge wherever its tree happened to, and along a narrow landing the point
+    # decides the margin: two-jumps' second edge has its pole 0.77 sigma deep 12 cm off the
+    # middle and 4.1 sigma at it. 2 sigma: a take-off error of the noise the margin is
+    # measured in leaves J_FA in any one direction with a chance of about 2 %.
+    deep_margin_sigma: float = 2.0
 
     def __post_init__(self) -> None:
         try:
@@ -73,6 +81,10 @@ class PlanSettings:
         if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
             raise InvalidInputError(
                 "time_limit_s", self.time_limit_s, "a positive number of seconds"
+            )
+        if not (math.isfinite(self.deep_margin_sigma) and self.deep_margin_sigma >= 0):
+            raise InvalidInputError(
+                "deep_margin_sigma", self.deep_margin_sigma, "a number of sigmas >= 0"
             )
         if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
             raise InvalidInputError("max_attempts", self.max_attempts, "an integer >= 1")

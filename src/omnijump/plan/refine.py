@@ -9,8 +9,10 @@
   J_FA's pole facing back the way it came), the other of the two where it lies in J_FA, and
   for the PIA the pole of J_FA among the take-off yaws within 90 degrees of the yaw the
   robot holds, are tried in turn; the first whose walk fits is kept.
-- When J_FA is empty at a crossing, two points of the same edge nearer its middle are tried
-  (near an edge's end there is often no room to land); when all three are empty the
+- When J_FA is empty at a crossing, or (for the PIA and its sagittal and frontal
+  restrictions) its jump lies less than ``deep_margin_sigma`` deep in it, two points of the
+  same edge nearer its middle are tried (near an edge's end there is often no room to land)
+  and the deepest jump kept; when all three are empty the
   crossing is forbidden and the coarse planner runs again, up to ``max_attempts`` times and
   within the time limit. Every plan returned has passed `Plan.verify`'s geometric checks;
   a refined path that fails them (the relaxed coarse footprint is a disc, the verified one
@@ -187,6 +189,9 @@ def refine(
     return Candidate(candidate)
 
 
+_BY_MARGIN = (SelectionMethod.PIA, SelectionMethod.SAGITTAL, SelectionMethod.FRONTAL)
+
+
 def _jump_at(
     ctx: PlanContext,
     selector: JumpSelector,
@@ -199,20 +204,27 @@ def _jump_at(
     terrain, settings = ctx.terrain, ctx.settings
     edge_k, point = crossing_k
     departure_yaw = ctx.task.goal_yaw_rad if last_jump else None
+    # The methods that pick by J_FA's margin compare crossings by it; the baselines that do
+    # not (J_T's pole, a uniform draw) keep the first point with a jump, as the paper does.
+    deep = settings.deep_margin_sigma if settings.method in _BY_MARGIN else 0.0
+    best: tuple[JumpSelection, tuple[JumpParams, float]] | None = None
     for at in _slides(terrain, edge_k, point):
         crossing = crossing_on_edge(terrain, edge_k, at)
         sel = selector.select(
             terrain, crossing, settings.method.value, seed=settings.seed, cache=ctx.reuse
         )
         chosen = _choose(sel, arrival_yaw, selector.tolerance_sigma, departure_yaw)
-        if chosen is not None:
+        if chosen is not None and (best is None or chosen[1] > best[1][1]):
+            best = (sel, chosen)
+        # Deep enough where it is: the crossing stays where the coarse path put it.
+        if best is not None and (deep == 0.0 or best[1][1] >= deep):
             break
-    if chosen is None:
+    if best is None:
         return Rejection(
             Forbidden(edge_k, point),
             f"edge {edge_k} at ({point[0]:.2f}, {point[1]:.2f}): {sel.reason}",
         )
-    return _segment(sel, *chosen), sel
+    return _segment(best[0], *best[1]), best[0]
 
 
 def _segment(sel: JumpSelection, params: JumpParams, gamma: float) -> JumpSegment:
