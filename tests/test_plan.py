@@ -311,6 +311,7 @@ def test_plan_cli(tmp_path: Path) -> None:
         (["--out", "p.json", "--time-limit-s", "0"], "--time-limit-s"),
         (["--out", "p.json", "--max-attempts", "0"], "--max-attempts"),
         (["--out", "p.json", "--coarse-iterations", "0"], "--coarse-iterations"),
+        (["--out", "p.json", "--deep-margin-sigma", "nan"], "--deep-margin-sigma"),
         (["--out", "p.json", "--start", "1.5,-0.4,0"], "start"),  # inside the wall
         (["--out", "p.json", "--goal", "100,0"], "goal: expected a point on the map"),
         (["--out", "p.json", "--start=-50,0,0"], "start: expected a point on the map"),

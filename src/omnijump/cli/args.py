@@ -36,6 +36,7 @@ FIELD_FLAGS: dict[str, str] = {
     "selection": "--selection",
     "time_limit_s": "--time-limit-s",
     "max_attempts": "--max-attempts",
+    "deep_margin_sigma": "--deep-margin-sigma",
     "coarse_iterations": "--coarse-iterations",
     "resolution_m": "--resolution",
     "max_replans": "--max-replans",

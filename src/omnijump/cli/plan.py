@@ -11,7 +11,7 @@ from typing import Any
 from omnijump.cli.args import parse_numbers
 from omnijump.errors import InvalidInputError, check_seed
 from omnijump.files import check_output_path
-from omnijump.plan.options import JUMP_MODES, OMNI_SELECTIONS
+from omnijump.plan.options import DEEP_MARGIN_SIGMA, JUMP_MODES, OMNI_SELECTIONS
 
 EXIT_NO_PLAN = 3
 
@@ -36,6 +36,13 @@ def register(commands: Any) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--time-limit-s", type=float, default=2.0, help="for the whole search")
     p.add_argument("--max-attempts", type=int, default=24, help="coarse paths to try at most")
+    p.add_argument(
+        "--deep-margin-sigma",
+        type=float,
+        default=DEEP_MARGIN_SIGMA,
+        help="a jump less deep in J_FA than this at the coarse crossing is compared with "
+        "those nearer the edge's middle (0: the first crossing with a jump)",
+    )
     p.add_argument(
         "--coarse-iterations",
         type=int,
@@ -99,6 +106,7 @@ def run_plan(args: argparse.Namespace) -> int:
             args.time_limit_s,
             max_attempts=args.max_attempts,
             coarse_iterations=args.coarse_iterations,
+            deep_margin_sigma=args.deep_margin_sigma,
         ),
         start=start,
         goal_xy=goal,

@@ -44,6 +44,16 @@ def selection_method(jumps: str = "omni", selection: str = "pia") -> SelectionMe
     return SelectionMethod(selection if jumps == "omni" else jumps)
 
 
+# A jump whose pole at the coarse path's crossing lies less than this deep in J_FA is
+# compared with those at the points of the same edge towards its middle, and the deepest
+# is kept (0: the first point with any jump, as the paper's crossing). The coarse path
+# crosses an edge wherever its tree happened to, and along a narrow landing the point
+# decides the margin: two-jumps' second edge has its pole 0.77 sigma deep 12 cm off the
+# middle and 4.1 sigma at it. 2 sigma: a take-off error of the noise the margin is
+# measured in leaves J_FA in any one direction with a chance of about 2 %.
+DEEP_MARGIN_SIGMA = 2.0
+
+
 @dataclass(frozen=True)
 class PlanSettings:
     """Bounds and choices of one search (see `omnijump.plan.search.make_plan`)."""
@@ -61,14 +71,8 @@ class PlanSettings:
     coarse: CoarseConfig = field(default_factory=CoarseConfig)
     # Walking vertices are pushed until they have this much room (or cannot move).
     push_target_m: float = 0.25
-    # A jump whose pole at the coarse path's crossing lies less than this deep in J_FA is
-    # compared with those at the points of the same edge towards its middle, and the deepest
-    # is kept (0: the first point with any jump, as the paper's crossing). The coarse path
-    # crosses an edge wherever its tree happened to, and along a narrow landing the point
-    # decides the margin: two-jumps' second edge has its pole 0.77 sigma deep 12 cm off the
-    # middle and 4.1 sigma at it. 2 sigma: a take-off error of the noise the margin is
-    # measured in leaves J_FA in any one direction with a chance of about 2 %.
-    deep_margin_sigma: float = 2.0
+    # A jump less deep than this at the coarse crossing: see DEEP_MARGIN_SIGMA.
+    deep_margin_sigma: float = DEEP_MARGIN_SIGMA
 
     def __post_init__(self) -> None:
         try:
