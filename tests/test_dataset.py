@@ -351,7 +351,7 @@ def test_cli_boundary_rows_are_a_resumable_batch_the_classifier_can_leave_out(
 ) -> None:
     from omnijump.dataset import batches, export_rows, read_manifest
     from omnijump.learn.boundary import file_sha256
-    from omnijump.learn.jfc import load_labelled
+    from omnijump.learn.jfc import load_labelled, uniform_mask
     from omnijump.learn.modelfile import shipped_path
 
     out = _copy(reference, tmp_path)
@@ -371,6 +371,9 @@ def test_cli_boundary_rows_are_a_resumable_batch_the_classifier_can_leave_out(
         assert load_labelled(source)[0].shape == (N + 2, 5)
         x, _, info = load_labelled(source, "uniform")
         assert x.shape == (N, 5) and info["row_set"] == "uniform"
+        mask = uniform_mask(source)  # the same rows, as a mask of all of them
+        np.testing.assert_array_equal(load_labelled(source)[0][mask], x)
+        assert mask.sum() == N and len(mask) == N + 2
     assert_user_error(run_cli(*cmd, "0"), "samples")
     assert_user_error(
         run_cli(

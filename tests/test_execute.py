@@ -139,6 +139,32 @@ def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_steps_back_fir
     assert "does not jump" in (refused.failure_reason or "")
 
 
+def test_a_robot_standing_past_the_edge_poses_no_jump_and_does_not_raise(
+    robot: Robot, lateral_plan: Plan
+) -> None:
+    # A take-off drawn (or pushed) past the edge: no d_i > 0 describes it, and a large
+    # noise in `bench robustness` once ended the whole run with a JumpParams error.
+    import mujoco
+
+    from omnijump.walk.tracker import place_standing
+
+    scene = load_scene(SCENES / "lateral-jump.yaml")
+    executor = PlanExecutor(robot, scene)
+    seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
+    model, data = executor._world(1.0)
+    x, y, yaw = seg.takeoff
+    past = np.array([x, y]) + (seg.params.d_i_m + 0.05) * np.array(seg.frame.normal_world)
+    top = scene.surface_height_m(float(past[0]), float(past[1]))
+    assert top > scene.surface_height_m(x, y) + 0.1  # standing on the platform itself
+    place_standing(robot, model, data, (float(past[0]), float(past[1]), yaw), top)
+    mujoco.mj_forward(model, data)
+    z_s = scene.surface_height_m(x, y)
+    params, _, traj, solve_s, iters, _ = executor._reoptimise(model, data, seg, z_s)
+    assert traj.status == "invalid_initial_state" and not traj.optimal
+    assert "past it" in traj.info.reason and iters == 0 and solve_s == 0.0
+    assert params == seg.params  # what the plan asked for; the report's reason says where
+
+
 @pytest.mark.parametrize(
     "params",
     [

@@ -163,6 +163,28 @@ def test_metrics_counts() -> None:
     assert m.feasible_but_failed_share == pytest.approx(0.5)
 
 
+def test_the_threshold_is_set_on_the_rows_asked_for() -> None:
+    # Rows chosen near the boundary among the training rows: the threshold is read off the
+    # uniform draws' cross-validated decisions, the SVM fitted on every row.
+    x, y = synthetic(600, seed=3)
+    near = synthetic(3000, seed=4)
+    score = np.abs(near[0][:, 0] / 0.22 - 0.5)  # a band of step heights about the boundary
+    pick = np.argsort(score)[:300]
+    xa, ya = np.vstack([x, near[0][pick]]), np.concatenate([y, near[1][pick]])
+    uniform = np.arange(len(ya)) < len(y)
+    grid = {"c_grid": (10.0,), "gamma_grid": (0.3,), "folds": 3, "seed": 0}
+    by_all = train_jfc(xa, ya, **grid)
+    by_uniform = train_jfc(xa, ya, threshold_rows=uniform, **grid)
+    assert by_all.model.n_support == by_uniform.model.n_support  # the same fit
+    n_tr = by_uniform.model.metadata["threshold_rows"]
+    assert 0.7 * len(y) < n_tr < 0.9 * len(y)  # the uniform rows of the 80 % training split
+    assert by_uniform.cv_metrics.samples == n_tr
+    assert by_all.cv_metrics.samples == by_all.model.metadata["threshold_rows"] > n_tr
+    assert by_uniform.cv_metrics.false_feasible_rate <= 0.02 + 1e-9
+    with pytest.raises(InvalidInputError, match="threshold_rows"):
+        train_jfc(xa, ya, threshold_rows=np.zeros(len(ya), dtype=bool), **grid)
+
+
 def test_training_refuses_one_class_data() -> None:
     x, _ = synthetic(100)
     with pytest.raises(InvalidInputError, match="at least 10 of each class"):

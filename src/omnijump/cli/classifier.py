@@ -113,7 +113,13 @@ def register(commands: Any) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from omnijump.learn.jfc import DEFAULT_C_GRID, DEFAULT_GAMMA_GRID, load_labelled, train_jfc
+    from omnijump.learn.jfc import (
+        DEFAULT_C_GRID,
+        DEFAULT_GAMMA_GRID,
+        load_labelled,
+        train_jfc,
+        uniform_mask,
+    )
     from omnijump.learn.stance import StanceCheck
 
     check_output_path(args.out, "--out", suffixes=(".npz",), any_case=False, inputs=(args.data,))
@@ -144,6 +150,8 @@ def run_train(args: argparse.Namespace) -> int:
         max_false_feasible=args.max_false_feasible,
         coarse_rows=args.coarse_rows,
         stance=StanceCheck.for_robot() if args.stance == "exact" else None,
+        # With boundary batches among the rows, the threshold is set on the uniform draws.
+        threshold_rows=uniform_mask(args.data) if args.rows == "all" else None,
         metadata={"dataset": {k: v for k, v in info.items() if k != "source"}},
         progress=lambda msg: print(f"  {msg}", flush=True),
     )

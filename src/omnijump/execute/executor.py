@@ -35,8 +35,8 @@ import numpy as np
 from omnijump.errors import InvalidInputError
 from omnijump.execute.jump_control import Landing, run_jump
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, quat_to_rpy
-from omnijump.jump import REFERENCE_JUMPS, JumpProblem
-from omnijump.jump.params import JumpParams
+from omnijump.jump import REFERENCE_JUMPS, JumpProblem, SigmoidTerrain
+from omnijump.jump.params import PHYSICAL_BOUNDS, JumpParams
 from omnijump.jump.trajectory import JumpTrajectory
 from omnijump.learn import WarmStartModel
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Plan, WalkSegment
@@ -304,6 +304,16 @@ class PlanExecutor:
         here = seg.frame.through(com_x, com_y)
         frame = replace(here, takeoff_height_m=z_s, landing_height_m=z_s + planned.h_obs_m)
         x_m, _, psi_i = frame.from_world_pose(com_x, com_y, _yaw(data))
+        if not 0.0 < -x_m <= PHYSICAL_BOUNDS["d_i_m"][1]:
+            # The CoM at or past the edge (a take-off drawn or pushed past it): no jump is
+            # posed from here, and the robot does not jump (it steps back where allowed).
+            cfg = self.problem.config
+            terrain = SigmoidTerrain.canonical(planned.h_obs_m, cfg.terrain_gamma_per_m)
+            reason = f"the CoM stands {x_m:+.3f} m from the edge, at or past it"
+            failed = JumpTrajectory.failed(
+                planned, terrain, cfg.mu, "invalid_initial_state", reason, 0.0
+            )
+            return planned, frame, failed, 0.0, 0, False
         params = replace(planned, d_i_m=-x_m, psi_i_rad=psi_i)
         qpos_c, qvel_c = states_from_world(frame, data.qpos.copy(), data.qvel.copy())
         # The simulator's feet sink a millimetre into the ground; the optimisation's stand

@@ -475,6 +475,7 @@ def train_jfc(
     max_false_feasible: float = DEFAULT_MAX_FALSE_FEASIBLE,
     coarse_rows: int = COARSE_ROWS,
     stance: StanceCheck | None = None,
+    threshold_rows: np.ndarray | None = None,
     metadata: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrainReport:
@@ -483,6 +484,13 @@ def train_jfc(
     ``stance``: the exact take-off stance check (`learn.stance`). Rows it refuses are left
     out of the SVM's fit (their label is known: infeasible) but counted, at
     `STANCE_REJECTED`, where the threshold and the metrics are computed.
+
+    ``threshold_rows``: a mask of the rows whose cross-validated decisions set the
+    operating threshold and the cross-validated metrics (default: all). Where the rows
+    include batches chosen near the boundary (`learn.boundary`), pass the uniform draws
+    (`uniform_mask`): the share of failures that pass is then that of jumps drawn over the
+    whole space, as the planner asks about them, not of the hard cases the batches
+    over-represent. The SVM is fitted on every row either way.
     """
     from sklearn.model_selection import StratifiedKFold, cross_val_predict, train_test_split
     from sklearn.preprocessing import StandardScaler
@@ -495,12 +503,17 @@ def train_jfc(
     if not 0.0 <= holdout_fraction < 0.9:
         raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
     ok = _stance_rows(stance, x, y)
+    thr = np.ones(len(y), dtype=bool) if threshold_rows is None else np.asarray(threshold_rows)
+    if thr.shape != y.shape or thr.dtype != bool or not thr.any():
+        raise InvalidInputError(
+            "threshold_rows", thr.shape, f"a boolean mask of the {len(y)} rows, some true"
+        )
     if holdout_fraction > 0:
-        x_tr, x_te, y_tr, y_te, ok_tr, _ = train_test_split(
-            x, y, ok, test_size=holdout_fraction, stratify=y, random_state=seed
+        x_tr, x_te, y_tr, y_te, ok_tr, _, thr_tr, _ = train_test_split(
+            x, y, ok, thr, test_size=holdout_fraction, stratify=y, random_state=seed
         )
     else:
-        x_tr, y_tr, ok_tr, x_te, y_te = x, y, ok, None, None
+        x_tr, y_tr, ok_tr, thr_tr, x_te, y_te = x, y, ok, thr, None, None
     xs, ys = _check_training_data(x_tr[ok_tr], y_tr[ok_tr])
     f_tr = features(xs, feature_mode)
     scaler = StandardScaler().fit(f_tr)
@@ -523,7 +536,7 @@ def train_jfc(
     fit_dec = cross_val_predict(svc, z_tr, ys, cv=cv, method="decision_function", n_jobs=-1)
     cv_dec = np.full(len(y_tr), STANCE_REJECTED)
     cv_dec[ok_tr] = fit_dec
-    threshold = conservative_threshold(cv_dec, y_tr, max_false_feasible)
+    threshold = conservative_threshold(cv_dec[thr_tr], y_tr[thr_tr], max_false_feasible)
     calibration = platt_calibration(fit_dec, ys)
     svc.fit(z_tr, ys)
     if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
@@ -535,6 +548,8 @@ def train_jfc(
         "class_weight": "balanced",
         "cv_folds": folds,
         "max_false_feasible_cv": max_false_feasible,
+        # Of the training split, the rows whose cross-validated decisions set the threshold.
+        "threshold_rows": int(thr_tr.sum()),
         "calibration": calibration,
         "train_rows": len(y_tr),
         "svm_rows": len(ys),
@@ -547,7 +562,7 @@ def train_jfc(
         **(metadata or {}),
     }
     model = JFC.from_svc(svc, scaler, threshold, feature_mode, meta, stance)
-    cv_metrics = metrics(cv_dec, y_tr, threshold)
+    cv_metrics = metrics(cv_dec[thr_tr], y_tr[thr_tr], threshold)
     hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
     meta["metrics"] = {
         "cv": cv_metrics.to_dict(),
@@ -708,10 +723,36 @@ def load_labelled(
     ``rows``: ``all``, or ``uniform`` for the uniform samples alone, without the batches of
     chosen rows (`omnijump.learn.boundary`) that follow them.
     """
-    import pyarrow.parquet as pq
-
     if rows not in ROW_SETS:
         raise InvalidInputError("rows", rows, f"one of {ROW_SETS}")
+    table, info = _labelled_table(source)
+    if rows == "uniform" and info.get("batches"):
+        table = table.filter(_uniform(table, info, source))
+    x = np.column_stack([table[n].to_numpy() for n in PARAM_NAMES]).astype(float)
+    y = table["label"].to_numpy().astype(bool)
+    info["rows"] = len(y)
+    info["row_set"] = rows
+    return x, y, info
+
+
+def uniform_mask(source: str | Path) -> np.ndarray:
+    """Which of ``load_labelled(source)``'s rows are uniform draws (all, without batches
+    of chosen rows)."""
+    table, info = _labelled_table(source)
+    if not info.get("batches"):
+        return np.ones(table.num_rows, dtype=bool)
+    return _uniform(table, info, source)
+
+
+def _uniform(table: Any, info: dict[str, Any], source: str | Path) -> np.ndarray:
+    if "index" not in table.column_names or not isinstance(info.get("samples"), int):
+        raise DatasetError(f"{source}: no index column or sample count to tell uniform rows")
+    return np.asarray(table["index"].to_numpy() < info["samples"])
+
+
+def _labelled_table(source: str | Path) -> tuple[Any, dict[str, Any]]:
+    import pyarrow.parquet as pq
+
     src = Path(source)
     if src.is_dir():
         table = read_rows(src)
@@ -739,12 +780,4 @@ def load_labelled(
     missing = [c for c in (*PARAM_NAMES, "label") if c not in table.column_names]
     if missing:
         raise DatasetError(f"{src}: no column(s) {missing}")
-    if rows == "uniform" and info.get("batches"):
-        if "index" not in table.column_names or not isinstance(info.get("samples"), int):
-            raise DatasetError(f"{src}: no index column or sample count to tell uniform rows")
-        table = table.filter(np.asarray(table["index"].to_numpy() < info["samples"]))
-    x = np.column_stack([table[n].to_numpy() for n in PARAM_NAMES]).astype(float)
-    y = table["label"].to_numpy().astype(bool)
-    info["rows"] = len(y)
-    info["row_set"] = rows
-    return x, y, info
+    return table, info
