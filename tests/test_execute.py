@@ -106,12 +106,17 @@ def test_wilson_interval() -> None:
     assert lo < 0.95 < hi and hi - lo < 0.12
 
 
+def _lateral_jump(robot: Robot, plan: Plan) -> tuple[Scene, PlanExecutor, JumpSegment]:
+    """The lateral-jump scene, an executor on it and the plan's jump."""
+    scene = load_scene(SCENES / "lateral-jump.yaml")
+    seg = next(s for s in plan.segments if isinstance(s, JumpSegment))
+    return scene, PlanExecutor(robot, scene), seg
+
+
 def test_a_jump_from_its_take_off_lands_and_one_too_near_the_edge_steps_back_first(
     robot: Robot, lateral_plan: Plan
 ) -> None:
-    scene = load_scene(SCENES / "lateral-jump.yaml")
-    executor = PlanExecutor(robot, scene)
-    seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
+    scene, executor, seg = _lateral_jump(robot, lateral_plan)
     report = executor.execute_jump(seg, (0.0, 0.0, 0.0))
     assert report.ok, report.failure_reason
     assert report.status == "optimal" and report.warm_started
@@ -148,9 +153,7 @@ def test_a_robot_standing_past_the_edge_poses_no_jump_and_does_not_raise(
 
     from omnijump.walk.tracker import place_standing
 
-    scene = load_scene(SCENES / "lateral-jump.yaml")
-    executor = PlanExecutor(robot, scene)
-    seg = next(s for s in lateral_plan.segments if isinstance(s, JumpSegment))
+    scene, executor, seg = _lateral_jump(robot, lateral_plan)
     model, data = executor._world(1.0)
     x, y, yaw = seg.takeoff
     past = np.array([x, y]) + (seg.params.d_i_m + 0.05) * np.array(seg.frame.normal_world)
