@@ -164,7 +164,7 @@ def test_a_robot_standing_past_the_edge_poses_no_jump_and_does_not_raise(
     z_s = scene.surface_height_m(x, y)
     params, _, traj, solve_s, iters, _ = executor._reoptimise(model, data, seg, z_s)
     assert traj.status == "invalid_initial_state" and not traj.optimal
-    assert "past it" in traj.info.reason and iters == 0 and solve_s == 0.0
+    assert "m past the edge" in traj.info.reason and iters == 0 and solve_s == 0.0
     assert params == seg.params  # what the plan asked for; the report's reason says where
 
 

@@ -309,7 +309,11 @@ class PlanExecutor:
             # posed from here, and the robot does not jump (it steps back where allowed).
             cfg = self.problem.config
             terrain = SigmoidTerrain.canonical(planned.h_obs_m, cfg.terrain_gamma_per_m)
-            reason = f"the CoM stands {x_m:+.3f} m from the edge, at or past it"
+            reason = (
+                f"the CoM stands {x_m:.3f} m past the edge"
+                if x_m >= 0.0
+                else f"the CoM stands {-x_m:.2f} m before the edge, beyond any jump's run-up"
+            )
             failed = JumpTrajectory.failed(
                 planned, terrain, cfg.mu, "invalid_initial_state", reason, 0.0
             )
