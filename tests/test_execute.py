@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 from tests.test_cli import assert_user_error, run_cli
@@ -25,6 +26,7 @@ from omnijump.sim import Perturbation, draw_perturbation
 from omnijump.sim.frames import displace_states, states_from_world, states_to_world
 from omnijump.terrain import load_scene
 from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.walk.tracker import place_standing
 
 SCENES = Path(__file__).parent.parent / "scenes"
 
@@ -149,10 +151,6 @@ def test_a_robot_standing_past_the_edge_poses_no_jump_and_does_not_raise(
 ) -> None:
     # A take-off drawn (or pushed) past the edge: no d_i > 0 describes it, and a large
     # noise in `bench robustness` once ended the whole run with a JumpParams error.
-    import mujoco
-
-    from omnijump.walk.tracker import place_standing
-
     scene, executor, seg = _lateral_jump(robot, lateral_plan)
     model, data = executor._world(1.0)
     x, y, yaw = seg.takeoff
