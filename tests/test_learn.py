@@ -13,6 +13,7 @@ import pytest
 from omnijump.errors import InvalidInputError, ModelFileError
 from omnijump.jump.params import PARAM_NAMES, PARAM_RANGES
 from omnijump.learn.jfc import (
+    DEFAULT_MAX_FALSE_FEASIBLE,
     JFC,
     STANCE_REJECTED,
     conservative_threshold,
@@ -175,14 +176,64 @@ def test_the_threshold_is_set_on_the_rows_asked_for() -> None:
     grid = {"c_grid": (10.0,), "gamma_grid": (0.3,), "folds": 3, "seed": 0}
     by_all = train_jfc(xa, ya, **grid)
     by_uniform = train_jfc(xa, ya, threshold_rows=uniform, **grid)
-    assert by_all.model.n_support == by_uniform.model.n_support  # the same fit
+    # Both fitted on every training row; only the scored rows differ (the search may so
+    # choose another C or gamma).
+    assert by_all.model.metadata["svm_rows"] == by_uniform.model.metadata["svm_rows"]
+    assert by_uniform.model.metadata["svm_rows"] == by_uniform.model.metadata["train_rows"]
     n_tr = by_uniform.model.metadata["threshold_rows"]
     assert 0.7 * len(y) < n_tr < 0.9 * len(y)  # the uniform rows of the 80 % training split
     assert by_uniform.cv_metrics.samples == n_tr
     assert by_all.cv_metrics.samples == by_all.model.metadata["threshold_rows"] > n_tr
-    assert by_uniform.cv_metrics.false_feasible_rate <= 0.02 + 1e-9
+    assert by_uniform.cv_metrics.false_feasible_rate <= DEFAULT_MAX_FALSE_FEASIBLE + 1e-9
     with pytest.raises(InvalidInputError, match="threshold_rows"):
         train_jfc(xa, ya, threshold_rows=np.zeros(len(ya), dtype=bool), **grid)
+
+
+def test_an_svm_with_many_support_vectors_is_refitted_on_fewer_centres(tmp_path: Path) -> None:
+    x, y = synthetic(1500, seed=5)
+    grid = {"c_grid": (30.0,), "gamma_grid": (0.5,), "folds": 3, "seed": 0}
+    full = train_jfc(x, y, centres=None, **grid)
+    n_sv = full.model.n_support
+    assert n_sv > 100 and full.model.metadata["reduced_set"] is None
+    # More centres than support vectors: the SVM as fitted.
+    assert train_jfc(x, y, centres=n_sv, **grid).model.n_support == n_sv
+    small = train_jfc(x, y, centres=100, **grid)
+    model = small.model
+    assert model.n_support == 100
+    info = model.metadata["reduced_set"]
+    assert info["svm_support_vectors"] == n_sv and info["centres"] == 100
+    # The refit's error on the training rows is small beside the decisions it fits.
+    assert 0.0 <= info["fit_error_median"] < 0.1 * np.median(np.abs(full.model.decision(x)))
+    assert info["fit_error_median"] <= info["fit_error_p99"]
+    # The refitted decision follows the SVM's: the same answer on nearly every fresh jump,
+    # and about the same balanced accuracy on the held-out rows.
+    q, truth = synthetic(4000, seed=6)
+    ref = full.model.decision(q)
+    assert np.mean((model.decision(q) >= 0) == (ref >= 0)) > 0.97
+    assert full.holdout_metrics is not None and small.holdout_metrics is not None
+    assert small.holdout_metrics.balanced_accuracy > full.holdout_metrics.balanced_accuracy - 0.03
+    # The threshold is the refitted model's own, from its cross-validated decisions.
+    assert small.cv_metrics.false_feasible_rate <= DEFAULT_MAX_FALSE_FEASIBLE + 1e-9
+    assert evaluate(model, q, truth).balanced_accuracy > 0.9
+    again = JFC.load(model.save(tmp_path / "small.npz"), check_robot=None)
+    np.testing.assert_allclose(again.decision(q), model.decision(q), rtol=1e-12, atol=1e-12)
+    with pytest.raises(InvalidInputError, match="centres"):
+        train_jfc(x, y, centres=0, **grid)
+
+
+def test_only_the_scored_rows_are_tested_the_others_always_train() -> None:
+    from omnijump.learn.jfc import _folds
+
+    y = np.arange(60) % 3 == 0
+    scored = np.arange(60) < 45
+    splits = _folds(y, scored, 3, seed=0)
+    tested = np.concatenate([te for _, te in splits])
+    np.testing.assert_array_equal(np.sort(tested), np.flatnonzero(scored))  # each once
+    for train, test in splits:
+        assert set(np.flatnonzero(~scored)) <= set(train) and not set(train) & set(test)
+        assert len(train) + len(test) == 60 and 4 <= y[test].sum() <= 6  # stratified
+    plain = _folds(y, np.ones(60, dtype=bool), 3, seed=0)
+    assert all(len(tr) == 40 and len(te) == 20 for tr, te in plain)
 
 
 def test_training_refuses_one_class_data() -> None:

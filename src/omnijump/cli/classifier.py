@@ -10,6 +10,7 @@ from typing import Any
 from omnijump.cli.args import float_list
 from omnijump.errors import InvalidInputError, check_seed
 from omnijump.files import check_output_path
+from omnijump.learn.jfc import DEFAULT_CENTRES, DEFAULT_MAX_FALSE_FEASIBLE
 
 PARAM_FLAGS = (
     ("--h-obs", "h_obs_m", "step height h_obs (m)"),
@@ -44,8 +45,16 @@ def register(commands: Any) -> None:
     train.add_argument(
         "--max-false-feasible",
         type=float,
-        default=0.02,
-        help="share of failed jumps the threshold may let through, on cross-validation",
+        default=DEFAULT_MAX_FALSE_FEASIBLE,
+        help="share of failed jumps the threshold may let through, on cross-validation "
+        f"(default {DEFAULT_MAX_FALSE_FEASIBLE:g})",
+    )
+    train.add_argument(
+        "--centres",
+        type=int,
+        default=DEFAULT_CENTRES,
+        help="an SVM with more support vectors has its decision refitted on this many "
+        f"centres, for a faster query (default {DEFAULT_CENTRES}; 0: keep the SVM)",
     )
     train.add_argument(
         "--stance",
@@ -84,7 +93,7 @@ def register(commands: Any) -> None:
         type=Path,
         nargs="+",
         default=None,
-        help="one dataset or more, pooled (default: the shipped fresh rows of seeds 1 and 2)",
+        help="one dataset or more, pooled (default: the shipped fresh rows of seeds 1, 2 and 3)",
     )
     rep.add_argument(
         "--centre",
@@ -137,6 +146,8 @@ def run_train(args: argparse.Namespace) -> int:
     )
     if min(c_grid) <= 0 or min(g_grid) <= 0:
         raise InvalidInputError("--c-grid/--gamma-grid", (c_grid, g_grid), "positive numbers")
+    if args.centres < 0:
+        raise InvalidInputError("--centres", args.centres, "a count >= 0 (0: keep the SVM)")
     check_seed(args.seed)  # before the data is read
     x, y, info = load_labelled(args.data, args.rows)
     report = train_jfc(
@@ -152,6 +163,7 @@ def run_train(args: argparse.Namespace) -> int:
         stance=StanceCheck.for_robot() if args.stance == "exact" else None,
         # With boundary batches among the rows, the threshold is set on the uniform draws.
         threshold_rows=uniform_mask(args.data) if args.rows == "all" else None,
+        centres=args.centres or None,
         metadata={"dataset": {k: v for k, v in info.items() if k != "source"}},
         progress=lambda msg: print(f"  {msg}", flush=True),
     )
@@ -161,6 +173,7 @@ def run_train(args: argparse.Namespace) -> int:
         "rows": len(y),
         "feasible_rows": int(y.sum()),
         "support_vectors": report.model.n_support,
+        "reduced_set": report.model.metadata["reduced_set"],
         "C": report.model.metadata["C"],
         "gamma": report.model.gamma,
         "threshold": report.model.threshold,

@@ -32,6 +32,10 @@ from typing import Any
 
 import numpy as np
 
+# The estimator base classes, for `_ReducedSVC` to be cloned and cross-validated; the rest of
+# scikit-learn is imported where a model is trained.
+from sklearn.base import BaseEstimator, ClassifierMixin
+
 from omnijump import __version__
 from omnijump.dataset import DatasetError, read_manifest, read_rows
 from omnijump.errors import (
@@ -63,7 +67,16 @@ DEFAULT_C_GRID = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
 DEFAULT_GAMMA_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 COARSE_ROWS = 3000
 REFINE_STEPS = {"C": (10**-0.5, 1.0, 10**0.5), "gamma": (3**-0.5, 1.0, 3**0.5)}
-DEFAULT_MAX_FALSE_FEASIBLE = 0.02  # on cross-validation; the target on fresh data is 3 %
+# On cross-validation, the target on fresh data (3 %): the cross-validated rate has run above
+# the fresh one (2.0 % against 1.0-1.9 % on dataset v2's models), so the target itself is a
+# margin already, and a lower one cost 1-2 points of balanced accuracy (docs/CLASSIFIER.md).
+DEFAULT_MAX_FALSE_FEASIBLE = 0.03
+# A query costs one kernel term per support vector, and an SVM fitted on dataset v2's 18,000
+# rows has about 4,100 (15 us a point; the target is 5 us). Past this many, its decision is
+# refitted on as many k-means centres of the training rows (`_ReducedSVC`): 0.1-0.2 points
+# of balanced accuracy for a query 4 times faster.
+DEFAULT_CENTRES = 1000
+_RIDGE_ALPHA = 1e-3  # the refit's penalty on kernel weights: it only keeps the solve stable
 _CHUNK = 128  # rows per block of the kernel matrix: a block stays in the L2 cache
 # The decision of a jump whose take-off stance the optimiser refuses: far below any SVM
 # decision (|d| stays within a few units), so no threshold lets it through.
@@ -115,15 +128,17 @@ class JFC:
 
     def __post_init__(self) -> None:
         self._check_arrays()
-        # -gamma |z - sv|^2 = z.(2 gamma sv) - gamma |sv|^2 - gamma |z|^2: the support-vector
-        # terms, in each precision ``decision`` offers, are computed once here, not per query.
-        sv_sq = np.einsum("ij,ij->i", self.support_vectors, self.support_vectors)
+        # -gamma |z - sv|^2 = [z, 1, |z|^2] . [2 gamma sv, -gamma |sv|^2, -gamma]: with the
+        # rows so extended, one matrix product gives a block's exponents, where a product
+        # and two broadcast additions over the block took a third longer. The support-vector
+        # side, in each precision ``decision`` offers, is computed once here.
+        sv = self.support_vectors
+        sv_sq = np.einsum("ij,ij->i", sv, sv)
+        side = np.column_stack(
+            [2.0 * self.gamma * sv, -self.gamma * sv_sq, np.full(len(sv), -self.gamma)]
+        )
         terms = {
-            dtype: (
-                (2.0 * self.gamma * self.support_vectors).astype(dtype),
-                (-self.gamma * sv_sq).astype(dtype),
-                self.dual_coef.astype(dtype),
-            )
+            dtype: (np.ascontiguousarray(side.T, dtype=dtype), self.dual_coef.astype(dtype))
             for dtype in (np.float64, np.float32)
         }
         object.__setattr__(self, "_kernel_terms", terms)
@@ -188,18 +203,18 @@ class JFC:
         # says, so the kernel (the cost) is evaluated only for the others (about 72 % of
         # uniform draws).
         keep = self.stance.valid(x) if self.stance is not None else np.ones(len(x), dtype=bool)
-        z: Any = self.standardise(x[keep]).astype(dtype)
-        # A block costs one product, two additions and the exp (terms: __post_init__).
-        sv2g, sv_term, coef = self._kernel_terms[dtype]  # type: ignore[attr-defined]
+        z = self.standardise(x[keep])
+        rows: Any = np.column_stack([z, np.ones(len(z)), np.einsum("ij,ij->i", z, z)])
+        rows = rows.astype(dtype)
+        side, coef = self._kernel_terms[dtype]  # type: ignore[attr-defined]
         svm = np.empty(len(z))
+        block = np.empty((_CHUNK, side.shape[1]), dtype=dtype)
         for start in range(0, len(z), _CHUNK):
-            block = z[start : start + _CHUNK]
-            k = block @ sv2g.T
-            k += sv_term[None, :]
-            k -= (self.gamma * np.einsum("ij,ij->i", block, block))[:, None].astype(dtype)
+            k = block[: min(_CHUNK, len(z) - start)]
+            np.matmul(rows[start : start + _CHUNK], side, out=k)
             np.minimum(k, 0.0, out=k)  # rounding can make a tiny squared distance negative
             np.exp(k, out=k)
-            svm[start : start + _CHUNK] = k @ coef
+            svm[start : start + len(k)] = k @ coef
         out[keep] = svm + self.intercept
         return out
 
@@ -476,6 +491,7 @@ def train_jfc(
     coarse_rows: int = COARSE_ROWS,
     stance: StanceCheck | None = None,
     threshold_rows: np.ndarray | None = None,
+    centres: int | None = DEFAULT_CENTRES,
     metadata: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> TrainReport:
@@ -491,8 +507,12 @@ def train_jfc(
     (`uniform_mask`): the share of failures that pass is then that of jumps drawn over the
     whole space, as the planner asks about them, not of the hard cases the batches
     over-represent. The SVM is fitted on every row either way.
+
+    ``centres``: where the fitted SVM has more support vectors than this, the model is its
+    decision refitted on this many centres (`_ReducedSVC`), and the threshold and metrics
+    are those of the refitted decision (refitted within each fold); None keeps the SVM.
     """
-    from sklearn.model_selection import StratifiedKFold, cross_val_predict, train_test_split
+    from sklearn.model_selection import train_test_split
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
@@ -500,6 +520,8 @@ def train_jfc(
     check_seed(seed)
     x, y = _check_training_data(params, labels)
     check_count("coarse_rows", coarse_rows, 10 * folds)
+    if centres is not None:
+        check_count("centres", centres, 1)
     if not 0.0 <= holdout_fraction < 0.9:
         raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
     ok = _stance_rows(stance, x, y)
@@ -518,7 +540,9 @@ def train_jfc(
     f_tr = features(xs, feature_mode)
     scaler = StandardScaler().fit(f_tr)
     z_tr = scaler.transform(f_tr)
-    cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    # The threshold is read off the threshold rows (the uniform draws) alone, in folds where
+    # the other rows (boundary batches) always train (`_folds`).
+    scored = thr_tr[ok_tr]
     say = progress or (lambda _msg: None)
     say(
         f"grid search: {len(c_grid)} x {len(gamma_grid)} settings on at most {coarse_rows} "
@@ -528,19 +552,40 @@ def train_jfc(
     # The share of the fitted rows' failures that may pass, so that of all failures (those
     # of invalid stance always refused) at most max_false_feasible do.
     cap = min(1.0, max_false_feasible * int((~y_tr).sum()) / max(1, int((~ys).sum())))
-    found = _search(z_tr, ys, cv, cap, c_grid, gamma_grid, coarse_rows, seed, say)
+    # The search scores every row. Scoring the uniform rows alone (dataset v2, 2026-12-24)
+    # chose C = 1e4 on a tie of the coarse grid (0.9010 against 0.9007 at C = 10), an SVM
+    # the refit follows worse (median error 0.65 against 0.13): 93.1 % against 94.2 % on
+    # cross-validation at the operating threshold, and 38 min against 2.5 to train.
+    every = np.ones(len(ys), dtype=bool)
+    found = _search(z_tr, ys, every, folds, cap, c_grid, gamma_grid, coarse_rows, seed, say)
     best = found.best
     svc = SVC(
         kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
     )
-    fit_dec = cross_val_predict(svc, z_tr, ys, cv=cv, method="decision_function", n_jobs=-1)
-    cv_dec = np.full(len(y_tr), STANCE_REJECTED)
-    cv_dec[ok_tr] = fit_dec
-    threshold = conservative_threshold(cv_dec[thr_tr], y_tr[thr_tr], max_false_feasible)
-    calibration = platt_calibration(fit_dec, ys)
     svc.fit(z_tr, ys)
     if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
         raise RuntimeError(f"unexpected class order {svc.classes_}")
+    n_sv = int(svc.n_support_.sum())
+    fitted: Any = svc
+    reduced: dict[str, Any] | None = None
+    if centres is not None and n_sv > centres:
+        say(f"{n_sv} support vectors: the decision refitted on {centres} centres")
+        fitted = _ReducedSVC(best["C"], best["gamma"], centres, seed).refit(svc, z_tr)
+        reduced = {
+            "method": "k-means centres of the training rows, ridge fit to the SVM's decision",
+            "centres": centres,
+            "svm_support_vectors": n_sv,
+            **fitted.fit_error_,
+        }
+    # The threshold from cross-validated decisions of the model shipped: the SVM's, or the
+    # refitted one's (each fold's SVM refitted on its own rows).
+    fit_dec = _cv_decisions(fitted, z_tr, ys, _folds(ys, scored, folds, seed))
+    cv_dec = np.full(len(y_tr), STANCE_REJECTED)
+    cv_dec[ok_tr] = fit_dec  # NaN where not scored: rows outside threshold_rows
+    threshold = conservative_threshold(cv_dec[thr_tr], y_tr[thr_tr], max_false_feasible)
+    # Calibrated on the same rows as the threshold: P(feasible) of a jump drawn as the
+    # planner draws them, not of the hard cases boundary batches over-represent.
+    calibration = platt_calibration(fit_dec[scored], ys[scored])
     meta = {
         "param_names": list(PARAM_NAMES),
         "param_ranges": {n: list(PARAM_RANGES[n]) for n in PARAM_NAMES},
@@ -550,6 +595,7 @@ def train_jfc(
         "max_false_feasible_cv": max_false_feasible,
         # Of the training split, the rows whose cross-validated decisions set the threshold.
         "threshold_rows": int(thr_tr.sum()),
+        "reduced_set": reduced,
         "calibration": calibration,
         "train_rows": len(y_tr),
         "svm_rows": len(ys),
@@ -561,7 +607,7 @@ def train_jfc(
         "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         **(metadata or {}),
     }
-    model = JFC.from_svc(svc, scaler, threshold, feature_mode, meta, stance)
+    model = JFC.from_svc(fitted, scaler, threshold, feature_mode, meta, stance)
     cv_metrics = metrics(cv_dec[thr_tr], y_tr[thr_tr], threshold)
     hold = evaluate(model, x_te, y_te) if x_te is not None and y_te is not None else None
     meta["metrics"] = {
@@ -578,6 +624,63 @@ def train_jfc(
         holdout_metrics=hold,
         train_time_s=time.perf_counter() - t0,
     )
+
+
+class _ReducedSVC(ClassifierMixin, BaseEstimator):  # type: ignore[misc]
+    """An RBF SVM's decision refitted on fewer kernel centres (a reduced-set expansion).
+
+    The SVM (scikit-learn's ``SVC``, balanced class weights) is fitted; k-means
+    (scikit-learn) puts ``centres`` centres among the training rows, and a ridge regression
+    fits weights on the centres' kernel columns (the same gamma) to the SVM's decision on
+    those rows. The result is again ``sum_j w_j exp(-gamma |z - c_j|^2) + b``, the arrays a
+    `JFC` holds, and an estimator scikit-learn's cross-validation can clone and fit.
+    """
+
+    kernel = "rbf"
+
+    def __init__(self, C: float = 1.0, gamma: float = 1.0, centres: int = 1000, seed: int = 0):
+        self.C = C
+        self.gamma = gamma
+        self.centres = centres
+        self.seed = seed
+
+    def fit(self, z: FloatArray, y: np.ndarray) -> _ReducedSVC:
+        from sklearn.svm import SVC
+
+        svc = SVC(kernel="rbf", class_weight="balanced", C=self.C, gamma=self.gamma, cache_size=500)
+        return self.refit(svc.fit(z, y), z)
+
+    def refit(self, svc: Any, z: FloatArray) -> _ReducedSVC:
+        """Refit the fitted ``svc``'s decision on the rows ``z`` it was fitted on."""
+        from sklearn.cluster import KMeans
+        from sklearn.linear_model import Ridge
+        from sklearn.metrics.pairwise import rbf_kernel
+
+        target = svc.decision_function(z)
+        k = min(self.centres, len(z))
+        centres = KMeans(k, n_init=1, random_state=self.seed).fit(z).cluster_centers_
+        kernel = rbf_kernel(z, centres, gamma=self.gamma)
+        ridge = Ridge(alpha=_RIDGE_ALPHA).fit(kernel, target)
+        err = np.abs(ridge.predict(kernel) - target)
+        self.classes_ = svc.classes_
+        self.support_vectors_ = centres
+        self.dual_coef_ = ridge.coef_.reshape(1, -1)
+        self.intercept_ = np.array([ridge.intercept_])
+        # How far the refitted decision is from the SVM's on the training rows.
+        self.fit_error_ = {
+            "fit_error_median": float(np.median(err)),
+            "fit_error_p99": float(np.percentile(err, 99)),
+        }
+        return self
+
+    def decision_function(self, z: FloatArray) -> FloatArray:
+        from sklearn.metrics.pairwise import rbf_kernel
+
+        kernel = rbf_kernel(z, self.support_vectors_, gamma=self.gamma)
+        return np.asarray(kernel @ self.dual_coef_[0] + self.intercept_[0])
+
+    def predict(self, z: FloatArray) -> np.ndarray:
+        return self.decision_function(z) >= 0.0
 
 
 def _stance_rows(stance: StanceCheck | None, x: FloatArray, y: np.ndarray) -> np.ndarray:
@@ -603,10 +706,43 @@ class _Found:
     coarse_rows: int
 
 
+def _folds(
+    y: np.ndarray, scored: np.ndarray, folds: int, seed: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Stratified cross-validation splits whose test folds hold only the ``scored`` rows,
+    every other row training in each fold; with every row scored, plain stratified k-fold.
+
+    Rows chosen near the boundary (`learn.boundary`) teach the SVM, but scored they would
+    set the search's and the threshold's operating point for a distribution of jumps the
+    planner does not draw from."""
+    from sklearn.model_selection import StratifiedKFold
+
+    idx, rest = np.flatnonzero(scored), np.flatnonzero(~np.asarray(scored))
+    kfold = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    return [
+        (np.sort(np.concatenate([idx[tr], rest])), idx[te]) for tr, te in kfold.split(idx, y[idx])
+    ]
+
+
+def _cv_decisions(
+    estimator: Any, z: FloatArray, y: np.ndarray, splits: list[tuple[np.ndarray, np.ndarray]]
+) -> FloatArray:
+    """Each test fold's decisions by the estimator fitted on its training rows (NaN for rows
+    in no test fold), the folds fitted in parallel by scikit-learn."""
+    from sklearn.model_selection import cross_validate
+
+    fits = cross_validate(estimator, z, y, cv=splits, return_estimator=True, n_jobs=-1)
+    dec = np.full(len(y), np.nan)
+    for fitted, (_, test) in zip(fits["estimator"], splits, strict=True):
+        dec[test] = fitted.decision_function(z[test])
+    return dec
+
+
 def _search(
     z: FloatArray,
     y: np.ndarray,
-    cv: Any,
+    scored: np.ndarray,
+    folds: int,
     cap: float,
     c_grid: tuple[float, ...],
     gamma_grid: tuple[float, ...],
@@ -625,28 +761,29 @@ def _search(
         dec = estimator.decision_function(zz)
         return metrics(dec, y_true, conservative_threshold(dec, y_true, cap)).balanced_accuracy
 
-    def search(zz: FloatArray, yy: np.ndarray, grid: dict[str, list[float]]) -> Any:
+    def search(rows: np.ndarray, grid: dict[str, list[float]]) -> Any:
         found = GridSearchCV(
             SVC(kernel="rbf", class_weight="balanced", cache_size=500),
             grid,
             scoring=capped_balanced_accuracy,
-            cv=cv,
+            cv=_folds(y[rows], scored[rows], folds, seed),
             n_jobs=-1,
         )
-        return found.fit(zz, yy)
+        return found.fit(z[rows], y[rows])
 
     # Coarse: the wide grid on a stratified subsample (all rows when there are few).
     sub = np.arange(len(y))
     if len(sub) > coarse_rows:
         sub, _ = train_test_split(sub, train_size=coarse_rows, stratify=y, random_state=seed)
-    coarse = search(z[sub], y[sub], {"C": list(c_grid), "gamma": list(gamma_grid)})
+    coarse = search(sub, {"C": list(c_grid), "gamma": list(gamma_grid)})
     say(
         f"coarse: best C={coarse.best_params_['C']:g} gamma={coarse.best_params_['gamma']:g} "
         f"on {len(sub)} rows ({coarse.best_score_:.3f}); refining on {len(y)} rows"
     )
     # Fine: the best setting's neighbourhood, on every row.
     fine = search(
-        z, y, {k: [coarse.best_params_[k] * f for f in REFINE_STEPS[k]] for k in ("C", "gamma")}
+        np.arange(len(y)),
+        {k: [coarse.best_params_[k] * f for f in REFINE_STEPS[k]] for k in ("C", "gamma")},
     )
     say(
         f"best C={fine.best_params_['C']:g} gamma={fine.best_params_['gamma']:g} "
