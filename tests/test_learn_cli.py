@@ -178,7 +178,7 @@ def test_shipped_models_load_and_match_the_shipped_rows() -> None:
     assert info["seed"] == 0 and info["optimiser"]["max_iter"] == DATASET_MAX_ITER
     assert info["param_ranges"]["h_obs_m"] == [-0.3, 0.3] and len(x) >= 12_000
     assert jfc.stance is not None and jfc.param_ranges["h_obs_m"] == (-0.3, 0.3)
-    for name, seed in (("test_rows", 1), ("test_rows_seed2", 2)):
+    for name, seed in (("test_rows", 1), ("test_rows_seed2", 2), ("test_rows_seed3", 3)):
         test_x, _, test_info = load_labelled(shipped_path(name))
         assert test_info["seed"] == seed and len(test_x) >= 1000
         assert test_info["pipeline_sha256"] == info["pipeline_sha256"]

@@ -1,7 +1,7 @@
 """``omnijump bench jfc``: the classifier's accuracy on fresh samples and its query cost.
 
 The test set is one or more datasets drawn with other seeds than the training set (by
-default the shipped seed-1 and seed-2 rows, 2,000 samples), so its samples are new to the
+default the shipped seed-1, seed-2 and seed-3 rows, 3,000 samples), so its samples are new to the
 classifier. The figures are over the pooled rows, with 95 % intervals, and per set: on 1,000
 samples one failed jump called feasible moves the balanced accuracy by 0.1-0.2 points, and
 two sets of the same size have differed by 2 points in false-feasible rate.
@@ -39,7 +39,7 @@ def bench_jfc(
     model_path: str | Path | None = None, test_data: TestData = None, batch: int = 10_000
 ) -> dict[str, Any]:
     """The classifier of ``model_path`` (default: shipped) on the rows of ``test_data`` (one
-    dataset or several, pooled; default: the shipped test rows of seeds 1 and 2)."""
+    dataset or several, pooled; default: the shipped test rows of seeds 1, 2 and 3)."""
     # Ten million points a query are 1.5 GB of features: past that a batch measures swap.
     check_count("batch", batch, 1, 10_000_000)
     model = JFC.load(model_path)

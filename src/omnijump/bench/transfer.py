@@ -5,7 +5,7 @@ simulated from it (`omnijump.dataset`). On the robot a jump is done by the execu
 robot walks to the take-off, stands, crouches into the jump stance (``crouch_s``), and the
 jump is optimised again from the state it is actually in, then run by the same jump
 controller (`omnijump.execute`). Here the fresh rows labelled feasible (by default the
-shipped seeds 1 and 2, first by index; steps low enough to walk left out) are done by the
+shipped seeds 1, 2 and 3, first by index; steps low enough to walk left out) are done by the
 executor in fast mode, from their nominal take-off, each in a world of its own step (the
 edge at x = 0, the take-off surface before it, as the dataset's canonical scene): the share
 that lands is the share of the labels that holds for the robot as it runs. ``crouch_s=0``

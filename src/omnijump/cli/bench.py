@@ -158,7 +158,7 @@ def _add_jfc(sub: Any) -> None:
         type=Path,
         nargs="+",
         default=None,
-        help="datasets of other seeds, pooled (default: the shipped seeds 1 and 2)",
+        help="datasets of other seeds, pooled (default: the shipped seeds 1, 2 and 3)",
     )
     jfc.add_argument("--batch", type=int, default=10_000, help="points per timed query")
     jfc.add_argument("--json", action="store_true", help="end with one JSON object of results")
@@ -379,7 +379,7 @@ def _add_transfer(sub: Any) -> None:
         type=Path,
         nargs="+",
         default=None,
-        help="datasets, pooled (default: the shipped fresh rows of seeds 1 and 2)",
+        help="datasets, pooled (default: the shipped fresh rows of seeds 1, 2 and 3)",
     )
     tr.add_argument(
         "--crouch-s",

@@ -79,6 +79,7 @@ SHIPPED_FILES = {
     "train_rows": "jump_dataset_seed0.parquet",
     "test_rows": "jump_dataset_seed1.parquet",
     "test_rows_seed2": "jump_dataset_seed2.parquet",
+    "test_rows_seed3": "jump_dataset_seed3.parquet",
 }
 
 

@@ -14,16 +14,16 @@ from omnijump.errors import InvalidInputError, check_seed
 from omnijump.learn.jfc import JFC, load_labelled, mirror_params
 from omnijump.learn.modelfile import shipped_path
 
-# The fresh rows shipped for testing: seeds 1 and 2, 1,000 uniform samples each.
-SHIPPED_TEST_ROWS = ("test_rows", "test_rows_seed2")
+# The fresh rows shipped for testing: seeds 1, 2 and 3, 1,000 uniform samples each.
+SHIPPED_TEST_ROWS = ("test_rows", "test_rows_seed2", "test_rows_seed3")
 
 TestData = str | Path | Sequence[str | Path] | None
 LabelledSet = tuple[np.ndarray, np.ndarray, dict[str, Any]]
 
 
 def load_test_sets(test_data: TestData, train_seed: Any) -> list[LabelledSet]:
-    """The labelled rows of each test dataset (default: the shipped fresh rows of seeds 1
-    and 2); refused: the training rows' seed (not fresh) or one seed twice (the same rows
+    """The labelled rows of each test dataset (default: the shipped fresh rows of seeds 1,
+    2 and 3); refused: the training rows' seed (not fresh) or one seed twice (the same rows
     counted twice)."""
     if test_data is None:
         paths: list[str | Path] = [shipped_path(n) for n in SHIPPED_TEST_ROWS]

@@ -1,5 +1,5 @@
 """The classifier's report: metrics on the training rows and fresh test rows (by default the
-shipped seeds 1 and 2, pooled, as `omnijump bench jfc` measures it), the slices of its
+shipped seeds 1, 2 and 3, pooled, as `omnijump bench jfc` measures it), the slices of its
 feasible set (paper Fig. 5) and its ROC, as ``report.md`` with pictures and JSON."""
 
 from __future__ import annotations
