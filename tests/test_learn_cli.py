@@ -159,6 +159,10 @@ def test_user_errors(model_file: tuple[Path, Path, Path], tmp_path: Path) -> Non
         run_cli("classifier", "train", str(train), "--out", str(model), "--c-grid", "-1"),
         "--c-grid",
     )
+    assert_user_error(
+        run_cli("classifier", "train", str(train), "--out", str(model), "--centres", "-5"),
+        "--centres",
+    )
     # Synthetic labels ignore the take-off stance: the exact check (the default) refuses them.
     assert_user_error(
         run_cli("classifier", "train", str(train), "--out", str(tmp_path / "s.npz")),
