@@ -329,7 +329,7 @@ def test_bench_transfer_runs_the_datasets_feasible_jumps_on_the_executor() -> No
     result = run_cli("bench", "transfer", "--rows", "2", "--json")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout.strip().splitlines()[-1])
-    assert out["rows"] == 2 and len(out["per_row"]) == 2 and out["test_seeds"] == [1, 2]
+    assert out["rows"] == 2 and len(out["per_row"]) == 2 and out["test_seeds"] == [1, 2, 3]
     assert out["landed"] == sum(r["landed"] for r in out["per_row"])
     lo, hi = out["landed_interval_95"]
     assert lo <= out["landed_fraction"] <= hi

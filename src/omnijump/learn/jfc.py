@@ -514,22 +514,12 @@ def train_jfc(
     """
     from sklearn.model_selection import train_test_split
     from sklearn.preprocessing import StandardScaler
-    from sklearn.svm import SVC
 
     t0 = time.perf_counter()
     check_seed(seed)
     x, y = _check_training_data(params, labels)
-    check_count("coarse_rows", coarse_rows, 10 * folds)
-    if centres is not None:
-        check_count("centres", centres, 1)
-    if not 0.0 <= holdout_fraction < 0.9:
-        raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
+    thr = _check_options(y, coarse_rows, folds, centres, holdout_fraction, threshold_rows)
     ok = _stance_rows(stance, x, y)
-    thr = np.ones(len(y), dtype=bool) if threshold_rows is None else np.asarray(threshold_rows)
-    if thr.shape != y.shape or thr.dtype != bool or not thr.any():
-        raise InvalidInputError(
-            "threshold_rows", thr.shape, f"a boolean mask of the {len(y)} rows, some true"
-        )
     if holdout_fraction > 0:
         x_tr, x_te, y_tr, y_te, ok_tr, _, thr_tr, _ = train_test_split(
             x, y, ok, thr, test_size=holdout_fraction, stratify=y, random_state=seed
@@ -540,8 +530,10 @@ def train_jfc(
     f_tr = features(xs, feature_mode)
     scaler = StandardScaler().fit(f_tr)
     z_tr = scaler.transform(f_tr)
-    # The threshold is read off the threshold rows (the uniform draws) alone, in folds where
-    # the other rows (boundary batches) always train (`_folds`).
+    # The threshold is read, and P(feasible) calibrated, off cross-validated decisions of
+    # the model shipped (the SVM's or the refitted one's, refitted in each fold) on the
+    # threshold rows (the uniform draws) alone, in folds where the other rows (boundary
+    # batches) always train (`_folds`): jumps drawn as the planner draws them.
     scored = thr_tr[ok_tr]
     say = progress or (lambda _msg: None)
     say(
@@ -559,33 +551,11 @@ def train_jfc(
     every = np.ones(len(ys), dtype=bool)
     found = _search(z_tr, ys, every, folds, cap, c_grid, gamma_grid, coarse_rows, seed, say)
     best = found.best
-    svc = SVC(
-        kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
-    )
-    svc.fit(z_tr, ys)
-    if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
-        raise RuntimeError(f"unexpected class order {svc.classes_}")
-    n_sv = int(svc.n_support_.sum())
-    fitted: Any = svc
-    reduced: dict[str, Any] | None = None
-    if centres is not None and n_sv > centres:
-        say(f"{n_sv} support vectors: the decision refitted on {centres} centres")
-        fitted = _ReducedSVC(best["C"], best["gamma"], centres, seed).refit(svc, z_tr)
-        reduced = {
-            "method": "k-means centres of the training rows, ridge fit to the SVM's decision",
-            "centres": centres,
-            "svm_support_vectors": n_sv,
-            **fitted.fit_error_,
-        }
-    # The threshold from cross-validated decisions of the model shipped: the SVM's, or the
-    # refitted one's (each fold's SVM refitted on its own rows).
-    fit_dec = _cv_decisions(fitted, z_tr, ys, _folds(ys, scored, folds, seed))
+    fitted, reduced = _fit(z_tr, ys, best, centres, seed, say)
     cv_dec = np.full(len(y_tr), STANCE_REJECTED)
-    cv_dec[ok_tr] = fit_dec  # NaN where not scored: rows outside threshold_rows
+    cv_dec[ok_tr] = _cv_decisions(fitted, z_tr, ys, _folds(ys, scored, folds, seed))
     threshold = conservative_threshold(cv_dec[thr_tr], y_tr[thr_tr], max_false_feasible)
-    # Calibrated on the same rows as the threshold: P(feasible) of a jump drawn as the
-    # planner draws them, not of the hard cases boundary batches over-represent.
-    calibration = platt_calibration(fit_dec[scored], ys[scored])
+    calibration = platt_calibration(cv_dec[ok_tr][scored], ys[scored])
     meta = {
         "param_names": list(PARAM_NAMES),
         "param_ranges": {n: list(PARAM_RANGES[n]) for n in PARAM_NAMES},
@@ -624,6 +594,59 @@ def train_jfc(
         holdout_metrics=hold,
         train_time_s=time.perf_counter() - t0,
     )
+
+
+def _check_options(
+    y: np.ndarray,
+    coarse_rows: int,
+    folds: int,
+    centres: int | None,
+    holdout_fraction: float,
+    threshold_rows: np.ndarray | None,
+) -> np.ndarray:
+    """`train_jfc`'s options checked, naming the field; the threshold rows' mask."""
+    check_count("coarse_rows", coarse_rows, 10 * folds)
+    if centres is not None:
+        check_count("centres", centres, 1)
+    if not 0.0 <= holdout_fraction < 0.9:
+        raise InvalidInputError("holdout_fraction", holdout_fraction, "a share in [0, 0.9)")
+    thr = np.ones(len(y), dtype=bool) if threshold_rows is None else np.asarray(threshold_rows)
+    if thr.shape != y.shape or thr.dtype != bool or not thr.any():
+        raise InvalidInputError(
+            "threshold_rows", thr.shape, f"a boolean mask of the {len(y)} rows, some true"
+        )
+    return thr
+
+
+def _fit(
+    z: FloatArray,
+    y: np.ndarray,
+    best: dict[str, float],
+    centres: int | None,
+    seed: int,
+    say: Callable[[str], None],
+) -> tuple[Any, dict[str, Any] | None]:
+    """The SVM of the chosen setting on every row, refitted on ``centres`` centres when it
+    has more support vectors (`_ReducedSVC`); and what the refit did, for the metadata."""
+    from sklearn.svm import SVC
+
+    svc = SVC(
+        kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
+    )
+    svc.fit(z, y)
+    if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
+        raise RuntimeError(f"unexpected class order {svc.classes_}")
+    n_sv = int(svc.n_support_.sum())
+    if centres is None or n_sv <= centres:
+        return svc, None
+    say(f"{n_sv} support vectors: the decision refitted on {centres} centres")
+    fitted = _ReducedSVC(best["C"], best["gamma"], centres, seed).refit(svc, z)
+    return fitted, {
+        "method": "k-means centres of the training rows, ridge fit to the SVM's decision",
+        "centres": centres,
+        "svm_support_vectors": n_sv,
+        **fitted.fit_error_,
+    }
 
 
 class _ReducedSVC(ClassifierMixin, BaseEstimator):  # type: ignore[misc]
