@@ -512,7 +512,7 @@ def train_jfc(
     decision refitted on this many centres (`_ReducedSVC`), and the threshold and metrics
     are those of the refitted decision (refitted within each fold); None keeps the SVM.
     """
-    from sklearn.model_selection import train_test_split
+    from sklearn.model_selection import StratifiedKFold, train_test_split
     from sklearn.preprocessing import StandardScaler
 
     t0 = time.perf_counter()
@@ -548,8 +548,8 @@ def train_jfc(
     # chose C = 1e4 on a tie of the coarse grid (0.9010 against 0.9007 at C = 10), an SVM
     # the refit follows worse (median error 0.65 against 0.13): 93.1 % against 94.2 % on
     # cross-validation at the operating threshold, and 38 min against 2.5 to train.
-    every = np.ones(len(ys), dtype=bool)
-    found = _search(z_tr, ys, every, folds, cap, c_grid, gamma_grid, coarse_rows, seed, say)
+    cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    found = _search(z_tr, ys, cv, cap, c_grid, gamma_grid, coarse_rows, seed, say)
     best = found.best
     fitted, reduced = _fit(z_tr, ys, best, centres, seed, say)
     cv_dec = np.full(len(y_tr), STANCE_REJECTED)
@@ -618,6 +618,13 @@ def _check_options(
     return thr
 
 
+def _svc(**params: float) -> Any:
+    """The JFC's scikit-learn SVM: RBF kernel, balanced class weights."""
+    from sklearn.svm import SVC
+
+    return SVC(kernel="rbf", class_weight="balanced", cache_size=500, **params)
+
+
 def _fit(
     z: FloatArray,
     y: np.ndarray,
@@ -628,12 +635,7 @@ def _fit(
 ) -> tuple[Any, dict[str, Any] | None]:
     """The SVM of the chosen setting on every row, refitted on ``centres`` centres when it
     has more support vectors (`_ReducedSVC`); and what the refit did, for the metadata."""
-    from sklearn.svm import SVC
-
-    svc = SVC(
-        kernel="rbf", class_weight="balanced", C=best["C"], gamma=best["gamma"], cache_size=500
-    )
-    svc.fit(z, y)
+    svc = _svc(C=best["C"], gamma=best["gamma"]).fit(z, y)
     if list(svc.classes_) != [False, True]:  # pragma: no cover - sklearn orders classes
         raise RuntimeError(f"unexpected class order {svc.classes_}")
     n_sv = int(svc.n_support_.sum())
@@ -668,10 +670,7 @@ class _ReducedSVC(ClassifierMixin, BaseEstimator):  # type: ignore[misc]
         self.seed = seed
 
     def fit(self, z: FloatArray, y: np.ndarray) -> _ReducedSVC:
-        from sklearn.svm import SVC
-
-        svc = SVC(kernel="rbf", class_weight="balanced", C=self.C, gamma=self.gamma, cache_size=500)
-        return self.refit(svc.fit(z, y), z)
+        return self.refit(_svc(C=self.C, gamma=self.gamma).fit(z, y), z)
 
     def refit(self, svc: Any, z: FloatArray) -> _ReducedSVC:
         """Refit the fitted ``svc``'s decision on the rows ``z`` it was fitted on."""
@@ -736,8 +735,8 @@ def _folds(
     every other row training in each fold; with every row scored, plain stratified k-fold.
 
     Rows chosen near the boundary (`learn.boundary`) teach the SVM, but scored they would
-    set the search's and the threshold's operating point for a distribution of jumps the
-    planner does not draw from."""
+    set the threshold's operating point for a distribution of jumps the planner does not
+    draw from."""
     from sklearn.model_selection import StratifiedKFold
 
     idx, rest = np.flatnonzero(scored), np.flatnonzero(~np.asarray(scored))
@@ -764,8 +763,7 @@ def _cv_decisions(
 def _search(
     z: FloatArray,
     y: np.ndarray,
-    scored: np.ndarray,
-    folds: int,
+    cv: Any,
     cap: float,
     c_grid: tuple[float, ...],
     gamma_grid: tuple[float, ...],
@@ -775,7 +773,6 @@ def _search(
 ) -> _Found:
     """C and gamma: the coarse grid on a subsample, then the best one's neighbourhood."""
     from sklearn.model_selection import GridSearchCV, train_test_split
-    from sklearn.svm import SVC
 
     def capped_balanced_accuracy(estimator: Any, zz: FloatArray, y_true: np.ndarray) -> float:
         # Scored where the model will operate: balanced accuracy once the threshold lets at
@@ -786,10 +783,10 @@ def _search(
 
     def search(rows: np.ndarray, grid: dict[str, list[float]]) -> Any:
         found = GridSearchCV(
-            SVC(kernel="rbf", class_weight="balanced", cache_size=500),
+            _svc(),
             grid,
             scoring=capped_balanced_accuracy,
-            cv=_folds(y[rows], scored[rows], folds, seed),
+            cv=cv,
             n_jobs=-1,
         )
         return found.fit(z[rows], y[rows])
