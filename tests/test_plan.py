@@ -19,13 +19,14 @@ from omnijump.plan import (
     PlanSettings,
     SelectionMethod,
     plan_scene,
+    refine,
     selection_method,
     terrain_of,
 )
 from omnijump.plan.coarse import TerrainIndex
 from omnijump.plan.options import PlanTask
 from omnijump.plan.plan import JumpSegment, Plan, WalkSegment, walk_is_clear, walk_map
-from omnijump.plan.refine import PlanContext, _segment, _walk, _walk_to_jump
+from omnijump.plan.refine import PlanContext, Rejection, _jump_at, _segment, _walk, _walk_to_jump
 from omnijump.robust import JumpSelector
 from omnijump.robust.physical import FeasibleField
 from omnijump.robust.terrain_set import crossing_on_edge
@@ -412,6 +413,52 @@ def test_a_shallow_pole_moves_the_crossing_towards_the_edges_middle(selector) ->
     assert abs(b[1].frame.origin_world_m[1] - mid_y) < abs(a[1].frame.origin_world_m[1] - mid_y)
     with pytest.raises(InvalidInputError, match="deep_margin_sigma"):
         PlanSettings(deep_margin_sigma=-1.0)
+
+
+BLOCKED_END = """
+omnijump_scene: 1
+name: blocked-end
+bounds_m: {x: [-1.0, 3.0], y: [-1.0, 3.5]}
+ground_height_m: 0.0
+boxes:
+  - center_m: [1.6, 1.25, 0.10]     # a platform, top 0.20 m, its edge x = 1.0, y 0 .. 2.5
+    size_m: [1.2, 2.5, 0.20]
+  - center_m: [1.45, 0.6, 0.40]     # a wall on it 0.2 m behind the edge, y 0 .. 1.2
+    size_m: [0.5, 1.2, 0.80]
+start: {x_m: 0.0, y_m: 0.3, yaw_rad: 0.0}
+goal: {x_m: 1.7, y_m: 2.0}
+"""
+
+
+def test_an_empty_crossing_reads_the_rest_of_its_edge(selector, monkeypatch) -> None:
+    # Crossed at y = 0.3, in front of the wall: no room to land there nor at the two points
+    # towards the edge's middle (y 1.25). Beyond the wall's end the edge has room.
+    from omnijump.terrain import parse_scene
+
+    t = terrain_of(parse_scene(BLOCKED_END))
+    k = next(
+        i for i, e in enumerate(t.edges)
+        if e.to_surface is not None and e.start_world_m[0] == pytest.approx(1.0, abs=0.02)
+        and abs(e.end_world_m[1] - e.start_world_m[1]) > 2.0
+    )  # fmt: skip
+    task = PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
+    ctx = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {})
+    found = _jump_at(ctx, selector, (k, (1.0, 0.3)), 0.0, False)
+    assert not isinstance(found, Rejection), found.reason
+    seg, _ = found
+    assert seg.frame.origin_world_m[1] > 1.2 + 0.1  # past the wall's end
+    assert seg.gamma_sigma >= PlanSettings().deep_margin_sigma
+    # Without the rest of the edge (as before), the crossing was given up.
+    monkeypatch.setattr(refine, "_edge_scan", lambda *a: [])
+    assert isinstance(_jump_at(ctx, selector, (k, (1.0, 0.3)), 0.0, False), Rejection)
+    # The three points tried first; the scan leaves them out and starts next to the crossing.
+    points = refine._slides(t, k, (1.0, 0.3))
+    monkeypatch.undo()
+    scan = refine._edge_scan(t, k, points)
+    assert len(scan) <= refine.EDGE_SCAN_MAX_POINTS
+    assert all(min(math.dist(q, p) for p in points) > 0.05 for q in scan)
+    d = [math.dist(q, points[0]) for q in scan]
+    assert d == sorted(d)
 
 
 def test_a_seeded_plan_is_the_same_whatever_ran_before(selector) -> None:

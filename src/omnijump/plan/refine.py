@@ -12,7 +12,9 @@
 - When J_FA is empty at a crossing, or (for the PIA and its sagittal and frontal
   restrictions) its jump lies less than ``deep_margin_sigma`` deep in it, two points of the
   same edge nearer its middle are tried (near an edge's end there is often no room to land)
-  and the deepest jump kept; when all three are empty the
+  and the deepest jump kept; when all three are empty, points along the rest of the edge
+  (15 cm apart, at most 12, nearest first) until one has a jump deep enough, else the deepest
+  found; when none has one the
   crossing is forbidden and the coarse planner runs again, up to ``max_attempts`` times and
   within the time limit. Every plan returned has passed `Plan.verify`'s geometric checks;
   a refined path that fails them (the relaxed coarse footprint is a disc, the verified one
@@ -208,7 +210,16 @@ def _jump_at(
     # not (J_T's pole, a uniform draw) keep the first point with a jump, as the paper does.
     deep = settings.deep_margin_sigma if settings.method in _BY_MARGIN else 0.0
     best: tuple[JumpSelection, tuple[JumpParams, float]] | None = None
-    for at in _slides(terrain, edge_k, point):
+    slides = _slides(terrain, edge_k, point)
+    # Where no jump is found near the crossing, the rest of the edge is read before the
+    # crossing is given up: J_FA can be empty at the end of an edge the coarse path crossed
+    # and not along a stretch of it (a map from scans cuts a long edge into pieces whose
+    # middles miss that stretch; the coarse search would only cross the same piece again).
+    for at in (*slides, None, *_edge_scan(terrain, edge_k, slides)):
+        if at is None:
+            if best is not None:
+                break
+            continue
         crossing = crossing_on_edge(terrain, edge_k, at)
         sel = selector.select(
             terrain, crossing, settings.method.value, seed=settings.seed, cache=ctx.reuse
@@ -377,6 +388,28 @@ def _slides(terrain: Terrain, edge_k: int, point: tuple[float, float]) -> list[t
         if float(np.linalg.norm(q - p)) > 0.05:
             out.append((float(q[0]), float(q[1])))
     return out
+
+
+EDGE_SCAN_SPACING_M = 0.15  # about a third of the robot's length: J_FA's stretches are longer
+EDGE_SCAN_MAX_POINTS = 12  # bounds a failing crossing's cost (a J_T each, 20-50 ms)
+
+
+def _edge_scan(
+    terrain: Terrain, edge_k: int, tried: list[tuple[float, float]]
+) -> list[tuple[float, float]]:
+    """Points along the whole edge, ``EDGE_SCAN_SPACING_M`` apart (at most
+    ``EDGE_SCAN_MAX_POINTS``, spread evenly on a longer edge), nearest the first of
+    ``tried`` first, leaving out those within 5 cm of one tried."""
+    e = terrain.edges[edge_k]
+    a, b = np.asarray(e.start_world_m), np.asarray(e.end_world_m)
+    n = min(
+        EDGE_SCAN_MAX_POINTS, max(1, math.ceil(float(np.linalg.norm(b - a)) / EDGE_SCAN_SPACING_M))
+    )
+    pts = [a + (b - a) * (i + 0.5) / n for i in range(n)]
+    done = np.asarray(tried, dtype=float).reshape(-1, 2)
+    pts = [q for q in pts if float(np.min(np.linalg.norm(done - q, axis=1))) > 0.05]
+    pts.sort(key=lambda q: float(np.linalg.norm(q - done[0])))
+    return [(float(q[0]), float(q[1])) for q in pts]
 
 
 def _walk(
