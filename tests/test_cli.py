@@ -14,6 +14,7 @@ from PIL import Image
 
 from omnijump.execute.record import RunRecord
 from omnijump.jump import REFERENCE_JUMPS
+from omnijump.plan import Plan
 from omnijump.robot.model import default_mjcf_path
 
 
@@ -113,18 +114,25 @@ def test_demo_writes_its_report(tmp_path: Path) -> None:
     assert report["warm_start"]["status"] == "optimal"
     assert "report:" in result.stdout.splitlines()[-1]
     assert (out / "report.md").is_file()
-    # The embedded course: planned with a lateral and a rotational jump, verified, drawn;
-    # with sagittal jumps only there is no plan.
-    course = report["course_plan"]
-    assert course["found"] and course["jumps"] == 2 and course["verified"]
-    assert course["sagittal_found"] is False
-    assert (out / "plan.json").is_file() and (out / "plan.png").is_file()
-    assert (out / "course_jump_1_slices.png").is_file()
-    # Scanned from its start, then executed in MuJoCo to the goal, both jumps landed.
-    assert report["course_scan"]["points"] > 10_000 and (out / "scan.png").is_file()
+    # The embedded course, run from the robot's own scans only: it replans as the map grows
+    # and reaches the goal, both jumps landed; every plan also holds on the scene's ground
+    # truth, which the planner never saw.
+    mission = report["course_mission"]
+    assert mission["planned_from"] == "scans" and mission["success"] is True
+    assert mission["replans"] >= 1 and mission["scans"] >= 2
+    assert mission["plans_verified_on_truth"] == mission["plans_made"] >= 2
+    assert (out / "map_1.png").is_file() and (out / "final_plan.png").is_file()
     run = report["course_run"]
     assert run["success"] is True, run["failure_reason"]
     assert run["jumps_ok"] == run["jumps"] == 2
+    assert Plan.load(out / "plan.json").jumps == 2  # what the robot did
+    # For comparison, on the scene's own map: a plan with a lateral and a rotational jump,
+    # verified, drawn; with sagittal jumps only there is no plan.
+    course = report["course_map_plan"]
+    assert course["found"] and course["jumps"] == 2 and course["verified"]
+    assert course["sagittal_found"] is False
+    assert (out / "map_plan.json").is_file() and (out / "map_plan.png").is_file()
+    assert (out / "course_jump_1_slices.png").is_file()
     assert (out / "run.mp4").stat().st_size > 10_000
     assert imageio.get_reader(out / "run.mp4").get_meta_data()["size"] == (1280, 720)
     text = (out / "report.md").read_text()

@@ -1,6 +1,12 @@
 """The demo's course (data/demo_course.yaml: a lateral jump out of a corridor, then a
-side-on landing on a shallow ledge): scanned, planned (and shown impossible with sagittal
-jumps only), and executed in MuJoCo."""
+side-on landing on a shallow ledge).
+
+Run as a user with a real robot would (`omnijump.mission`): the robot scans with its depth
+camera, plans on the map fused from its scans only, walks and jumps in MuJoCo, scans again
+at each stop and landing, and replans as the map grows, until the goal. Then, for
+comparison, the planner on the scene's own map: the plan with omnidirectional jumps, each
+jump's feasible-set slices, and none with sagittal jumps only (the paper's argument).
+"""
 
 from __future__ import annotations
 
@@ -12,9 +18,10 @@ from omnijump.demo.record import DemoRecord
 from omnijump.execute import PlanExecutor
 from omnijump.execute.record import RunRecord
 from omnijump.jump import JumpProblem
+from omnijump.mission import MissionOptions, run_mission
+from omnijump.mission.report import plot_snapshots
 from omnijump.plan import (
     JumpSegment,
-    Plan,
     PlanOptions,
     PlanSettings,
     SelectionMethod,
@@ -24,10 +31,7 @@ from omnijump.plan import (
 from omnijump.plan.plan import jump_edge_index
 from omnijump.robot.model import Robot
 from omnijump.robust import JumpSelector, crossing_on_edge
-from omnijump.terrain import Scene, Terrain, load_scene, segment
-from omnijump.terrain.plot import plot_terrain
-from omnijump.terrain.pointcloud import heightmap_from_cloud
-from omnijump.terrain.scan import scan_scene
+from omnijump.terrain import Scene, Terrain, load_scene
 from omnijump.viz.pia_plot import plot_selection
 from omnijump.viz.plan_plot import plot_plan
 from omnijump.viz.run_video import render_run
@@ -43,37 +47,13 @@ def load_course() -> Scene:
     return load_scene(course_path())
 
 
-def scan_course(scene: Scene, rec: DemoRecord) -> Part:
-    """Scan the course from its start with the simulated depth camera and segment the scan.
-
-    What a scan from the start shows: the corridor and the platform beside it; the ledge's
-    top lies above the camera's line of sight. The plan is made on the scene's own map (the
-    paper, too, mapped its courses by hand).
-    """
-    with rec.timed("scan_course"):
-        scan = scan_scene(scene)
-    with rec.timed("segment_scan"):
-        terrain = segment(heightmap_from_cloud(scan.cloud).heightmap)
-    rec.image(
-        "course_scan",
-        plot_terrain(terrain, rec.out / "scan.png", scene, "segmented depth scan from the start"),
-    )
-    heights = sorted(round(s.height_m, 2) for s in terrain.surfaces)
-    info = scan.to_dict()
-    lines = [
-        f"depth scan from the start: {info['points']} points from {info['poses']} poses, "
-        f"surfaces at {heights} m (the ledge's top, 0.42 m, is above the camera's view: the "
-        "plan uses the scene's map)"
-    ]
-    return lines, {"points": info["points"], "surface_heights_m": heights}
-
-
 DEMO_COARSE_ITERATIONS = 5000  # RRT-Connect iterations per coarse attempt
 
 
-def plan_course(scene: Scene, rec: DemoRecord) -> Part:
-    """Plan the course with omnidirectional jumps, save and draw it and each jump's
-    feasible-set slices, and try it with sagittal jumps only."""
+def plan_course_on_map(scene: Scene, rec: DemoRecord) -> Part:
+    """For comparison, plan the course on the scene's own map with omnidirectional jumps,
+    save and draw it and each jump's feasible-set slices, and try it with sagittal jumps
+    only. Nothing of it is executed: the run plans from the robot's scans."""
     with rec.timed("segment_course"):
         terrain = terrain_of(scene)
     selector = JumpSelector()
@@ -86,12 +66,17 @@ def plan_course(scene: Scene, rec: DemoRecord) -> Part:
         selector=selector,
     )
     rec.timings_s["plan_course"] = result.planning_time_s
-    lines = [f"course {scene.name}: {len(terrain.surfaces)} surfaces, {len(terrain.edges)} edges"]
+    lines = [
+        f"on the scene's own map ({len(terrain.surfaces)} surfaces, {len(terrain.edges)} "
+        "edges), for comparison:"
+    ]
     report: dict[str, Any] = {"found": result.found, "reason": result.reason}
     if result.plan is not None:
         plan = result.plan
-        plan.save(rec.out / "plan.json")
-        rec.image("course_plan", plot_plan(terrain, plan, rec.out / "plan.png", result.coarse))
+        plan.save(rec.out / "map_plan.json")
+        rec.image(
+            "course_plan_on_map", plot_plan(terrain, plan, rec.out / "map_plan.png", result.coarse)
+        )
         check = plan.verify(terrain, selector)
         lines.append(
             f"  plan: {plan.jumps} jumps, {plan.path_length_m:.2f} m, in "
@@ -145,32 +130,50 @@ def _plot_jump_selection(
     rec.image(name, plot_selection(sel, terrain, rec.out / f"{name}.png"))
 
 
-def execute_course(robot: Robot, problem: JumpProblem, scene: Scene, rec: DemoRecord) -> Part:
-    """Execute the course's plan (out/plan.json) in MuJoCo and render it."""
-    if not (rec.out / "plan.json").is_file():
-        return ["  no plan to execute"], {"success": False, "failure_reason": "no plan"}
-    plan = Plan.load(rec.out / "plan.json")
+def run_course_from_scans(
+    robot: Robot, problem: JumpProblem, scene: Scene, rec: DemoRecord
+) -> tuple[list[str], dict[str, Any], dict[str, Any]]:
+    """Reach the course's goal planning only on the robot's scans, in MuJoCo; draw the map
+    as it grew, save what the robot did (plan.json, run.npz) and render it. The lines, the
+    mission's report entry and the run's (the simulated execution's figures)."""
     executor = PlanExecutor(robot, scene, problem=problem)
-    lines = ["execution in MuJoCo (walking error only, no extra noise):"]
-    result = executor.execute(plan, log=lambda line: lines.append(f"  {line}"))
+    lines = ["from the robot's own depth scans (the planner never sees the scene's map):"]
+    with rec.timed("course_mission"):
+        result = run_mission(
+            scene, MissionOptions(seed=0), robot=robot, executor=executor,
+            log=lambda line: lines.append(f"  {line}"),
+        )  # fmt: skip
+    for key, name in plot_snapshots(result, rec.out).items():
+        rec.images[f"course_{key}"] = name
+    run = result.execution_result
+    assert run is not None  # a mission in MuJoCo
     for stage, seconds in result.stage_times_s.items():
+        rec.timings_s[f"mission_{stage}"] = seconds
+    for stage, seconds in run.stage_times_s.items():
         rec.timings_s[f"run_{stage}"] = seconds
-    rec.timings_s["run_total"] = result.wall_time_s
-    # The run's file: `omnijump view OUT` replays it in 3-D (states, plan, scene, CoM paths).
-    RunRecord.of_run(robot, plan, scene, result, executor.nominal).save(rec.out / "run.npz")
-    with rec.timed("render_run_video"):
-        video = render_run(robot, result, scene, rec.out / "run.mp4", plan=plan)
-        rec.image("course_run_video", video)
+    if result.executed is not None:
+        # What the robot did (the pieces of each plan it followed): `omnijump view OUT`
+        # replays it in 3-D (states, path, scene, CoM paths).
+        done = result.executed
+        done.save(rec.out / "plan.json")
+        RunRecord.of_run(robot, done, scene, run, executor.nominal).save(rec.out / "run.npz")
+        with rec.timed("render_run_video"):
+            rec.image(
+                "course_run_video", render_run(robot, run, scene, rec.out / "run.mp4", plan=done)
+            )
+    ok, made = result.truth_verified
     lines.append(
         ("  reached the goal" if result.success else f"  failed: {result.failure_reason}")
-        + f": {result.jumps_ok}/{result.n_jumps} jumps landed, {result.sim_time_s:.1f} s "
-        f"simulated in {result.wall_time_s:.1f} s"
+        + f": {result.replans} replans, {result.scans} scans, {ok}/{made} plans verified on "
+        f"the scene's ground truth; {run.jumps_ok}/{run.n_jumps} jumps landed, "
+        f"{run.sim_time_s:.1f} s simulated in {result.wall_time_s:.1f} s"
     )
-    for j in result.jumps:
+    for j in run.jumps:
         if (rest := j.realised) is not None:
             lines.append(
                 f"  jump {j.index + 1}: planned d_f {j.planned.d_f_m:.3f} m, psi_f "
                 f"{j.planned.psi_f_rad:+.2f} rad; landed d_f {rest['d_f_m']:.3f} m, psi_f "
                 f"{rest['psi_f_rad']:+.2f} rad (re-optimised in {j.solve_time_s:.2f} s)"
             )
-    return lines, result.to_dict()
+    mission = {k: v for k, v in result.to_dict().items() if k != "execution"}
+    return lines, mission, run.to_dict()

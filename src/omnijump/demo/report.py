@@ -18,7 +18,7 @@ def write_report(
 ) -> Path:
     """Write report.json and report.md into ``out``; the path of report.md.
 
-    ``sections`` holds the printed lines of each part ("scan", "plan", "run", "jump");
+    ``sections`` holds the printed lines of each part ("run", "map", "jump");
     ``robot_text`` the robot's summary as printed.
     """
     atomic_write_text(out / "report.json", json.dumps(report, indent=2))
@@ -46,7 +46,8 @@ def _markdown(
     out: Path, report: dict[str, Any], sections: dict[str, list[str]], robot_text: str
 ) -> list[str]:
     images: dict[str, str] = report["images"]
-    plan, run, check = report["course_plan"], report["course_run"], report["symbolic_check"]
+    mission, run = report["course_mission"], report["course_run"]
+    check = report["symbolic_check"]
     outcome = (
         "**reached the goal**"
         if run.get("success")
@@ -54,23 +55,26 @@ def _markdown(
     )
     md = [
         "# omnijump demo\n",
-        f"The course ({plan.get('jumps', 0)} jumps): the simulated Mini Cheetah "
-        f"{outcome}; {run.get('jumps_ok', 0)}/{run.get('jumps', 0)} jumps "
-        f"landed, {run.get('sim_time_s', 0.0):.1f} s simulated.\n",
+        f"The course, planned only on the robot's own depth scans: the simulated Mini Cheetah "
+        f"{outcome} after {mission['replans']} replans and {mission['scans']} scans; "
+        f"{run.get('jumps_ok', 0)}/{run.get('jumps', 0)} jumps landed, "
+        f"{run.get('sim_time_s', 0.0):.1f} s simulated; {mission['plans_verified_on_truth']} "
+        f"of {mission['plans_made']} plans verified on the scene's ground truth, which the "
+        "planner never saw.\n",
         f"Video of the run: [{images.get('course_run_video', '(none)')}]"
         f"({images.get('course_run_video', '')})\n",
         *_viewer_line(out),
-        "## The course\n",
-        _indented(sections["scan"]),
-        _indented(sections["plan"]),
+        "## The course from the robot's scans\n",
         _indented(sections["run"]),
     ]
-    course_keys = (
-        "course_scan",
-        "course_plan",
-        *sorted(k for k in images if k.startswith("course_jump_")),
+    md += _pictures(
+        images, (*sorted(k for k in images if k.startswith("course_map_")), "course_final_plan")
     )
-    md += _pictures(images, course_keys)
+    md += ["## The course on the scene's own map (for comparison)\n", _indented(sections["map"])]
+    md += _pictures(
+        images,
+        ("course_plan_on_map", *sorted(k for k in images if k.startswith("course_jump_"))),
+    )
     md += [
         "## The robot and one jump (the paper's rotational jump, Fig. 4)\n",
         f"![stand pose]({images['stand']})\n",

@@ -2,12 +2,14 @@
 
 The robot model and its symbolic kinematics (checked against MuJoCo); the paper's rotational
 jump optimised, simulated and animated; then the embedded course (data/demo_course.yaml, a
-lateral jump out of a corridor, then a side-on landing on a shallow ledge): scanned with the
-simulated depth camera from its start, segmented, planned with RRT-Connect and robust jumps
-(and shown impossible with sagittal jumps only), and executed in MuJoCo: walking, each jump
-re-optimised at its take-off from the robot's actual state, landing, walking on to the goal.
-Writes a folder with the plan, its plots, the feasible-set slices of each jump, a video of
-the run and a report.
+lateral jump out of a corridor, then a side-on landing on a shallow ledge) run as on a real
+robot, from what it sees (`omnijump.mission`, as `omnijump run`): scanned with the
+simulated depth camera at the start and at every stop and landing, the scans fused into one
+map, planned on that map with RRT-Connect and robust jumps, replanned as the map grows, and
+executed in MuJoCo (walking, each jump re-optimised at its take-off from the robot's actual
+state, landing, walking on to the goal). Then, for comparison, the plan on the scene's own
+map, each jump's feasible-set slices, and no plan with sagittal jumps only. Writes a folder
+with the maps as they grew, what the robot did, the plots, a video of the run and a report.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omnijump.demo.course import execute_course, load_course, plan_course, scan_course
+from omnijump.demo.course import load_course, plan_course_on_map, run_course_from_scans
 from omnijump.demo.record import DemoRecord
 from omnijump.demo.report import write_report
 from omnijump.demo.rotational import robot_part, rotational_jump_part
@@ -56,24 +58,24 @@ def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) ->
     log("\n".join(jump.lines))
 
     course = load_course()
-    scan_lines, scan_report = scan_course(course, rec)
-    log("\n".join(scan_lines))
-    plan_lines, plan_report = plan_course(course, rec)
-    log("\n".join(plan_lines))
-    run_lines, run_report = execute_course(robot.robot, jump.problem, course, rec)
+    run_lines, mission_report, run_report = run_course_from_scans(
+        robot.robot, jump.problem, course, rec
+    )
     log("\n".join(run_lines))
+    map_lines, map_report = plan_course_on_map(course, rec)
+    log("\n".join(map_lines))
 
     report = {
         "robot": robot.summary.to_dict(),
         "symbolic_check": robot.check.to_dict(),
         **jump.report,
-        "course_scan": scan_report,
-        "course_plan": plan_report,
+        "course_mission": mission_report,
         "course_run": run_report,
+        "course_map_plan": map_report,
         "timings_s": rec.timings_s,
         "images": rec.images,
     }
-    sections = {"scan": scan_lines, "plan": plan_lines, "run": run_lines, "jump": jump.lines}
+    sections = {"run": run_lines, "map": map_lines, "jump": jump.lines}
     report_path = write_report(out, report, sections, format_summary(robot.summary))
     failures = []
     if not robot.check.max_error < MAX_KINEMATICS_ERROR:  # also catches NaN

@@ -24,12 +24,9 @@ def snapshot_indices(n: int, most: int = MAX_SNAPSHOTS) -> list[int]:
     return sorted({round(k * (n - 1) / (most - 1)) for k in range(most)})
 
 
-def write_mission_report(
-    result: MissionResult, scene: Scene, out: str | Path, lines: list[str]
-) -> dict[str, Any]:
-    """Write the images, report.json and report.md into the folder ``out``; the report."""
-    folder = check_output_path(out, "out", folder=True)
-    folder.mkdir(parents=True, exist_ok=True)
+def plot_snapshots(result: MissionResult, folder: Path) -> dict[str, str]:
+    """Draw the map as it grew (a few snapshots, `snapshot_indices`) and the final plan over
+    the final map into ``folder``; their report keys and file names."""
     images: dict[str, str] = {}
     for n, k in enumerate(snapshot_indices(len(result.snapshots))):
         snap = result.snapshots[k]
@@ -43,6 +40,17 @@ def write_mission_report(
     if result.final_plan is not None:
         plot_plan(result.final_terrain, result.final_plan, folder / "final_plan.png")
         images["final_plan"] = "final_plan.png"
+    return images
+
+
+def write_mission_report(
+    result: MissionResult, scene: Scene, out: str | Path, lines: list[str]
+) -> dict[str, Any]:
+    """Write the images, report.json and report.md into the folder ``out``; the report."""
+    folder = check_output_path(out, "out", folder=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    images = plot_snapshots(result, folder)
+    if result.final_plan is not None:
         result.final_plan.save(folder / "plan.json")
     report = result.to_dict() | {"scene": scene.name, "images": images}
     atomic_write_text(folder / "report.json", json.dumps(report, indent=2))

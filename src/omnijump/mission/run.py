@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from omnijump.errors import InvalidInputError, check_seed
-from omnijump.execute import PlanExecutor
+from omnijump.execute import ExecutionResult, PlanExecutor
 from omnijump.geometry import Pose2, PoseTuple
 from omnijump.mission.bodies import Body, KinematicBody, SimBody, walk_pieces
 from omnijump.mission.explore import (
@@ -137,7 +137,13 @@ class MissionResult:
     snapshots: list[Snapshot]
     final_plan: Plan | None
     final_terrain: Terrain
+    # What the robot did, as one plan: the pieces of every plan it executed, in order (for
+    # drawing and for the run's file; the pieces of successive plans meet within the
+    # executor's tolerance, not exactly, so it is not a plan to verify).
+    executed: Plan | None = None
     execution: dict[str, Any] | None = None
+    # The simulated run itself (its trace renders the video); None in fast mode.
+    execution_result: ExecutionResult | None = None
 
     @property
     def truth_verified(self) -> tuple[int, int]:
@@ -190,6 +196,7 @@ class _Mission:
         self.plans: list[PlanRecord] = []
         self.snapshots: list[Snapshot] = []
         self.replans = 0
+        self.executed: list[Segment] = []
         self.failure: str | None = None
         self.map: FusedMap
         self.terrain: Terrain
@@ -304,6 +311,7 @@ class _Mission:
                 self.failure = self.body.failure or "the robot failed"
                 self.say(f"failed: {self.failure}")
                 return False
+            self.executed.append(seg)
             self.scan("landing" if isinstance(seg, JumpSegment) else "stop")
             rest = remaining_plan(plan, steps[k + 1 :])
             heading = Exploring(plan.goal, self.eye_height_m, self.visited) if exploring else None
@@ -360,14 +368,16 @@ def run_mission(
     final = m.body.pose()
     if ok and math.dist(final[:2], m.goal) > GOAL_TOLERANCE_M:
         ok, m.failure = False, f"ended {math.dist(final[:2], m.goal):.3f} m from the goal"
-    execution = None
-    if isinstance(m.body, SimBody):
-        execution = m.body.result(m.goal, started).to_dict()
+    run_result = m.body.result(m.goal, started) if isinstance(m.body, SimBody) else None
     final_plan = next((s.plan for s in reversed(m.snapshots) if s.plan is not None), None)
+    start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
+    executed = Plan(scene.name, start, m.goal, tuple(m.executed)) if m.executed else None
     return MissionResult(
         success=ok, failure_reason=None if ok else m.failure, replans=m.replans,
         scans=m.fusion.scans, map_cells_known=m.map.cells_known,
         wall_time_s=time.perf_counter() - started, stage_times_s=dict(m.times),
         final_pose=final, plans=m.plans, snapshots=m.snapshots, final_plan=final_plan,
-        final_terrain=m.terrain, execution=execution,
+        final_terrain=m.terrain, executed=executed,
+        execution=None if run_result is None else run_result.to_dict(),
+        execution_result=run_result,
     )  # fmt: skip
