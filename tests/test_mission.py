@@ -1,5 +1,6 @@
 """Maps from the robot's own scans, replanning on map changes, and ``omnijump run``."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -121,6 +122,16 @@ def test_the_map_changes_that_call_for_a_new_plan() -> None:
     assert map_change(plan, (old_map, old), (step_map, step), (2.5, 0.6)).kept is None
     # ... which, without exploring, a plan that still holds does not need.
     assert not map_change(plan, (old_map, old), (more_map, more), (2.8, 0.6)).replan
+    # A viewpoint well nearer the unseen goal comes into view: an opportunity, unless a plan
+    # to it (to within the visited radius) was not found before.
+    wider_map, wider = _flat(120)
+    unseen = (2.9, 0.6)
+    change = map_change(plan, (old_map, old), (wider_map, wider), unseen, heading)
+    nearer = [r for r in change.reasons if "nearer the goal" in r]
+    assert nearer and change.kept is not None
+    best = viewpoints(wider_map, wider, unseen, 0.32, heading.visited)[0]
+    tried = dataclasses.replace(heading, unreached=[best])
+    assert not map_change(plan, (old_map, old), (wider_map, wider), unseen, tried).replan
 
 
 def test_viewpoints_prefer_a_place_that_sees_over_what_hides_the_goal(robot: Robot) -> None:

@@ -20,9 +20,10 @@ longer in J_FA: replan. So does a surface of at least ``min_area_m2`` that the p
 did not hold (half of it or more new), and, while exploring, the goal's surface coming into
 view (on no surface of the plan's map, on one now) or a viewpoint appearing that is at least
 ``visited_radius_m`` nearer the goal than the plan's (the map grows at every stop: a new
-plan for each bit of it would only shuffle the robot). Those last three are opportunities,
-not faults: where the plan's remainder still holds on the new map and no new plan is found,
-the robot goes on with the remainder (`MapChange.kept`).
+plan for each bit of it would only shuffle the robot), and not within that of a viewpoint
+no plan reached before (which would call for the same failed plan at every stop). Those
+last three are opportunities, not faults: where the plan's remainder still holds on the new
+map and no new plan is found, the robot goes on with the remainder (`MapChange.kept`).
 """
 
 from __future__ import annotations
@@ -156,6 +157,10 @@ class Exploring:
     target_xy: tuple[float, float]
     eye_height_m: float
     visited: Sequence[tuple[float, float]]
+    # Viewpoints a plan was asked for and not found: no opportunity again (a replan to one
+    # that stays out of reach only spends the budget), though a plan may still be made to
+    # one when the robot plans for another reason.
+    unreached: Sequence[tuple[float, float]] = ()
 
 
 def map_change(
@@ -194,7 +199,10 @@ def map_change(
     if exploring is not None:
         if label_at(new, *goal_xy) >= 0 and label_at(old, *goal_xy) < 0:
             reasons.append("the goal's surface came into view")
-        best = viewpoints(new_map, new, goal_xy, exploring.eye_height_m, exploring.visited, c)
+        best = viewpoints(
+            new_map, new, goal_xy, exploring.eye_height_m,
+            [*exploring.visited, *exploring.unreached], c,
+        )  # fmt: skip
         now_m = math.dist(exploring.target_xy, goal_xy)
         if best and math.dist(best[0], goal_xy) <= now_m - c.visited_radius_m:
             reasons.append(

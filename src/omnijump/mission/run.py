@@ -193,6 +193,7 @@ class _Mission:
             self.body = KinematicBody(scene, start)
         self.times = {k: 0.0 for k in ("scan", "fuse", "segment", "plan", "execute", "truth")}
         self.visited: list[tuple[float, float]] = []
+        self.unreached: list[tuple[float, float]] = []  # viewpoints no plan reached
         self.plans: list[PlanRecord] = []
         self.snapshots: list[Snapshot] = []
         self.replans = 0
@@ -268,6 +269,8 @@ class _Mission:
                     result.planning_time_s, self.map.cells_known, truth_ok, problem,
                 )
             )  # fmt: skip
+            if result.plan is None and target == "explore":
+                self.unreached.append(xy)
             if result.plan is not None:
                 self.say(
                     f"plan {len(self.plans)} ({why}) to the {target} ({xy[0]:.2f}, {xy[1]:.2f}):"
@@ -314,7 +317,11 @@ class _Mission:
             self.executed.append(seg)
             self.scan("landing" if isinstance(seg, JumpSegment) else "stop")
             rest = remaining_plan(plan, steps[k + 1 :])
-            heading = Exploring(plan.goal, self.eye_height_m, self.visited) if exploring else None
+            heading = (
+                Exploring(plan.goal, self.eye_height_m, self.visited, self.unreached)
+                if exploring
+                else None
+            )
             change = map_change(
                 rest, planned_on, (self.map, self.terrain), self.goal, heading,
                 self.selector, self.o.explore,
