@@ -430,7 +430,7 @@ goal: {x_m: 1.7, y_m: 2.0}
 """
 
 
-def test_an_empty_crossing_reads_the_rest_of_its_edge(selector, monkeypatch) -> None:
+def test_an_empty_crossing_reads_the_rest_of_its_edge(selector) -> None:
     # Crossed at y = 0.3, in front of the wall: no room to land there nor at the two points
     # towards the edge's middle (y 1.25). Beyond the wall's end the edge has room.
     from omnijump.terrain import parse_scene
@@ -442,18 +442,17 @@ def test_an_empty_crossing_reads_the_rest_of_its_edge(selector, monkeypatch) -> 
         and abs(e.end_world_m[1] - e.start_world_m[1]) > 2.0
     )  # fmt: skip
     task = PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
-    ctx = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {})
+    ctx = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {}, scan_edges=True)
     found = _jump_at(ctx, selector, (k, (1.0, 0.3)), 0.0, False)
     assert not isinstance(found, Rejection), found.reason
     seg, _ = found
     assert seg.frame.origin_world_m[1] > 1.2 + 0.1  # past the wall's end
     assert seg.gamma_sigma >= PlanSettings().deep_margin_sigma
-    # Without the rest of the edge (as before), the crossing was given up.
-    monkeypatch.setattr(refine, "_edge_scan", lambda *a: [])
-    assert isinstance(_jump_at(ctx, selector, (k, (1.0, 0.3)), 0.0, False), Rejection)
+    # Without the rest of the edge (the search's first pass), the crossing is given up.
+    first_pass = dataclasses.replace(ctx, scan_edges=False)
+    assert isinstance(_jump_at(first_pass, selector, (k, (1.0, 0.3)), 0.0, False), Rejection)
     # The three points tried first; the scan leaves them out and starts next to the crossing.
     points = refine._slides(t, k, (1.0, 0.3))
-    monkeypatch.undo()
     scan = refine._edge_scan(t, k, points)
     assert len(scan) <= refine.EDGE_SCAN_MAX_POINTS
     assert all(min(math.dist(q, p) for p in points) > 0.05 for q in scan)

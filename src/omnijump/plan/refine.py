@@ -12,13 +12,14 @@
 - When J_FA is empty at a crossing, or (for the PIA and its sagittal and frontal
   restrictions) its jump lies less than ``deep_margin_sigma`` deep in it, two points of the
   same edge nearer its middle are tried (near an edge's end there is often no room to land)
-  and the deepest jump kept; when all three are empty, points along the rest of the edge
-  (15 cm apart, at most 12, nearest first) until one has a jump deep enough, else the deepest
-  found; when none has one the
+  and the deepest jump kept; when all three are empty the
   crossing is forbidden and the coarse planner runs again, up to ``max_attempts`` times and
-  within the time limit. Every plan returned has passed `Plan.verify`'s geometric checks;
-  a refined path that fails them (the relaxed coarse footprint is a disc, the verified one
-  the full rectangle) is dropped and the coarse planner tries again.
+  within the time limit. When no coarse path is left, the search's last resort: the coarse
+  paths that met such a crossing are refined again, reading at each such crossing points
+  along the rest of its edge (15 cm apart, at most 12, nearest first) until one has a jump
+  deep enough, else the deepest found. Every plan returned has passed `Plan.verify`'s
+  geometric checks; a refined path that fails them (the relaxed coarse footprint is a disc,
+  the verified one the full rectangle) is dropped and the coarse planner tries again.
 - Walking vertices are pushed away from the surface's boundary by gradient ascent on its
   clearance field (a few 1 cm steps while the vertex has less than ``push_target_m`` of room
   and the legs beside it stay valid); the walk before a jump ends at its take-off pose, the
@@ -62,6 +63,9 @@ class PlanContext:
     settings: PlanSettings
     verify_cache: dict[tuple[int, ...], ClearanceMap]
     reuse: PlanCache | None = None  # what earlier plans computed (`robust.reuse`)
+    # Read the rest of an edge where its crossing and the points towards its middle have no
+    # jump (`_edge_scan`): the search's last resort, when no coarse path is left.
+    scan_edges: bool = False
 
 
 @dataclass(frozen=True)
@@ -211,11 +215,14 @@ def _jump_at(
     deep = settings.deep_margin_sigma if settings.method in _BY_MARGIN else 0.0
     best: tuple[JumpSelection, tuple[JumpParams, float]] | None = None
     slides = _slides(terrain, edge_k, point)
-    # Where no jump is found near the crossing, the rest of the edge is read before the
-    # crossing is given up: J_FA can be empty at the end of an edge the coarse path crossed
-    # and not along a stretch of it (a map from scans cuts a long edge into pieces whose
-    # middles miss that stretch; the coarse search would only cross the same piece again).
-    for at in (*slides, None, *_edge_scan(terrain, edge_k, slides)):
+    # With ``scan_edges``, where no jump is found near the crossing, the rest of the edge is
+    # read before the crossing is given up: J_FA can be empty at the end of an edge the
+    # coarse path crossed and not along a stretch of it (a map from scans cuts a long edge
+    # into pieces whose middles miss that stretch). Only as the last resort: where the
+    # crossing has no jump, usually the whole edge has none (a wall behind it), and reading
+    # it costs a J_T a point.
+    rest = _edge_scan(terrain, edge_k, slides) if ctx.scan_edges else []
+    for at in (*slides, None, *rest):
         if at is None:
             if best is not None:
                 break

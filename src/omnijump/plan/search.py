@@ -74,14 +74,28 @@ def make_plan(
     unreachable = search.check_endpoints()
     if unreachable is not None:
         return unreachable
+    met_empty: list[tuple[CoarsePath, tuple[Forbidden, ...]]] = []
     for coarse in search.coarse_paths():
         if search.time_left_s() <= 0:  # no refinement starts after the limit
             search.out_of = "time"
             break
-        candidate = refine(coarse, selector, search.ctx, tuple(search.forbidden))
+        forbidden = tuple(search.forbidden)
+        candidate = refine(coarse, selector, search.ctx, forbidden)
         if candidate.verified:
             return search.found(candidate)
+        if candidate.rejected is not None:
+            met_empty.append((coarse, forbidden))
         search.reject(candidate)
+    # The last resort, where the coarse paths ran out on crossings with no jump near them:
+    # those paths again, each such crossing's whole edge read (`refine`, ``scan_edges``).
+    scanning = replace(search.ctx, scan_edges=True)
+    for coarse, forbidden in met_empty if search.out_of != "time" else []:
+        if search.time_left_s() <= 0:
+            search.out_of = "time"
+            break
+        candidate = refine(coarse, selector, scanning, forbidden)
+        if candidate.verified:
+            return search.found(candidate)
     return search.not_found()
 
 
