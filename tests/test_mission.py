@@ -132,6 +132,10 @@ def test_the_map_changes_that_call_for_a_new_plan() -> None:
     best = viewpoints(wider_map, wider, unseen, 0.32, heading.visited)[0]
     tried = dataclasses.replace(heading, unreached=[best])
     assert not map_change(plan, (old_map, old), (wider_map, wider), unseen, tried).replan
+    # ... nor where a plan to another spot of the same surface was not found: the surface
+    # offers one viewpoint, and no plan reached it.
+    elsewhere = dataclasses.replace(heading, unreached=[(0.6, 0.6)])
+    assert not map_change(plan, (old_map, old), (wider_map, wider), unseen, elsewhere).replan
 
 
 def test_viewpoints_prefer_a_place_that_sees_over_what_hides_the_goal(robot: Robot) -> None:

@@ -20,8 +20,9 @@ longer in J_FA: replan. So does a surface of at least ``min_area_m2`` that the p
 did not hold (half of it or more new), and, while exploring, the goal's surface coming into
 view (on no surface of the plan's map, on one now) or a viewpoint appearing that is at least
 ``visited_radius_m`` nearer the goal than the plan's (the map grows at every stop: a new
-plan for each bit of it would only shuffle the robot), and not within that of a viewpoint
-no plan reached before (which would call for the same failed plan at every stop). Those
+plan for each bit of it would only shuffle the robot), and not on a surface where a plan
+to a viewpoint was not found before (it would call for the same failed plan at every
+stop). Those
 last three are opportunities, not faults: where the plan's remainder still holds on the new
 map and no new plan is found, the robot goes on with the remainder (`MapChange.kept`).
 """
@@ -157,9 +158,9 @@ class Exploring:
     target_xy: tuple[float, float]
     eye_height_m: float
     visited: Sequence[tuple[float, float]]
-    # Viewpoints a plan was asked for and not found: no opportunity again (a replan to one
-    # that stays out of reach only spends the budget), though a plan may still be made to
-    # one when the robot plans for another reason.
+    # Viewpoints a plan was asked for and not found: their surfaces offer no opportunity
+    # again (a replan to one that stays out of reach only spends the budget), though a plan
+    # may still be made to them when the robot plans for another reason.
     unreached: Sequence[tuple[float, float]] = ()
 
 
@@ -199,10 +200,16 @@ def map_change(
     if exploring is not None:
         if label_at(new, *goal_xy) >= 0 and label_at(old, *goal_xy) < 0:
             reasons.append("the goal's surface came into view")
-        best = viewpoints(
-            new_map, new, goal_xy, exploring.eye_height_m,
-            [*exploring.visited, *exploring.unreached], c,
-        )  # fmt: skip
+        # One viewpoint per surface; a surface where a plan to a viewpoint failed offers no
+        # opportunity (a plan that could not reach one spot of it will not reach another).
+        failed = {label_at(new, *xy) for xy in exploring.unreached} - {-1, -2, -3}
+        best = [
+            xy
+            for xy in viewpoints(
+                new_map, new, goal_xy, exploring.eye_height_m, exploring.visited, c
+            )
+            if label_at(new, *xy) not in failed
+        ]
         now_m = math.dist(exploring.target_xy, goal_xy)
         if best and math.dist(best[0], goal_xy) <= now_m - c.visited_radius_m:
             reasons.append(
