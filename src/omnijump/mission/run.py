@@ -141,9 +141,13 @@ class MissionResult:
     # drawing and for the run's file; the pieces of successive plans meet within the
     # executor's tolerance, not exactly, so it is not a plan to verify).
     executed: Plan | None = None
-    execution: dict[str, Any] | None = None
     # The simulated run itself (its trace renders the video); None in fast mode.
     execution_result: ExecutionResult | None = None
+
+    @property
+    def execution(self) -> dict[str, Any] | None:
+        """The simulated run's figures (`ExecutionResult.to_dict`); None in fast mode."""
+        return None if self.execution_result is None else self.execution_result.to_dict()
 
     @property
     def truth_verified(self) -> tuple[int, int]:
@@ -161,7 +165,7 @@ class MissionResult:
             "final_pose": [round(v, 4) for v in self.final_pose],
             "plans_made": made, "plans_verified_on_truth": ok,
             "plans": [p.to_dict() for p in self.plans],
-            **({"execution": self.execution} if self.execution is not None else {}),
+            **({"execution": ex} if (ex := self.execution) is not None else {}),
         }  # fmt: skip
 
 
@@ -384,7 +388,5 @@ def run_mission(
         scans=m.fusion.scans, map_cells_known=m.map.cells_known,
         wall_time_s=time.perf_counter() - started, stage_times_s=dict(m.times),
         final_pose=final, plans=m.plans, snapshots=m.snapshots, final_plan=final_plan,
-        final_terrain=m.terrain, executed=executed,
-        execution=None if run_result is None else run_result.to_dict(),
-        execution_result=run_result,
+        final_terrain=m.terrain, executed=executed, execution_result=run_result,
     )  # fmt: skip
