@@ -553,6 +553,7 @@ def train_jfc(
     best = found.best
     fitted, reduced = _fit(z_tr, ys, best, centres, seed, say)
     cv_dec = np.full(len(y_tr), STANCE_REJECTED)
+    # NaN where not scored: the rows outside threshold_rows (they only ever train).
     cv_dec[ok_tr] = _cv_decisions(fitted, z_tr, ys, _folds(ys, scored, folds, seed))
     threshold = conservative_threshold(cv_dec[thr_tr], y_tr[thr_tr], max_false_feasible)
     calibration = platt_calibration(cv_dec[ok_tr][scored], ys[scored])
