@@ -118,6 +118,30 @@ def test_max_pyramid_holds_block_maxima() -> None:
     assert pyr[1][1, 2, 0] == cells[2:4, 4:6, 0:2].max()
 
 
+def _padded_pyramid(cells: np.ndarray, fill: float) -> list[np.ndarray]:
+    """The pyramid by padding each level to even sizes and reshaping (the plain form)."""
+    levels = [cells]
+    while max(levels[-1].shape) > 1:
+        m = np.pad(levels[-1], [(0, n % 2) for n in levels[-1].shape], constant_values=fill)
+        shape = [k for n in m.shape for k in (n // 2, 2)]
+        levels.append(m.reshape(shape).max(axis=tuple(range(1, 2 * m.ndim, 2))))
+    return levels
+
+
+def test_max_pyramid_agrees_with_padding_on_odd_and_unit_axes() -> None:
+    rng = np.random.default_rng(5)
+    for shape, dtype, fill in (
+        ((7, 9, 5), np.float64, -np.inf), ((1, 6), np.float64, 0.25),
+        ((13, 1, 3), np.int8, -128), ((2, 2), np.int8, 5),
+    ):  # fmt: skip
+        cells = (rng.normal(size=shape) * 40).astype(dtype)
+        got, want = max_pyramid(cells, fill), _padded_pyramid(cells, fill)
+        assert len(got) == len(want)
+        for g, w in zip(got, want, strict=True):
+            assert g.dtype == w.dtype and g.shape == w.shape
+            np.testing.assert_array_equal(g, w)
+
+
 def test_signed_distance_of_a_disc_is_accurate_below_the_grid_step() -> None:
     n, step = 81, 0.05
     x = (np.arange(n) - 40) * step

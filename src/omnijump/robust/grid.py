@@ -211,16 +211,24 @@ def cell_max(values: NDArray[Any]) -> NDArray[Any]:
 
 def max_pyramid(cells: NDArray[Any], fill: float) -> list[NDArray[Any]]:
     """Level 0: ``cells``; level k + 1: maxima over blocks of 2 along every axis of level k
-    (padded with ``fill``), until a single block remains."""
+    (an odd axis's last block holds one cell, and ``fill``), until a single block remains."""
     levels = [cells]
     while max(levels[-1].shape) > 1:
         m = levels[-1]
-        pad = [(0, n % 2) for n in m.shape]
-        m = np.pad(m, pad, constant_values=fill)
-        shape: list[int] = []
-        for n in m.shape:
-            shape += [n // 2, 2]
-        m = m.reshape(shape).max(axis=tuple(range(1, 2 * m.ndim, 2)))
+        for axis, n in enumerate(m.shape):
+            if n == 1:  # a block of the cell and ``fill``
+                m = np.maximum(m, fill)
+                continue
+            # Pairs by strided views, the odd axis's last cell with ``fill``: what padding
+            # and a reshape give, without the padded copy (most of the time on small grids).
+            pairs = np.maximum(
+                m[(slice(None),) * axis + (slice(0, n - 1, 2),)],
+                m[(slice(None),) * axis + (slice(1, n, 2),)],
+            )
+            if n % 2:
+                last = np.maximum(m[(slice(None),) * axis + (slice(n - 1, n),)], fill)
+                pairs = np.concatenate([pairs, last], axis=axis)
+            m = pairs
         levels.append(m)
     return levels
 

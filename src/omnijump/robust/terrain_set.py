@@ -681,15 +681,11 @@ def build_terrain_set(
     g = clear("sweep", at_edge)
     ki = np.clip(np.rint((ax_pi.points() - lo) / step).astype(int), 0, len(yaws) - 1)
     kf = np.clip(np.rint((ax_pf.points() - lo) / step).astype(int), 0, len(yaws) - 1)
-    sweep_c = np.empty((ax_pi.n, ax_pf.n))
-    for a, k in enumerate(ki):
-        right = np.minimum.accumulate(g[k:])  # min over yaws k..k+j
-        left = np.minimum.accumulate(g[k::-1])  # min over yaws k-j..k
-        sweep_c[a] = np.where(
-            kf >= k,
-            right[np.clip(kf - k, 0, len(right) - 1)],
-            left[np.clip(k - kf, 0, len(left) - 1)],
-        )
+    # least[i, j]: the least of g over yaws i..j (j >= i), every range at once.
+    n_yaw = len(g)
+    upper = np.where(np.arange(n_yaw)[None, :] >= np.arange(n_yaw)[:, None], g[None, :], np.inf)
+    least = np.minimum.accumulate(upper, axis=1)
+    sweep_c = least[np.minimum.outer(ki, kf), np.maximum.outer(ki, kf)]
 
     relevant = _flight_relevant(takeoff_c, landing_c, sweep_c)
     flight_c = flight_clearance(
