@@ -423,7 +423,9 @@ def _level_gaps(
 ) -> BoolArray:
     """Unobserved cells in a gap between observed cells (the observed mask closed by a disc
     of at most ``reach`` cells) where every observed cell within that disc lies within
-    ``level_m`` of the others: a gap in one flat stretch, not at a step or an edge."""
+    ``level_m`` of the others, and which observed cells within the disc bracket on opposite
+    sides along one of the four grid lines through them (`_bracketed`): a gap in one flat
+    stretch, not at a step or an edge."""
     gaps = np.zeros_like(observed)
     # Each disc from 1 cell up to ``reach``: a small gap beside a wall is closed by a disc
     # too small to reach the wall, whose heights then agree. From 2 cells, a gap one cell
@@ -438,5 +440,33 @@ def _level_gaps(
         closed = closed[pad:-pad, pad:-pad]
         hi = ndimage.maximum_filter(np.where(observed, heights_m, -np.inf), footprint=disc)
         lo = ndimage.minimum_filter(np.where(observed, heights_m, np.inf), footprint=disc)
-        gaps |= closed & ~observed & (hi - lo <= level_m)
+        gaps |= closed & ~observed & (hi - lo <= level_m) & _bracketed(observed, radius)
     return np.asarray(gaps)
+
+
+def _bracketed(observed: BoolArray, radius: int) -> BoolArray:
+    """Cells with an observed cell on both sides along a row, a column or a diagonal, each
+    within ``radius`` cells of them.
+
+    The closing alone also closes the shadow behind a drop's edge wherever the lower
+    surface is seen not far beyond it: a disc centred in the shadow near the edge holds
+    only cells of the top, whose heights agree, and the top grew into the shadow by up to
+    the disc's radius (8 cm into a 20 cm shadow seen from 0.6 m, where the top's edge is
+    the take-off of a jump down). A cell of a gap between rows of hits has rows on both
+    sides along some line; a cell of a shadow has the edge on one side only."""
+    ny, nx = observed.shape
+    out = np.zeros_like(observed)
+    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        # A diagonal step is sqrt(2) cells: as many steps as fit in the disc.
+        steps = radius if di == 0 or dj == 0 else int(radius / math.sqrt(2))
+        sides = []
+        for sign in (1, -1):
+            seen = np.zeros_like(observed)
+            for k in range(1, steps + 1):
+                si, sj = sign * k * di, sign * k * dj
+                # seen[i, j] |= observed[i + si, j + sj] where that cell is on the map
+                src = observed[max(si, 0) : ny + min(si, 0), max(sj, 0) : nx + min(sj, 0)]
+                seen[max(-si, 0) : ny + min(-si, 0), max(-sj, 0) : nx + min(-sj, 0)] |= src
+            sides.append(seen)
+        out |= sides[0] & sides[1]
+    return np.asarray(out)
