@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -12,18 +13,20 @@ from omnijump.cli.main import main
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import Box, Pose2
 from omnijump.mission import MissionOptions, map_change, run_mission, transfer_plan, viewpoints
+from omnijump.mission.bodies import KinematicBody
 from omnijump.mission.explore import Exploring
 from omnijump.mission.run import MISSION_SCAN_POSES
 from omnijump.mission.transfer import label_at
 from omnijump.plan import Plan, PlanSettings, PlanTask, WalkSegment, make_plan
+from omnijump.plan.plan import walk_map
 from omnijump.robot import Robot
 from omnijump.robust import JumpSelector
-from omnijump.robust.terrain_set import crossing_on_edge
+from omnijump.robust.terrain_set import crossing_on_edge, footprint_samples
 from omnijump.terrain import HeightMap, load_scene, rasterize_scene, segment
 from omnijump.terrain.fusion import FusedMap, FusionConfig, MapFusion, _level_gaps
 from omnijump.terrain.pointcloud import PointCloud
 from omnijump.terrain.scan import DepthCamera, Scanner
-from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M, Bounds, Scene
 from omnijump.terrain.surfaces import Terrain
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -328,6 +331,24 @@ def test_a_sampling_gap_one_cell_from_a_face_is_known() -> None:
     assert not known[:2, :].any() and not known[7, 10]
 
 
+def test_the_shadow_behind_a_drop_stays_unknown_and_row_gaps_are_closed() -> None:
+    # A top (0.30 m, columns 0-9) with its edge along a column, the shadow behind it
+    # (columns 10-15, never hit) and the lower surface seen beyond (0.15 m). The closing
+    # closes the shadow, and a disc about a shadow cell near the edge holds only the top's
+    # cells: without the bracket rule the top grew 5 cells into it. A flat stretch seen in
+    # rows of hits 4 cells apart (rows 26-38, 6 rows below) is known between the rows.
+    heights = np.full((40, 30), 0.15)
+    observed = np.ones_like(heights, dtype=bool)
+    heights[:20, :10] = 0.30
+    observed[:20, 10:16] = False  # the shadow
+    heights[20:, :] = 0.0
+    observed[20:, :] = False
+    observed[26::4, :] = True  # rows of hits on the flat stretch
+    known = observed | _level_gaps(observed, heights, 5, 0.03)
+    assert not known[:20, 10:16].any()
+    assert known[26:39, :].all()
+
+
 def test_a_corridor_is_known_its_whole_width_far_from_the_robot(robot: Robot) -> None:
     # The demo course's corridor (0.44 m, between a 0.6 m wall and a 0.2 m platform) seen
     # from its start: 1.4 m and more ahead the rows of floor points are sparse and the cells
@@ -471,3 +492,35 @@ def test_a_replan_that_finds_nothing_keeps_the_plan_that_still_holds(robot: Robo
     assert m.run() and followed == [first, rest] and m.failure is None
     m, followed = mission(MapChange(("the plan lost its support: a walk",), kept=None))
     assert not m.run() and followed == [first]
+
+
+def test_a_robot_whose_footprint_leaves_its_surface_on_the_new_map_shuffles_clear(
+    robot: Robot,
+) -> None:
+    """A scan can move a surface's edge on the map by a cell under a robot that a plan made
+    on the map before put down near it: every plan from there fails its first pose. The
+    robot shuffles to the nearest pose within reach where its footprint fits, and only
+    there; a pose that fits, or one too far over the edge, stays as it is."""
+    from omnijump.mission.run import SETTLE_REACH_M, _Mission
+
+    m = _Mission(_step_scene(), MissionOptions(execution="kinematic"), robot, print, None)
+    m.terrain = m.truth  # the step's top spans x 0.9..1.9 m
+    assert isinstance(m.body, KinematicBody)
+    samples, cover = footprint_samples(0.0)
+    top = label_at(m.terrain, 1.5, 0.0)
+    cmap = walk_map(m.terrain, top, {})
+
+    def clearance(pose: tuple[float, float, float]) -> float:
+        return float(cmap.footprint_clearance(np.array([pose]), samples, cover)[0])
+
+    over = (1.9 - ROBOT_FOOTPRINT_HALF_M[0] + 0.01, 0.1, 0.0)  # 1 cm past the far edge
+    assert clearance(over) < 0
+    m.body._pose = over
+    assert m.settle()
+    moved = m.body.pose()
+    assert 0.0 < math.dist(moved[:2], over[:2]) <= SETTLE_REACH_M and moved[2] == over[2]
+    assert clearance(moved) >= 0 and len(m.executed) == 1
+    assert m.settle() and m.body.pose() == moved and len(m.executed) == 1  # it fits now
+    far = (1.9 - ROBOT_FOOTPRINT_HALF_M[0] + 0.12, 0.1, 0.0)
+    m.body._pose = far
+    assert m.settle() and m.body.pose() == far and len(m.executed) == 1

@@ -37,9 +37,10 @@ from omnijump.mission.explore import (
 )
 from omnijump.mission.transfer import label_at, transfer_plan
 from omnijump.plan import Plan, PlanSettings, PlanTask, make_plan
-from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Segment
+from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Segment, WalkSegment, walk_map
 from omnijump.robot import Robot, load_robot
 from omnijump.robust import JumpSelector
+from omnijump.robust.terrain_set import footprint_samples
 from omnijump.terrain.fusion import FusedMap, FusionConfig, MapFusion
 from omnijump.terrain.heightmap import rasterize_scene
 from omnijump.terrain.scan import DepthCamera, Scanner, ScanPoses
@@ -52,6 +53,11 @@ EXECUTIONS = ("sim", "kinematic")
 # beside the robot (the camera's blind ring from about 0.14 to 0.3 m of the trunk centre
 # otherwise: a plan's first footprint, with its margin, would lie on unknown cells).
 MISSION_SCAN_POSES = ScanPoses(pitch_rad=(-0.15, 0.15, 0.40, 0.70))
+# How far the robot shuffles, at most, where its footprint leaves its surface on a map that
+# a scan has just changed (`_Mission.settle`), and the room it then keeps: a cell and a bit
+# (a surface's edge on the map moves by a cell from one scan to the next).
+SETTLE_REACH_M = 0.06
+SETTLE_CLEARANCE_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -235,9 +241,55 @@ class _Mission:
             f"{self.map.cells_known} cells known, {len(self.terrain.surfaces)} surfaces"
         )
 
+    def settle(self) -> bool:
+        """Where the robot's footprint leaves its surface on the map as it is now, a shuffle
+        (keeping its yaw) to the nearest pose within ``SETTLE_REACH_M`` where it fits with
+        ``SETTLE_CLEARANCE_M`` to spare, if there is one.
+
+        The robot stands on the true ground, but every plan is checked from its first pose
+        on, and a scan can move a surface's edge on the map by a cell: a robot put down
+        near an edge (a viewpoint at the far end of a platform) by a plan made on the map
+        before would otherwise have no plan from where it stands. False when the robot
+        failed that step."""
+        x, y, yaw = self.body.pose()
+        sid = label_at(self.terrain, x, y)
+        if sid < 0:
+            return True
+        cmap = walk_map(self.terrain, sid, {})
+        samples, cover = footprint_samples(0.0)
+        here = float(cmap.footprint_clearance(np.array([[x, y, yaw]]), samples, cover)[0])
+        if here >= 0.0:
+            return True
+        d = np.arange(-SETTLE_REACH_M, SETTLE_REACH_M + 1e-9, 0.01)
+        dx, dy = (a.ravel() for a in np.meshgrid(d, d))
+        near = np.hypot(dx, dy) <= SETTLE_REACH_M + 1e-9
+        dx, dy = dx[near], dy[near]
+        poses = np.column_stack([x + dx, y + dy, np.full(len(dx), yaw)])
+        fits = cmap.footprint_clearance(poses, samples, cover) >= SETTLE_CLEARANCE_M
+        if not fits.any():
+            return True
+        k = int(np.flatnonzero(fits)[np.argmin(np.hypot(dx, dy)[fits])])
+        to = (float(poses[k, 0]), float(poses[k, 1]), float(yaw))
+        step = WalkSegment(sid, self.terrain.surfaces[sid].height_m, ((x, y, yaw), to))
+        t0 = time.perf_counter()
+        ok = self.body.walk(step)
+        self._timed("execute", t0)
+        if not ok:
+            self.failure = self.body.failure or "the robot failed"
+            return False
+        self.executed.append(step)
+        self.say(
+            f"the footprint leaves the surface by {-here:.3f} m on the new map: the robot"
+            f" shuffles {math.dist((x, y), to[:2]):.3f} m to ({to[0]:.2f}, {to[1]:.2f})"
+        )
+        return True
+
     def plan(self, why: str) -> tuple[Plan, str] | None:
-        """A plan from where the robot stands: to the goal if its surface is seen, else (or
-        if none reaches it) to the best viewpoint a plan reaches."""
+        """A plan from where the robot stands (after `settle`): to the goal if its surface
+        is seen, else (or if none reaches it) to the best viewpoint a plan reaches."""
+        if not self.settle():
+            self.say(f"failed: {self.failure}")
+            return None
         x, y, yaw = self.body.pose()
         tries: list[tuple[str, tuple[float, float], float | None]] = []
         if label_at(self.terrain, *self.goal) >= 0:
