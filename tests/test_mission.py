@@ -331,7 +331,7 @@ def test_a_sampling_gap_one_cell_from_a_face_is_known() -> None:
     assert not known[:2, :].any() and not known[7, 10]
 
 
-def test_the_shadow_behind_a_drop_stays_unknown_and_row_gaps_are_closed() -> None:
+def test_with_bracketing_the_shadow_behind_a_drop_stays_unknown() -> None:
     # A top (0.30 m, columns 0-9) with its edge along a column, the shadow behind it
     # (columns 10-15, never hit) and the lower surface seen beyond (0.15 m). The closing
     # closes the shadow, and a disc about a shadow cell near the edge holds only the top's
@@ -344,9 +344,12 @@ def test_the_shadow_behind_a_drop_stays_unknown_and_row_gaps_are_closed() -> Non
     heights[20:, :] = 0.0
     observed[20:, :] = False
     observed[26::4, :] = True  # rows of hits on the flat stretch
-    known = observed | _level_gaps(observed, heights, 5, 0.03)
+    known = observed | _level_gaps(observed, heights, 5, 0.03, bracket=True)
     assert not known[:20, 10:16].any()
     assert known[26:39, :].all()
+    # Without the rule (the default: FusionConfig.bracket_gaps) the top grows into it.
+    known = observed | _level_gaps(observed, heights, 5, 0.03)
+    assert known[:15, 10:16].all() and known[26:39, :].all()
 
 
 def test_a_corridor_is_known_its_whole_width_far_from_the_robot(robot: Robot) -> None:
@@ -524,3 +527,23 @@ def test_a_robot_whose_footprint_leaves_its_surface_on_the_new_map_shuffles_clea
     far = (1.9 - ROBOT_FOOTPRINT_HALF_M[0] + 0.12, 0.1, 0.0)
     m.body._pose = far
     assert m.settle() and m.body.pose() == far and len(m.executed) == 1
+
+
+def test_a_narrow_viewpoint_at_a_corridors_end_leaves_the_robot_room_to_stand() -> None:
+    # A walkway 0.44 m wide (as wide as the robot is long) known up to x = 1.70 m, the goal
+    # unseen beyond its end. Far enough from its sides (narrow room) lies a cell 0.17 m
+    # from its end, where the footprint, 0.22 m from its centre to its front, does not fit
+    # facing along it; the viewpoint is one where it fits at some heading.
+    heights = np.zeros((60, 150))
+    known = np.zeros_like(heights, dtype=bool)
+    known[19:41, :85] = True  # rows 19..40: y 0.38..0.82 m; columns 0..84: x 0..1.70 m
+    fused = FusedMap(HeightMap(heights, 0.02, (0.0, 0.0), known), int(known.sum()), 1, 1000)
+    terrain = fused.terrain()
+    goal = (2.2, 0.6)
+    x, y = viewpoints(fused, terrain, goal, 0.32, [(0.2, 0.6)])[0]
+    samples, cover = footprint_samples(0.0)
+    cmap = walk_map(terrain, label_at(terrain, x, y), {})
+    yaws = np.arange(12) * (math.pi / 12)
+    poses = np.column_stack([np.full(12, x), np.full(12, y), yaws])
+    assert float(np.max(cmap.footprint_clearance(poses, samples, cover))) >= 0.0
+    assert x <= 1.70 - ROBOT_FOOTPRINT_HALF_M[0] + 1e-9 and x > 1.6 - 0.3

@@ -9,8 +9,10 @@ grid (the area the robot maps). A cell with points is *observed*; a cell is *kno
 is observed or lies in a sampling gap of one flat stretch: the observed mask closed by a disc
 of radius at most ``gap_m`` (a surface seen at a grazing angle, a few centimetres below the
 camera, is hit in rows up to ~0.2 m apart), where the observed heights within the disc agree
-within ``level_m``. Each radius from 1 cell up is tried, so a small gap beside a wall is
-closed by a disc that does not reach the wall (the ground cell before a face seen from afar
+within ``level_m`` (with ``bracket_gaps``, only where observed cells also bracket the gap
+cell on opposite sides along a row, a column or a diagonal: `_bracketed`). Each radius from
+1 cell up is tried, so a small gap beside a wall is closed by a disc that does not reach
+the wall (the ground cell before a face seen from afar
 holds face points and no level height: a gap one cell from it is closed only by a disc of
 1 cell); a gap at a step or beside a box, a shadow, stays unknown. Unknown cells keep the
 gridding's nearest-neighbour fill as their height (what a jump over them assumes) and are
@@ -89,6 +91,12 @@ class FusionConfig:
     # A point above the terrain around it counts only with this many points at its level
     # near it, itself included (`_unsupported`); 0 keeps every point.
     min_support: int = 4
+    # Close a gap only where observed cells bracket it (`_bracketed`): the shadow behind a
+    # drop then stays unknown instead of growing the top into it (8 cm seen from 0.6 m).
+    # Off by default: with it the demo course from scans in MuJoCo failed seeds 2 and 9 of
+    # 0-12 (a corridor known narrower at the start, a dead end explored into), which all
+    # reach the goal without it (docs/MISSION.md).
+    bracket_gaps: bool = False
 
     def __post_init__(self) -> None:
         check_resolution(self.resolution_m)
@@ -103,6 +111,8 @@ class FusionConfig:
             raise InvalidInputError("fusion.outlier_k", self.outlier_k, "an integer >= 0")
         if not isinstance(self.min_support, int) or self.min_support < 0:
             raise InvalidInputError("fusion.min_support", self.min_support, "an integer >= 0")
+        if not isinstance(self.bracket_gaps, bool):
+            raise InvalidInputError("fusion.bracket_gaps", self.bracket_gaps, "true or false")
 
 
 @dataclass(frozen=True)
@@ -232,7 +242,7 @@ class MapFusion:
         rest = disagree & ~faces & ~decided[i, j]  # level points of cells not yet decided
         heights = _nearest_to_around(grid, heights, pts[rest], c.level_m)
         known = observed | _level_gaps(
-            observed, heights, round(c.gap_m / c.resolution_m), c.level_m
+            observed, heights, round(c.gap_m / c.resolution_m), c.level_m, c.bracket_gaps
         )
         known_map = HeightMap(heights, c.resolution_m, grid.origin_m, known)
         i, j, inside = grid.cell_index(cloud.points_world_m[:, 0], cloud.points_world_m[:, 1])
@@ -419,13 +429,13 @@ def _disc(radius: int) -> BoolArray:
 
 
 def _level_gaps(
-    observed: BoolArray, heights_m: FloatArray, reach: int, level_m: float
+    observed: BoolArray, heights_m: FloatArray, reach: int, level_m: float, bracket: bool = False
 ) -> BoolArray:
     """Unobserved cells in a gap between observed cells (the observed mask closed by a disc
     of at most ``reach`` cells) where every observed cell within that disc lies within
-    ``level_m`` of the others, and which observed cells within the disc bracket on opposite
-    sides along one of the four grid lines through them (`_bracketed`): a gap in one flat
-    stretch, not at a step or an edge."""
+    ``level_m`` of the others, and with ``bracket`` which observed cells within the disc
+    bracket on opposite sides along one of the four grid lines through them (`_bracketed`):
+    a gap in one flat stretch, not at a step or an edge."""
     gaps = np.zeros_like(observed)
     # Each disc from 1 cell up to ``reach``: a small gap beside a wall is closed by a disc
     # too small to reach the wall, whose heights then agree. From 2 cells, a gap one cell
@@ -440,7 +450,8 @@ def _level_gaps(
         closed = closed[pad:-pad, pad:-pad]
         hi = ndimage.maximum_filter(np.where(observed, heights_m, -np.inf), footprint=disc)
         lo = ndimage.minimum_filter(np.where(observed, heights_m, np.inf), footprint=disc)
-        gaps |= closed & ~observed & (hi - lo <= level_m) & _bracketed(observed, radius)
+        fill = closed & ~observed & (hi - lo <= level_m)
+        gaps |= fill & _bracketed(observed, radius) if bracket else fill
     return np.asarray(gaps)
 
 
