@@ -460,6 +460,31 @@ def test_an_empty_crossing_reads_the_rest_of_its_edge(selector) -> None:
     assert d == sorted(d)
 
 
+def test_a_shallow_crossing_reads_the_rest_of_its_edge_when_asked(selector) -> None:
+    # Crossed at y = 1.53, just past the wall's end: a jump there lies about 1 sigma deep
+    # in J_FA and the two points towards the edge's middle (y 1.25) have none. With
+    # ``read_shallow_edges`` (missions on maps from scans) the rest of the edge is read and
+    # a jump more than 2 sigma deep kept; without it, the shallow one.
+    from omnijump.terrain import parse_scene
+
+    t = terrain_of(parse_scene(BLOCKED_END))
+    k = next(
+        i for i, e in enumerate(t.edges)
+        if e.to_surface is not None and e.start_world_m[0] == pytest.approx(1.0, abs=0.02)
+        and abs(e.end_world_m[1] - e.start_world_m[1]) > 2.0
+    )  # fmt: skip
+    task = PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
+    deep = PlanSettings().deep_margin_sigma
+    plain = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {})
+    found = _jump_at(plain, selector, (k, (1.0, 1.53)), 0.0, False)
+    assert not isinstance(found, Rejection), found.reason
+    assert 0.0 < found[0].gamma_sigma < deep
+    reading = dataclasses.replace(plain, settings=PlanSettings(read_shallow_edges=True))
+    found = _jump_at(reading, selector, (k, (1.0, 1.53)), 0.0, False)
+    assert not isinstance(found, Rejection), found.reason
+    assert found[0].gamma_sigma >= deep and found[0].frame.origin_world_m[1] > 1.55
+
+
 def test_a_seeded_plan_is_the_same_whatever_ran_before(selector) -> None:
     _, first = plan_named("two-jumps", selector, seed=3)
     for name in ("lateral-jump", "staircase"):  # other plans between, other seeds

@@ -73,6 +73,12 @@ class PlanSettings:
     push_target_m: float = 0.25
     # A jump less deep than this at the coarse crossing: see DEEP_MARGIN_SIGMA.
     deep_margin_sigma: float = DEEP_MARGIN_SIGMA
+    # Where the deepest jump at the crossing and the two points towards the edge's middle
+    # is still shallower than ``deep_margin_sigma``, read the rest of the edge as the last
+    # resort does (`refine._edge_scan`) and keep the deepest: for maps from scans, whose
+    # J_FA is thin (unknown cells beside a corridor, a landing seen in part), at the cost
+    # of a J_T per point read.
+    read_shallow_edges: bool = False
 
     def __post_init__(self) -> None:
         try:
@@ -90,6 +96,8 @@ class PlanSettings:
             raise InvalidInputError(
                 "deep_margin_sigma", self.deep_margin_sigma, "a number of sigmas >= 0"
             )
+        if not isinstance(self.read_shallow_edges, bool):
+            raise InvalidInputError("read_shallow_edges", self.read_shallow_edges, "true or false")
         if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
             raise InvalidInputError("max_attempts", self.max_attempts, "an integer >= 1")
         it = self.coarse_iterations

@@ -221,10 +221,15 @@ def _jump_at(
     # into pieces whose middles miss that stretch). Only as the last resort: where the
     # crossing has no jump, usually the whole edge has none (a wall behind it), and reading
     # it costs a J_T a point.
-    rest = _edge_scan(terrain, edge_k, slides) if ctx.scan_edges else []
+    # With ``read_shallow_edges``, the rest is read also where the best jump near the
+    # crossing is shallow (a map from scans: J_FA thin along most of a corridor's edge).
+    read = ctx.scan_edges or settings.read_shallow_edges
+    rest = _edge_scan(terrain, edge_k, slides) if read else []
     for at in (*slides, None, *rest):
         if at is None:
-            if best is not None:
+            if best is None and not ctx.scan_edges:
+                break
+            if best is not None and not (settings.read_shallow_edges and best[1][1] < deep):
                 break
             continue
         crossing = crossing_on_edge(terrain, edge_k, at)
