@@ -3,7 +3,9 @@
 **Exploring.** A goal whose cell lies on no known surface cannot be planned to. The robot
 then plans to a *viewpoint*: on each surface of the map, the cell with room for the
 standing robot facing any way (``room_m`` from the surface's border; or ``narrow_room_m``,
-facing along a corridor, where such a cell is ``visited_radius_m`` nearer) nearest the goal,
+facing along a corridor, where such a cell is ``visited_radius_m`` nearer, and where the
+standing footprint fits with that margin at one of 12 headings 15 degrees apart: at a
+corridor's end a cell far enough from its sides can lie too near its end) nearest the goal,
 not within ``visited_radius_m`` of a place it has already scanned from. Viewpoints from which
 the camera can look down on the goal's area come first: the surface's height plus the
 camera's height above it clears by ``view_margin_m`` the highest point seen on the rim of
@@ -35,11 +37,14 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
 from shapely.ops import unary_union
 
+from omnijump.geometry import FloatArray
 from omnijump.mission.transfer import label_at, transfer_plan
 from omnijump.plan.plan import JumpSegment, Plan, Segment
+from omnijump.robust.terrain_set import ClearanceMap, footprint_samples
 from omnijump.terrain.fusion import FusedMap
 from omnijump.terrain.scene_file import ROBOT_FOOTPRINT_HALF_M
 from omnijump.terrain.surfaces import Terrain
@@ -111,6 +116,10 @@ def viewpoints(
         best = None
         for need in (c.room_m, c.narrow_room_m):
             d = np.where((room >= need) & free, dist, np.inf)
+            if need < c.room_m:
+                d = _where_footprint_fits(
+                    d, mask, hm.origin_m, res, need - ROBOT_FOOTPRINT_HALF_M[1]
+                )
             k = int(np.argmin(d))
             # A narrow spot only when it is well nearer the goal than a roomy one.
             if np.isfinite(d.flat[k]) and (
@@ -124,6 +133,38 @@ def viewpoints(
         ranked.append((not sees, best[0], (float(xs[j]), float(ys[i]))))
     ranked.sort(key=lambda r: (r[0], r[1]))
     return [xy for _, _, xy in ranked[: c.max_viewpoints]]
+
+
+NARROW_HEADINGS_RAD = np.arange(12) * (math.pi / 12)  # the footprint is symmetric under a half turn
+NARROW_CANDIDATES = 400  # the nearest cells to the goal tried for a narrow viewpoint
+
+
+def _where_footprint_fits(
+    dist: FloatArray, mask: NDArray[np.bool_], origin_m: tuple[float, float], res: float,
+    margin_m: float,
+) -> FloatArray:  # fmt: skip
+    """``dist`` (inf: no candidate) left finite only at the first cells, by distance, where
+    the standing footprint fits on ``mask`` with ``margin_m`` to spare at one of
+    `NARROW_HEADINGS_RAD`; of the `NARROW_CANDIDATES` nearest, only the nearest that fits."""
+    flat = dist.ravel()
+    order = np.argsort(flat, kind="stable")[:NARROW_CANDIDATES]
+    order = order[np.isfinite(flat[order])]
+    out = np.full(flat.shape, np.inf)
+    if len(order) == 0:
+        return out.reshape(dist.shape)
+    x0, y0 = origin_m[0] + 0.5 * res, origin_m[1] + 0.5 * res
+    cmap = ClearanceMap.from_mask(mask, x0, y0, res)
+    i, j = np.unravel_index(order, dist.shape)
+    n, m = len(order), len(NARROW_HEADINGS_RAD)
+    poses = np.column_stack([
+        np.repeat(x0 + j * res, m), np.repeat(y0 + i * res, m), np.tile(NARROW_HEADINGS_RAD, n),
+    ])  # fmt: skip
+    samples, cover = footprint_samples(0.0)
+    fits = (cmap.footprint_clearance(poses, samples, cover) >= margin_m).reshape(n, m).any(axis=1)
+    if fits.any():
+        k = order[int(np.argmax(fits))]
+        out[k] = flat[k]
+    return out.reshape(dist.shape)
 
 
 @dataclass(frozen=True)

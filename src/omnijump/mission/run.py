@@ -36,7 +36,7 @@ from omnijump.mission.explore import (
     viewpoints,
 )
 from omnijump.mission.transfer import label_at, transfer_plan
-from omnijump.plan import Plan, PlanSettings, PlanTask, make_plan
+from omnijump.plan import Plan, PlanCache, PlanSettings, PlanTask, make_plan
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Segment, WalkSegment, walk_map
 from omnijump.robot import Robot, load_robot
 from omnijump.robust import JumpSelector
@@ -193,6 +193,10 @@ class _Mission:
         self.fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m, options.fusion)
         self.rng = np.random.default_rng(options.seed)
         self.selector = JumpSelector()
+        # What one plan computed (J_T, the jumps selected, clearance maps), keyed by the
+        # cells it was computed from: the next plan, on a map that grew elsewhere, and the
+        # next coarse attempt within a plan, reading the same points of an edge, reuse it.
+        self.cache = PlanCache()
         self.truth = segment(rasterize_scene(scene, options.fusion.resolution_m))
         start = (scene.start.x_m, scene.start.y_m, scene.start.yaw_rad)
         self.body: Body
@@ -306,15 +310,18 @@ class _Mission:
             )
         ]
         o = self.o
+        # The whole edge read where the jump near the crossing is shallow: on the map from
+        # scans J_FA is thin, and a 0.2-sigma jump at a corridor's known end failed in
+        # MuJoCo where the same edge held 1.4 sigma a metre back.
         settings = PlanSettings(
             seed=o.seed + len(self.plans), time_limit_s=o.plan_time_limit_s,
-            coarse_iterations=o.coarse_iterations,
+            coarse_iterations=o.coarse_iterations, read_shallow_edges=True,
         )  # fmt: skip
         reason = "no viewpoint left to explore from"
         for target, xy, goal_yaw in tries:
             task = PlanTask((x, y, yaw), xy, goal_yaw, self.scene.name)
             t0 = time.perf_counter()
-            result = make_plan(self.terrain, task, self.selector, settings)
+            result = make_plan(self.terrain, task, self.selector, settings, cache=self.cache)
             self._timed("plan", t0)
             reason = result.reason
             truth_ok, problem = self._on_truth(result.plan)
