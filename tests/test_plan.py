@@ -32,6 +32,7 @@ from omnijump.robust.physical import FeasibleField
 from omnijump.robust.terrain_set import crossing_on_edge
 from omnijump.terrain import load_scene
 from omnijump.terrain.scene_file import Bounds, Scene
+from omnijump.terrain.surfaces import Terrain
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 # Searches bounded by work, not by the clock: a test's plan, or its "no plan", is the
@@ -430,9 +431,9 @@ goal: {x_m: 1.7, y_m: 2.0}
 """
 
 
-def test_an_empty_crossing_reads_the_rest_of_its_edge(selector) -> None:
-    # Crossed at y = 0.3, in front of the wall: no room to land there nor at the two points
-    # towards the edge's middle (y 1.25). Beyond the wall's end the edge has room.
+def _blocked_end() -> tuple[Terrain, int, PlanTask]:
+    """BLOCKED_END's terrain, the index of its platform's long edge (x = 1.0 m) and a task
+    from before the wall to the goal beyond it."""
     from omnijump.terrain import parse_scene
 
     t = terrain_of(parse_scene(BLOCKED_END))
@@ -441,7 +442,13 @@ def test_an_empty_crossing_reads_the_rest_of_its_edge(selector) -> None:
         if e.to_surface is not None and e.start_world_m[0] == pytest.approx(1.0, abs=0.02)
         and abs(e.end_world_m[1] - e.start_world_m[1]) > 2.0
     )  # fmt: skip
-    task = PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
+    return t, k, PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
+
+
+def test_an_empty_crossing_reads_the_rest_of_its_edge(selector) -> None:
+    # Crossed at y = 0.3, in front of the wall: no room to land there nor at the two points
+    # towards the edge's middle (y 1.25). Beyond the wall's end the edge has room.
+    t, k, task = _blocked_end()
     ctx = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {}, scan_edges=True)
     found = _jump_at(ctx, selector, (k, (1.0, 0.3)), 0.0, False)
     assert not isinstance(found, Rejection), found.reason
@@ -465,15 +472,7 @@ def test_a_shallow_crossing_reads_the_rest_of_its_edge_when_asked(selector) -> N
     # in J_FA and the two points towards the edge's middle (y 1.25) have none. With
     # ``read_shallow_edges`` (missions on maps from scans) the rest of the edge is read and
     # a jump more than 2 sigma deep kept; without it, the shallow one.
-    from omnijump.terrain import parse_scene
-
-    t = terrain_of(parse_scene(BLOCKED_END))
-    k = next(
-        i for i, e in enumerate(t.edges)
-        if e.to_surface is not None and e.start_world_m[0] == pytest.approx(1.0, abs=0.02)
-        and abs(e.end_world_m[1] - e.start_world_m[1]) > 2.0
-    )  # fmt: skip
-    task = PlanTask((0.0, 0.3, 0.0), (1.7, 2.0), None, "blocked-end")
+    t, k, task = _blocked_end()
     deep = PlanSettings().deep_margin_sigma
     plain = PlanContext(t, TerrainIndex(t), task, PlanSettings(), {})
     found = _jump_at(plain, selector, (k, (1.0, 1.53)), 0.0, False)
