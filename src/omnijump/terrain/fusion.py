@@ -93,9 +93,9 @@ class FusionConfig:
     min_support: int = 4
     # Close a gap only where observed cells bracket it (`_bracketed`): the shadow behind a
     # drop then stays unknown instead of growing the top into it (8 cm seen from 0.6 m).
-    # Off by default: with it the demo course from scans in MuJoCo failed seeds 2 and 9 (of
-    # seeds 0-10 run: a corridor known narrower at the start, a dead end explored into),
-    # which reach the goal without it (docs/MISSION.md).
+    # Off by default: with it the demo course from scans has no plan from the start of seed 9
+    # (its corridor known 7 mm too narrow), which reaches the goal without it
+    # (docs/MISSION.md).
     bracket_gaps: bool = False
 
     def __post_init__(self) -> None:
