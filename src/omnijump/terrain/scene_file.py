@@ -254,6 +254,14 @@ class _YamlTooLargeError(Exception):
         self.field, self.value, self.expected = f"line {line}", value, expected
 
 
+def _composed(node: yaml.Node | None) -> yaml.Node:
+    """PyYAML's composed node. Its composer returns one for every event it is asked to
+    compose; types-PyYAML said "or None" until 6.0.12.20261223, and says "Node" since."""
+    if node is None:
+        raise AssertionError("PyYAML composed no node")
+    return node
+
+
 class _SceneLoader(yaml.SafeLoader):
     """PyYAML's safe loader with YAML 1.2 numbers, no timestamps, no duplicate keys, and
     bounds on what its aliases expand to (``MAX_YAML_*``)."""
@@ -265,7 +273,7 @@ class _SceneLoader(yaml.SafeLoader):
         self._depth = 0
         self._sizes: dict[str, int | None] = {}  # anchor -> values under it (None: still open)
 
-    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
         event = self.peek_event()  # type: ignore[no-untyped-call]
         line, anchor = event.start_mark.line + 1, event.anchor
         if isinstance(event, yaml.AliasEvent):
@@ -278,7 +286,7 @@ class _SceneLoader(yaml.SafeLoader):
             if size is None:
                 raise _YamlTooLargeError(line, f"*{anchor}", "no alias inside its own anchor")
             self._count(line, size)
-            return super().compose_node(parent, index)
+            return _composed(super().compose_node(parent, index))
         self._depth += 1
         if self._depth > MAX_YAML_DEPTH:
             raise _YamlTooLargeError(
@@ -288,7 +296,7 @@ class _SceneLoader(yaml.SafeLoader):
         self._count(line, 1)
         if anchor is not None and anchor not in self._sizes:  # a duplicate: PyYAML's error
             self._sizes[anchor] = None
-        node = super().compose_node(parent, index)
+        node = _composed(super().compose_node(parent, index))
         if anchor is not None:
             self._sizes[anchor] = self._values - before
         self._depth -= 1
