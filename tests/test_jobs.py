@@ -83,6 +83,18 @@ def test_worker_pool_runs_every_task_once_in_worker_processes() -> None:
     assert os.getpid() not in pids
 
 
+def _kernel_threads(_: int) -> int:
+    from omnijump.robust import kernels
+
+    return kernels.threads()
+
+
+def test_a_workers_kernels_run_on_one_thread() -> None:
+    # The workers fill the cores; numba's threads in each would contend for them.
+    with worker_pool(2) as pool:
+        assert set(completed(pool, _kernel_threads, ((i,) for i in range(4)), 2)) == {1}
+
+
 def test_an_error_in_the_parent_ends_the_workers() -> None:
     with pytest.raises(KeyboardInterrupt), worker_pool(1) as pool:
         pids = list(completed(pool, _pid, ((i,) for i in range(2)), 1))

@@ -275,3 +275,46 @@ def test_clearance_values_equal_their_scipy_form() -> None:
         outside = ndimage.distance_transform_edt(~allowed) * res
         ref = np.where(allowed, inside - 0.5 * res, -(outside - 0.5 * res))
         assert np.array_equal(ClearanceMap.from_mask(allowed, 0.0, 0.0, res).values_m, ref)
+
+
+def test_the_kernels_threaded_forms_give_their_serial_forms_values_to_the_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every kernel with a threaded form (and the k-d tree queries on both cores), forced
+    on and forced off, on the work of whole selections at random crossings: J_T's grids,
+    F at random points, the bounds over boxes and the jump selected, all the same."""
+    from omnijump.robust import kernels
+
+    selector = JumpSelector(warm=False)
+    rng = np.random.default_rng(5)
+    picked = []
+    while len(picked) < 3:
+        scene, normal_yaw = random_crossing_scene(rng)
+        terrain = segment(rasterize_scene(scene))
+        k = _pick_edge(terrain, normal_yaw)
+        if k is not None:
+            picked.append((terrain, crossing_on_edge(terrain, k)))
+    mask = rng.random((120, 150)) < 0.7
+    out: dict[bool, list[object]] = {}
+    for threaded in (False, True):
+        # Both forms must be compiled for the threads to matter: numba's pool has two here.
+        assert kernels.threads() > 1 or not threaded
+        monkeypatch.setattr(kernels, "parallel", lambda work, on=threaded: on)
+        got: list[object] = [ClearanceMap.from_mask(mask, 0.0, 0.0, 0.02).values_m]
+        for terrain, crossing in picked:
+            ts = selector.terrain_set(terrain, crossing)
+            got += [g.values for g in ts.terms]
+            fa = selector.feasible_set(terrain, crossing, ts)
+            assert fa is not None
+            pts = random_points(fa, np.random.default_rng(6), 3000)
+            lo, hi = random_boxes(fa, np.random.default_rng(7), 3000)
+            got += [fa.value(pts), *fa.box_bound(lo, hi, 0.05)]
+            sel = selector.select(terrain, crossing, "pia", seed=0)
+            got.append((sel.params, sel.gamma_sigma, sel.reason))
+        out[threaded] = got
+    assert len(out[False]) == len(out[True])
+    for a, b in zip(out[False], out[True], strict=True):
+        if isinstance(a, np.ndarray):
+            assert np.array_equal(a, b)
+        else:
+            assert a == b

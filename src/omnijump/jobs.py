@@ -86,8 +86,20 @@ def _init_worker(
     # Ctrl-C reaches the whole foreground group: the parent handles it (and ends the
     # workers); a worker would print a traceback for it instead.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _one_thread_each()
     if initializer is not None:
         initializer(*initargs)
+
+
+def _one_thread_each() -> None:
+    """One thread for the compiled kernels of a worker (`omnijump.robust.kernels`): the
+    pool's workers fill the cores already, and each one's threads on top would contend for
+    them. Before numba's import by the environment variable; after it (the initializer's
+    module may have imported it) by numba's own call."""
+    os.environ["NUMBA_NUM_THREADS"] = "1"
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        numba.set_num_threads(1)
 
 
 @contextlib.contextmanager

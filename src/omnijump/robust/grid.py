@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
+from omnijump.robust import kernels
 
 # The four parameters a jump location leaves free (h_obs_m is fixed by the terrain).
 FREE_PARAMS: tuple[str, ...] = ("d_i_m", "psi_i_rad", "d_f_m", "psi_f_rad")
@@ -281,6 +282,9 @@ def signed_distance(
         cap = limit if math.isfinite(limit) else far
         flat[mask & ~wanted] = side * cap
         mask = mask & wanted
-        d, _ = tree.query(grid_pts[mask], k=1, distance_upper_bound=limit * 1.0001)
+        pts = grid_pts[mask]
+        # Each point's query is its own: on both cores where there are enough of them.
+        workers = kernels.threads() if kernels.parallel(len(pts) // 2) else 1
+        d, _ = tree.query(pts, k=1, distance_upper_bound=limit * 1.0001, workers=workers)
         flat[mask] = side * np.minimum(d, cap)
     return out

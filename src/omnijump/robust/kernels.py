@@ -12,6 +12,13 @@ cell, clipping), so the results agree with it to the last bit or, where numpy's 
 products orders its additions its own way, to a few units in the last place; the tests
 compare each kernel with its numpy reference on random inputs.
 
+The kernels that take most of a plan's time (the footprint clearances, the flight
+clearance's walk, the exact distance transform, F at many points and the bounds over
+boxes) have a threaded form beside the serial one: the same loop over independent outputs
+as a ``prange``, so both give the same values to the bit. `parallel` picks the threaded
+form for calls big enough to pay for starting the threads; the worker processes of
+`omnijump.jobs` run on one thread each.
+
 The feasible set is passed as `PackedSet`, five plain arrays (a tuple of arrays would cost
 reference counts at every access in the inner loops): the classifier's two blended int8
 slices (4-D, flat), the terrain grids (each over two or three of the free parameters,
@@ -22,7 +29,7 @@ grid's (`FP_*` and `IP_*` say where each lies).
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numba
 import numpy as np
@@ -34,6 +41,7 @@ IntArray = NDArray[np.intp]
 
 
 Layout = tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray]
+BoxBounds = tuple[FloatArray, FloatArray, NDArray[np.bool_]]  # bound, centre, useful axes
 
 
 class PackedSet(NamedTuple):
@@ -116,6 +124,25 @@ def pack_set(
 
 # Compiled on first use and cached on disk; typed Any (numba types its dispatchers loosely).
 _jit: Any = numba.njit(cache=True, nogil=True)
+# The same, its ``prange`` loops spread over numba's threads (`PARALLEL_MIN_WORK`).
+_pjit: Any = numba.njit(cache=True, nogil=True, parallel=True)
+
+# Below about this many inner steps (footprint samples, boxes, grid cells) a kernel runs
+# on one thread: starting numba's threads costs about 10 us a call, more than such a call
+# takes on its own. Every parallel loop is over independent outputs, so both forms give
+# the same values to the bit.
+PARALLEL_MIN_WORK = 4096
+
+
+def threads() -> int:
+    """How many threads a kernel may use (numba's setting: ``NUMBA_NUM_THREADS``, else the
+    cores; one in the library's worker processes, `omnijump.jobs`)."""
+    return int(numba.get_num_threads())
+
+
+def parallel(work: int) -> bool:
+    """Whether a call of ``work`` inner steps is worth spreading over the threads."""
+    return work >= PARALLEL_MIN_WORK and threads() > 1
 
 
 @_jit
@@ -139,22 +166,46 @@ def bilinear_one(values, tx, ty):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def footprint_min(  # type: ignore[no-untyped-def]
+def _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k):  # type: ignore[no-untyped-def]
+    best = np.inf
+    for q in range(len(su)):
+        x = px[k] + c[k] * su[q] - s[k] * sv[q]
+        y = py[k] + s[k] * su[q] + c[k] * sv[q]
+        v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
+        best = min(best, v)
+    return best
+
+
+@_jit
+def _footprint_min_serial(  # type: ignore[no-untyped-def]
     values, px, py, c, s, su, sv, x0, y0, res, col0, row0
 ):
+    out = np.empty(len(px))
+    for k in range(len(px)):
+        out[k] = _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k)
+    return out
+
+
+@_pjit
+def _footprint_min_parallel(  # type: ignore[no-untyped-def]
+    values, px, py, c, s, su, sv, x0, y0, res, col0, row0
+):
+    out = np.empty(len(px))
+    for k in numba.prange(len(px)):
+        out[k] = _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k)
+    return out
+
+
+def footprint_min(
+    values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
+    su: FloatArray, sv: FloatArray, x0: float, y0: float, res: float, col0: float,
+    row0: float,
+) -> FloatArray:  # fmt: skip
     """Per pose, the least bilinear value of ``values`` over the footprint samples (su, sv)
     turned by (c, s) = (cos, sin) of its yaw and moved to (px, py); ``values`` is a window
     from column ``col0`` and row ``row0`` of a grid whose cell (0, 0) is centred on (x0, y0)."""
-    n, m = len(px), len(su)
-    out = np.empty(n)
-    for k in range(n):
-        best = np.inf
-        for q in range(m):
-            x = px[k] + c[k] * su[q] - s[k] * sv[q]
-            y = py[k] + s[k] * su[q] + c[k] * sv[q]
-            v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
-            best = min(best, v)
-        out[k] = best
+    f = _footprint_min_parallel if parallel(len(px) * len(su)) else _footprint_min_serial
+    out: FloatArray = f(values, px, py, c, s, su, sv, x0, y0, res, col0, row0)
     return out
 
 
@@ -269,11 +320,29 @@ def _value_above(p0, p1, tv, fp, ip, x, k, floor):  # type: ignore[no-untyped-de
 
 
 @_jit
-def set_value(p0, p1, tv, fp, ip, x):  # type: ignore[no-untyped-def]
-    """F at points ``x`` (n, 4): `FeasibleActionSet.value`."""
+def _set_value_serial(p0, p1, tv, fp, ip, x):  # type: ignore[no-untyped-def]
     out = np.empty(len(x))
     for k in range(len(x)):
         out[k] = _value_one(p0, p1, tv, fp, ip, x, k)
+    return out
+
+
+@_pjit
+def _set_value_parallel(p0, p1, tv, fp, ip, x):  # type: ignore[no-untyped-def]
+    out = np.empty(len(x))
+    for k in numba.prange(len(x)):
+        out[k] = _value_one(p0, p1, tv, fp, ip, x, k)
+    return out
+
+
+def set_value(
+    p0: NDArray[np.int8], p1: NDArray[np.int8], tv: FloatArray, fp: FloatArray, ip: IntArray,
+    x: FloatArray,
+) -> FloatArray:  # fmt: skip
+    """F at points ``x`` (n, 4): `FeasibleActionSet.value`."""
+    # A point costs its 16 classifier corners and a few terrain corners.
+    f = _set_value_parallel if parallel(16 * len(x)) else _set_value_serial
+    out: FloatArray = f(p0, p1, tv, fp, ip, x)
     return out
 
 
@@ -417,21 +486,14 @@ def _physical_cell_bound(p0, p1, fp, ip, lo, hi, r, fr, vals, buf_a, buf_b):  # 
 
 
 @_jit
-def box_bound(p0, p1, tv, fp, ip, lo, hi, tolerance):  # type: ignore[no-untyped-def]
-    """`FeasibleActionSet.box_bound` for boxes (n, 4) each within one classifier cell:
-    the upper bound of F over each box, F's parts' least value at its centre, and per box
-    the axes worth splitting."""
-    n = lo.shape[0]
-    bound = np.empty(n)
-    centre = np.empty(n)
-    useful = np.zeros((n, 4), dtype=np.bool_)
-    quarter = 0.25 * tolerance
+def _box_bound_rows(p0, p1, tv, fp, ip, lo, hi, quarter, r0, r1, bound, centre, useful):  # type: ignore[no-untyped-def]
+    """`box_bound` for boxes ``r0`` to ``r1`` - 1, with scratch of its own."""
     vals = np.empty(16)
     fr = np.empty((4, 3))
     buf_a = np.empty(32)
     buf_b = np.empty(32)
     mid = np.empty((1, 4))
-    for r in range(n):
+    for r in range(r0, r1):
         b, c = _box_term(fp, lo, hi, r, mid)
         if b - c > quarter:
             for d in range(4):
@@ -457,7 +519,40 @@ def box_bound(p0, p1, tv, fp, ip, lo, hi, tolerance):  # type: ignore[no-untyped
                     useful[r, ip[i + 1 + e]] = True
         bound[r] = b
         centre[r] = c
+
+
+@_jit
+def _box_bound_serial(p0, p1, tv, fp, ip, lo, hi, tolerance):  # type: ignore[no-untyped-def]
+    n = lo.shape[0]
+    bound, centre = np.empty(n), np.empty(n)
+    useful = np.zeros((n, 4), dtype=np.bool_)
+    _box_bound_rows(p0, p1, tv, fp, ip, lo, hi, 0.25 * tolerance, 0, n, bound, centre, useful)
     return bound, centre, useful
+
+
+@_pjit
+def _box_bound_parallel(p0, p1, tv, fp, ip, lo, hi, tolerance, parts):  # type: ignore[no-untyped-def]
+    n = lo.shape[0]
+    bound, centre = np.empty(n), np.empty(n)
+    useful = np.zeros((n, 4), dtype=np.bool_)
+    for t in numba.prange(parts):
+        r0, r1 = (t * n) // parts, ((t + 1) * n) // parts
+        _box_bound_rows(p0, p1, tv, fp, ip, lo, hi, 0.25 * tolerance, r0, r1, bound, centre, useful)
+    return bound, centre, useful
+
+
+def box_bound(
+    p0: NDArray[np.int8], p1: NDArray[np.int8], tv: FloatArray, fp: FloatArray, ip: IntArray,
+    lo: FloatArray, hi: FloatArray, tolerance: float,
+) -> BoxBounds:  # fmt: skip
+    """`FeasibleActionSet.box_bound` for boxes (n, 4) each within one classifier cell:
+    the upper bound of F over each box, F's parts' least value at its centre, and per box
+    the axes worth splitting."""
+    # A box costs its 16 classifier corners and its terrain grids' corners.
+    args = (p0, p1, tv, fp, ip, lo, hi, tolerance)
+    if parallel(32 * lo.shape[0]):  # a few parts a thread: boxes differ in cost
+        return cast(BoxBounds, _box_bound_parallel(*args, 4 * threads()))
+    return cast(BoxBounds, _box_bound_serial(*args))
 
 
 @_jit
@@ -550,24 +645,19 @@ def _lower_envelope(f, n, v, z, out):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def squared_edt(feature):  # type: ignore[no-untyped-def]
-    """Squared Euclidean distance (in cells) from every cell of a 2-D grid to the nearest
-    ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform
-    (Meijster's two phases: the distance along each column by two scans, then the lower
-    envelope of parabolas along each row), the same integers whose roots
-    `scipy.ndimage.distance_transform_edt` returns."""
+def _squared_edt_into(feature, invert, g):  # type: ignore[no-untyped-def]
+    """`squared_edt` of the cells where ``feature`` differs from ``invert``, into ``g``."""
     ny, nx = feature.shape
     far = ny + nx + 1  # more than any distance along a column: no feature in it
     col = np.empty((ny, nx), dtype=np.intp)
     for j in range(nx):
-        col[0, j] = 0 if feature[0, j] else far
+        col[0, j] = 0 if feature[0, j] != invert else far
     for i in range(1, ny):  # down the rows, then back up: row by row, cache-friendly
         for j in range(nx):
-            col[i, j] = 0 if feature[i, j] else min(col[i - 1, j] + 1, far)
+            col[i, j] = 0 if feature[i, j] != invert else min(col[i - 1, j] + 1, far)
     for i in range(ny - 2, -1, -1):
         for j in range(nx):
             col[i, j] = min(col[i, j], col[i + 1, j] + 1)
-    g = np.empty((ny, nx))
     f = np.empty(nx)
     out1 = np.empty(nx)
     v = np.empty(nx, dtype=np.intp)
@@ -579,25 +669,59 @@ def squared_edt(feature):  # type: ignore[no-untyped-def]
         _lower_envelope(f, nx, v, z, out1)
         for j in range(nx):
             g[i, j] = out1[j]
+
+
+@_jit
+def squared_edt(feature):  # type: ignore[no-untyped-def]
+    """Squared Euclidean distance (in cells) from every cell of a 2-D grid to the nearest
+    ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform
+    (Meijster's two phases: the distance along each column by two scans, then the lower
+    envelope of parabolas along each row), the same integers whose roots
+    `scipy.ndimage.distance_transform_edt` returns."""
+    g = np.empty(feature.shape)
+    _squared_edt_into(feature, False, g)
     return g
 
 
 @_jit
-def clearance_values(allowed, res):  # type: ignore[no-untyped-def]
+def _clearance_row(allowed, both, half, res, i, out):  # type: ignore[no-untyped-def]
+    for j in range(allowed.shape[1]):
+        if allowed[i, j]:
+            out[i, j] = np.sqrt(both[0, i, j]) * res - half
+        else:
+            out[i, j] = -(np.sqrt(both[1, i, j]) * res - half)
+
+
+@_jit
+def _clearance_values_serial(allowed, res):  # type: ignore[no-untyped-def]
+    ny, nx = allowed.shape
+    both = np.empty((2, ny, nx))
+    for t in range(2):  # 0: to the nearest other cell (inside); 1: to the nearest allowed
+        _squared_edt_into(allowed, t == 0, both[t])
+    out = np.empty((ny, nx))
+    for i in range(ny):
+        _clearance_row(allowed, both, 0.5 * res, res, i, out)
+    return out
+
+
+@_pjit
+def _clearance_values_parallel(allowed, res):  # type: ignore[no-untyped-def]
+    ny, nx = allowed.shape
+    both = np.empty((2, ny, nx))
+    for t in numba.prange(2):  # the two transforms side by side
+        _squared_edt_into(allowed, t == 0, both[t])
+    out = np.empty((ny, nx))
+    for i in numba.prange(ny):
+        _clearance_row(allowed, both, 0.5 * res, res, i, out)
+    return out
+
+
+def clearance_values(allowed: NDArray[np.bool_], res: float) -> FloatArray:
     """`terrain_set.ClearanceMap.from_mask`'s values where both kinds of cell occur: the
     distance (m) from each allowed cell to the nearest other, less half a cell, and minus
     that from each other cell to the nearest allowed one."""
-    inside = squared_edt(~allowed)
-    outside = squared_edt(allowed)
-    ny, nx = allowed.shape
-    out = np.empty((ny, nx))
-    half = 0.5 * res
-    for i in range(ny):
-        for j in range(nx):
-            if allowed[i, j]:
-                out[i, j] = np.sqrt(inside[i, j]) * res - half
-            else:
-                out[i, j] = -(np.sqrt(outside[i, j]) * res - half)
+    f = _clearance_values_parallel if parallel(allowed.size) else _clearance_values_serial
+    out: FloatArray = f(allowed, res)
     return out
 
 
@@ -639,73 +763,143 @@ def _band_min(tables, e, j, ia, ib):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _flight_walk(  # type: ignore[no-untyped-def]
-    count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol
-):
-    """The walk over the ``relevant`` points of the (d_i, psi_i, psi_f) grid and the path's
-    positions from ``from`` (``spread[3]``) that both flight kernels make, each band once per
-    point and position (`_flight_band`). With ``count`` (2, positions, yaws + 1) it marks the
-    bands' ends there (`flight_needed`); else it returns, per point, the least over its
-    positions of the clearance over its band read from ``tables`` (`flight_band_min`)."""
+def _flight_rows(  # type: ignore[no-untyped-def]
+    count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack,
+    tol, q0, q1, out,
+):  # fmt: skip
+    """The walk over the ``relevant`` points of the (d_i, psi_i, psi_f) grid (its (d_i,
+    psi_i) pairs ``q0`` to ``q1`` - 1, in C order) and the path's positions from ``from``
+    (``spread[3]``) that both flight kernels make, each band once per point and position
+    (`_flight_band`). With
+    ``count`` (2, positions, yaws + 1) it marks the bands' ends there (`flight_needed`);
+    else it writes to ``out``, per point, the least over its positions of the clearance
+    over its band read from ``tables`` (`flight_band_min`)."""
     mark = count.shape[0] > 0
-    out = np.full((len(di), len(pi), len(pf)), np.inf)
-    for a in range(len(di)):
-        for b in range(len(pi)):
-            for c in range(len(pf)):
-                if not relevant[a, b, c]:
+    for q in range(q0, q1):
+        a, b = q // len(pi), q % len(pi)
+        for c in range(len(pf)):
+            if not relevant[a, b, c]:
+                continue
+            best = np.inf
+            for j in range(len(xs)):
+                t = xs[j] + di[a]
+                if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
                     continue
-                best = np.inf
-                for j in range(len(xs)):
-                    t = xs[j] + di[a]
-                    if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
-                        continue
-                    ia, ib = _flight_band(
-                        di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
-                        n_yaw, slack, tol,
-                    )  # fmt: skip
-                    grown = _spread(t, spread)
-                    if mark:
-                        for e in range(2):
-                            if e == 1 or grown < spread[0]:
-                                count[e, j, ia] += 1
-                                count[e, j, ib + 1] -= 1
-                        continue
-                    v = _band_min(tables, 1, j, ia, ib)
-                    if grown < spread[0]:
-                        v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
-                    best = min(best, v)
+                ia, ib = _flight_band(
+                    di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
+                    n_yaw, slack, tol,
+                )  # fmt: skip
+                grown = _spread(t, spread)
+                if mark:
+                    for e in range(2):
+                        if e == 1 or grown < spread[0]:
+                            count[e, j, ia] += 1
+                            count[e, j, ib + 1] -= 1
+                    continue
+                v = _band_min(tables, 1, j, ia, ib)
+                if grown < spread[0]:
+                    v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
+                best = min(best, v)
+            if not mark:
                 out[a, b, c] = best
-    return out
 
 
 @_jit
-def flight_needed(  # type: ignore[no-untyped-def]
+def _running_any(count, out, e, j):  # type: ignore[no-untyped-def]
+    run = 0
+    for y in range(out.shape[2]):
+        run += count[e, j, y]
+        out[e, j, y] = run > 0
+
+
+@_jit
+def _flight_needed_serial(  # type: ignore[no-untyped-def]
     spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad
 ):
-    """Which (envelope: 0 the stance's, 1 the flight's; path position; sampled yaw) the
-    bands of the ``relevant`` points of the (d_i, psi_i, psi_f) grid use (`flight_band_min`):
-    each band adds one at its first yaw and takes one off past its last, and a running sum
-    along the yaws counts the bands over each."""
     count = np.zeros((2, len(xs), n_yaw + 1), dtype=np.int64)
     no_tables = np.zeros((0, 0, 0, 0))
-    _flight_walk(
+    no_out = np.zeros((0, 0, 0))
+    _flight_rows(
         count, no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-        n_yaw, slack, tol_rad,
+        n_yaw, slack, tol_rad, 0, len(di) * len(pi), no_out,
     )  # fmt: skip
     out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
     for e in range(2):
         for j in range(len(xs)):
-            run = 0
-            for y in range(n_yaw):
-                run += count[e, j, y]
-                out[e, j, y] = run > 0
+            _running_any(count, out, e, j)
     return out
 
 
+@_pjit
+def _flight_needed_parallel(  # type: ignore[no-untyped-def]
+    spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad, parts
+):
+    counts = np.zeros((parts, 2, len(xs), n_yaw + 1), dtype=np.int64)  # a count a part
+    no_tables = np.zeros((0, 0, 0, 0))
+    no_out = np.zeros((0, 0, 0))
+    n = len(di) * len(pi)
+    for t in numba.prange(parts):
+        _flight_rows(
+            counts[t], no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
+            n_yaw, slack, tol_rad, (t * n) // parts, ((t + 1) * n) // parts, no_out,
+        )  # fmt: skip
+    count = counts.sum(axis=0)  # integers: the same sums in any order
+    out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
+    for e in range(2):
+        for j in range(len(xs)):
+            _running_any(count, out, e, j)
+    return out
+
+
+def flight_needed(
+    spread: tuple[float, ...], xs: FloatArray, di: FloatArray, pi: FloatArray, pf: FloatArray,
+    df_lo: FloatArray, df_hi: FloatArray, relevant: NDArray[np.bool_], y_lo: float,
+    y_step: float, n_yaw: int, slack: tuple[float, ...], tol_rad: float,
+) -> NDArray[np.bool_]:  # fmt: skip
+    """Which (envelope: 0 the stance's, 1 the flight's; path position; sampled yaw) the
+    bands of the ``relevant`` points of the (d_i, psi_i, psi_f) grid use (`flight_band_min`):
+    each band adds one at its first yaw and takes one off past its last, and a running sum
+    along the yaws counts the bands over each."""
+    args = (spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad)
+    if parallel(int(np.count_nonzero(relevant)) * len(xs)):
+        parts = min(len(di) * len(pi), 4 * threads())
+        return cast(NDArray[np.bool_], _flight_needed_parallel(*args, parts))
+    return cast(NDArray[np.bool_], _flight_needed_serial(*args))
+
+
 @_jit
-def flight_band_min(  # type: ignore[no-untyped-def]
+def _flight_band_min_serial(  # type: ignore[no-untyped-def]
     tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
 ):
+    no_count = np.zeros((0, 0, 0), dtype=np.int64)
+    out = np.full((len(di), len(pi), len(pf)), np.inf)
+    _flight_rows(
+        no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
+        tables.shape[3], slack, tol_rad, 0, len(di) * len(pi), out,
+    )  # fmt: skip
+    return out
+
+
+@_pjit
+def _flight_band_min_parallel(  # type: ignore[no-untyped-def]
+    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+):
+    no_count = np.zeros((0, 0, 0), dtype=np.int64)
+    out = np.full((len(di), len(pi), len(pf)), np.inf)
+    for q in numba.prange(len(di) * len(pi)):
+        _flight_rows(
+            no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
+            tables.shape[3], slack, tol_rad, q, q + 1, out,
+        )  # fmt: skip
+    return out
+
+
+def flight_band_min(
+    tables: FloatArray, spread: tuple[float, ...], xs: FloatArray, di: FloatArray,
+    pi: FloatArray, pf: FloatArray, df_lo: FloatArray, df_hi: FloatArray,
+    relevant: NDArray[np.bool_], y_lo: float, y_step: float, slack: tuple[float, ...],
+    tol_rad: float,
+) -> FloatArray:  # fmt: skip
     """`terrain_set.flight_clearance` at the ``relevant`` points of its (d_i, psi_i, psi_f)
     grid (inf elsewhere): the least over the path's positions x in [-d_i, 0] of the least
     envelope clearance over the yaws of its band there (`_flight_band`).
@@ -714,11 +908,12 @@ def flight_band_min(  # type: ignore[no-untyped-def]
     beyond the stance's outline (`_spread`), the robot lies within both the flight's outline
     and the stance's grown by g: its clearance is at least the flight outline's and at least
     the stance outline's less g."""
-    no_count = np.zeros((0, 0, 0), dtype=np.int64)
-    return _flight_walk(
-        no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-        tables.shape[3], slack, tol_rad,
-    )  # fmt: skip
+    work = int(np.count_nonzero(relevant)) * len(xs)
+    f = _flight_band_min_parallel if parallel(work) else _flight_band_min_serial
+    out: FloatArray = f(
+        tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+    )
+    return out
 
 
 def warm_up() -> None:
@@ -734,17 +929,28 @@ def warm_up() -> None:
     grid3 = (np.zeros((2, 2, 2)), (0, 1, 3), 0, (*layout3, np.array([4, 2, 1], dtype=np.intp)), 1.0)
     ps = pack_set(box, (cells, cells, (1.0, 0.0, 0.1), (*layout4, strides4)), [grid2] * 3 + [grid3])
     x = np.full((1, 4), 0.5)
-    set_value(*ps, x)
+    # Both forms of each kernel with both (`parallel` picks one by the call's size).
+    for form in ("serial", "parallel"):
+        kern = {name: globals()[f"_{name}_{form}"] for name in _TWO_FORMS}
+        kern["set_value"](*ps, x)
+        kern["box_bound"](*ps, x, x, 0.1, *((1,) if form == "parallel" else ()))
+        kern["clearance_values"](np.eye(3, dtype=np.bool_), 0.02)
+        v = np.zeros(1)
+        kern["footprint_min"](np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)
+        one = np.ones(1)
+        yes = np.ones((1, 1, 1), dtype=np.bool_)
+        slack = (0.1, 0.1, 0.1, 0.3)
+        spread = (0.1, 1.0, 0.01, 0.0)
+        extra = (1,) if form == "parallel" else ()  # the parts
+        kern["flight_needed"](spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1, *extra)
+        tables = np.zeros((2, 1, 1, 1))
+        kern["flight_band_min"](tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)
     polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
-    box_bound(*ps, x, x, 0.1)
     squared_edt(np.eye(3, dtype=np.bool_))
-    clearance_values(np.eye(3, dtype=np.bool_), 0.02)
-    v = np.zeros(1)
-    footprint_min(np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)
-    one = np.ones(1)
-    yes = np.ones((1, 1, 1), dtype=np.bool_)
-    slack = (0.1, 0.1, 0.1, 0.3)
-    spread = (0.1, 1.0, 0.01, 0.0)
-    flight_needed(spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1)
-    tables = np.zeros((2, 1, 1, 1))
-    flight_band_min(tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)
+
+
+# The kernels compiled in a serial and a parallel form (``_NAME_serial``, ``_NAME_parallel``).
+_TWO_FORMS = (
+    "set_value", "box_bound", "clearance_values", "footprint_min", "flight_needed",
+    "flight_band_min",
+)  # fmt: skip

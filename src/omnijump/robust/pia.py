@@ -144,7 +144,8 @@ class FeasibleActionSet:
         """Signed distance (sigmas) of points (n, 4) to the boundary of the set: the least
         of `parts` (compiled, `kernels.set_value`)."""
         x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
-        out: FloatArray = kernels.set_value(*self._packed, x)  # type: ignore[attr-defined]
+        packed: kernels.PackedSet = self._packed  # type: ignore[attr-defined]
+        out: FloatArray = kernels.set_value(*packed, x)
         return out
 
     def margin_of(self, params: JumpParams) -> float:
@@ -191,12 +192,8 @@ class FeasibleActionSet:
         loop over boxes is compiled (`kernels.box_bound`)."""
         lo = np.ascontiguousarray(lo, dtype=np.float64)
         hi = np.ascontiguousarray(hi, dtype=np.float64)
-        bound, centre, useful = kernels.box_bound(
-            *self._packed,  # type: ignore[attr-defined]
-            lo,
-            hi,
-            float(tolerance),
-        )
+        packed: kernels.PackedSet = self._packed  # type: ignore[attr-defined]
+        bound, centre, useful = kernels.box_bound(*packed, lo, hi, float(tolerance))
         return bound, centre, useful
 
     def block_extent(self, level: int, blocks: NDArray[np.intp]) -> tuple[FloatArray, FloatArray]:
