@@ -96,6 +96,30 @@ def test_malformed_mjcf_is_a_user_error(tmp_path: Path) -> None:
     assert_user_error(run_cli("robot", "info", "--mjcf", str(bad)), "could not load")
 
 
+def test_the_demo_compiles_the_kernels_on_a_thread_of_their_own() -> None:
+    # In a process of its own: this one's earlier tests may have compiled the kernels.
+    check = """
+from omnijump.demo.run import _compile_kernels_beside
+from omnijump.plan import kernels as plan_kernels
+from omnijump.robust import kernels as robust_kernels
+
+thread = _compile_kernels_beside()
+thread.join(timeout=600)
+assert not thread.is_alive()
+# Every kernel compiled (or loaded) for the types the library passes: a failure on the
+# thread would leave them bare.
+for name in robust_kernels._TWO_FORMS:
+    for form in ("serial", "parallel"):
+        assert getattr(robust_kernels, f"_{name}_{form}").signatures, (name, form)
+assert robust_kernels.polish.signatures and robust_kernels.squared_edt.signatures
+assert plan_kernels.segment_samples.signatures
+"""
+    done = subprocess.run(
+        [sys.executable, "-c", check], capture_output=True, text=True, timeout=900, check=False
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
 def test_demo_writes_its_report(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     result = run_cli("demo", "--out", str(out))
