@@ -96,14 +96,14 @@ def test_malformed_mjcf_is_a_user_error(tmp_path: Path) -> None:
     assert_user_error(run_cli("robot", "info", "--mjcf", str(bad)), "could not load")
 
 
-def test_the_demo_compiles_the_kernels_on_a_thread_of_their_own() -> None:
+def test_the_kernels_compile_on_a_thread_of_their_own() -> None:
+    # The demo and the mission start it while the jump optimisation builds.
     # In a process of its own: this one's earlier tests may have compiled the kernels.
     check = """
-from omnijump.demo.run import _compile_kernels_beside
 from omnijump.plan import kernels as plan_kernels
 from omnijump.robust import kernels as robust_kernels
 
-thread = _compile_kernels_beside()
+thread = plan_kernels.compile_beside()
 thread.join(timeout=600)
 assert not thread.is_alive()
 # Every kernel compiled (or loaded) for the types the library passes: a failure on the

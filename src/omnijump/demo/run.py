@@ -14,7 +14,6 @@ with the maps as they grew, what the robot did, the plots, a video of the run an
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,6 @@ from omnijump.demo.rotational import robot_part, rotational_jump_part
 from omnijump.files import check_output_path
 from omnijump.plan import kernels as plan_kernels
 from omnijump.robot.model import format_summary
-from omnijump.robust import kernels as robust_kernels
 
 MAX_KINEMATICS_ERROR = 1e-8
 
@@ -54,7 +52,9 @@ def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) ->
     out.mkdir(parents=True, exist_ok=True)
     rec = DemoRecord(out)
 
-    kernels = _compile_kernels_beside()
+    # While the jump optimisation builds (`rotational_jump_part`; on a fresh machine its C
+    # compile): a fresh clone's first run saves about 40 s.
+    kernels = plan_kernels.compile_beside()
     robot = robot_part(rec)
     log(format_summary(robot.summary))
     log(robot.check_line)
@@ -92,22 +92,3 @@ def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) ->
     if not run_report.get("success"):
         failures.append(f"the course run failed: {run_report.get('failure_reason')}")
     return DemoResult(report, report_path, out / rec.images["stand"], tuple(failures))
-
-
-def _compile_kernels_beside() -> threading.Thread:
-    """Start compiling the planner's numba kernels (or loading them from numba's cache) on a
-    thread of their own. On a fresh machine that is about 40 s of one core, and the jump
-    optimisation's first build beside it (`rotational_jump_part`) spends most of its minute
-    or two waiting for the C compiler's processes, which leaves a core free part of the
-    time. Where the thread fails, each kernel compiles at its first use instead."""
-
-    def compile_all() -> None:
-        try:
-            robust_kernels.warm_up()
-            plan_kernels.warm_up()
-        except Exception:  # each compiles again at its first use, which reports the error
-            pass
-
-    thread = threading.Thread(target=compile_all, name="omnijump-kernels", daemon=True)
-    thread.start()
-    return thread

@@ -37,6 +37,7 @@ from omnijump.mission.explore import (
 )
 from omnijump.mission.transfer import label_at, transfer_plan
 from omnijump.plan import Plan, PlanCache, PlanSettings, PlanTask, make_plan
+from omnijump.plan import kernels as plan_kernels
 from omnijump.plan.plan import GOAL_TOLERANCE_M, JumpSegment, Segment, WalkSegment, walk_map
 from omnijump.robot import Robot, load_robot
 from omnijump.robust import JumpSelector
@@ -192,7 +193,9 @@ class _Mission:
         self.scanner = Scanner(scene, robot, camera, options.scan_poses)
         self.fusion = MapFusion(scene.bounds.x_m, scene.bounds.y_m, options.fusion)
         self.rng = np.random.default_rng(options.seed)
-        self.selector = JumpSelector()
+        # The kernels compile beside the executor's jump optimisation, which is built first
+        # (on a fresh machine both are first builds: its C compile, numba's kernels).
+        kernels = plan_kernels.compile_beside()
         # What one plan computed (J_T, the jumps selected, clearance maps), keyed by the
         # cells it was computed from: the next plan, on a map that grew elsewhere, and the
         # next coarse attempt within a plan, reading the same points of an edge, reuse it.
@@ -205,6 +208,8 @@ class _Mission:
             self.body = SimBody(self.executor, start)
         else:
             self.body = KinematicBody(scene, start)
+        kernels.join()
+        self.selector = JumpSelector()
         self.times = {k: 0.0 for k in ("scan", "fuse", "segment", "plan", "execute", "truth")}
         self.visited: list[tuple[float, float]] = []
         self.unreached: list[tuple[float, float]] = []  # viewpoints no plan reached

@@ -10,11 +10,13 @@ clearance windows' bilinear look-ups), so its answers are the numpy form's to th
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numba
 import numpy as np
 
+from omnijump.robust import kernels as robust_kernels
 from omnijump.robust.kernels import bilinear_one
 
 _jit: Any = numba.njit(cache=True, nogil=True)
@@ -67,3 +69,24 @@ def warm_up() -> None:
     room = np.zeros((1, 1), dtype=np.int8)
     maps = np.zeros(1)
     segment_samples(0.0, 0.0, 0.0, 0.0, 2, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
+
+
+def compile_beside() -> threading.Thread:
+    """Start compiling the planner's numba kernels (this module's and
+    `omnijump.robust.kernels`, or loading them from numba's cache) on a thread of their own,
+    for a caller about to build the jump optimisation. On a fresh machine the kernels are
+    about 40 s of one core, and the optimisation's first build spends its minute or two
+    mostly waiting for the C compiler's processes, which leaves a core free part of the
+    time. Join the thread before timing what follows. Where it fails, each kernel compiles
+    at its first use instead."""
+
+    def compile_all() -> None:
+        try:
+            robust_kernels.warm_up()
+            warm_up()
+        except Exception:  # each compiles again at its first use, which reports the error
+            pass
+
+    thread = threading.Thread(target=compile_all, name="omnijump-kernels", daemon=True)
+    thread.start()
+    return thread
