@@ -53,7 +53,8 @@ def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) ->
     rec = DemoRecord(out)
 
     # While the jump optimisation builds (`rotational_jump_part`; on a fresh machine its C
-    # compile): a fresh clone's first run saves about 40 s.
+    # compile): up to the kernels' 40 s on a fresh clone, where the compiler leaves a core
+    # idle (docs/BENCHMARKS.md, "The demo").
     kernels = plan_kernels.compile_beside()
     robot = robot_part(rec)
     log(format_summary(robot.summary))

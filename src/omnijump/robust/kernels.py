@@ -770,10 +770,9 @@ def _flight_rows(  # type: ignore[no-untyped-def]
     """The walk over the ``relevant`` points of the (d_i, psi_i, psi_f) grid (its (d_i,
     psi_i) pairs ``q0`` to ``q1`` - 1, in C order) and the path's positions from ``from``
     (``spread[3]``) that both flight kernels make, each band once per point and position
-    (`_flight_band`). With
-    ``count`` (2, positions, yaws + 1) it marks the bands' ends there (`flight_needed`);
-    else it writes to ``out``, per point, the least over its positions of the clearance
-    over its band read from ``tables`` (`flight_band_min`)."""
+    (`_flight_band`). With ``count`` (2, positions, yaws + 1) it marks the bands' ends there
+    (`flight_needed`); else it writes to ``out``, per point, the least over its positions
+    of the clearance over its band read from ``tables`` (`flight_band_min`)."""
     mark = count.shape[0] > 0
     for q in range(q0, q1):
         a, b = q // len(pi), q % len(pi)
