@@ -69,6 +69,80 @@ def test_footprint_clearance_equals_its_numpy_form_to_the_bit() -> None:
     assert cmap.footprint_clearance(np.zeros((0, 3)), samples, cover).shape == (0,)
 
 
+def test_footprint_clearance_of_poses_in_sequence_equals_its_numpy_form_to_the_bit() -> None:
+    """Poses each near the one before (a turn in place, a walk that turns as it goes, a
+    grid by yaw) are where the kernel skips samples that cannot be a pose's least: its
+    values stay those of every sample. With a bound on the map's slope that is too small
+    they would not (the check can fail)."""
+    from omnijump.robust import kernels
+
+    rng = np.random.default_rng(8)
+    allowed = rng.random((70, 90)) < 0.97
+    allowed[10:25, 5:40] = False  # a wall beside the poses
+    cmap = ClearanceMap.from_mask(allowed, -0.6, -0.4, 0.02)
+    assert 1.0 <= cmap.lipschitz_per_m <= math.sqrt(2.0) + 1e-12  # a distance map's
+    n = 400
+    turn = np.column_stack([np.full(n, 0.3), np.full(n, 0.1), np.linspace(-3.0, 3.0, n)])
+    walk = np.column_stack(
+        [np.linspace(-0.4, 1.0, n), 0.2 * np.sin(np.linspace(0, 4, n)), np.linspace(0, 2, n)]
+    )
+    d, yaw = np.meshgrid(np.linspace(-0.3, 0.5, 21), np.linspace(-2.2, 2.2, 45), indexing="ij")
+    grid = np.column_stack([d.ravel(), 0.05 * d.ravel(), yaw.ravel()])
+    skipped_wrongly = False
+    for poses in (turn, walk, grid):
+        for interior in (True, False):
+            samples, cover = footprint_samples(0.02, interior)
+            ref = footprint_reference(cmap, poses, samples, cover)
+            assert np.array_equal(cmap.footprint_clearance(poses, samples, cover), ref)
+            values = np.ascontiguousarray(cmap.values_m)
+            px, py = np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1])
+            c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+            su, sv = np.ascontiguousarray(samples[:, 0]), np.ascontiguousarray(samples[:, 1])
+            at = (cmap.x0_m, cmap.y0_m, cmap.res_m, 0.0, 0.0)
+            low = kernels.footprint_min(values, px, py, c, s, su, sv, *at, 0.05) - cover
+            skipped_wrongly |= not np.array_equal(low, ref)
+    assert skipped_wrongly
+    with pytest.raises(ValueError, match="lip"):
+        kernels.footprint_min(values, px, py, c, s, su, sv, *at, math.inf)
+
+
+def test_crossing_distances_equal_a_k_d_tree_over_the_crossings() -> None:
+    """`kernels.crossing_sq_distance` (separable passes) against the nearest of the zero
+    crossings on the grid's edges by scipy's k-d tree, on grids of one to four axes with
+    steps of their own, exact zeros among the values; both forms agree to the bit."""
+    from scipy.spatial import cKDTree
+
+    from omnijump.robust import kernels
+
+    rng = np.random.default_rng(9)
+    checked = 0
+    while checked < 120:
+        shape = tuple(int(v) for v in rng.integers(1, 12, int(rng.integers(1, 5))))
+        v = rng.normal(size=shape)
+        if checked % 3 == 0:
+            v = np.round(v)  # crossings at grid points
+        if not ((v >= 0).any() and (v < 0).any()):
+            continue
+        steps = rng.uniform(0.3, 2.0, len(shape))
+        crossings = []
+        for k in range(v.ndim):
+            a, b = v.take(range(shape[k] - 1), axis=k), v.take(range(1, shape[k]), axis=k)
+            idx = np.nonzero((a >= 0) != (b >= 0))
+            pts = np.column_stack(idx).astype(float)
+            pts[:, k] += a[idx] / (a[idx] - b[idx])
+            crossings.append(pts * steps)
+        points = np.indices(shape).reshape(len(shape), -1).T * steps
+        ref = cKDTree(np.concatenate(crossings)).query(points)[0]
+        flat, dims = np.ascontiguousarray(v).reshape(-1), np.array(shape, dtype=np.intp)
+        serial = kernels._crossing_sq_distance_serial(flat, dims, steps)
+        np.testing.assert_allclose(np.sqrt(serial), ref, rtol=1e-12, atol=1e-12)
+        threaded = kernels._crossing_sq_distance_parallel(flat, dims, steps, 3)
+        assert np.array_equal(serial, threaded)
+        checked += 1
+    none = kernels.crossing_sq_distance(np.ones(6), np.array([2, 3], dtype=np.intp), np.ones(2))
+    assert np.all(np.isinf(none))
+
+
 def value_reference(fa: FeasibleActionSet, x: FloatArray) -> FloatArray:
     return np.asarray(np.min(np.stack(list(fa.parts(x).values())), axis=0))
 
@@ -280,9 +354,9 @@ def test_clearance_values_equal_their_scipy_form() -> None:
 def test_the_kernels_threaded_forms_give_their_serial_forms_values_to_the_bit(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """Every kernel with a threaded form (and the k-d tree queries on both cores), forced
-    on and forced off, on the work of whole selections at random crossings: J_T's grids,
-    F at random points, the bounds over boxes and the jump selected, all the same."""
+    """Every kernel with a threaded form, forced on and forced off, on the work of whole
+    selections at random crossings: J_T's grids, F at random points, the bounds over boxes
+    and the jump selected, all the same."""
     from omnijump.robust import kernels
 
     selector = JumpSelector(warm=False)

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
@@ -246,11 +245,12 @@ def signed_distance(
 
     Positive where ``values >= threshold``. The level set is sampled where it crosses the
     grid's edges, each crossing placed by linear interpolation of ``values`` along its edge;
-    a k-d tree (scipy) then gives every grid point its nearest crossing. Distances are
+    every grid point gets the distance to its nearest crossing, exactly: a separable
+    transform (`kernels.crossing_sq_distance`), the distances a k-d tree over the crossings
+    gives (the tests compare the two) in a tenth of its time on J_T's grids. Distances are
     resolved below the grid step (a disc of radius 20 steps comes out within a quarter of a
     step; the nearest-grid-point distance of an exact transform is off by up to a step).
-    Beyond ``max_inside`` / ``max_outside`` the result is clipped to those values (the
-    search for nearer crossings stops there, which is what keeps large grids quick).
+    Beyond ``max_inside`` / ``max_outside`` the result is clipped to those values.
     ``only``: the grid points whose distances are wanted; the others get those clipped
     values, with their sign.
     """
@@ -260,21 +260,10 @@ def signed_distance(
     if inside.all() or not inside.any():
         out[...] = min(far, max_inside) if inside.all() else -min(far, max_outside)
         return out
-    v = values.astype(np.float64) - threshold
+    v = np.ascontiguousarray(values, dtype=np.float64) - threshold
     steps = np.asarray(steps_sigma, dtype=float)
-    crossings = []
-    for k in range(v.ndim):
-        n = v.shape[k]
-        a = v.take(range(n - 1), axis=k)
-        b = v.take(range(1, n), axis=k)
-        cross = (a >= 0) != (b >= 0)
-        idx = np.nonzero(cross)
-        t = a[idx] / (a[idx] - b[idx])
-        pts = np.column_stack(idx).astype(np.float64)
-        pts[:, k] += t
-        crossings.append(pts * steps)
-    tree = cKDTree(np.concatenate(crossings))
-    grid_pts = np.indices(v.shape).reshape(v.ndim, -1).T * steps
+    shape = np.array(v.shape, dtype=np.intp)
+    dist = np.sqrt(kernels.crossing_sq_distance(v.reshape(-1), shape, steps))
     flat_inside = inside.ravel()
     flat = out.reshape(-1)
     wanted = np.ones(flat.shape, dtype=bool) if only is None else only.ravel()
@@ -282,9 +271,5 @@ def signed_distance(
         cap = limit if math.isfinite(limit) else far
         flat[mask & ~wanted] = side * cap
         mask = mask & wanted
-        pts = grid_pts[mask]
-        # Each point's query is its own: on both cores where there are enough of them.
-        workers = kernels.threads() if kernels.parallel(len(pts) // 2) else 1
-        d, _ = tree.query(pts, k=1, distance_upper_bound=limit * 1.0001, workers=workers)
-        flat[mask] = side * np.minimum(d, cap)
+        flat[mask] = side * np.minimum(dist[mask], cap)
     return out

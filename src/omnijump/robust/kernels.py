@@ -166,46 +166,95 @@ def bilinear_one(values, tx, ty):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k):  # type: ignore[no-untyped-def]
-    best = np.inf
-    for q in range(len(su)):
-        x = px[k] + c[k] * su[q] - s[k] * sv[q]
-        y = py[k] + s[k] * su[q] + c[k] * sv[q]
-        v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
-        best = min(best, v)
-    return best
+def lipschitz(values, res):  # type: ignore[no-untyped-def]
+    """A bound on how fast the bilinear interpolant of ``values`` (cells ``res`` apart)
+    changes per metre: within a cell its slope along x is a blend of neighbouring
+    differences along x, and likewise along y."""
+    ny, nx = values.shape
+    gx = 0.0
+    gy = 0.0
+    for i in range(ny):
+        for j in range(nx):
+            if j + 1 < nx:
+                gx = max(gx, abs(values[i, j + 1] - values[i, j]))
+            if i + 1 < ny:
+                gy = max(gy, abs(values[i + 1, j] - values[i, j]))
+    return np.sqrt(gx * gx + gy * gy) / res
 
 
 @_jit
-def _footprint_min_serial(  # type: ignore[no-untyped-def]
-    values, px, py, c, s, su, sv, x0, y0, res, col0, row0
-):
+def _footprint_run(values, px, py, c, s, su, sv, grid, lip, k0, k1, out):  # type: ignore[no-untyped-def]
+    """`footprint_min` for poses ``k0`` to ``k1`` - 1, in order. From one pose to the next
+    a sample at radius r moves at most |dp| + r |dR| (dp the move of the centre, |dR| the
+    chord between the two (cos, sin)), so its value changes by at most ``lip`` times that:
+    a sample whose value so bounded cannot come below the least found so far at this pose
+    is not interpolated. The least is exact, the same to the bit as interpolating every
+    sample: each one that could be below it was interpolated, by the same arithmetic."""
+    x0, y0, res, col0, row0 = grid[0], grid[1], grid[2], grid[3], grid[4]
+    n = len(su)
+    reach = np.empty(n)
+    for q in range(n):
+        reach[q] = lip * np.sqrt(su[q] * su[q] + sv[q] * sv[q])
+    lower = np.full(n, -np.inf)  # per sample, a bound below its value at this pose
+    arg = 0  # the least one at the pose before: usually near the least at this one
+    for k in range(k0, k1):
+        if k > k0:
+            move = lip * np.hypot(px[k] - px[k - 1], py[k] - py[k - 1])
+            chord = np.hypot(c[k] - c[k - 1], s[k] - s[k - 1])
+            for q in range(n):
+                lower[q] -= move + reach[q] * chord + 1e-9  # and room for rounding
+        best = np.inf
+        for t in range(n + 1):
+            q = arg if t == 0 else t - 1
+            if (t > 0 and q == arg) or lower[q] >= best:
+                continue
+            x = px[k] + c[k] * su[q] - s[k] * sv[q]
+            y = py[k] + s[k] * su[q] + c[k] * sv[q]
+            v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
+            lower[q] = v
+            if v < best:
+                best = v
+                arg = q
+        out[k] = best
+
+
+@_jit
+def _footprint_min_serial(values, px, py, c, s, su, sv, grid, lip):  # type: ignore[no-untyped-def]
     out = np.empty(len(px))
-    for k in range(len(px)):
-        out[k] = _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k)
+    _footprint_run(values, px, py, c, s, su, sv, grid, lip, 0, len(px), out)
     return out
 
 
 @_pjit
-def _footprint_min_parallel(  # type: ignore[no-untyped-def]
-    values, px, py, c, s, su, sv, x0, y0, res, col0, row0
-):
-    out = np.empty(len(px))
-    for k in numba.prange(len(px)):
-        out[k] = _footprint_one(values, px, py, c, s, su, sv, x0, y0, res, col0, row0, k)
+def _footprint_min_parallel(values, px, py, c, s, su, sv, grid, lip, parts):  # type: ignore[no-untyped-def]
+    n = len(px)
+    out = np.empty(n)
+    for t in numba.prange(parts):  # runs of poses, each from scratch
+        _footprint_run(
+            values, px, py, c, s, su, sv, grid, lip, t * n // parts, (t + 1) * n // parts, out
+        )
     return out
 
 
 def footprint_min(
     values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
     su: FloatArray, sv: FloatArray, x0: float, y0: float, res: float, col0: float,
-    row0: float,
+    row0: float, lip: float,
 ) -> FloatArray:  # fmt: skip
     """Per pose, the least bilinear value of ``values`` over the footprint samples (su, sv)
     turned by (c, s) = (cos, sin) of its yaw and moved to (px, py); ``values`` is a window
-    from column ``col0`` and row ``row0`` of a grid whose cell (0, 0) is centred on (x0, y0)."""
-    f = _footprint_min_parallel if parallel(len(px) * len(su)) else _footprint_min_serial
-    out: FloatArray = f(values, px, py, c, s, su, sv, x0, y0, res, col0, row0)
+    from column ``col0`` and row ``row0`` of a grid whose cell (0, 0) is centred on (x0, y0),
+    and ``lip`` bounds how fast its interpolant changes per metre (`lipschitz`). Poses in
+    an order where each is near the one before (a walk, a grid along its yaws) cost far less
+    than scattered ones (`_footprint_run`)."""
+    if not (lip >= 0.0 and np.isfinite(lip)):
+        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
+    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    if parallel(len(px) * len(su)):
+        parts = min(len(px), 4 * threads())
+        out: FloatArray = _footprint_min_parallel(values, px, py, c, s, su, sv, grid, lip, parts)
+    else:
+        out = _footprint_min_serial(values, px, py, c, s, su, sv, grid, lip)
     return out
 
 
@@ -684,6 +733,158 @@ def squared_edt(feature):  # type: ignore[no-untyped-def]
 
 
 @_jit
+def _crossings_along(v, n, inner, step, l0, l1, out):  # type: ignore[no-untyped-def]
+    """For lines ``l0`` to ``l1`` - 1 along one axis of a C-ordered grid (lines of ``n``
+    points ``inner`` apart in the flat ``v``, line l starting at (l // inner) n inner + l %
+    inner): the squared distance, along the axis in units of ``step``, from each point to
+    the nearest zero crossing on its line, inf where the line has none. A crossing lies
+    between points i and i + 1 whose signs (>= 0) differ, at i + v_i / (v_i - v_(i+1))
+    (linear interpolation); the difference is formed as ``q * step - p * step``, as a k-d
+    tree over the scaled points forms it."""
+    for line in range(l0, l1):
+        base = (line // inner) * n * inner + line % inner
+        last = -np.inf  # the nearest crossing at or before q
+        for q in range(n):
+            if q > 0:
+                a = v[base + (q - 1) * inner]
+                b = v[base + q * inner]
+                if (a >= 0.0) != (b >= 0.0):
+                    last = (q - 1) + a / (a - b)
+            if last == -np.inf:
+                out[base + q * inner] = np.inf
+            else:
+                d = q * step - last * step
+                out[base + q * inner] = d * d
+        after = np.inf  # the nearest at or after q
+        for q in range(n - 2, -1, -1):
+            a = v[base + q * inner]
+            b = v[base + (q + 1) * inner]
+            if (a >= 0.0) != (b >= 0.0):
+                after = q + a / (a - b)
+            if after != np.inf:
+                d = after * step - q * step
+                out[base + q * inner] = min(out[base + q * inner], d * d)
+
+
+@_jit
+def _scaled_envelope(f, n, step, v, z, out):  # type: ignore[no-untyped-def]
+    """`_lower_envelope` with the points ``step`` apart: ``out[p]`` = min over q of
+    (p step - q step)^2 + f[q]."""
+    k = -1
+    for q in range(n):
+        if f[q] == np.inf:
+            continue
+        xq = q * step
+        fq = f[q] + xq * xq
+        while k >= 0:
+            xr = v[k] * step
+            s = (fq - (f[v[k]] + xr * xr)) / (2.0 * (xq - xr))
+            if s <= z[k]:
+                k -= 1
+            else:
+                break
+        k += 1
+        v[k] = q
+        if k == 0:
+            z[k] = -np.inf
+        else:
+            xr = v[k - 1] * step
+            z[k] = (fq - (f[v[k - 1]] + xr * xr)) / (2.0 * (xq - xr))
+    if k < 0:
+        for p in range(n):
+            out[p] = np.inf
+        return
+    j = 0
+    for p in range(n):
+        xp = p * step
+        while j < k and z[j + 1] < xp:
+            j += 1
+        d = xp - v[j] * step
+        out[p] = d * d + f[v[j]]
+
+
+@_jit
+def _envelope_along(g, n, inner, step, l0, l1):  # type: ignore[no-untyped-def]
+    """`_scaled_envelope` in place on lines ``l0`` to ``l1`` - 1 of ``g`` along one axis
+    (laid out as in `_crossings_along`)."""
+    f = np.empty(n)
+    line_out = np.empty(n)
+    hull = np.empty(n, dtype=np.intp)
+    z = np.empty(n + 1)
+    for line in range(l0, l1):
+        base = (line // inner) * n * inner + line % inner
+        for i in range(n):
+            f[i] = g[base + i * inner]
+        _scaled_envelope(f, n, step, hull, z, line_out)
+        for i in range(n):
+            g[base + i * inner] = line_out[i]
+
+
+@_jit
+def _inner(shape, axis):  # type: ignore[no-untyped-def]
+    out = 1
+    for a in range(axis + 1, len(shape)):
+        out *= shape[a]
+    return out
+
+
+@_jit
+def _crossing_sq_distance_serial(v, shape, steps):  # type: ignore[no-untyped-def]
+    nd = len(shape)
+    total = v.size
+    best = np.full(total, np.inf)
+    g = np.empty(total)
+    for k in range(nd):
+        _crossings_along(v, shape[k], _inner(shape, k), steps[k], 0, total // shape[k], g)
+        for j in range(nd):
+            if j != k:
+                _envelope_along(g, shape[j], _inner(shape, j), steps[j], 0, total // shape[j])
+        for i in range(total):
+            best[i] = min(best[i], g[i])
+    return best
+
+
+@_pjit
+def _crossing_sq_distance_parallel(v, shape, steps, parts):  # type: ignore[no-untyped-def]
+    nd = len(shape)
+    total = v.size
+    best = np.full(total, np.inf)
+    g = np.empty(total)
+    for k in range(nd):
+        n, inner = shape[k], _inner(shape, k)
+        lines = total // n
+        for t in numba.prange(parts):
+            _crossings_along(v, n, inner, steps[k], t * lines // parts, (t + 1) * lines // parts, g)
+        for j in range(nd):
+            if j != k:
+                n, inner = shape[j], _inner(shape, j)
+                lines = total // n
+                for t in numba.prange(parts):
+                    l0, l1 = t * lines // parts, (t + 1) * lines // parts
+                    _envelope_along(g, n, inner, steps[j], l0, l1)
+        for i in numba.prange(total):
+            best[i] = min(best[i], g[i])
+    return best
+
+
+def crossing_sq_distance(v: FloatArray, shape: IntArray, steps: FloatArray) -> FloatArray:
+    """Squared distance from every point of a C-ordered grid (flat ``v``, any number of
+    axes ``shape``, ``steps`` apart along each) to the nearest zero crossing of ``v`` on the
+    grid's edges (`_crossings_along`): the exact transform, by separable passes. The
+    crossings on the edges along axis k differ from grid points in coordinate k only, so
+    their transform is the distance along k on each line, then the lower envelope of
+    parabolas (Felzenszwalb and Huttenlocher) along each other axis in turn; the result is
+    the least over k. inf everywhere when there is no crossing. Each pass is over lines
+    that do not depend on one another: the threaded form gives the same values."""
+    if parallel(v.size * len(shape)):
+        parts = 4 * threads()
+        out: FloatArray = _crossing_sq_distance_parallel(v, shape, steps, parts)
+    else:
+        out = _crossing_sq_distance_serial(v, shape, steps)
+    return out
+
+
+@_jit
 def _clearance_row(allowed, both, half, res, i, out):  # type: ignore[no-untyped-def]
     for j in range(allowed.shape[1]):
         if allowed[i, j]:
@@ -726,18 +927,25 @@ def clearance_values(allowed: NDArray[np.bool_], res: float) -> FloatArray:
 
 
 @_jit
-def _flight_band(d, t, psi_i, turn, df_lo, df_hi, y_lo, y_step, n_yaw, slack, tol):  # type: ignore[no-untyped-def]
-    """The ends (indices of sampled yaws) of the yaw band at travel ``t`` from a take-off at
-    ``d``. The turn's progress at s = (x + d_i) / (d_i + d_f) lies in [max(s - lag,
-    -counter), s] before s = lead_from and [s - lag, min(s + lead, 1)] after it (``slack`` =
-    (lag, lead, counter, lead_from)); s runs over the d_f from ``df_lo`` to ``df_hi``. The
-    band is psi_i + turn times that progress, widened by ``tol``, its ends rounded to the
-    nearest sampled yaws ``y_lo + y_step k`` (every yaw of the band lies within half a step
-    of one of them: the sampled clearances have that cover taken off)."""
+def _flight_progress(d, t, df_lo, df_hi, slack):  # type: ignore[no-untyped-def]
+    """The ends of the turn's progress at travel ``t`` from a take-off at ``d``. The
+    progress at s = (x + d_i) / (d_i + d_f) lies in [max(s - lag, -counter), s] before s =
+    lead_from and [s - lag, min(s + lead, 1)] after it (``slack`` = (lag, lead, counter,
+    lead_from)); s runs over the d_f from ``df_lo`` to ``df_hi``. (It does not depend on
+    psi_i: the walk reads it once for all psi_i.)"""
     lag, lead, counter, lead_from = slack
     p_lo = max(_clip(t / (d + df_hi), 0.0, 1.0) - lag, -counter)
     s_hi = _clip(t / (d + df_lo), 0.0, 1.0)
     p_hi = min(s_hi + lead, 1.0) if s_hi >= lead_from else s_hi
+    return p_lo, p_hi
+
+
+@_jit
+def _band_ends(psi_i, turn, p_lo, p_hi, y_lo, y_step, n_yaw, tol):  # type: ignore[no-untyped-def]
+    """The ends (indices of sampled yaws) of the yaw band psi_i + ``turn`` times the
+    progress in [``p_lo``, ``p_hi``] (`_flight_progress`), widened by ``tol``, rounded to the
+    nearest sampled yaws ``y_lo + y_step k`` (every yaw of the band lies within half a step
+    of one of them: the sampled clearances have that cover taken off)."""
     ya = psi_i + turn * p_lo
     yb = psi_i + turn * p_hi
     ia = int(_clip(np.floor((min(ya, yb) - tol - y_lo) / y_step + 0.5), 0.0, n_yaw - 1.0))
@@ -764,43 +972,73 @@ def _band_min(tables, e, j, ia, ib):  # type: ignore[no-untyped-def]
 
 @_jit
 def _flight_rows(  # type: ignore[no-untyped-def]
-    count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack,
-    tol, q0, q1, out,
+    count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, n_yaw,
+    slack, tol, q0, q1, out,
 ):  # fmt: skip
     """The walk over the ``relevant`` points of the (d_i, psi_i, psi_f) grid (its (d_i,
-    psi_i) pairs ``q0`` to ``q1`` - 1, in C order) and the path's positions from ``from``
-    (``spread[3]``) that both flight kernels make, each band once per point and position
-    (`_flight_band`). With ``count`` (2, positions, yaws + 1) it marks the bands' ends there
-    (`flight_needed`); else it writes to ``out``, per point, the least over its positions
-    of the clearance over its band read from ``tables`` (`flight_band_min`)."""
+    psi_f) pairs ``q0`` to ``q1`` - 1, in C order, each with every psi_i) and the path's
+    positions from ``from`` (``spread[3]``) that both flight kernels make, each band once
+    per point and position (`_flight_progress`, `_band_ends`). With ``count`` (2, positions,
+    yaws + 1) it marks the bands' ends there (`flight_needed`); else it writes to ``out``,
+    per point, the least over its positions of the clearance over its band read from
+    ``tables`` (`flight_band_min`). At a ``clear`` position every yaw's table entry is the
+    same bound: no band is needed, and none is marked."""
     mark = count.shape[0] > 0
+    n_i = len(pi)
+    best = np.empty(n_i)
     for q in range(q0, q1):
-        a, b = q // len(pi), q % len(pi)
-        for c in range(len(pf)):
-            if not relevant[a, b, c]:
+        a, c = q // len(pf), q % len(pf)
+        b_first, b_last = n_i, -1
+        for b in range(n_i):
+            best[b] = np.inf
+            if relevant[a, b, c]:
+                b_first, b_last = min(b_first, b), b
+        if b_last < 0:
+            continue
+        for j in range(len(xs)):
+            t = xs[j] + di[a]
+            if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
                 continue
-            best = np.inf
-            for j in range(len(xs)):
-                t = xs[j] + di[a]
-                if t < spread[3] - spread[2] - 1e-9:  # its half step reaches `from`
-                    continue
-                ia, ib = _flight_band(
-                    di[a], t, pi[b], pf[c] - pi[b], df_lo[c], df_hi[c], y_lo, y_step,
-                    n_yaw, slack, tol,
-                )  # fmt: skip
-                grown = _spread(t, spread)
+            grown = _spread(t, spread)
+            if clear[j]:
                 if mark:
-                    for e in range(2):
-                        if e == 1 or grown < spread[0]:
-                            count[e, j, ia] += 1
-                            count[e, j, ib + 1] -= 1
                     continue
+                v = tables[1, 0, j, 0]
+                if grown < spread[0]:
+                    v = max(v, tables[0, 0, j, 0] - grown)
+                for b in range(n_i):
+                    if relevant[a, b, c]:
+                        best[b] = min(best[b], v)
+                continue
+            p_lo, p_hi = _flight_progress(di[a], t, df_lo[c], df_hi[c], slack)
+            if mark:
+                # The band's ends grow with psi_i (its weight 1 - progress is >= 0), so the
+                # bands of every psi_i between the first and the last relevant one lie
+                # between those two's ends: a yaw to spare each side for rounding.
+                ia, _ = _band_ends(
+                    pi[b_first], pf[c] - pi[b_first], p_lo, p_hi, y_lo, y_step, n_yaw, tol
+                )
+                _, ib = _band_ends(
+                    pi[b_last], pf[c] - pi[b_last], p_lo, p_hi, y_lo, y_step, n_yaw, tol
+                )
+                ia, ib = max(ia - 1, 0), min(ib + 1, n_yaw - 1)
+                for e in range(2):
+                    if e == 1 or grown < spread[0]:
+                        count[e, j, ia] += 1
+                        count[e, j, ib + 1] -= 1
+                continue
+            for b in range(b_first, b_last + 1):
+                if not relevant[a, b, c]:
+                    continue
+                ia, ib = _band_ends(pi[b], pf[c] - pi[b], p_lo, p_hi, y_lo, y_step, n_yaw, tol)
                 v = _band_min(tables, 1, j, ia, ib)
                 if grown < spread[0]:
                     v = max(v, _band_min(tables, 0, j, ia, ib) - grown)
-                best = min(best, v)
-            if not mark:
-                out[a, b, c] = best
+                best[b] = min(best[b], v)
+        if not mark:
+            for b in range(n_i):
+                if relevant[a, b, c]:
+                    out[a, b, c] = best[b]
 
 
 @_jit
@@ -813,14 +1051,14 @@ def _running_any(count, out, e, j):  # type: ignore[no-untyped-def]
 
 @_jit
 def _flight_needed_serial(  # type: ignore[no-untyped-def]
-    spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad
+    spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, n_yaw, slack, tol_rad
 ):
     count = np.zeros((2, len(xs), n_yaw + 1), dtype=np.int64)
     no_tables = np.zeros((0, 0, 0, 0))
     no_out = np.zeros((0, 0, 0))
     _flight_rows(
-        count, no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-        n_yaw, slack, tol_rad, 0, len(di) * len(pi), no_out,
+        count, no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step,
+        n_yaw, slack, tol_rad, 0, len(di) * len(pf), no_out,
     )  # fmt: skip
     out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
     for e in range(2):
@@ -831,16 +1069,30 @@ def _flight_needed_serial(  # type: ignore[no-untyped-def]
 
 @_pjit
 def _flight_needed_parallel(  # type: ignore[no-untyped-def]
-    spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad, parts
+    spread,
+    xs,
+    di,
+    pi,
+    pf,
+    df_lo,
+    df_hi,
+    relevant,
+    clear,
+    y_lo,
+    y_step,
+    n_yaw,
+    slack,
+    tol_rad,
+    parts,
 ):
     counts = np.zeros((parts, 2, len(xs), n_yaw + 1), dtype=np.int64)  # a count a part
     no_tables = np.zeros((0, 0, 0, 0))
     no_out = np.zeros((0, 0, 0))
-    n = len(di) * len(pi)
+    n = len(di) * len(pf)
     for t in numba.prange(parts):
         _flight_rows(
-            counts[t], no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-            n_yaw, slack, tol_rad, (t * n) // parts, ((t + 1) * n) // parts, no_out,
+            counts[t], no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
+            y_step, n_yaw, slack, tol_rad, (t * n) // parts, ((t + 1) * n) // parts, no_out,
         )  # fmt: skip
     count = counts.sum(axis=0)  # integers: the same sums in any order
     out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
@@ -852,43 +1104,47 @@ def _flight_needed_parallel(  # type: ignore[no-untyped-def]
 
 def flight_needed(
     spread: tuple[float, ...], xs: FloatArray, di: FloatArray, pi: FloatArray, pf: FloatArray,
-    df_lo: FloatArray, df_hi: FloatArray, relevant: NDArray[np.bool_], y_lo: float,
-    y_step: float, n_yaw: int, slack: tuple[float, ...], tol_rad: float,
+    df_lo: FloatArray, df_hi: FloatArray, relevant: NDArray[np.bool_],
+    clear: NDArray[np.bool_], y_lo: float, y_step: float, n_yaw: int,
+    slack: tuple[float, ...], tol_rad: float,
 ) -> NDArray[np.bool_]:  # fmt: skip
     """Which (envelope: 0 the stance's, 1 the flight's; path position; sampled yaw) the
-    bands of the ``relevant`` points of the (d_i, psi_i, psi_f) grid use (`flight_band_min`):
-    each band adds one at its first yaw and takes one off past its last, and a running sum
-    along the yaws counts the bands over each."""
-    args = (spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, n_yaw, slack, tol_rad)
+    bands of the ``relevant`` points of the (d_i, psi_i, psi_f) grid use (`flight_band_min`)
+    at the positions not ``clear``: each band adds one at its first yaw and takes one off
+    past its last, and a running sum along the yaws counts the bands over each."""
+    args = (
+        spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, n_yaw, slack,
+        tol_rad,
+    )  # fmt: skip
     if parallel(int(np.count_nonzero(relevant)) * len(xs)):
-        parts = min(len(di) * len(pi), 4 * threads())
+        parts = min(len(di) * len(pf), 4 * threads())
         return cast(NDArray[np.bool_], _flight_needed_parallel(*args, parts))
     return cast(NDArray[np.bool_], _flight_needed_serial(*args))
 
 
 @_jit
 def _flight_band_min_serial(  # type: ignore[no-untyped-def]
-    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, slack, tol_rad
 ):
     no_count = np.zeros((0, 0, 0), dtype=np.int64)
     out = np.full((len(di), len(pi), len(pf)), np.inf)
     _flight_rows(
-        no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-        tables.shape[3], slack, tol_rad, 0, len(di) * len(pi), out,
+        no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step,
+        tables.shape[3], slack, tol_rad, 0, len(di) * len(pf), out,
     )  # fmt: skip
     return out
 
 
 @_pjit
 def _flight_band_min_parallel(  # type: ignore[no-untyped-def]
-    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, slack, tol_rad
 ):
     no_count = np.zeros((0, 0, 0), dtype=np.int64)
     out = np.full((len(di), len(pi), len(pf)), np.inf)
-    for q in numba.prange(len(di) * len(pi)):
+    for q in numba.prange(len(di) * len(pf)):
         _flight_rows(
-            no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step,
-            tables.shape[3], slack, tol_rad, q, q + 1, out,
+            no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
+            y_step, tables.shape[3], slack, tol_rad, q, q + 1, out,
         )  # fmt: skip
     return out
 
@@ -896,21 +1152,35 @@ def _flight_band_min_parallel(  # type: ignore[no-untyped-def]
 def flight_band_min(
     tables: FloatArray, spread: tuple[float, ...], xs: FloatArray, di: FloatArray,
     pi: FloatArray, pf: FloatArray, df_lo: FloatArray, df_hi: FloatArray,
-    relevant: NDArray[np.bool_], y_lo: float, y_step: float, slack: tuple[float, ...],
-    tol_rad: float,
+    relevant: NDArray[np.bool_], clear: NDArray[np.bool_], y_lo: float, y_step: float,
+    slack: tuple[float, ...], tol_rad: float,
 ) -> FloatArray:  # fmt: skip
     """`terrain_set.flight_clearance` at the ``relevant`` points of its (d_i, psi_i, psi_f)
     grid (inf elsewhere): the least over the path's positions x in [-d_i, 0] of the least
-    envelope clearance over the yaws of its band there (`_flight_band`).
+    envelope clearance over the yaws of its band there (`_flight_progress`, `_band_ends`).
     ``tables[e, l, j, y]``: the minimum over yaws y .. y + 2^l - 1 at position ``xs[j]`` of
-    envelope e (0: the stance's outline, 1: the flight's). Where the legs have spread by g
-    beyond the stance's outline (`_spread`), the robot lies within both the flight's outline
-    and the stance's grown by g: its clearance is at least the flight outline's and at least
-    the stance outline's less g."""
+    envelope e (0: the stance's outline, 1: the flight's); at a ``clear`` position, one
+    bound for every yaw and level (so any band's minimum is that bound). Where the legs
+    have spread by g beyond the stance's outline (`_spread`), the robot lies within both
+    the flight's outline and the stance's grown by g: its clearance is at least the flight
+    outline's and at least the stance outline's less g."""
     work = int(np.count_nonzero(relevant)) * len(xs)
     f = _flight_band_min_parallel if parallel(work) else _flight_band_min_serial
     out: FloatArray = f(
-        tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, y_lo, y_step, slack, tol_rad
+        tables,
+        spread,
+        xs,
+        di,
+        pi,
+        pf,
+        df_lo,
+        df_hi,
+        relevant,
+        clear,
+        y_lo,
+        y_step,
+        slack,
+        tol_rad,
     )
     return out
 
@@ -931,25 +1201,31 @@ def warm_up() -> None:
     # Both forms of each kernel with both (`parallel` picks one by the call's size).
     for form in ("serial", "parallel"):
         kern = {name: globals()[f"_{name}_{form}"] for name in _TWO_FORMS}
+        extra = (1,) if form == "parallel" else ()  # the parts
         kern["set_value"](*ps, x)
-        kern["box_bound"](*ps, x, x, 0.1, *((1,) if form == "parallel" else ()))
+        kern["box_bound"](*ps, x, x, 0.1, *extra)
         kern["clearance_values"](np.eye(3, dtype=np.bool_), 0.02)
+        signs = (np.array([-1.0, 1.0]), np.array([2], dtype=np.intp), np.ones(1))
+        kern["crossing_sq_distance"](*signs, *extra)
         v = np.zeros(1)
-        kern["footprint_min"](np.zeros((2, 2)), v, v, v, v, v, v, 0.0, 0.0, 1.0, 0.0, 0.0)
+        grid = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
+        kern["footprint_min"](np.zeros((2, 2)), v, v, v, v, v, v, grid, 1.0, *extra)
         one = np.ones(1)
         yes = np.ones((1, 1, 1), dtype=np.bool_)
         slack = (0.1, 0.1, 0.1, 0.3)
         spread = (0.1, 1.0, 0.01, 0.0)
-        extra = (1,) if form == "parallel" else ()  # the parts
-        kern["flight_needed"](spread, -v, one, v, v, one, one, yes, 0.0, 1.0, 1, slack, 0.1, *extra)
+        no = np.zeros(1, dtype=np.bool_)
+        flight = (spread, -v, one, v, v, one, one, yes, no, 0.0, 1.0)
+        kern["flight_needed"](*flight, 1, slack, 0.1, *extra)
         tables = np.zeros((2, 1, 1, 1))
-        kern["flight_band_min"](tables, spread, -v, one, v, v, one, one, yes, 0.0, 1.0, slack, 0.1)
+        kern["flight_band_min"](tables, *flight, slack, 0.1)
     polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
     squared_edt(np.eye(3, dtype=np.bool_))
+    lipschitz(np.zeros((2, 2)), 1.0)
 
 
 # The kernels compiled in a serial and a parallel form (``_NAME_serial``, ``_NAME_parallel``).
 _TWO_FORMS = (
-    "set_value", "box_bound", "clearance_values", "footprint_min", "flight_needed",
-    "flight_band_min",
+    "set_value", "box_bound", "clearance_values", "crossing_sq_distance", "footprint_min",
+    "flight_needed", "flight_band_min",
 )  # fmt: skip

@@ -393,13 +393,22 @@ class ClearanceMap:
             (y_m - self.y0_m) / self.res_m - self.row0,
         )
 
+    @functools.cached_property
+    def lipschitz_per_m(self) -> float:
+        """A bound on how fast the interpolated values change per metre
+        (`kernels.lipschitz`; about sqrt(2) for a distance map), which lets the footprint
+        kernel skip samples from one pose to the next."""
+        return float(
+            kernels.lipschitz(np.ascontiguousarray(self.values_m, dtype=np.float64), self.res_m)
+        )
+
     def footprint_clearance(
         self, poses: FloatArray, samples: FloatArray, cover_m: float
     ) -> FloatArray:
         """Clearance (m) of the footprint at each pose (n, 3): >= 0 means it fits."""
         poses = np.asarray(poses, dtype=np.float64)
-        # The compiled loop (`kernels.footprint_min`) does `__call__`'s arithmetic on every
-        # sample of every pose without the (poses x samples) temporaries.
+        # The compiled loop (`kernels.footprint_min`) does `__call__`'s arithmetic, without
+        # the (poses x samples) temporaries, on each sample that could be a pose's least.
         least = kernels.footprint_min(
             np.ascontiguousarray(self.values_m, dtype=np.float64),
             np.ascontiguousarray(poses[:, 0]),
@@ -413,6 +422,7 @@ class ClearanceMap:
             float(self.res_m),
             float(self.col0),
             float(self.row0),
+            self.lipschitz_per_m,
         )
         out: FloatArray = least - cover_m
         return out
@@ -433,7 +443,10 @@ class ClearanceMap:
         for j, (samples, cover) in enumerate(regions):
             su = np.ascontiguousarray(samples[:, 0], dtype=np.float64)
             sv = np.ascontiguousarray(samples[:, 1], dtype=np.float64)
-            out[:, j] = kernels.footprint_min(values, px, py, c, s, su, sv, *grid, *offset) - cover
+            least = kernels.footprint_min(
+                values, px, py, c, s, su, sv, *grid, *offset, self.lipschitz_per_m
+            )
+            out[:, j] = least - cover
         return out
 
 
@@ -923,16 +936,17 @@ def flight_clearance(
     slack = (FLIGHT_TURN_LAG, FLIGHT_TURN_LEAD, FLIGHT_TURN_COUNTER, FLIGHT_TURN_LEAD_FROM)
     tol = (slack, FLIGHT_YAW_TOL_RAD)
     spread = (ROBOT_SPREAD_MAX_M, ROBOT_SPREAD_PER_M, 0.5 * step_x, FLIGHT_FROM_TRAVEL_M)
-    grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant)
     # A position clear of the flight outline at every yaw takes that bound as its clearance
     # (>= 0: the sign is exact, the distances there at most too small).
     clear = at_com >= 0.0
+    grid_axes = (spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear)
     needed = kernels.flight_needed(*grid_axes, *band, n_yaw, *tol)
-    needed[:, clear, :] = False
     n_lv = max(1, n_yaw.bit_length())
     tables = np.full((2, n_lv, len(xs), n_yaw), np.inf)
     tables[:, :, clear, :] = at_com[clear][None, None, :, None]
     for e, envelope in enumerate(envelopes):
+        # In C order: yaw by yaw at each position, where the footprint kernel skips most
+        # samples (`kernels.footprint_min`).
         jj, yy_i = np.nonzero(needed[e])
         if not len(jj):
             continue
