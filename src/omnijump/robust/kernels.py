@@ -440,44 +440,33 @@ def polish(p0, p1, tv, fp, ip, starts, values, dlo, dhi, tol, directions):  # ty
 
 
 @_jit
-def _lerp_tree(vals, fr, k, buf_a, buf_b):  # type: ignore[no-untyped-def]
-    """Max over the box's corners and the value at its centre of the multilinear function
-    with corner values ``vals`` (2^k, bit j: upper end of axis j) and per axis the box's
-    fractions (low end, middle, high end) in ``fr`` (k, 3): axis by axis, as
-    `grid.cell_box_max_and_centre` interpolates."""
-    size = 1 << k
-    for c in range(size):
-        buf_a[c] = vals[c]
-    groups = 1
-    cur, nxt = buf_a, buf_b
-    for j in range(k):
-        half = size >> 1
-        for g in range(groups):
-            for qi in range(2):
-                f = fr[j, 2 * qi]
-                for c in range(half):
-                    v0 = cur[g * size + 2 * c]
-                    v1 = cur[g * size + 2 * c + 1]
-                    nxt[(g * 2 + qi) * half + c] = v0 + f * (v1 - v0)
-        groups *= 2
-        size = half
-        cur, nxt = nxt, cur
+def _corner_max4(vals, fr, buf_a, buf_b):  # type: ignore[no-untyped-def]
+    """Max over the box's 16 corners and the value at its centre of the multilinear
+    function with corner values ``vals`` (16, bit j: upper end of axis j) and per axis the
+    box's fractions (low end, middle, high end) in ``fr`` (4, 3): axis by axis, axis 0
+    first, as `grid.cell_box_max_and_centre` interpolates (each step v0 + f (v1 - v0))."""
     best = -np.inf
-    for g in range(groups):
-        best = max(best, cur[g])
+    for i0 in (0, 2):
+        x0 = fr[0, i0]
+        for c in range(8):  # along axis 0: bits 1 to 3 left
+            buf_a[c] = vals[2 * c] + x0 * (vals[2 * c + 1] - vals[2 * c])
+        for i1 in (0, 2):
+            x1 = fr[1, i1]
+            for c in range(4):
+                buf_b[c] = buf_a[2 * c] + x1 * (buf_a[2 * c + 1] - buf_a[2 * c])
+            for i2 in (0, 2):
+                x2 = fr[2, i2]
+                w0 = buf_b[0] + x2 * (buf_b[1] - buf_b[0])
+                w1 = buf_b[2] + x2 * (buf_b[3] - buf_b[2])
+                best = max(best, w0 + fr[3, 0] * (w1 - w0), w0 + fr[3, 2] * (w1 - w0))
     # The centre: the middle fraction along every axis.
-    size = 1 << k
-    for c in range(size):
-        buf_a[c] = vals[c]
-    for j in range(k):
-        half = size >> 1
-        f = fr[j, 1]
-        for c in range(half):
-            v0 = buf_a[2 * c]
-            v1 = buf_a[2 * c + 1]
-            buf_a[c] = v0 + f * (v1 - v0)
-        size = half
-    return best, buf_a[0]
+    for c in range(8):
+        buf_a[c] = vals[2 * c] + fr[0, 1] * (vals[2 * c + 1] - vals[2 * c])
+    for c in range(4):
+        buf_b[c] = buf_a[2 * c] + fr[1, 1] * (buf_a[2 * c + 1] - buf_a[2 * c])
+    w0 = buf_b[0] + fr[2, 1] * (buf_b[1] - buf_b[0])
+    w1 = buf_b[2] + fr[2, 1] * (buf_b[3] - buf_b[2])
+    return best, w0 + fr[3, 1] * (w1 - w0)
 
 
 @_jit
@@ -531,7 +520,7 @@ def _physical_cell_bound(p0, p1, fp, ip, lo, hi, r, fr, vals, buf_a, buf_b):  # 
         if fp[FP_WEIGHTS + 1] > 0:
             v += w1q * float(p1[off])
         vals[corner] = v
-    return _lerp_tree(vals, fr, 4, buf_a, buf_b)
+    return _corner_max4(vals, fr, buf_a, buf_b)
 
 
 @_jit
@@ -605,23 +594,59 @@ def box_bound(
 
 
 @_jit
+def _axis_fractions(lo_ax, step, top_cell, a, b):  # type: ignore[no-untyped-def]
+    """`_cell_fractions` as values: the cell and the fractions of (low end, middle, high
+    end) in it."""
+    mid = 0.5 * (a + b)
+    cell = int(_clip(np.floor((mid - lo_ax) / step), 0.0, float(top_cell)))
+    origin = lo_ax + cell * step
+    return cell, (a - origin) / step, (mid - origin) / step, (b - origin) / step
+
+
+@_jit
+def _lerp(v0, v1, f):  # type: ignore[no-untyped-def]
+    return v0 + f * (v1 - v0)
+
+
+@_jit
 def _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b):  # type: ignore[no-untyped-def]
-    """Max over box ``r`` (within one cell) of terrain grid ``g`` and its centre value."""
+    """Max over box ``r`` (within one cell) of terrain grid ``g`` and its centre value, by
+    `_corner_max4`'s arithmetic (axis 0 first, the box's ends for the max, the middles for
+    the centre) for a grid of two or three axes."""
     f, i = FP_TERRAIN + FP_T * g, IP_TERRAIN + IP_T * g
     n = ip[i]
-    base = ip[i + 11]
-    for e in range(n):
-        d = ip[i + 1 + e]
-        cell = _cell_fractions(fp[f + e], fp[f + 3 + e], ip[i + 5 + e], lo[r, d], hi[r, d], fr, e)
-        base += cell * ip[i + 8 + e]
+    d0, d1 = ip[i + 1], ip[i + 2]
+    c0, a0, m0, b0 = _axis_fractions(fp[f], fp[f + 3], ip[i + 5], lo[r, d0], hi[r, d0])
+    c1, a1, m1, b1 = _axis_fractions(fp[f + 1], fp[f + 4], ip[i + 6], lo[r, d1], hi[r, d1])
+    s0, s1 = ip[i + 8], ip[i + 9]
+    base = ip[i + 11] + c0 * s0 + c1 * s1
     sc = 1.0 * fp[f + 9]
-    for c in range(1 << n):
-        off = base
-        for e in range(n):
-            if (c >> e) & 1:
-                off += ip[i + 8 + e]
-        vals[c] = sc * tv[off]
-    return _lerp_tree(vals, fr, n, buf_a, buf_b)
+    if n == 2:
+        v00, v10 = sc * tv[base], sc * tv[base + s0]
+        v01, v11 = sc * tv[base + s1], sc * tv[base + s0 + s1]
+        best = -np.inf
+        for x in (a0, b0):
+            t0, t1 = _lerp(v00, v10, x), _lerp(v01, v11, x)
+            best = max(best, _lerp(t0, t1, a1), _lerp(t0, t1, b1))
+        return best, _lerp(_lerp(v00, v10, m0), _lerp(v01, v11, m0), m1)
+    d2 = ip[i + 3]
+    c2, a2, m2, b2 = _axis_fractions(fp[f + 2], fp[f + 5], ip[i + 7], lo[r, d2], hi[r, d2])
+    s2 = ip[i + 10]
+    base += c2 * s2
+    v000, v100 = sc * tv[base], sc * tv[base + s0]
+    v010, v110 = sc * tv[base + s1], sc * tv[base + s0 + s1]
+    v001, v101 = sc * tv[base + s2], sc * tv[base + s0 + s2]
+    v011, v111 = sc * tv[base + s1 + s2], sc * tv[base + s0 + s1 + s2]
+    best = -np.inf
+    for x in (a0, b0):
+        t00, t10 = _lerp(v000, v100, x), _lerp(v010, v110, x)
+        t01, t11 = _lerp(v001, v101, x), _lerp(v011, v111, x)
+        for y in (a1, b1):
+            u0, u1 = _lerp(t00, t10, y), _lerp(t01, t11, y)
+            best = max(best, _lerp(u0, u1, a2), _lerp(u0, u1, b2))
+    t00, t10 = _lerp(v000, v100, m0), _lerp(v010, v110, m0)
+    t01, t11 = _lerp(v001, v101, m0), _lerp(v011, v111, m0)
+    return best, _lerp(_lerp(t00, t10, m1), _lerp(t01, t11, m1), m2)
 
 
 @_jit
