@@ -684,65 +684,69 @@ def _with_line(fp, ip, g, e, lo, hi, r):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _lower_envelope(f, n, v, z, out):  # type: ignore[no-untyped-def]
-    """1-D squared distance transform (Felzenszwalb and Huttenlocher): ``out[p]`` =
-    min over q of (p - q)^2 + f[q], over the q where f is finite (inf where none is)."""
-    k = -1
-    for q in range(n):
-        if f[q] == np.inf:
-            continue
-        fq = f[q] + q * q
-        while k >= 0:
-            r = v[k]
-            s = (fq - (f[r] + r * r)) / (2.0 * (q - r))
-            if s <= z[k]:
-                k -= 1
-            else:
-                break
-        k += 1
-        v[k] = q
-        z[k] = (
-            -np.inf
-            if k == 0
-            else (fq - (f[v[k - 1]] + v[k - 1] * v[k - 1])) / (2.0 * (q - v[k - 1]))
-        )
-    if k < 0:
-        for p in range(n):
-            out[p] = np.inf
-        return
-    j = 0
-    for p in range(n):
-        while j < k and z[j + 1] < p:
-            j += 1
-        d = p - v[j]
-        out[p] = d * d + f[v[j]]
+def _column_distances(feature, invert, far, j0, j1, col):  # type: ignore[no-untyped-def]
+    """For columns ``j0`` to ``j1`` - 1: the distance (cells) along the column from each
+    cell to the nearest one where ``feature`` differs from ``invert``, ``far`` where the
+    column has none (two scans, row by row: cache-friendly)."""
+    ny = feature.shape[0]
+    for j in range(j0, j1):
+        col[0, j] = 0 if feature[0, j] != invert else far
+    for i in range(1, ny):
+        for j in range(j0, j1):
+            col[i, j] = 0 if feature[i, j] != invert else min(col[i - 1, j] + 1, far)
+    for i in range(ny - 2, -1, -1):
+        for j in range(j0, j1):
+            col[i, j] = min(col[i, j], col[i + 1, j] + 1)
 
 
 @_jit
-def _squared_edt_into(feature, invert, g):  # type: ignore[no-untyped-def]
-    """`squared_edt` of the cells where ``feature`` differs from ``invert``, into ``g``."""
-    ny, nx = feature.shape
-    far = ny + nx + 1  # more than any distance along a column: no feature in it
-    col = np.empty((ny, nx), dtype=np.intp)
-    for j in range(nx):
-        col[0, j] = 0 if feature[0, j] != invert else far
-    for i in range(1, ny):  # down the rows, then back up: row by row, cache-friendly
+def _row_squared(g, s, t, out):  # type: ignore[no-untyped-def]
+    """Meijster's second phase on one row, in integers: ``out[x]`` = min over u of
+    (x - u)^2 + g[u]^2, the columns' distances ``g`` (a column without a feature holds a
+    distance larger than any in the grid, so a row over such columns only comes out
+    larger than any true distance). ``s``, ``t``: scratch."""
+    n = len(g)
+    q = 0
+    s[0] = 0
+    t[0] = 0
+    for u in range(1, n):
+        gu = g[u] * g[u]
+        while q >= 0:
+            a = t[q] - s[q]
+            b = t[q] - u
+            if a * a + g[s[q]] * g[s[q]] <= b * b + gu:
+                break
+            q -= 1
+        if q < 0:
+            q = 0
+            s[0] = u
+        else:
+            i = s[q]
+            w = 1 + (u * u - i * i + gu - g[i] * g[i]) // (2 * (u - i))
+            if w < n:
+                q += 1
+                s[q] = u
+                t[q] = w
+    for x in range(n - 1, -1, -1):
+        d = x - s[q]
+        out[x] = d * d + g[s[q]] * g[s[q]]
+        if x == t[q]:
+            q -= 1
+
+
+@_jit
+def _squared_edt_rows(col, far, i0, i1, out):  # type: ignore[no-untyped-def]
+    """`_row_squared` of rows ``i0`` to ``i1`` - 1 of the column distances, as floats,
+    inf where the grid has no feature."""
+    nx = col.shape[1]
+    s = np.empty(nx, dtype=np.int64)
+    t = np.empty(nx, dtype=np.int64)
+    row = np.empty(nx, dtype=np.int64)
+    none = far * far
+    for i in range(i0, i1):
+        _row_squared(col[i], s, t, row)
         for j in range(nx):
-            col[i, j] = 0 if feature[i, j] != invert else min(col[i - 1, j] + 1, far)
-    for i in range(ny - 2, -1, -1):
-        for j in range(nx):
-            col[i, j] = min(col[i, j], col[i + 1, j] + 1)
-    f = np.empty(nx)
-    out1 = np.empty(nx)
-    v = np.empty(nx, dtype=np.intp)
-    z = np.empty(nx + 1)
-    for i in range(ny):
-        for j in range(nx):
-            c = col[i, j]
-            f[j] = np.inf if c >= far else float(c * c)
-        _lower_envelope(f, nx, v, z, out1)
-        for j in range(nx):
-            g[i, j] = out1[j]
+            out[i, j] = np.inf if row[j] >= none else float(row[j])
 
 
 @_jit
@@ -750,10 +754,14 @@ def squared_edt(feature):  # type: ignore[no-untyped-def]
     """Squared Euclidean distance (in cells) from every cell of a 2-D grid to the nearest
     ``feature`` cell (0 on them; inf everywhere when there is none): the exact transform
     (Meijster's two phases: the distance along each column by two scans, then the lower
-    envelope of parabolas along each row), the same integers whose roots
+    envelope of parabolas along each row, in integers), the same integers whose roots
     `scipy.ndimage.distance_transform_edt` returns."""
-    g = np.empty(feature.shape)
-    _squared_edt_into(feature, False, g)
+    ny, nx = feature.shape
+    far = ny + nx + 1  # more than any distance in the grid: no feature in the column
+    col = np.empty((ny, nx), dtype=np.int64)
+    _column_distances(feature, False, far, 0, nx, col)
+    g = np.empty((ny, nx))
+    _squared_edt_rows(col, far, 0, ny, g)
     return g
 
 
@@ -793,8 +801,9 @@ def _crossings_along(v, n, inner, step, l0, l1, out):  # type: ignore[no-untyped
 
 @_jit
 def _scaled_envelope(f, n, step, v, z, out):  # type: ignore[no-untyped-def]
-    """`_lower_envelope` with the points ``step`` apart: ``out[p]`` = min over q of
-    (p step - q step)^2 + f[q]."""
+    """1-D squared distance transform (Felzenszwalb and Huttenlocher) of points ``step``
+    apart: ``out[p]`` = min over q of (p step - q step)^2 + f[q], over the q where f is
+    finite (inf where none is); ``v``, ``z``: scratch."""
     k = -1
     for q in range(n):
         if f[q] == np.inf:
@@ -910,35 +919,57 @@ def crossing_sq_distance(v: FloatArray, shape: IntArray, steps: FloatArray) -> F
 
 
 @_jit
-def _clearance_row(allowed, both, half, res, i, out):  # type: ignore[no-untyped-def]
-    for j in range(allowed.shape[1]):
-        if allowed[i, j]:
-            out[i, j] = np.sqrt(both[0, i, j]) * res - half
-        else:
-            out[i, j] = -(np.sqrt(both[1, i, j]) * res - half)
+def _clearance_rows(allowed, inside, outside, far, half, res, i0, i1, out):  # type: ignore[no-untyped-def]
+    """Rows ``i0`` to ``i1`` - 1 of the clearance: from the column distances to the
+    nearest other cell (``inside``) and to the nearest allowed one (``outside``)."""
+    nx = allowed.shape[1]
+    s = np.empty(nx, dtype=np.int64)
+    t = np.empty(nx, dtype=np.int64)
+    d_in = np.empty(nx, dtype=np.int64)
+    d_out = np.empty(nx, dtype=np.int64)
+    none = far * far
+    for i in range(i0, i1):
+        _row_squared(inside[i], s, t, d_in)
+        _row_squared(outside[i], s, t, d_out)
+        for j in range(nx):
+            if allowed[i, j]:
+                d = np.inf if d_in[j] >= none else float(d_in[j])
+                out[i, j] = np.sqrt(d) * res - half
+            else:
+                d = np.inf if d_out[j] >= none else float(d_out[j])
+                out[i, j] = -(np.sqrt(d) * res - half)
 
 
 @_jit
 def _clearance_values_serial(allowed, res):  # type: ignore[no-untyped-def]
     ny, nx = allowed.shape
-    both = np.empty((2, ny, nx))
-    for t in range(2):  # 0: to the nearest other cell (inside); 1: to the nearest allowed
-        _squared_edt_into(allowed, t == 0, both[t])
+    far = ny + nx + 1
+    inside = np.empty((ny, nx), dtype=np.int64)  # to the nearest other cell, along columns
+    outside = np.empty((ny, nx), dtype=np.int64)  # to the nearest allowed one
+    _column_distances(allowed, True, far, 0, nx, inside)
+    _column_distances(allowed, False, far, 0, nx, outside)
     out = np.empty((ny, nx))
-    for i in range(ny):
-        _clearance_row(allowed, both, 0.5 * res, res, i, out)
+    _clearance_rows(allowed, inside, outside, far, 0.5 * res, res, 0, ny, out)
     return out
 
 
 @_pjit
-def _clearance_values_parallel(allowed, res):  # type: ignore[no-untyped-def]
+def _clearance_values_parallel(allowed, res, parts):  # type: ignore[no-untyped-def]
     ny, nx = allowed.shape
-    both = np.empty((2, ny, nx))
-    for t in numba.prange(2):  # the two transforms side by side
-        _squared_edt_into(allowed, t == 0, both[t])
+    far = ny + nx + 1
+    inside = np.empty((ny, nx), dtype=np.int64)
+    outside = np.empty((ny, nx), dtype=np.int64)
+    for p in numba.prange(2 * parts):  # blocks of columns, both transforms
+        k = p % parts
+        j0, j1 = k * nx // parts, (k + 1) * nx // parts
+        if p < parts:
+            _column_distances(allowed, True, far, j0, j1, inside)
+        else:
+            _column_distances(allowed, False, far, j0, j1, outside)
     out = np.empty((ny, nx))
-    for i in numba.prange(ny):
-        _clearance_row(allowed, both, 0.5 * res, res, i, out)
+    for k in numba.prange(parts):  # blocks of rows
+        i0, i1 = k * ny // parts, (k + 1) * ny // parts
+        _clearance_rows(allowed, inside, outside, far, 0.5 * res, res, i0, i1, out)
     return out
 
 
@@ -946,8 +977,11 @@ def clearance_values(allowed: NDArray[np.bool_], res: float) -> FloatArray:
     """`terrain_set.ClearanceMap.from_mask`'s values where both kinds of cell occur: the
     distance (m) from each allowed cell to the nearest other, less half a cell, and minus
     that from each other cell to the nearest allowed one."""
-    f = _clearance_values_parallel if parallel(allowed.size) else _clearance_values_serial
-    out: FloatArray = f(allowed, res)
+    if parallel(allowed.size):
+        parts = min(allowed.shape[0], allowed.shape[1], 4 * threads())
+        out: FloatArray = _clearance_values_parallel(allowed, res, parts)
+    else:
+        out = _clearance_values_serial(allowed, res)
     return out
 
 
@@ -1229,7 +1263,7 @@ def warm_up() -> None:
         extra = (1,) if form == "parallel" else ()  # the parts
         kern["set_value"](*ps, x)
         kern["box_bound"](*ps, x, x, 0.1, *extra)
-        kern["clearance_values"](np.eye(3, dtype=np.bool_), 0.02)
+        kern["clearance_values"](np.eye(3, dtype=np.bool_), 0.02, *extra)
         signs = (np.array([-1.0, 1.0]), np.array([2], dtype=np.intp), np.ones(1))
         kern["crossing_sq_distance"](*signs, *extra)
         v = np.zeros(1)
