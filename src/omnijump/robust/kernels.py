@@ -132,6 +132,7 @@ _pjit: Any = numba.njit(cache=True, nogil=True, parallel=True)
 # takes on its own. Every parallel loop is over independent outputs, so both forms give
 # the same values to the bit.
 PARALLEL_MIN_WORK = 4096
+FOOTPRINT_RUN_MIN = 32  # poses per run of the threaded footprint minimum
 
 
 def threads() -> int:
@@ -250,8 +251,10 @@ def footprint_min(
     if not (lip >= 0.0 and np.isfinite(lip)):
         raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
     grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
-    if parallel(len(px) * len(su)):
-        parts = min(len(px), 4 * threads())
+    # Each run of poses starts with every sample to interpolate: runs of at least
+    # `FOOTPRINT_RUN_MIN` poses, or one.
+    parts = min(len(px) // FOOTPRINT_RUN_MIN, 4 * threads())
+    if parallel(len(px) * len(su)) and parts > 1:
         out: FloatArray = _footprint_min_parallel(values, px, py, c, s, su, sv, grid, lip, parts)
     else:
         out = _footprint_min_serial(values, px, py, c, s, su, sv, grid, lip)
