@@ -231,6 +231,32 @@ def test_box_bound_equals_its_numpy_form(sets: list[FeasibleActionSet]) -> None:
         assert np.all(fa.value(x) <= bound + 1e-9)
 
 
+def test_block_bounds_equal_their_numpy_form_to_the_bit(sets: list[FeasibleActionSet]) -> None:
+    """The compiled block phase (`FeasibleActionSet.block_bounds`) against `block_bound`
+    and `block_extent`, at every level of the search, with and without the classifier's
+    part (J_T alone, as the terrain-centre baseline searches it) and the terrain's."""
+    rng = np.random.default_rng(4)
+    for fa in sets:
+        variants = [
+            fa,
+            FeasibleActionSet(
+                fa.axes, fa.h_obs_m, None, fa.terrain, fa.box_lo, fa.box_hi, fa.noise
+            ),
+            FeasibleActionSet(
+                fa.axes, fa.h_obs_m, fa.physical, None, fa.box_lo, fa.box_hi, fa.noise
+            ),
+        ]
+        top = max(math.ceil(math.log2(a.n - 1)) for a in fa.axes)
+        for v in variants:
+            for level in range(top, -1, -1):
+                n_blocks = [max(1, ((a.n - 2) >> level) + 1) for a in fa.axes]
+                blocks = np.column_stack([rng.integers(0, n, 300) for n in n_blocks])
+                bound, lo, hi = v.block_bounds(level, blocks)
+                r_lo, r_hi = v.block_extent(level, blocks)
+                assert np.array_equal(bound, v.block_bound(level, blocks))
+                assert np.array_equal(lo, r_lo) and np.array_equal(hi, r_hi)
+
+
 def polish_reference(
     fa: FeasibleActionSet, starts: FloatArray, values: FloatArray, dlo: FloatArray,
     dhi: FloatArray, tol: float,

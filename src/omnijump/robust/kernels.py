@@ -611,6 +611,93 @@ def _lerp(v0, v1, f):  # type: ignore[no-untyped-def]
     return v0 + f * (v1 - v0)
 
 
+class PackedPyramid(NamedTuple):
+    """A max pyramid (`grid.max_pyramid`) as plain arrays: every level's values one after
+    the other, in C order, where each starts and its shape (padded with ones to four)."""
+
+    values: NDArray[Any]
+    starts: IntArray
+    shapes: IntArray
+
+
+def pack_pyramid(levels: list[NDArray[Any]]) -> PackedPyramid:
+    """`PackedPyramid` of a pyramid's levels (at most four axes)."""
+    shapes = np.ones((len(levels), 4), dtype=np.intp)
+    for k, lv in enumerate(levels):
+        shapes[k, : lv.ndim] = lv.shape
+    sizes = [lv.size for lv in levels]
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+    values = np.concatenate([np.ascontiguousarray(lv).reshape(-1) for lv in levels])
+    return PackedPyramid(values, starts, shapes)
+
+
+@_jit
+def _pyramid_at(starts, shapes, level, i0, i1, i2, i3):  # type: ignore[no-untyped-def]
+    """Flat index of block (i0, i1, i2, i3) of a packed pyramid's ``level``, each index
+    held to the level's last block (past its top, a pyramid's last level holds the
+    maximum of everything)."""
+    lv = min(level, len(starts) - 1)
+    sh = shapes[lv]
+    j0, j1 = min(i0, sh[0] - 1), min(i1, sh[1] - 1)
+    j2, j3 = min(i2, sh[2] - 1), min(i3, sh[3] - 1)
+    return starts[lv] + ((j0 * sh[1] + j1) * sh[2] + j2) * sh[3] + j3
+
+
+@_jit
+def block_bounds(  # type: ignore[no-untyped-def]
+    level, blocks, axes, box, p_weights, p0, p1, p_starts, p_shapes, t_values, t_starts,
+    t_shapes, t_grids,
+):  # fmt: skip
+    """`pia.FeasibleActionSet.block_bound` and `block_extent` at once: per block (n, 4) of
+    2^level classifier-grid cells, its extent and the least of the parts' maxima over it
+    (the box term's, exact; the classifier's and the terrain grids' from their pyramids).
+    ``axes`` (3, 4): the grid's lows, steps, highs; ``box`` (3, 4): the box's lows, highs
+    and the sigmas; ``p_weights``: (w0, w1, quantum, has the classifier part); the terrain
+    grids' pyramids one after the other (``t_grids`` per grid: its first level's row in
+    ``t_starts``, its number of levels, its level offset, its number of axes and their
+    dims). The arithmetic is the numpy forms'."""
+    n = blocks.shape[0]
+    size = 1 << level
+    lo = np.empty((n, 4))
+    hi = np.empty((n, 4))
+    bound = np.empty(n)
+    w0, w1, quantum, has_p = p_weights[0], p_weights[1], p_weights[2], p_weights[3] > 0
+    for r in range(n):
+        b = np.inf
+        for d in range(4):
+            a = axes[0, d] + float(blocks[r, d] * size) * axes[1, d]
+            e = min(axes[0, d] + float((blocks[r, d] + 1) * size) * axes[1, d], axes[2, d])
+            lo[r, d] = a
+            hi[r, d] = e
+            blo, bhi = box[0, d], box[1, d]
+            mid = 0.5 * (blo + bhi)
+            if a <= mid and mid <= e:
+                per = 0.5 * (bhi - blo)
+            else:
+                per = max(min(a - blo, bhi - a), min(e - blo, bhi - e))
+            b = min(b, per / box[2, d])
+        if has_p:
+            k = _pyramid_at(
+                p_starts, p_shapes, level, blocks[r, 0], blocks[r, 1], blocks[r, 2], blocks[r, 3]
+            )
+            v = w0 * float(p0[k])
+            if w1 > 0:
+                v = v + w1 * float(p1[k])
+            b = min(b, v * quantum)
+        for g in range(t_grids.shape[0]):
+            first, n_lv, offset, nd = t_grids[g, 0], t_grids[g, 1], t_grids[g, 2], t_grids[g, 3]
+            i0 = blocks[r, t_grids[g, 4]]
+            i1 = blocks[r, t_grids[g, 5]]
+            i2 = blocks[r, t_grids[g, 6]] if nd == 3 else 0
+            k = _pyramid_at(
+                t_starts[first : first + n_lv], t_shapes[first : first + n_lv], level + offset,
+                i0, i1, i2, 0,
+            )  # fmt: skip
+            b = min(b, t_values[k])
+        bound[r] = b
+    return bound, lo, hi
+
+
 @_jit
 def _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b):  # type: ignore[no-untyped-def]
     """Max over box ``r`` (within one cell) of terrain grid ``g`` and its centre value, by
@@ -1282,6 +1369,15 @@ def warm_up() -> None:
         tables = np.zeros((2, 1, 1, 1))
         kern["flight_band_min"](tables, *flight, slack, 0.1)
     polish(*ps, x, np.zeros(1), np.zeros(4), np.ones(4), 0.5, np.eye(4))
+    pyr = pack_pyramid([np.zeros((1, 1, 1, 1), dtype=np.int8)])
+    t_pyr = pack_pyramid([np.zeros((1, 1))])
+    rows = np.zeros((1, 7), dtype=np.intp)
+    rows[0, :4] = (0, 1, 0, 2)
+    block_bounds(
+        0, np.zeros((1, 4), dtype=np.intp), np.ones((3, 4)), np.ones((3, 4)), np.ones(4),
+        pyr.values, pyr.values, pyr.starts, pyr.shapes, t_pyr.values, t_pyr.starts,
+        t_pyr.shapes, rows,
+    )  # fmt: skip
     squared_edt(np.eye(3, dtype=np.bool_))
     lipschitz(np.zeros((2, 2)), 1.0)
 

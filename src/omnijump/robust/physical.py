@@ -53,6 +53,7 @@ from omnijump.robust.grid import (
     max_pyramid,
     signed_distance,
 )
+from omnijump.robust.kernels import PackedPyramid, pack_pyramid
 
 KIND = "omnijump_jfc_distance_field"
 VERSION = 1
@@ -140,6 +141,14 @@ class PhysicalSlice:
     grids: tuple[Grid, Grid]
     weights: tuple[float, float]
     pyramids: tuple[list[NDArray[np.int8]], list[NDArray[np.int8]]]
+    # The pyramids as the compiled block bound reads them (`kernels.pack_pyramid`); None:
+    # packed when first needed.
+    packed: tuple[PackedPyramid, PackedPyramid] | None = None
+
+    def packed_pyramids(self) -> tuple[PackedPyramid, PackedPyramid]:
+        if self.packed is not None:
+            return self.packed
+        return (pack_pyramid(self.pyramids[0]), pack_pyramid(self.pyramids[1]))
 
     @property
     def axes(self) -> tuple[Axis, ...]:
@@ -179,6 +188,9 @@ class FeasibleField:
     _pyramids: dict[int, list[NDArray[np.int8]]] = field(
         default_factory=dict, repr=False, compare=False
     )
+    _packed_pyramids: dict[int, PackedPyramid] = field(
+        default_factory=dict, repr=False, compare=False
+    )
 
     @property
     def jfc_sha256(self) -> str:
@@ -210,8 +222,18 @@ class FeasibleField:
             Grid(self.axes[1:], (0, 1, 2, 3), self.sdf_q[i + 1], QUANTUM_SIGMA),
         )
         return PhysicalSlice(
-            float(h_obs_m), grids, (1.0 - (t - i), t - i), (self.pyramid(i), self.pyramid(i + 1))
+            float(h_obs_m),
+            grids,
+            (1.0 - (t - i), t - i),
+            (self.pyramid(i), self.pyramid(i + 1)),
+            (self.packed_pyramid(i), self.packed_pyramid(i + 1)),
         )
+
+    def packed_pyramid(self, k: int) -> PackedPyramid:
+        """`pyramid` ``k`` as one array (`kernels.pack_pyramid`; made once, kept)."""
+        if k not in self._packed_pyramids:
+            self._packed_pyramids[k] = pack_pyramid(self.pyramid(k))
+        return self._packed_pyramids[k]
 
     def pyramid(self, k: int) -> list[NDArray[np.int8]]:
         """Max pyramid of slice ``k``'s grid cells (computed once, kept)."""

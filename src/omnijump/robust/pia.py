@@ -96,6 +96,7 @@ class FeasibleActionSet:
                     (g, offsets.pop(), max_pyramid(cell_max(g.values), -np.inf))
                 )
         object.__setattr__(self, "_packed", self._pack())
+        object.__setattr__(self, "_packed_blocks", self._pack_blocks())
         axis_arrays = tuple(
             np.array([getattr(a, k) for a in self.axes]) for k in ("lo", "step", "hi")
         )
@@ -124,6 +125,44 @@ class FeasibleActionSet:
             )
         box = (self.box_lo, self.box_hi, self.sigmas)
         return kernels.pack_set(box, physical, terrain)
+
+    def _pack_blocks(self) -> tuple[Any, ...]:
+        """The arguments of `kernels.block_bounds` after the level and the blocks: the
+        grid's axes, the box, the classifier's pyramids and the terrain grids'."""
+        axes = np.array([[getattr(a, k) for a in self.axes] for k in ("lo", "step", "hi")])
+        box = np.array([self.box_lo, self.box_hi, self.sigmas], dtype=np.float64)
+        none = kernels.pack_pyramid([np.zeros((1, 1, 1, 1), dtype=np.int8)])
+        p0 = p1 = none
+        weights = np.zeros(4)
+        if self.physical is not None:
+            p0, p1 = self.physical.packed_pyramids()
+            (w0, w1), scale = self.physical.weights, self.physical.grids[0].scale
+            weights = np.array([w0, w1, scale, 1.0])
+        packed = [kernels.pack_pyramid(pyr) for _, _, pyr in self._terrain_pyramids]
+        rows = np.zeros((len(packed), 7), dtype=np.intp)  # first row, levels, offset, axes, dims
+        first = 0
+        for k, ((g, offset, _), pk) in enumerate(zip(self._terrain_pyramids, packed, strict=True)):
+            rows[k, :4] = (first, len(pk.starts), offset, len(g.dims))
+            rows[k, 4 : 4 + len(g.dims)] = g.dims
+            first += len(pk.starts)
+        at = np.cumsum([0] + [len(pk.values) for pk in packed])[:-1]
+        t_values = (
+            np.concatenate([pk.values.astype(np.float64) for pk in packed])
+            if packed
+            else np.zeros(1)
+        )
+        t_starts = (
+            np.concatenate([pk.starts + a for pk, a in zip(packed, at, strict=True)])
+            if packed
+            else np.zeros(1, dtype=np.intp)
+        ).astype(np.intp)
+        t_shapes = (
+            np.concatenate([pk.shapes for pk in packed]) if packed else np.ones((1, 4), np.intp)
+        ).astype(np.intp)
+        return (
+            axes, box, weights, p0.values, p1.values, p0.starts, p0.shapes, t_values, t_starts,
+            t_shapes, rows,
+        )  # fmt: skip
 
     @property
     def sigmas(self) -> FloatArray:
@@ -164,8 +203,21 @@ class FeasibleActionSet:
         per_axis = np.where((lo <= mid) & (mid <= hi), 0.5 * (bhi - blo), np.maximum(f_lo, f_hi))
         return np.asarray(np.min(per_axis / self.sigmas, axis=1))
 
+    def block_bounds(
+        self, level: int, blocks: NDArray[np.intp]
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """`block_bound` and `block_extent` in one compiled loop (`kernels.block_bounds`):
+        the same values."""
+        out: tuple[FloatArray, FloatArray, FloatArray] = kernels.block_bounds(
+            level,
+            np.ascontiguousarray(blocks, dtype=np.intp),
+            *self._packed_blocks,  # type: ignore[attr-defined]
+        )
+        return out
+
     def block_bound(self, level: int, blocks: NDArray[np.intp]) -> FloatArray:
-        """Upper bound of F over blocks (n, 4) of 2^level classifier-grid cells per axis."""
+        """Upper bound of F over blocks (n, 4) of 2^level classifier-grid cells per axis
+        (the numpy form of `block_bounds`)."""
         lo, hi = self.block_extent(level, blocks)
         bound = self._box_max(lo, hi)
         if self.physical is not None:
@@ -299,8 +351,7 @@ def pia_search(
     ranges = [np.arange(cell_lo[k] >> top, (cell_hi[k] >> top) + 1) for k in range(4)]
     blocks = np.stack(np.meshgrid(*ranges, indexing="ij"), axis=-1).reshape(-1, 4)
     for level in range(top, -1, -1):
-        bound = fa.block_bound(level, blocks)
-        lo, hi = fa.block_extent(level, blocks)
+        bound, lo, hi = fa.block_bounds(level, blocks)
         consider(np.clip(0.5 * (lo + hi), dlo, dhi), polish=4 if level <= 1 else 0)
         boxes += len(blocks)
         keep = bound > threshold()

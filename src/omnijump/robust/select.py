@@ -114,7 +114,7 @@ class JumpSelector:
         self.field = feasible_field if feasible_field is not None else FeasibleField.load()
         if warm:  # every height slice's max pyramid now (~0.4 s), not at a first jump,
             for k in range(self.field.axes[0].n):
-                self.field.pyramid(k)
+                self.field.packed_pyramid(k)
             kernels.warm_up()  # and the compiled kernels (loaded from the disk cache)
         self.noise = noise or self.field.noise
         if self.noise != self.field.noise:
