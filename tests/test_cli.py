@@ -110,7 +110,14 @@ assert not thread.is_alive()
 # thread would leave them bare.
 for name in robust_kernels._TWO_FORMS:
     for form in ("serial", "parallel"):
-        assert getattr(robust_kernels, f"_{name}_{form}").signatures, (name, form)
+        kernel = getattr(robust_kernels, f"_{name}_{form}")
+        # A form written in Python around a compiled loop: the loops it calls.
+        called = [getattr(robust_kernels, n, None) for n in kernel.__code__.co_names]
+        compiled = [k for k in called if hasattr(k, "signatures")]
+        if not hasattr(kernel, "signatures"):
+            assert compiled, (name, form)
+        for k in [kernel] if hasattr(kernel, "signatures") else compiled:
+            assert k.signatures, (name, form)
 assert robust_kernels.polish.signatures and robust_kernels.squared_edt.signatures
 assert plan_kernels.segment_samples.signatures
 """

@@ -969,11 +969,9 @@ def _crossing_sq_distance_serial(v, shape, steps):  # type: ignore[no-untyped-de
 
 
 @_pjit
-def _crossing_sq_distance_parallel(v, shape, steps, parts):  # type: ignore[no-untyped-def]
+def _crossing_passes_parallel(v, shape, steps, parts, best, g):  # type: ignore[no-untyped-def]
     nd = len(shape)
     total = v.size
-    best = np.full(total, np.inf)
-    g = np.empty(total)
     for k in range(nd):
         n, inner = shape[k], _inner(shape, k)
         lines = total // n
@@ -988,6 +986,13 @@ def _crossing_sq_distance_parallel(v, shape, steps, parts):  # type: ignore[no-u
                     _envelope_along(g, n, inner, steps[j], l0, l1)
         for i in numba.prange(total):
             best[i] = min(best[i], g[i])
+
+
+def _crossing_sq_distance_parallel(
+    v: FloatArray, shape: IntArray, steps: FloatArray, parts: int
+) -> FloatArray:
+    best = np.full(v.size, np.inf)
+    _crossing_passes_parallel(v, shape, steps, parts, best, np.empty(v.size))
     return best
 
 
@@ -1199,6 +1204,16 @@ def _running_any(count, out, e, j):  # type: ignore[no-untyped-def]
 
 
 @_jit
+def _needed_from_counts(count, n_yaw):  # type: ignore[no-untyped-def]
+    """The yaws under at least one band: a running sum of the marks along the yaws."""
+    out = np.zeros((2, count.shape[1], n_yaw), dtype=np.bool_)
+    for e in range(2):
+        for j in range(count.shape[1]):
+            _running_any(count, out, e, j)
+    return out
+
+
+@_jit
 def _flight_needed_serial(  # type: ignore[no-untyped-def]
     spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, n_yaw, slack, tol_rad
 ):
@@ -1209,45 +1224,38 @@ def _flight_needed_serial(  # type: ignore[no-untyped-def]
         count, no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step,
         n_yaw, slack, tol_rad, 0, len(di) * len(pf), no_out,
     )  # fmt: skip
-    out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
-    for e in range(2):
-        for j in range(len(xs)):
-            _running_any(count, out, e, j)
-    return out
+    return _needed_from_counts(count, n_yaw)
 
 
 @_pjit
-def _flight_needed_parallel(  # type: ignore[no-untyped-def]
-    spread,
-    xs,
-    di,
-    pi,
-    pf,
-    df_lo,
-    df_hi,
-    relevant,
-    clear,
-    y_lo,
-    y_step,
-    n_yaw,
-    slack,
-    tol_rad,
-    parts,
-):
-    counts = np.zeros((parts, 2, len(xs), n_yaw + 1), dtype=np.int64)  # a count a part
-    no_tables = np.zeros((0, 0, 0, 0))
-    no_out = np.zeros((0, 0, 0))
+def _flight_marks_parallel(  # type: ignore[no-untyped-def]
+    counts, no_tables, no_out, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
+    y_step, n_yaw, slack, tol_rad,
+):  # fmt: skip
+    # Only the loop over parts here: numba's threaded compile of anything more costs
+    # seconds on a fresh machine.
+    parts = counts.shape[0]
     n = len(di) * len(pf)
     for t in numba.prange(parts):
         _flight_rows(
             counts[t], no_tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
             y_step, n_yaw, slack, tol_rad, (t * n) // parts, ((t + 1) * n) // parts, no_out,
         )  # fmt: skip
+
+
+def _flight_needed_parallel(
+    spread: tuple[float, ...], xs: FloatArray, di: FloatArray, pi: FloatArray, pf: FloatArray,
+    df_lo: FloatArray, df_hi: FloatArray, relevant: NDArray[np.bool_],
+    clear: NDArray[np.bool_], y_lo: float, y_step: float, n_yaw: int,
+    slack: tuple[float, ...], tol_rad: float, parts: int,
+) -> NDArray[np.bool_]:  # fmt: skip
+    counts = np.zeros((parts, 2, len(xs), n_yaw + 1), dtype=np.int64)  # a count a part
+    _flight_marks_parallel(
+        counts, np.zeros((0, 0, 0, 0)), np.zeros((0, 0, 0)), spread, xs, di, pi, pf, df_lo,
+        df_hi, relevant, clear, y_lo, y_step, n_yaw, slack, tol_rad,
+    )  # fmt: skip
     count = counts.sum(axis=0)  # integers: the same sums in any order
-    out = np.zeros((2, len(xs), n_yaw), dtype=np.bool_)
-    for e in range(2):
-        for j in range(len(xs)):
-            _running_any(count, out, e, j)
+    out: NDArray[np.bool_] = _needed_from_counts(count, n_yaw)
     return out
 
 
@@ -1267,7 +1275,7 @@ def flight_needed(
     )  # fmt: skip
     if parallel(int(np.count_nonzero(relevant)) * len(xs)):
         parts = min(len(di) * len(pf), 4 * threads())
-        return cast(NDArray[np.bool_], _flight_needed_parallel(*args, parts))
+        return _flight_needed_parallel(*args, parts)
     return cast(NDArray[np.bool_], _flight_needed_serial(*args))
 
 
@@ -1285,16 +1293,30 @@ def _flight_band_min_serial(  # type: ignore[no-untyped-def]
 
 
 @_pjit
-def _flight_band_min_parallel(  # type: ignore[no-untyped-def]
-    tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, slack, tol_rad
-):
-    no_count = np.zeros((0, 0, 0), dtype=np.int64)
-    out = np.full((len(di), len(pi), len(pf)), np.inf)
+def _flight_band_rows_parallel(  # type: ignore[no-untyped-def]
+    out, no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
+    y_step, slack, tol_rad,
+):  # fmt: skip
+    # Only the loop here (allocations outside: each array expression in a threaded
+    # function is a threaded loop of its own to compile).
     for q in numba.prange(len(di) * len(pf)):
         _flight_rows(
             no_count, tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo,
             y_step, tables.shape[3], slack, tol_rad, q, q + 1, out,
         )  # fmt: skip
+
+
+def _flight_band_min_parallel(
+    tables: FloatArray, spread: tuple[float, ...], xs: FloatArray, di: FloatArray,
+    pi: FloatArray, pf: FloatArray, df_lo: FloatArray, df_hi: FloatArray,
+    relevant: NDArray[np.bool_], clear: NDArray[np.bool_], y_lo: float, y_step: float,
+    slack: tuple[float, ...], tol_rad: float,
+) -> FloatArray:  # fmt: skip
+    out = np.full((len(di), len(pi), len(pf)), np.inf)
+    _flight_band_rows_parallel(
+        out, np.zeros((0, 0, 0), dtype=np.int64), tables, spread, xs, di, pi, pf, df_lo, df_hi,
+        relevant, clear, y_lo, y_step, slack, tol_rad,
+    )  # fmt: skip
     return out
 
 
