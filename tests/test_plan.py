@@ -539,3 +539,36 @@ def test_the_time_limit_covers_the_whole_search_on_a_large_map(selector) -> None
         assert wall < limit + 1.0, (limit, wall, r.reason)
         if not r.found:
             assert r.reason.startswith("time-out"), r.reason
+
+
+def test_walk_poses_are_each_legs_linspace_steps() -> None:
+    """`interpolate_walk` builds every leg at once; its poses are those of each leg's own
+    ``np.linspace`` fractions, to the bit: 2 cm and 0.05 rad steps, the yaw turning the
+    shorter way, turns in place included."""
+    import itertools
+
+    from omnijump.geometry import wrap_angle_rad
+    from omnijump.plan.plan import VERIFY_STEP_M, VERIFY_STEP_RAD, interpolate_walk
+
+    def by_leg(waypoints: tuple[tuple[float, float, float], ...]) -> np.ndarray:
+        out = [np.array(waypoints[0])]
+        for a, b in itertools.pairwise(waypoints):
+            dyaw = wrap_angle_rad(b[2] - a[2])
+            steps = max(math.dist(a[:2], b[:2]) / VERIFY_STEP_M, abs(dyaw) / VERIFY_STEP_RAD)
+            t = np.linspace(0, 1, max(1, math.ceil(steps)) + 1)[1:]
+            out.append(
+                np.column_stack(
+                    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw]
+                )
+            )
+        return np.vstack(out)
+
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        pts = rng.uniform(-3, 3, (int(rng.integers(1, 7)), 3)) * rng.choice([0.001, 0.3, 2.0])
+        if trial % 4 == 0:
+            pts[:, :2] = pts[0, :2]  # turning in place
+        walk = tuple((float(x), float(y), float(z)) for x, y, z in pts)
+        got = interpolate_walk(walk)
+        assert got.shape == by_leg(walk).shape and np.array_equal(got, by_leg(walk))
+    assert np.array_equal(interpolate_walk(((1.0, 2.0, 0.5),)), [[1.0, 2.0, 0.5]])

@@ -266,18 +266,33 @@ class Plan:
 
 
 def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
-    """Poses along a walk: every 2 cm and 0.05 rad, yaw turning the shorter way."""
-    out = [np.array(waypoints[0])]
+    """Poses along a walk: every 2 cm and 0.05 rad, yaw turning the shorter way.
+
+    Each leg of n steps takes the fractions ``np.linspace(0, 1, n + 1)[1:]`` (k / n as
+    linspace forms it, the last exactly 1), all legs in one set of array operations."""
+    counts, turns = [], []
     for a, b in itertools.pairwise(waypoints):
         dyaw = wrap_angle_rad(b[2] - a[2])
-        n = max(
-            1, math.ceil(max(math.dist(a[:2], b[:2]) / VERIFY_STEP_M, abs(dyaw) / VERIFY_STEP_RAD))
-        )
-        t = np.linspace(0, 1, n + 1)[1:]
-        out.append(
-            np.column_stack([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw])
-        )
-    return np.vstack(out)
+        steps = max(math.dist(a[:2], b[:2]) / VERIFY_STEP_M, abs(dyaw) / VERIFY_STEP_RAD)
+        counts.append(max(1, math.ceil(steps)))
+        turns.append(dyaw)
+    w = np.array(waypoints, dtype=np.float64).reshape(-1, 3)
+    if not counts:
+        return w[:1].copy()
+    n = np.array(counts)
+    leg = np.repeat(np.arange(len(n)), n)
+    k = np.arange(len(leg)) - np.repeat(np.cumsum(n) - n, n) + 1
+    t = k * np.repeat(1.0 / n, n)
+    t[np.cumsum(n) - 1] = 1.0
+    p0, p1 = w[:-1][leg], w[1:][leg]
+    along = np.column_stack(
+        [
+            p0[:, 0] + t * (p1[:, 0] - p0[:, 0]),
+            p0[:, 1] + t * (p1[:, 1] - p0[:, 1]),
+            p0[:, 2] + t * np.array(turns)[leg],
+        ]
+    )
+    return np.vstack([w[:1], along])
 
 
 def walk_map(
