@@ -146,6 +146,7 @@ class PhysicalSlice:
     packed: tuple[PackedPyramid, PackedPyramid] | None = None
 
     def packed_pyramids(self) -> tuple[PackedPyramid, PackedPyramid]:
+        """Both slices' pyramids packed (`kernels.pack_pyramid`)."""
         if self.packed is not None:
             return self.packed
         return (pack_pyramid(self.pyramids[0]), pack_pyramid(self.pyramids[1]))
