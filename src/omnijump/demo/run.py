@@ -53,7 +53,7 @@ def run_demo(out: str | Path, log: Callable[[str], None] = lambda line: None) ->
     rec = DemoRecord(out)
 
     # While the jump optimisation builds (`rotational_jump_part`; on a fresh machine its C
-    # compile): up to the kernels' 40 s on a fresh clone, where the compiler leaves a core
+    # compile): up to the kernels' 45-50 s on a fresh clone, where the compiler leaves a core
     # idle (docs/BENCHMARKS.md, "The demo").
     kernels = plan_kernels.compile_beside()
     robot = robot_part(rec)

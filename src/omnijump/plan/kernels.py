@@ -75,7 +75,7 @@ def compile_beside() -> threading.Thread:
     """Start compiling the planner's numba kernels (this module's and
     `omnijump.robust.kernels`, or loading them from numba's cache) on a thread of their own,
     for a caller about to build the jump optimisation. On a fresh machine the kernels are
-    about 40 s of one core, and the optimisation's first build spends its minute or two
+    about 45-50 s of one core, and the optimisation's first build spends its minute or two
     mostly waiting for the C compiler's processes, which leaves a core free part of the
     time. Join the thread before timing what follows. Where it fails, each kernel compiles
     at its first use instead."""

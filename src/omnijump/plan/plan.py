@@ -280,10 +280,11 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     if not counts:
         return w[:1].copy()
     n = np.array(counts)
+    ends = np.cumsum(n)  # one past each leg's last pose
     leg = np.repeat(np.arange(len(n)), n)
-    k = np.arange(len(leg)) - np.repeat(np.cumsum(n) - n, n) + 1
+    k = np.arange(len(leg)) - np.repeat(ends - n, n) + 1
     t = k * np.repeat(1.0 / n, n)
-    t[np.cumsum(n) - 1] = 1.0
+    t[ends - 1] = 1.0
     p0, p1 = w[:-1][leg], w[1:][leg]
     along = np.column_stack(
         [

@@ -443,44 +443,55 @@ def polish(p0, p1, tv, fp, ip, starts, values, dlo, dhi, tol, directions):  # ty
 
 
 @_jit
+def _axis_fractions(lo_ax, step, top_cell, a, b):  # type: ignore[no-untyped-def]
+    """Cell index of the box's middle along one axis, and the box's fractions in it (low
+    end, middle, high end)."""
+    mid = 0.5 * (a + b)
+    cell = int(_clip(np.floor((mid - lo_ax) / step), 0.0, float(top_cell)))
+    origin = lo_ax + cell * step
+    return cell, (a - origin) / step, (mid - origin) / step, (b - origin) / step
+
+
+@_jit
+def _lerp(v0, v1, f):  # type: ignore[no-untyped-def]
+    return v0 + f * (v1 - v0)
+
+
+@_jit
 def _corner_max4(vals, fr, buf_a, buf_b):  # type: ignore[no-untyped-def]
     """Max over the box's 16 corners and the value at its centre of the multilinear
     function with corner values ``vals`` (16, bit j: upper end of axis j) and per axis the
     box's fractions (low end, middle, high end) in ``fr`` (4, 3): axis by axis, axis 0
-    first, as `grid.cell_box_max_and_centre` interpolates (each step v0 + f (v1 - v0))."""
+    first, as `grid.cell_box_max_and_centre` interpolates (each step `_lerp`); ``buf_a``,
+    ``buf_b``: scratch of 8 and 4."""
     best = -np.inf
     for i0 in (0, 2):
-        x0 = fr[0, i0]
         for c in range(8):  # along axis 0: bits 1 to 3 left
-            buf_a[c] = vals[2 * c] + x0 * (vals[2 * c + 1] - vals[2 * c])
+            buf_a[c] = _lerp(vals[2 * c], vals[2 * c + 1], fr[0, i0])
         for i1 in (0, 2):
-            x1 = fr[1, i1]
             for c in range(4):
-                buf_b[c] = buf_a[2 * c] + x1 * (buf_a[2 * c + 1] - buf_a[2 * c])
+                buf_b[c] = _lerp(buf_a[2 * c], buf_a[2 * c + 1], fr[1, i1])
             for i2 in (0, 2):
-                x2 = fr[2, i2]
-                w0 = buf_b[0] + x2 * (buf_b[1] - buf_b[0])
-                w1 = buf_b[2] + x2 * (buf_b[3] - buf_b[2])
-                best = max(best, w0 + fr[3, 0] * (w1 - w0), w0 + fr[3, 2] * (w1 - w0))
+                w0 = _lerp(buf_b[0], buf_b[1], fr[2, i2])
+                w1 = _lerp(buf_b[2], buf_b[3], fr[2, i2])
+                best = max(best, _lerp(w0, w1, fr[3, 0]), _lerp(w0, w1, fr[3, 2]))
     # The centre: the middle fraction along every axis.
     for c in range(8):
-        buf_a[c] = vals[2 * c] + fr[0, 1] * (vals[2 * c + 1] - vals[2 * c])
+        buf_a[c] = _lerp(vals[2 * c], vals[2 * c + 1], fr[0, 1])
     for c in range(4):
-        buf_b[c] = buf_a[2 * c] + fr[1, 1] * (buf_a[2 * c + 1] - buf_a[2 * c])
-    w0 = buf_b[0] + fr[2, 1] * (buf_b[1] - buf_b[0])
-    w1 = buf_b[2] + fr[2, 1] * (buf_b[3] - buf_b[2])
-    return best, w0 + fr[3, 1] * (w1 - w0)
+        buf_b[c] = _lerp(buf_a[2 * c], buf_a[2 * c + 1], fr[1, 1])
+    w0 = _lerp(buf_b[0], buf_b[1], fr[2, 1])
+    w1 = _lerp(buf_b[2], buf_b[3], fr[2, 1])
+    return best, _lerp(w0, w1, fr[3, 1])
 
 
 @_jit
 def _cell_fractions(lo_ax, step, top_cell, a, b, fr, d_out):  # type: ignore[no-untyped-def]
-    """Cell index of the box's middle along one axis and the box's fractions in it."""
-    mid = 0.5 * (a + b)
-    cell = int(_clip(np.floor((mid - lo_ax) / step), 0.0, float(top_cell)))
-    origin = lo_ax + cell * step
-    fr[d_out, 0] = (a - origin) / step
-    fr[d_out, 1] = (mid - origin) / step
-    fr[d_out, 2] = (b - origin) / step
+    """`_axis_fractions`, the fractions written to row ``d_out`` of ``fr``."""
+    cell, f_lo, f_mid, f_hi = _axis_fractions(lo_ax, step, top_cell, a, b)
+    fr[d_out, 0] = f_lo
+    fr[d_out, 1] = f_mid
+    fr[d_out, 2] = f_hi
     return cell
 
 
@@ -531,8 +542,8 @@ def _box_bound_rows(p0, p1, tv, fp, ip, lo, hi, quarter, r0, r1, bound, centre, 
     """`box_bound` for boxes ``r0`` to ``r1`` - 1, with scratch of its own."""
     vals = np.empty(16)
     fr = np.empty((4, 3))
-    buf_a = np.empty(32)
-    buf_b = np.empty(32)
+    buf_a = np.empty(8)
+    buf_b = np.empty(4)
     mid = np.empty((1, 4))
     for r in range(r0, r1):
         b, c = _box_term(fp, lo, hi, r, mid)
@@ -549,7 +560,7 @@ def _box_bound_rows(p0, p1, tv, fp, ip, lo, hi, quarter, r0, r1, bound, centre, 
         for g in range(ip[IP_N_T]):
             i = IP_TERRAIN + IP_T * g
             if ip[i + 4] == 0:
-                t_max, t_mid = _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b)
+                t_max, t_mid = _terrain_cell_bound(tv, fp, ip, g, lo, hi, r)
             else:
                 t_max = _terrain_fine_bound(tv, fp, ip, g, lo, hi, r)
                 t_mid = _interp_t_at(tv, fp, ip, g, mid, 0)
@@ -594,21 +605,6 @@ def box_bound(
     if parallel(32 * lo.shape[0]):  # a few parts a thread: boxes differ in cost
         return cast(BoxBounds, _box_bound_parallel(*args, 4 * threads()))
     return cast(BoxBounds, _box_bound_serial(*args))
-
-
-@_jit
-def _axis_fractions(lo_ax, step, top_cell, a, b):  # type: ignore[no-untyped-def]
-    """`_cell_fractions` as values: the cell and the fractions of (low end, middle, high
-    end) in it."""
-    mid = 0.5 * (a + b)
-    cell = int(_clip(np.floor((mid - lo_ax) / step), 0.0, float(top_cell)))
-    origin = lo_ax + cell * step
-    return cell, (a - origin) / step, (mid - origin) / step, (b - origin) / step
-
-
-@_jit
-def _lerp(v0, v1, f):  # type: ignore[no-untyped-def]
-    return v0 + f * (v1 - v0)
 
 
 class PackedPyramid(NamedTuple):
@@ -699,7 +695,7 @@ def block_bounds(  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _terrain_cell_bound(tv, fp, ip, g, lo, hi, r, fr, vals, buf_a, buf_b):  # type: ignore[no-untyped-def]
+def _terrain_cell_bound(tv, fp, ip, g, lo, hi, r):  # type: ignore[no-untyped-def]
     """Max over box ``r`` (within one cell) of terrain grid ``g`` and its centre value, by
     `_corner_max4`'s arithmetic (axis 0 first, the box's ends for the max, the middles for
     the centre) for a grid of two or three axes."""
@@ -825,18 +821,21 @@ def _row_squared(g, s, t, out):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _squared_edt_rows(col, far, i0, i1, out):  # type: ignore[no-untyped-def]
-    """`_row_squared` of rows ``i0`` to ``i1`` - 1 of the column distances, as floats,
-    inf where the grid has no feature."""
-    nx = col.shape[1]
-    s = np.empty(nx, dtype=np.int64)
-    t = np.empty(nx, dtype=np.int64)
-    row = np.empty(nx, dtype=np.int64)
+def _row_squared_float(g, far, scratch, out):  # type: ignore[no-untyped-def]
+    """`_row_squared` of one row of column distances (``far``: none in the column) into
+    ``out`` as floats, inf where the grid has no feature; ``scratch``: (3, len(g))."""
+    _row_squared(g, scratch[0], scratch[1], scratch[2])
     none = far * far
+    for j in range(len(g)):
+        out[j] = np.inf if scratch[2, j] >= none else float(scratch[2, j])
+
+
+@_jit
+def _squared_edt_rows(col, far, i0, i1, out):  # type: ignore[no-untyped-def]
+    """`_row_squared_float` of rows ``i0`` to ``i1`` - 1 of the column distances."""
+    scratch = np.empty((3, col.shape[1]), dtype=np.int64)
     for i in range(i0, i1):
-        _row_squared(col[i], s, t, row)
-        for j in range(nx):
-            out[i, j] = np.inf if row[j] >= none else float(row[j])
+        _row_squared_float(col[i], far, scratch, out[i])
 
 
 @_jit
@@ -1018,21 +1017,17 @@ def _clearance_rows(allowed, inside, outside, far, half, res, i0, i1, out):  # t
     """Rows ``i0`` to ``i1`` - 1 of the clearance: from the column distances to the
     nearest other cell (``inside``) and to the nearest allowed one (``outside``)."""
     nx = allowed.shape[1]
-    s = np.empty(nx, dtype=np.int64)
-    t = np.empty(nx, dtype=np.int64)
-    d_in = np.empty(nx, dtype=np.int64)
-    d_out = np.empty(nx, dtype=np.int64)
-    none = far * far
+    scratch = np.empty((3, nx), dtype=np.int64)
+    d_in = np.empty(nx)
+    d_out = np.empty(nx)
     for i in range(i0, i1):
-        _row_squared(inside[i], s, t, d_in)
-        _row_squared(outside[i], s, t, d_out)
+        _row_squared_float(inside[i], far, scratch, d_in)
+        _row_squared_float(outside[i], far, scratch, d_out)
         for j in range(nx):
             if allowed[i, j]:
-                d = np.inf if d_in[j] >= none else float(d_in[j])
-                out[i, j] = np.sqrt(d) * res - half
+                out[i, j] = np.sqrt(d_in[j]) * res - half
             else:
-                d = np.inf if d_out[j] >= none else float(d_out[j])
-                out[i, j] = -(np.sqrt(d) * res - half)
+                out[i, j] = -(np.sqrt(d_out[j]) * res - half)
 
 
 @_jit
@@ -1337,22 +1332,11 @@ def flight_band_min(
     outline's and at least the stance outline's less g."""
     work = int(np.count_nonzero(relevant)) * len(xs)
     f = _flight_band_min_parallel if parallel(work) else _flight_band_min_serial
-    out: FloatArray = f(
-        tables,
-        spread,
-        xs,
-        di,
-        pi,
-        pf,
-        df_lo,
-        df_hi,
-        relevant,
-        clear,
-        y_lo,
-        y_step,
-        slack,
+    args = (
+        tables, spread, xs, di, pi, pf, df_lo, df_hi, relevant, clear, y_lo, y_step, slack,
         tol_rad,
-    )
+    )  # fmt: skip
+    out: FloatArray = f(*args)
     return out
 
 
