@@ -25,7 +25,14 @@ from omnijump.plan import (
 )
 from omnijump.plan.coarse import TerrainIndex
 from omnijump.plan.options import PlanTask
-from omnijump.plan.plan import JumpSegment, Plan, WalkSegment, walk_is_clear, walk_map
+from omnijump.plan.plan import (
+    JumpSegment,
+    Plan,
+    WalkSegment,
+    walk_is_clear,
+    walk_map,
+    walk_surfaces,
+)
 from omnijump.plan.refine import PlanContext, Rejection, _jump_at, _segment, _walk, _walk_to_jump
 from omnijump.robust import JumpSelector
 from omnijump.robust.physical import FeasibleField
@@ -572,3 +579,40 @@ def test_walk_poses_are_each_legs_linspace_steps() -> None:
         got = interpolate_walk(walk)
         assert got.shape == by_leg(walk).shape and np.array_equal(got, by_leg(walk))
     assert np.array_equal(interpolate_walk(((1.0, 2.0, 0.5),)), [[1.0, 2.0, 0.5]])
+
+
+def test_a_plans_index_computes_the_same_cells_clearance_once(monkeypatch) -> None:
+    """The ground's surface window and its walk map are often the same cells: through the
+    plan's index the walk map takes the surface's values (one transform, not two), and its
+    map is the one `walk_map` makes on its own."""
+    from omnijump.robust import kernels as robust_kernels
+
+    t = terrain_of(load_scene(SCENES / "lateral-jump.yaml"))
+    ground = int(np.argmin([s.height_m for s in t.surfaces]))
+    alone = walk_map(t, ground, {})
+    index = TerrainIndex(t)
+    made = []
+    transform = robust_kernels.clearance_values
+
+    def counted(allowed, res):
+        made.append(allowed.shape)
+        return transform(allowed, res)
+
+    monkeypatch.setattr(robust_kernels, "clearance_values", counted)
+    surface = index.map(ground)
+    shared = walk_map(t, ground, {}, index)
+    same_cells = np.array_equal(
+        t.labels[surface.rows, surface.cols] == ground,
+        np.isin(t.labels, walk_surfaces(t, ground))[
+            shared.row0 : shared.row0 + shared.values_m.shape[0],
+            shared.col0 : shared.col0 + shared.values_m.shape[1],
+        ],
+    )
+    assert same_cells  # the case this test is about
+    assert len(made) == 1 and shared.values_m is surface.values_m
+    assert np.array_equal(shared.values_m, alone.values_m)
+    assert (shared.x0_m, shared.y0_m, shared.col0, shared.row0) == (
+        alone.x0_m, alone.y0_m, alone.col0, alone.row0,
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="another terrain"):
+        walk_map(terrain_of(load_scene(SCENES / "lateral-jump.yaml")), ground, {}, index)

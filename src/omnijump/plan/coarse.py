@@ -180,6 +180,7 @@ class TerrainIndex:
         self.labels = terrain.labels
         self.heights = np.array([s.height_m for s in terrain.surfaces])
         self._maps: dict[int, SurfaceClearance] = {}
+        self._values: dict[bytes, NDArray[np.float64]] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
         self._boxes: list[tuple[slice, slice] | None] | None = None
         self._packed: tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]] | None = None
@@ -207,18 +208,26 @@ class TerrainIndex:
             hm = self.terrain.heightmap
             x0, y0 = hm.origin_m[0] + 0.5 * self.res, hm.origin_m[1] + 0.5 * self.res
             rows, cols = self._window(sid)
-            window = self.labels[rows, cols] == sid
-
-            def make() -> NDArray[np.float64]:
-                return ClearanceMap.from_mask(window, x0, y0, self.res).values_m
-
-            if self.cache is None:
-                values = make()
-            else:  # the values depend on the window's cells alone (and the cell size)
-                key = digest(window, self.res)
-                values = self.cache.get_or_make("surface_clearance", key, make)
+            values = self.window_values(self.labels[rows, cols] == sid, "surface_clearance")
             self._maps[sid] = SurfaceClearance(values, rows, cols, x0, y0, self.res)
         return self._maps[sid]
+
+    def window_values(self, window: NDArray[np.bool_], kind: str) -> NDArray[np.float64]:
+        """`ClearanceMap.from_mask`'s values for a window of this map's cells, computed
+        once in a plan for the same cells: they depend on the cells and the cell size
+        alone, and a surface's window and a walk map's are often the same cells (the
+        ground's: the whole map). With `cache`, looked up under ``kind`` among what
+        earlier plans computed."""
+        key = digest(window, self.res)
+        found = self._values.get(key)
+        if found is None:
+
+            def make() -> NDArray[np.float64]:
+                return ClearanceMap.from_mask(window, 0.0, 0.0, self.res).values_m
+
+            found = make() if self.cache is None else self.cache.get_or_make(kind, key, make)
+            self._values[key] = found
+        return found
 
     def prepare(self, radius_m: float, deadline_s: float) -> None:
         """Compute the maps `valid` needs for ``radius_m`` now, one surface at a time,

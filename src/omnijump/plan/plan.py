@@ -34,8 +34,7 @@ from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.files import FieldReader, atomic_write_text
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
-from omnijump.plan.coarse import CoarseConfig
-from omnijump.robust.reuse import PlanCache, digest
+from omnijump.plan.coarse import CoarseConfig, TerrainIndex
 from omnijump.robust.select import JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge, footprint_samples
 from omnijump.terrain.surfaces import Terrain
@@ -300,11 +299,12 @@ def walk_map(
     terrain: Terrain,
     surface: int,
     cache: dict[tuple[int, ...], ClearanceMap],
-    reuse: PlanCache | None = None,
+    index: TerrainIndex | None = None,
 ) -> ClearanceMap:
     """Clearance of the cells a walk on ``surface`` may use: that surface and those within
-    a walk step of its height (kept in ``cache``, for this terrain; with ``reuse``, taken
-    from an earlier plan's map of the same cells where there is one)."""
+    a walk step of its height (kept in ``cache``, for this terrain). With the plan's
+    ``index`` (of this terrain), the values come from `TerrainIndex.window_values`: once
+    per plan for the same cells, and from an earlier plan's where its cache has them."""
 
     allowed_ids = walk_surfaces(terrain, surface)
     if allowed_ids not in cache:
@@ -313,16 +313,14 @@ def walk_map(
         allowed = np.isin(terrain.labels, allowed_ids)
         rows, cols = _padded_box(allowed, WALK_WINDOW_PAD_M / res)
         x0, y0 = hm.origin_m[0] + 0.5 * res, hm.origin_m[1] + 0.5 * res
-
-        def make() -> ClearanceMap:
-            window = allowed[rows, cols]
-            return ClearanceMap.from_mask(window, x0, y0, res, cols.start, rows.start)
-
-        if reuse is None:
-            cache[allowed_ids] = make()
-        else:  # the same cells at the same place on a map with the same grid
-            key = digest(allowed[rows, cols], (rows.start, cols.start, x0, y0, res))
-            cache[allowed_ids] = reuse.get_or_make("walk_map", key, make)
+        window = allowed[rows, cols]
+        if index is None:
+            cache[allowed_ids] = ClearanceMap.from_mask(window, x0, y0, res, cols.start, rows.start)
+        else:
+            if index.terrain is not terrain:
+                raise ValueError("walk_map: the index is of another terrain")
+            values = index.window_values(window, "walk_map")
+            cache[allowed_ids] = ClearanceMap(values, x0, y0, res, cols.start, rows.start)
     return cache[allowed_ids]
 
 

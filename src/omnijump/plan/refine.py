@@ -385,7 +385,7 @@ def _fits(ctx: PlanContext, walk: WalkSegment) -> bool:
     """Whether the footprint stays clear along the walk (`Plan.verify`'s check of it)."""
     if walk.surface < 0:
         return False
-    cmap = walk_map(ctx.terrain, walk.surface, ctx.verify_cache, ctx.reuse)
+    cmap = walk_map(ctx.terrain, walk.surface, ctx.verify_cache, ctx.index)
     return walk_is_clear(cmap, walk.waypoints)
 
 
@@ -436,7 +436,7 @@ def _walk(
     """
     index = ctx.index
     sid = int(index.surface_at(np.array([xy[0][0]]), np.array([xy[0][1]]))[0])
-    cmap = walk_map(ctx.terrain, sid, ctx.verify_cache, ctx.reuse) if sid >= 0 else None
+    cmap = walk_map(ctx.terrain, sid, ctx.verify_cache, ctx.index) if sid >= 0 else None
     poses: list[Pose] = [(float(xy[0][0]), float(xy[0][1]), float(first_yaw))]
     for i in range(len(xy) - 1):
         a, b = np.array(xy[i]), np.array(xy[i + 1])
