@@ -418,3 +418,62 @@ def test_the_kernels_threaded_forms_give_their_serial_forms_values_to_the_bit(
             assert np.array_equal(a, b)
         else:
             assert a == b
+
+
+def _islands_by_labels(allowed: np.ndarray) -> bool:
+    from scipy import ndimage
+
+    labels, n = ndimage.label(~allowed)
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    return bool(n > np.count_nonzero(border > 0))
+
+
+def test_enclosed_regions_are_found_as_scipys_labels_find_them() -> None:
+    """`has_islands` against labelling the disallowed regions (4-connected) and looking for
+    one off the border, on random masks of every density and thin shapes, and on a ring
+    whose hole a single diagonal gap does not open (4-connectivity)."""
+    from omnijump.robust.terrain_set import has_islands
+
+    rng = np.random.default_rng(11)
+    found = set()
+    for _ in range(400):
+        shape = (int(rng.integers(1, 30)), int(rng.integers(1, 30)))
+        allowed = rng.random(shape) < rng.uniform(0.0, 1.0)
+        expect = _islands_by_labels(allowed)
+        assert has_islands(allowed) == expect, allowed
+        found.add(expect)
+    assert found == {True, False}  # both answers were asked for
+    ring = np.ones((7, 7), dtype=bool)
+    ring[3, 3] = False
+    assert has_islands(ring) and _islands_by_labels(ring)
+    ring[2, 2] = ring[1, 1] = ring[0, 0] = False  # touches the border only diagonally
+    assert has_islands(ring) and _islands_by_labels(ring)
+    ring[2, 2] = ring[1, 1] = ring[0, 0] = True
+    ring[2, 3] = ring[1, 3] = ring[0, 3] = False  # a 4-connected way out
+    assert not has_islands(ring) and not _islands_by_labels(ring)
+
+
+def test_terrain_pyramids_are_the_numpy_pyramids_of_the_cells_maxima() -> None:
+    """`kernels.terrain_pyramid` against `pack_pyramid(max_pyramid(cell_max(v), -inf))`,
+    level by level to the bit, on 2-D and 3-D grids of odd and even sizes (and ones of two
+    points an axis); a grid it cannot take is refused."""
+    from omnijump.robust import kernels
+    from omnijump.robust.grid import cell_max, max_pyramid
+    from omnijump.robust.pia import unpack_pyramid
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        shape = tuple(int(n) for n in rng.integers(2, 24, int(rng.integers(2, 4))))
+        v = rng.normal(size=shape)
+        v[rng.random(shape) < 0.05] = np.inf
+        got = kernels.terrain_pyramid(v)
+        levels = max_pyramid(cell_max(v), -np.inf)
+        want = kernels.pack_pyramid(levels)
+        assert np.array_equal(got.values, want.values)
+        assert np.array_equal(got.starts, want.starts)
+        assert np.array_equal(got.shapes, want.shapes)
+        for a, b in zip(unpack_pyramid(got, v.ndim), levels, strict=True):
+            assert np.array_equal(a, b)
+    for bad in (np.zeros(5), np.zeros((1, 4)), np.zeros((2, 2, 2, 2))):
+        with pytest.raises(ValueError, match="2-D or 3-D"):
+            kernels.terrain_pyramid(bad)

@@ -628,6 +628,85 @@ def pack_pyramid(levels: list[NDArray[Any]]) -> PackedPyramid:
 
 
 @_jit
+def _max_of(a, b):  # type: ignore[no-untyped-def]
+    return a if a >= b else b
+
+
+@_jit
+def _terrain_pyramid(v, ndim):  # type: ignore[no-untyped-def]
+    """`terrain_pyramid`'s loops; ``v`` 3-D (a 2-D grid with a last axis of one)."""
+    n0, n1, n2 = v.shape
+    c = np.array([n0 - 1, n1 - 1, n2 - 1 if ndim == 3 else n2], dtype=np.intp)
+    levels, total = 1, c[0] * c[1] * c[2]
+    sh = c.copy()
+    while max(sh[0], max(sh[1], sh[2])) > 1:
+        for a in range(3):
+            sh[a] = (sh[a] + 1) // 2
+        levels += 1
+        total += sh[0] * sh[1] * sh[2]
+    values = np.empty(total)
+    starts = np.zeros(levels, dtype=np.intp)
+    shapes = np.ones((levels, 4), dtype=np.intp)
+    shapes[0, :3] = c
+    # Level 0: each cell's largest corner, the corners along one axis at a time.
+    t = v
+    if ndim == 3:
+        t = np.empty((n0, n1, c[2]))
+        for i in range(n0):
+            for j in range(n1):
+                for k in range(c[2]):
+                    t[i, j, k] = _max_of(v[i, j, k], v[i, j, k + 1])
+    u = np.empty((n0, c[1], c[2]))
+    for i in range(n0):
+        for j in range(c[1]):
+            for k in range(c[2]):
+                u[i, j, k] = _max_of(t[i, j, k], t[i, j + 1, k])
+    for i in range(c[0]):
+        for j in range(c[1]):
+            for k in range(c[2]):
+                values[(i * c[1] + j) * c[2] + k] = _max_of(u[i, j, k], u[i + 1, j, k])
+    # Level L + 1: the maxima over blocks of two along each axis of level L (an odd axis's
+    # last block holds one), one axis at a time.
+    for lv in range(1, levels):
+        p = shapes[lv - 1]
+        q = shapes[lv]
+        for a in range(3):
+            q[a] = (p[a] + 1) // 2
+        starts[lv] = starts[lv - 1] + p[0] * p[1] * p[2]
+        src = values[starts[lv - 1] : starts[lv]].reshape((p[0], p[1], p[2]))
+        t = np.empty((p[0], p[1], q[2]))
+        for i in range(p[0]):
+            for j in range(p[1]):
+                for k in range(q[2]):
+                    e = min(2 * k + 1, p[2] - 1)
+                    t[i, j, k] = _max_of(src[i, j, 2 * k], src[i, j, e])
+        u = np.empty((p[0], q[1], q[2]))
+        for i in range(p[0]):
+            for j in range(q[1]):
+                b = min(2 * j + 1, p[1] - 1)
+                for k in range(q[2]):
+                    u[i, j, k] = _max_of(t[i, 2 * j, k], t[i, b, k])
+        dst = values[starts[lv] : starts[lv] + q[0] * q[1] * q[2]].reshape((q[0], q[1], q[2]))
+        for i in range(q[0]):
+            a = min(2 * i + 1, p[0] - 1)
+            for j in range(q[1]):
+                for k in range(q[2]):
+                    dst[i, j, k] = _max_of(u[2 * i, j, k], u[a, j, k])
+    return values, starts, shapes
+
+
+def terrain_pyramid(values: FloatArray) -> PackedPyramid:
+    """The max pyramid of a 2-D or 3-D terrain grid's cells, packed
+    (`pack_pyramid(grid.max_pyramid(grid.cell_max(values), -inf))`, the same maxima), in
+    one compiled pass instead of a few dozen small numpy reductions and copies."""
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    if v.ndim not in (2, 3) or min(v.shape) < 2:
+        raise ValueError(f"a 2-D or 3-D grid of at least 2 points an axis, got {v.shape}")
+    out, starts, shapes = _terrain_pyramid(v if v.ndim == 3 else v[:, :, None], v.ndim)
+    return PackedPyramid(out, starts, shapes)
+
+
+@_jit
 def _pyramid_at(starts, shapes, level, i0, i1, i2, i3):  # type: ignore[no-untyped-def]
     """Flat index of block (i0, i1, i2, i3) of a packed pyramid's ``level``, each index
     held to the level's last block (past its top, a pyramid's last level holds the
@@ -1076,6 +1155,38 @@ def clearance_values(allowed: NDArray[np.bool_], res: float) -> FloatArray:
 
 
 @_jit
+def enclosed_any(allowed):  # type: ignore[no-untyped-def]
+    """Whether some disallowed cell of a 2-D grid is cut off from the grid's border by
+    allowed ones: a region of disallowed cells (4-connected, as `scipy.ndimage.label`
+    joins them by default) that touches no border cell. One flood from the border's
+    disallowed cells, then a look for any it did not reach."""
+    ny, nx = allowed.shape
+    seen = np.zeros((ny, nx), dtype=np.bool_)
+    stack = np.empty(ny * nx, dtype=np.int64)
+    top = 0
+    for i in range(ny):
+        for j in range(nx):
+            if (i == 0 or j == 0 or i == ny - 1 or j == nx - 1) and not allowed[i, j]:
+                seen[i, j] = True
+                stack[top] = i * nx + j
+                top += 1
+    while top > 0:
+        top -= 1
+        i, j = divmod(stack[top], nx)
+        for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            a, b = i + di, j + dj
+            if 0 <= a < ny and 0 <= b < nx and not allowed[a, b] and not seen[a, b]:
+                seen[a, b] = True
+                stack[top] = a * nx + b
+                top += 1
+    for i in range(ny):
+        for j in range(nx):
+            if not allowed[i, j] and not seen[i, j]:
+                return True
+    return False
+
+
+@_jit
 def _flight_progress(d, t, df_lo, df_hi, slack):  # type: ignore[no-untyped-def]
     """The ends of the turn's progress at travel ``t`` from a take-off at ``d``. The
     progress at s = (x + d_i) / (d_i + d_f) lies in [max(s - lag, -counter), s] before s =
@@ -1385,6 +1496,9 @@ def warm_up() -> None:
         t_pyr.shapes, rows,
     )  # fmt: skip
     squared_edt(np.eye(3, dtype=np.bool_))
+    enclosed_any(np.eye(3, dtype=np.bool_))
+    terrain_pyramid(np.zeros((2, 2)))
+    terrain_pyramid(np.zeros((2, 2, 2)))
     lipschitz(np.zeros((2, 2)), 1.0)
 
 

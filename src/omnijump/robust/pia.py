@@ -38,7 +38,7 @@ from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
 from omnijump.jump.params import JumpParams
 from omnijump.robust import kernels
-from omnijump.robust.grid import Axis, Grid, NoiseScale, cell_max, max_pyramid
+from omnijump.robust.grid import Axis, Grid, NoiseScale
 from omnijump.robust.physical import PhysicalSlice
 from omnijump.robust.terrain_set import TerrainSet
 
@@ -69,7 +69,7 @@ class FeasibleActionSet:
     box_lo: FloatArray  # parameter ranges of the free parameters
     box_hi: FloatArray
     noise: NoiseScale
-    _terrain_pyramids: list[tuple[Grid, int, list[NDArray[np.float64]]]] = field(
+    _terrain_pyramids: list[tuple[Grid, int, kernels.PackedPyramid]] = field(
         default_factory=list, repr=False, compare=False
     )
 
@@ -92,9 +92,7 @@ class FeasibleActionSet:
                 if len(offsets) != 1:
                     raise InvalidInputError("terrain grid", g.dims, "one refinement on both axes")
                 # Level k of the classifier's blocks is level k + 1 of a twice finer grid.
-                self._terrain_pyramids.append(
-                    (g, offsets.pop(), max_pyramid(cell_max(g.values), -np.inf))
-                )
+                self._terrain_pyramids.append((g, offsets.pop(), kernels.terrain_pyramid(g.values)))
         object.__setattr__(self, "_packed", self._pack())
         object.__setattr__(self, "_packed_blocks", self._pack_blocks())
         axis_arrays = tuple(
@@ -138,7 +136,7 @@ class FeasibleActionSet:
             p0, p1 = self.physical.packed_pyramids()
             (w0, w1), scale = self.physical.weights, self.physical.grids[0].scale
             weights = np.array([w0, w1, scale, 1.0])
-        packed = [kernels.pack_pyramid(pyr) for _, _, pyr in self._terrain_pyramids]
+        packed = [pyr for _, _, pyr in self._terrain_pyramids]
         rows = np.zeros((len(packed), 7), dtype=np.intp)  # first row, levels, offset, axes, dims
         first = 0
         for k, ((g, offset, _), pk) in enumerate(zip(self._terrain_pyramids, packed, strict=True)):
@@ -222,8 +220,9 @@ class FeasibleActionSet:
         bound = self._box_max(lo, hi)
         if self.physical is not None:
             np.minimum(bound, self.physical.block_max(level, tuple(blocks.T)), out=bound)
-        for g, offset, pyr in self._terrain_pyramids:
+        for g, offset, packed in self._terrain_pyramids:
             # Past its top level a pyramid's single block holds the maximum of everything.
+            pyr = unpack_pyramid(packed, len(g.dims))
             lvl = pyr[min(level + offset, len(pyr) - 1)]
             index = tuple(np.minimum(blocks[:, d], lvl.shape[e] - 1) for e, d in enumerate(g.dims))
             np.minimum(bound, lvl[index], out=bound)
@@ -296,6 +295,15 @@ class PiaResult:
             "boxes": self.boxes,
             "time_s": round(self.time_s, 6),
         }
+
+
+def unpack_pyramid(packed: kernels.PackedPyramid, ndim: int) -> list[NDArray[np.float64]]:
+    """A packed pyramid's levels (views of it) on the grid's ``ndim`` axes."""
+    out = []
+    for start, shape in zip(packed.starts, packed.shapes, strict=True):
+        size = int(np.prod(shape))
+        out.append(packed.values[start : start + size].reshape(tuple(shape[:ndim])))
+    return out
 
 
 def pia_search(

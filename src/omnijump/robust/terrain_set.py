@@ -325,12 +325,10 @@ def lazy_outline_clearance(
 
 
 def has_islands(allowed: NDArray[np.bool_]) -> bool:
-    """Whether some disallowed region is enclosed by allowed cells (touches no border)."""
-    labels, n = ndimage.label(~allowed)
-    if n == 0:
-        return False
-    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    return bool(n > np.count_nonzero(border > 0))
+    """Whether some disallowed region is enclosed by allowed cells (touches no border):
+    `kernels.enclosed_any`, the answer of labelling the disallowed regions with
+    `scipy.ndimage.label` and finding one off the border, without the labels."""
+    return bool(kernels.enclosed_any(np.ascontiguousarray(allowed, dtype=np.bool_)))
 
 
 def bilinear(values: FloatArray, tx: FloatArray, ty: FloatArray) -> FloatArray:
@@ -474,6 +472,8 @@ def _crop(
     arr: NDArray[Any], rows: slice, cols: slice, on_map: NDArray[np.bool_], fill: float
 ) -> NDArray[Any]:
     ny, nx = arr.shape
+    if rows.start >= 0 and cols.start >= 0 and rows.stop <= ny and cols.stop <= nx:
+        return arr[rows, cols].copy()  # all on the map: the cells as they are
     out = np.full(on_map.shape, fill, dtype=arr.dtype)
     ii = np.clip(np.arange(rows.start, rows.stop), 0, ny - 1)
     jj = np.clip(np.arange(cols.start, cols.stop), 0, nx - 1)
