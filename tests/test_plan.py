@@ -549,7 +549,7 @@ def test_the_time_limit_covers_the_whole_search_on_a_large_map(selector) -> None
 
 
 def test_walk_poses_are_each_legs_linspace_steps() -> None:
-    """`interpolate_walk` builds every leg at once; its poses are those of each leg's own
+    """`interpolate_walk` builds every leg in one compiled loop; its poses are each leg's own
     ``np.linspace`` fractions, to the bit: 2 cm and 0.05 rad steps, the yaw turning the
     shorter way, turns in place included."""
     import itertools

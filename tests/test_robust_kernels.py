@@ -106,6 +106,41 @@ def test_footprint_clearance_of_poses_in_sequence_equals_its_numpy_form_to_the_b
         kernels.footprint_min(values, px, py, c, s, su, sv, *at, math.inf)
 
 
+def test_a_footprint_fits_where_every_poses_clearance_is_at_least_zero() -> None:
+    """`ClearanceMap.footprint_fits` (stopping at the first sample below the cover,
+    skipping those its slope bound keeps above it) against ``np.all(clearance >= 0)`` on
+    walks beside a wall, close enough to touch it on some and clear of it on others; with
+    too small a slope bound it skips a sample that was below the cover (the check can
+    fail)."""
+    from omnijump.plan.plan import interpolate_walk
+    from omnijump.robust import kernels
+
+    rng = np.random.default_rng(21)
+    allowed = np.ones((80, 100), dtype=bool)
+    allowed[30:50, 40:60] = False  # a box in the middle of the map
+    cmap = ClearanceMap.from_mask(allowed, 0.0, 0.0, 0.02)
+    samples, cover = footprint_samples(0.0)
+    answers = []
+    wrong_lip_said_yes = False
+    for _ in range(300):
+        pts = rng.uniform([0.1, 0.1, -3.0], [1.9, 1.5, 3.0], (int(rng.integers(2, 5)), 3))
+        poses = interpolate_walk(tuple(tuple(float(v) for v in p) for p in pts))
+        want = bool(np.all(cmap.footprint_clearance(poses, samples, cover) >= 0))
+        assert cmap.footprint_fits(poses, samples, cover) == want
+        answers.append(want)
+        args = (
+            np.ascontiguousarray(cmap.values_m), np.ascontiguousarray(poses[:, 0]),
+            np.ascontiguousarray(poses[:, 1]), np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+            np.ascontiguousarray(samples[:, 0]), np.ascontiguousarray(samples[:, 1]),
+            cmap.x0_m, cmap.y0_m, cmap.res_m, 0.0, 0.0,
+        )  # fmt: skip
+        wrong_lip_said_yes |= kernels.footprint_clear(*args, 0.0, cover) and not want
+    assert 0 < sum(answers) < len(answers)  # both answers were asked for
+    assert wrong_lip_said_yes
+    with pytest.raises(ValueError, match="lip"):
+        kernels.footprint_clear(*args, -1.0, cover)
+
+
 def test_crossing_distances_equal_a_k_d_tree_over_the_crossings() -> None:
     """`kernels.crossing_sq_distance` (separable passes) against the nearest of the zero
     crossings on the grid's edges by scipy's k-d tree, on grids of one to four axes with

@@ -1,4 +1,4 @@
-"""Compiled inner loop (numba) of the coarse planner's motion check.
+"""Compiled inner loops (numba) of the coarse planner's motion check and of the walks' poses.
 
 OMPL asks the motion validator thousands of times per plan whether a straight segment is a
 walk; the numpy form of the question (samples every 2 cm, the surface under each, the
@@ -62,6 +62,27 @@ def segment_samples(  # type: ignore[no-untyped-def]
     return sid, ok
 
 
+@_jit
+def walk_steps(w, counts, turns):  # type: ignore[no-untyped-def]
+    """`plan.interpolate_walk`'s poses: the first waypoint, then for each leg i of
+    ``counts[i]`` steps the fractions k / n (k times the reciprocal, the last exactly 1) of
+    the way from waypoint i to i + 1, the yaw turning by ``turns[i]``."""
+    out = np.empty((1 + counts.sum(), 3))
+    out[0] = w[0]
+    r = 1
+    for i in range(len(counts)):
+        n = counts[i]
+        inv = 1.0 / n
+        dx, dy = w[i + 1, 0] - w[i, 0], w[i + 1, 1] - w[i, 1]
+        for k in range(1, n + 1):
+            t = 1.0 if k == n else k * inv
+            out[r, 0] = w[i, 0] + t * dx
+            out[r, 1] = w[i, 1] + t * dy
+            out[r, 2] = w[i, 2] + t * turns[i]
+            r += 1
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the disk cache) the kernel for the types the planner passes."""
     one = np.zeros((1, 1), dtype=np.intp)
@@ -69,6 +90,7 @@ def warm_up() -> None:
     room = np.zeros((1, 1), dtype=np.int8)
     maps = np.zeros(1)
     segment_samples(0.0, 0.0, 0.0, 0.0, 2, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
+    walk_steps(np.zeros((2, 3)), np.ones(1, dtype=np.intp), np.zeros(1))
 
 
 def compile_beside() -> threading.Thread:

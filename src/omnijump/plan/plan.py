@@ -34,6 +34,7 @@ from omnijump.errors import InputFileError, InvalidInputError
 from omnijump.files import FieldReader, atomic_write_text
 from omnijump.geometry import FloatArray, JumpFrame, PoseTuple, wrap_angle_rad
 from omnijump.jump.params import PARAM_NAMES, JumpParams
+from omnijump.plan import kernels
 from omnijump.plan.coarse import CoarseConfig, TerrainIndex
 from omnijump.robust.select import JumpSelector
 from omnijump.robust.terrain_set import ClearanceMap, crossing_on_edge, footprint_samples
@@ -268,7 +269,7 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     """Poses along a walk: every 2 cm and 0.05 rad, yaw turning the shorter way.
 
     Each leg of n steps takes the fractions ``np.linspace(0, 1, n + 1)[1:]`` (k / n as
-    linspace forms it, the last exactly 1), all legs in one set of array operations."""
+    linspace forms it, the last exactly 1), in one compiled loop (`kernels.walk_steps`)."""
     counts, turns = [], []
     for a, b in itertools.pairwise(waypoints):
         dyaw = wrap_angle_rad(b[2] - a[2])
@@ -278,21 +279,10 @@ def interpolate_walk(waypoints: tuple[Pose, ...]) -> FloatArray:
     w = np.array(waypoints, dtype=np.float64).reshape(-1, 3)
     if not counts:
         return w[:1].copy()
-    n = np.array(counts)
-    ends = np.cumsum(n)  # one past each leg's last pose
-    leg = np.repeat(np.arange(len(n)), n)
-    k = np.arange(len(leg)) - np.repeat(ends - n, n) + 1
-    t = k * np.repeat(1.0 / n, n)
-    t[ends - 1] = 1.0
-    p0, p1 = w[:-1][leg], w[1:][leg]
-    along = np.column_stack(
-        [
-            p0[:, 0] + t * (p1[:, 0] - p0[:, 0]),
-            p0[:, 1] + t * (p1[:, 1] - p0[:, 1]),
-            p0[:, 2] + t * np.array(turns)[leg],
-        ]
+    out: FloatArray = kernels.walk_steps(
+        w, np.array(counts, dtype=np.intp), np.array(turns, dtype=np.float64)
     )
-    return np.vstack([w[:1], along])
+    return out
 
 
 def walk_map(
@@ -404,7 +394,7 @@ def _walk_pose_count(terrain: Terrain, seg: Segment) -> int:
 def walk_is_clear(cmap: ClearanceMap, waypoints: tuple[Pose, ...]) -> bool:
     """Whether the footprint stays clear along these waypoints (as `Plan.verify` checks)."""
     samples, cover = footprint_samples(0.0)
-    return bool(np.all(cmap.footprint_clearance(interpolate_walk(waypoints), samples, cover) >= 0))
+    return cmap.footprint_fits(interpolate_walk(waypoints), samples, cover)
 
 
 def _check_walk(
@@ -427,6 +417,8 @@ def _check_walk(
         return []  # named by _off_the_map; the clearance there means nothing
     cmap = walk_map(terrain, seg.surface, cache)
     poses = interpolate_walk(seg.waypoints)
+    if cmap.footprint_fits(poses, samples, cover):
+        return []  # every pose clear: the clearances below would all be >= 0
     # In slices: the clearance of every footprint sample of every pose at once would take
     # gigabytes on a long walk.
     clear = np.concatenate(

@@ -237,6 +237,48 @@ def _footprint_min_parallel(values, px, py, c, s, su, sv, grid, lip, parts):  # 
     return out
 
 
+@_jit
+def _footprint_clear(values, px, py, c, s, su, sv, grid, lip, cover):  # type: ignore[no-untyped-def]
+    """`footprint_clear`'s loop: `_footprint_run`'s bounds, against ``cover`` instead of the
+    least so far, and out at the first sample below it."""
+    x0, y0, res, col0, row0 = grid[0], grid[1], grid[2], grid[3], grid[4]
+    n = len(su)
+    reach = np.empty(n)
+    for q in range(n):
+        reach[q] = lip * np.sqrt(su[q] * su[q] + sv[q] * sv[q])
+    lower = np.full(n, -np.inf)
+    for k in range(len(px)):
+        if k > 0:
+            move = lip * np.hypot(px[k] - px[k - 1], py[k] - py[k - 1])
+            chord = np.hypot(c[k] - c[k - 1], s[k] - s[k - 1])
+            for q in range(n):
+                lower[q] -= move + reach[q] * chord + 1e-9
+        for q in range(n):
+            if lower[q] >= cover:  # its value is at least that: clear by cover
+                continue
+            x = px[k] + c[k] * su[q] - s[k] * sv[q]
+            y = py[k] + s[k] * su[q] + c[k] * sv[q]
+            v = bilinear_one(values, (x - x0) / res - col0, (y - y0) / res - row0)
+            if not (v - cover >= 0.0):
+                return False
+            lower[q] = v
+    return True
+
+
+def footprint_clear(
+    values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
+    su: FloatArray, sv: FloatArray, x0: float, y0: float, res: float, col0: float,
+    row0: float, lip: float, cover: float,
+) -> bool:  # fmt: skip
+    """Whether `footprint_min` less ``cover`` is >= 0 at every pose (the same answer to the
+    bit, the values by the same arithmetic): a sample whose bound keeps it at least
+    ``cover`` is not interpolated, and the first one below stops the loop."""
+    if not (lip >= 0.0 and np.isfinite(lip)):
+        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
+    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    return bool(_footprint_clear(values, px, py, c, s, su, sv, grid, lip, float(cover)))
+
+
 def footprint_min(
     values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
     su: FloatArray, sv: FloatArray, x0: float, y0: float, res: float, col0: float,
@@ -1476,6 +1518,7 @@ def warm_up() -> None:
         v = np.zeros(1)
         grid = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
         kern["footprint_min"](np.zeros((2, 2)), v, v, v, v, v, v, grid, 1.0, *extra)
+        _footprint_clear(np.zeros((2, 2)), v, v, v, v, v, v, grid, 1.0, 0.0)
         one = np.ones(1)
         yes = np.ones((1, 1, 1), dtype=np.bool_)
         slack = (0.1, 0.1, 0.1, 0.3)

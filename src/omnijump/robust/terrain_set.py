@@ -425,6 +425,28 @@ class ClearanceMap:
         out: FloatArray = least - cover_m
         return out
 
+    def footprint_fits(self, poses: FloatArray, samples: FloatArray, cover_m: float) -> bool:
+        """Whether `footprint_clearance` is >= 0 at every pose (the same answer), without
+        computing each pose's least: `kernels.footprint_clear` stops at the first sample
+        below the cover and skips those its bounds keep above it."""
+        poses = np.asarray(poses, dtype=np.float64)
+        return kernels.footprint_clear(
+            np.ascontiguousarray(self.values_m, dtype=np.float64),
+            np.ascontiguousarray(poses[:, 0]),
+            np.ascontiguousarray(poses[:, 1]),
+            np.cos(poses[:, 2]),
+            np.sin(poses[:, 2]),
+            np.ascontiguousarray(samples[:, 0], dtype=np.float64),
+            np.ascontiguousarray(samples[:, 1], dtype=np.float64),
+            float(self.x0_m),
+            float(self.y0_m),
+            float(self.res_m),
+            float(self.col0),
+            float(self.row0),
+            self.lipschitz_per_m,
+            float(cover_m),
+        )
+
     def region_clearances(
         self, poses: FloatArray, regions: list[tuple[FloatArray, float]]
     ) -> NDArray[np.float64]:
