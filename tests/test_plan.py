@@ -616,3 +616,45 @@ def test_a_plans_index_computes_the_same_cells_clearance_once(monkeypatch) -> No
     )  # fmt: skip
     with pytest.raises(ValueError, match="another terrain"):
         walk_map(terrain_of(load_scene(SCENES / "lateral-jump.yaml")), ground, {}, index)
+
+
+def test_the_indexs_boxes_room_and_walk_maps_are_the_numpy_forms() -> None:
+    """`TerrainIndex.boxes` against `scipy.ndimage.find_objects`, its room against the
+    numpy form of the verdicts, and every surface's walk map through the index (its window
+    from the surfaces' boxes) against `walk_map` on its own, on a course of several levels
+    and on random labels."""
+    from scipy import ndimage
+
+    from omnijump.plan import kernels as plan_kernels
+
+    t = terrain_of(load_scene(SCENES / "staircase.yaml"))
+    assert len(t.surfaces) >= 3
+    index = TerrainIndex(t)
+    for sid, box in enumerate(index.boxes()):
+        found = ndimage.find_objects(np.where(t.labels >= 0, t.labels + 1, 0), len(t.surfaces))
+        r, c = found[sid]
+        assert tuple(box) == (r.start, r.stop, c.start, c.stop)
+        alone = walk_map(t, sid, {})
+        shared = walk_map(t, sid, {}, index)
+        assert np.array_equal(shared.values_m, alone.values_m)
+        assert (shared.col0, shared.row0) == (alone.col0, alone.row0)
+    radius = 0.12
+    slack = 0.5 * math.sqrt(2.0) * index.res
+    want = np.zeros(t.labels.shape, dtype=np.int8)
+    for sid in range(len(t.surfaces)):
+        cm = index.map(sid)
+        m = t.labels[cm.rows, cm.cols] == sid
+        c = cm.values_m[m]
+        part = want[cm.rows, cm.cols]
+        part[m] = np.where(c >= radius + slack, 1, np.where(c < radius - slack, 0, 2))
+    assert np.array_equal(index.room(radius), want)
+    assert set(np.unique(want)) == {0, 1, 2}
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        labels = rng.integers(-3, 6, (int(rng.integers(1, 40)), int(rng.integers(1, 40))))
+        boxes = plan_kernels.label_boxes(labels, 6)
+        for sid, got in enumerate(ndimage.find_objects(np.where(labels >= 0, labels + 1, 0), 6)):
+            if got is None:
+                assert boxes[sid, 0] == -1
+            else:
+                assert tuple(boxes[sid]) == (got[0].start, got[0].stop, got[1].start, got[1].stop)

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from omnijump.errors import InvalidInputError
 from omnijump.geometry import FloatArray
@@ -182,25 +181,28 @@ class TerrainIndex:
         self._maps: dict[int, SurfaceClearance] = {}
         self._values: dict[bytes, NDArray[np.float64]] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
-        self._boxes: list[tuple[slice, slice] | None] | None = None
+        self._boxes: NDArray[np.intp] | None = None
         self._packed: tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]] | None = None
         _warm_kernels()
 
+    def boxes(self) -> NDArray[np.intp]:
+        """Per surface, the bounding box of its cells (`kernels.label_boxes`: first row, row
+        past the last, first column, column past the last; first row -1: no cells)."""
+        if self._boxes is None:
+            self._boxes = kernels.label_boxes(self.labels, len(self.terrain.surfaces))
+        return self._boxes
+
     def _window(self, sid: int) -> tuple[slice, slice]:
         """Rows and columns of the surface's bounding box, padded, within the map."""
-        if self._boxes is None:
-            n = len(self.terrain.surfaces)
-            ids = np.where(self.labels >= 0, self.labels + 1, 0)
-            self._boxes = list(ndimage.find_objects(ids, max_label=n))
-        box = self._boxes[sid] if 0 <= sid < len(self._boxes) else None
+        boxes = self.boxes()
         ny, nx = self.labels.shape
-        if box is None:  # no cells: any small window (all outside)
+        if not (0 <= sid < len(boxes)) or boxes[sid, 0] < 0:  # no cells: a small window
             return slice(0, min(2, ny)), slice(0, min(2, nx))
-        r, c = box
+        r0, r1, c0, c1 = (int(v) for v in boxes[sid])
         pad = _WINDOW_PAD_CELLS
         return (
-            slice(max(0, r.start - pad), min(ny, r.stop + pad)),
-            slice(max(0, c.start - pad), min(nx, c.stop + pad)),
+            slice(max(0, r0 - pad), min(ny, r1 + pad)),
+            slice(max(0, c0 - pad), min(nx, c1 + pad)),
         )
 
     def map(self, sid: int) -> SurfaceClearance:
@@ -302,10 +304,10 @@ class TerrainIndex:
             out = np.zeros(self.labels.shape, dtype=np.int8)
             for sid in range(len(self.terrain.surfaces)):
                 cm = self.map(sid)
-                m = self.labels[cm.rows, cm.cols] == sid
-                c = cm.values_m[m]
-                part = out[cm.rows, cm.cols]  # a view: written through
-                part[m] = np.where(c >= radius_m + slack, 1, np.where(c < radius_m - slack, 0, 2))
+                kernels.room_of_surface(
+                    self.labels, cm.rows.start, cm.cols.start, sid,
+                    np.ascontiguousarray(cm.values_m), radius_m - slack, radius_m + slack, out,
+                )  # fmt: skip
             self._rooms[key] = out
         return self._rooms[key]
 

@@ -1,4 +1,5 @@
-"""Compiled inner loops (numba) of the coarse planner's motion check and of the walks' poses.
+"""Compiled inner loops (numba) of the coarse planner: its motion check, the surfaces' boxes
+and room, and the walks' poses.
 
 OMPL asks the motion validator thousands of times per plan whether a straight segment is a
 walk; the numpy form of the question (samples every 2 cm, the surface under each, the
@@ -83,6 +84,39 @@ def walk_steps(w, counts, turns):  # type: ignore[no-untyped-def]
     return out
 
 
+@_jit
+def label_boxes(labels, n):  # type: ignore[no-untyped-def]
+    """Per label 0 to ``n`` - 1 of a 2-D grid, the bounding box of its cells: first row,
+    row past the last, first column, column past the last (first row -1: no cells), what
+    `scipy.ndimage.find_objects` gives of the labels plus one, in one pass."""
+    out = np.full((n, 4), -1, dtype=np.intp)
+    ny, nx = labels.shape
+    for i in range(ny):
+        for j in range(nx):
+            s = labels[i, j]
+            if 0 <= s < n:
+                if out[s, 0] < 0:
+                    out[s, 0], out[s, 1], out[s, 2], out[s, 3] = i, i + 1, j, j + 1
+                else:
+                    out[s, 1] = i + 1
+                    out[s, 2] = min(out[s, 2], j)
+                    out[s, 3] = max(out[s, 3], j + 1)
+    return out
+
+
+@_jit
+def room_of_surface(labels, row0, col0, sid, values, room_lo, room_hi, out):  # type: ignore[no-untyped-def]
+    """`TerrainIndex.room` for one surface: on its window (``values``, from row ``row0`` and
+    column ``col0`` of the map), each of its cells 1 where its clearance is >= ``room_hi``,
+    0 where it is < ``room_lo``, else 2; other cells as they were."""
+    h, w = values.shape
+    for i in range(h):
+        for j in range(w):
+            if labels[row0 + i, col0 + j] == sid:
+                c = values[i, j]
+                out[row0 + i, col0 + j] = 1 if c >= room_hi else (0 if c < room_lo else 2)
+
+
 def warm_up() -> None:
     """Compile (or load from the disk cache) the kernel for the types the planner passes."""
     one = np.zeros((1, 1), dtype=np.intp)
@@ -91,6 +125,8 @@ def warm_up() -> None:
     maps = np.zeros(1)
     segment_samples(0.0, 0.0, 0.0, 0.0, 2, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
     walk_steps(np.zeros((2, 3)), np.ones(1, dtype=np.intp), np.zeros(1))
+    label_boxes(one, 1)
+    room_of_surface(one, 0, 0, 0, np.zeros((1, 1)), 0.0, 0.1, room)
 
 
 def compile_beside() -> threading.Thread:

@@ -300,15 +300,18 @@ def walk_map(
     if allowed_ids not in cache:
         hm = terrain.heightmap
         res = hm.resolution_m
-        allowed = np.isin(terrain.labels, allowed_ids)
-        rows, cols = _padded_box(allowed, WALK_WINDOW_PAD_M / res)
         x0, y0 = hm.origin_m[0] + 0.5 * res, hm.origin_m[1] + 0.5 * res
-        window = allowed[rows, cols]
         if index is None:
+            allowed = np.isin(terrain.labels, allowed_ids)
+            rows, cols = _padded_box(allowed, WALK_WINDOW_PAD_M / res)
+            window = allowed[rows, cols]
             cache[allowed_ids] = ClearanceMap.from_mask(window, x0, y0, res, cols.start, rows.start)
         else:
             if index.terrain is not terrain:
                 raise ValueError("walk_map: the index is of another terrain")
+            # The same window from the surfaces' boxes, the cells compared on it alone.
+            rows, cols = _boxes_padded(index.boxes(), allowed_ids, terrain.labels.shape, res)
+            window = np.isin(terrain.labels[rows, cols], allowed_ids)
             values = index.window_values(window, "walk_map")
             cache[allowed_ids] = ClearanceMap(values, x0, y0, res, cols.start, rows.start)
     return cache[allowed_ids]
@@ -329,6 +332,24 @@ def _padded_box(mask: NDArray[np.bool_], pad_cells: float) -> tuple[slice, slice
     return (
         slice(max(0, int(rows_any[0]) - pad), min(ny, int(rows_any[-1]) + 1 + pad)),
         slice(max(0, int(cols_any[0]) - pad), min(nx, int(cols_any[-1]) + 1 + pad)),
+    )
+
+
+def _boxes_padded(
+    boxes: NDArray[np.intp], ids: tuple[int, ...], shape: tuple[int, ...], res_m: float
+) -> tuple[slice, slice]:
+    """`_padded_box` of the cells of surfaces ``ids``, from their bounding boxes
+    (`TerrainIndex.boxes`): the union of the boxes is the cells' box."""
+    ny, nx = shape
+    have = [boxes[i] for i in ids if 0 <= i < len(boxes) and boxes[i, 0] >= 0]
+    if not have:
+        return slice(0, ny), slice(0, nx)
+    pad = math.ceil(WALK_WINDOW_PAD_M / res_m) + 1
+    r0, r1 = min(int(b[0]) for b in have), max(int(b[1]) for b in have)
+    c0, c1 = min(int(b[2]) for b in have), max(int(b[3]) for b in have)
+    return (
+        slice(max(0, r0 - pad), min(ny, r1 + pad)),
+        slice(max(0, c0 - pad), min(nx, c1 + pad)),
     )
 
 
