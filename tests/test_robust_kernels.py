@@ -141,6 +141,35 @@ def test_a_footprint_fits_where_every_poses_clearance_is_at_least_zero() -> None
         kernels.footprint_clear(*args, -1.0, cover)
 
 
+def test_region_clearances_are_each_regions_footprint_clearance(monkeypatch) -> None:
+    """`ClearanceMap.region_clearances`, every region at the poses marked for it in one
+    call (serial and threaded), against `footprint_clearance` of each region at its poses
+    alone; NaN where a region was not asked for."""
+    from omnijump.robust import kernels
+
+    rng = np.random.default_rng(13)
+    allowed = rng.random((70, 90)) < 0.95
+    allowed[20:35, 30:50] = False
+    cmap = ClearanceMap.from_mask(allowed, -0.4, -0.3, 0.02)
+    d = np.linspace(-0.2, 0.9, 40)
+    poses = np.column_stack([d, 0.1 * d, np.full(len(d), 0.4)])
+    regions = [
+        (rng.uniform(-0.4, 0.4, (int(rng.integers(1, 60)), 2)), float(rng.uniform(0, 0.02)))
+        for _ in range(9)
+    ]
+    need = rng.random((len(poses), len(regions))) < 0.6
+    need[:, 3] = False  # a region not asked for at all
+    for threaded in (False, True):
+        monkeypatch.setattr(kernels, "parallel", lambda work, on=threaded: on)
+        got = cmap.region_clearances(poses, regions, need)
+        for j, (samples, cover) in enumerate(regions):
+            rows = need[:, j]
+            want = cmap.footprint_clearance(poses[rows], samples, cover)
+            assert np.array_equal(got[rows, j], want)
+            assert np.isnan(got[~rows, j]).all()
+    assert np.isnan(cmap.region_clearances(poses, regions, np.zeros_like(need))).all()
+
+
 def test_crossing_distances_equal_a_k_d_tree_over_the_crossings() -> None:
     """`kernels.crossing_sq_distance` (separable passes) against the nearest of the zero
     crossings on the grid's edges by scipy's k-d tree, on grids of one to four axes with

@@ -238,6 +238,58 @@ def _footprint_min_parallel(values, px, py, c, s, su, sv, grid, lip, parts):  # 
 
 
 @_jit
+def _regions_one(values, px, py, c, s, rows, at, su, sv, starts, grid, lip, j, out):  # type: ignore[no-untyped-def]
+    """`regions_min` for region ``j``: its poses in order, gathered."""
+    a, b = at[j], at[j + 1]
+    if b == a:
+        return
+    r = rows[a:b]
+    qa, qb = starts[j], starts[j + 1]
+    _footprint_run(
+        values, px[r], py[r], c[a:b], s[a:b], su[qa:qb], sv[qa:qb], grid, lip, 0, b - a,
+        out[a:b],
+    )  # fmt: skip
+
+
+@_jit
+def _regions_min_serial(values, px, py, c, s, rows, at, su, sv, starts, grid, lip):  # type: ignore[no-untyped-def]
+    out = np.empty(len(rows))
+    for j in range(len(starts) - 1):
+        _regions_one(values, px, py, c, s, rows, at, su, sv, starts, grid, lip, j, out)
+    return out
+
+
+@_pjit
+def _regions_min_parallel(values, px, py, c, s, rows, at, su, sv, starts, grid, lip):  # type: ignore[no-untyped-def]
+    out = np.empty(len(rows))
+    for j in numba.prange(len(starts) - 1):  # regions: independent runs
+        _regions_one(values, px, py, c, s, rows, at, su, sv, starts, grid, lip, j, out)
+    return out
+
+
+def regions_min(
+    values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
+    rows: IntArray, at: IntArray, su: FloatArray, sv: FloatArray, starts: IntArray,
+    x0: float, y0: float, res: float, col0: float, row0: float, lip: float,
+) -> FloatArray:  # fmt: skip
+    """`footprint_min` of several regions, each at poses of its own, in one call: region j's
+    samples are ``su[starts[j]:starts[j + 1]]`` (and ``sv``), its poses ``rows[at[j]:at[j +
+    1]]`` of (px, py) with the (cos, sin) of their yaws at the same places of (c, s); the
+    result holds each pose's least at its place in ``rows``. The same values as one
+    `footprint_min` call per region."""
+    if not (lip >= 0.0 and np.isfinite(lip)):
+        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
+    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    args = (values, px, py, c, s, rows, at, su, sv, starts, grid, lip)
+    work = int(np.max(np.diff(starts), initial=0)) * len(rows)
+    if parallel(work) and len(starts) > 2:
+        out: FloatArray = _regions_min_parallel(*args)
+    else:
+        out = _regions_min_serial(*args)
+    return out
+
+
+@_jit
 def _footprint_clear(values, px, py, c, s, su, sv, grid, lip, cover):  # type: ignore[no-untyped-def]
     """`footprint_clear`'s loop: `_footprint_run`'s bounds, against ``cover`` instead of the
     least so far, and out at the first sample below it."""
@@ -1519,6 +1571,10 @@ def warm_up() -> None:
         grid = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
         kern["footprint_min"](np.zeros((2, 2)), v, v, v, v, v, v, grid, 1.0, *extra)
         _footprint_clear(np.zeros((2, 2)), v, v, v, v, v, v, grid, 1.0, 0.0)
+        kern["regions_min"](
+            np.zeros((2, 2)), v, v, v, v, np.zeros(1, dtype=np.intp),
+            np.array([0, 1], dtype=np.intp), v, v, np.array([0, 1], dtype=np.intp), grid, 1.0,
+        )  # fmt: skip
         one = np.ones(1)
         yes = np.ones((1, 1, 1), dtype=np.bool_)
         slack = (0.1, 0.1, 0.1, 0.3)
@@ -1548,5 +1604,5 @@ def warm_up() -> None:
 # The kernels compiled in a serial and a parallel form (``_NAME_serial``, ``_NAME_parallel``).
 _TWO_FORMS = (
     "set_value", "box_bound", "clearance_values", "crossing_sq_distance", "footprint_min",
-    "flight_needed", "flight_band_min",
+    "flight_needed", "flight_band_min", "regions_min",
 )  # fmt: skip

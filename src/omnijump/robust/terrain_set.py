@@ -448,25 +448,39 @@ class ClearanceMap:
         )
 
     def region_clearances(
-        self, poses: FloatArray, regions: list[tuple[FloatArray, float]]
+        self, poses: FloatArray, regions: list[tuple[FloatArray, float]], need: NDArray[np.bool_]
     ) -> NDArray[np.float64]:
-        """Clearance (m) of each region (samples, covering radius) at each pose: shape
-        (poses, regions). `footprint_clearance` per region, the arrays made once."""
+        """Clearance (m) of each region (samples, covering radius) at the poses ``need``
+        marks for it: shape (poses, regions), NaN where not needed. The values of
+        `footprint_clearance` of each region at its poses, in one compiled call
+        (`kernels.regions_min`)."""
         poses = np.asarray(poses, dtype=np.float64)
-        values = np.ascontiguousarray(self.values_m, dtype=np.float64)
-        px = np.ascontiguousarray(poses[:, 0])
-        py = np.ascontiguousarray(poses[:, 1])
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        grid = (float(self.x0_m), float(self.y0_m), float(self.res_m))
-        offset = (float(self.col0), float(self.row0))
-        out = np.empty((len(poses), len(regions)))
-        for j, (samples, cover) in enumerate(regions):
-            su = np.ascontiguousarray(samples[:, 0], dtype=np.float64)
-            sv = np.ascontiguousarray(samples[:, 1], dtype=np.float64)
-            least = kernels.footprint_min(
-                values, px, py, c, s, su, sv, *grid, *offset, self.lipschitz_per_m
-            )
-            out[:, j] = least - cover
+        out = np.full((len(poses), len(regions)), np.nan)
+        rows, at = [], [0]
+        cos, sin = [], []
+        for j in range(len(regions)):
+            r = np.flatnonzero(need[:, j])
+            rows.append(r)
+            at.append(at[-1] + len(r))
+            # Per region, as `footprint_clearance` of its poses would take them.
+            cos.append(np.cos(poses[r, 2]))
+            sin.append(np.sin(poses[r, 2]))
+        if at[-1] == 0:
+            return out
+        counts = [len(samples) for samples, _ in regions]
+        starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+        flat = np.concatenate([samples for samples, _ in regions]).astype(np.float64)
+        index = np.concatenate(rows).astype(np.intp)
+        least = kernels.regions_min(
+            np.ascontiguousarray(self.values_m, dtype=np.float64),
+            np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+            np.concatenate(cos), np.concatenate(sin), index, np.array(at, dtype=np.intp),
+            np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]), starts,
+            float(self.x0_m), float(self.y0_m), float(self.res_m), float(self.col0),
+            float(self.row0), self.lipschitz_per_m,
+        )  # fmt: skip
+        cover = np.repeat([c for _, c in regions], np.diff(at))
+        out[index, np.repeat(np.arange(len(regions)), np.diff(at))] = least - cover
         return out
 
 
@@ -806,9 +820,8 @@ def swept_by_outline(
     regions, reach, cover = _swept_outlines(tuple(ax_pf.points().tolist()), margin_m, travel_m)
     out = at_rest[:, None] - math.sqrt(2.0) * reach[None, :] - cover[None, :]
     need = np.ones(out.shape, dtype=bool) if at_most is None else out < at_most
-    for j in np.flatnonzero(need.any(axis=0)):
-        rows = need[:, j]
-        out[rows, j] = sweep.region_clearances(poses[rows], [regions[j]])[:, 0]
+    if need.any():
+        out[need] = sweep.region_clearances(poses, regions, need)[need]
     return out
 
 
