@@ -541,3 +541,38 @@ def test_terrain_pyramids_are_the_numpy_pyramids_of_the_cells_maxima() -> None:
     for bad in (np.zeros(5), np.zeros((1, 4)), np.zeros((2, 2, 2, 2))):
         with pytest.raises(ValueError, match="2-D or 3-D"):
             kernels.terrain_pyramid(bad)
+
+
+def test_the_searchs_children_and_halves_are_their_numpy_forms() -> None:
+    """The PIA search's block children and box halving, compiled, against their numpy
+    forms on random blocks, domains and boxes (flat sides, no axis allowed, ties)."""
+    from omnijump.robust.pia import _children, _halve_longest
+
+    offsets = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
+    rng = np.random.default_rng(17)
+    for _ in range(200):
+        level = int(rng.integers(0, 5))
+        cell_lo = rng.integers(0, 20, 4)
+        cell_hi = cell_lo + rng.integers(0, 30, 4)
+        blocks = rng.integers(0, (cell_hi >> (level + 1)) + 2, (int(rng.integers(0, 40)), 4))
+        kids = (2 * blocks[:, None, :] + offsets[None, :, :]).reshape(-1, 4)
+        ok = np.all((kids >= (cell_lo >> level)) & (kids <= (cell_hi >> level)), axis=1)
+        assert np.array_equal(_children(blocks, level, cell_lo, cell_hi), kids[ok])
+    sigmas = np.array([0.05, 0.1, 0.05, 0.1])
+    for _ in range(200):
+        n = int(rng.integers(1, 30))
+        lo = rng.uniform(-1, 1, (n, 4))
+        hi = lo + rng.choice([0.0, 0.1, 0.2], (n, 4))  # ties and flat sides
+        allowed = rng.random((n, 4)) < 0.5
+        width = (hi - lo) / sigmas
+        pick = np.where(allowed, width, -1.0)
+        k = np.argmax(pick, axis=1)
+        flat = pick[np.arange(n), k] <= 0
+        k[flat] = np.argmax(width[flat], axis=1)
+        mid = 0.5 * (lo[np.arange(n), k] + hi[np.arange(n), k])
+        a_hi, b_lo = hi.copy(), lo.copy()
+        a_hi[np.arange(n), k] = mid
+        b_lo[np.arange(n), k] = mid
+        got_lo, got_hi = _halve_longest(lo, hi, sigmas, allowed)
+        assert np.array_equal(got_lo, np.concatenate([lo, b_lo]))
+        assert np.array_equal(got_hi, np.concatenate([a_hi, hi]))

@@ -722,6 +722,63 @@ def pack_pyramid(levels: list[NDArray[Any]]) -> PackedPyramid:
 
 
 @_jit
+def children(blocks, level, cell_lo, cell_hi):  # type: ignore[no-untyped-def]
+    """`pia._children`: the 16 sub-blocks at ``level`` of each block (n, 4), in order (the
+    last axis's offset fastest), those overlapping the domain's cells."""
+    n = blocks.shape[0]
+    out = np.empty((16 * n, 4), dtype=np.intp)
+    lo = np.empty(4, dtype=np.intp)
+    hi = np.empty(4, dtype=np.intp)
+    for d in range(4):
+        lo[d] = cell_lo[d] >> level
+        hi[d] = cell_hi[d] >> level
+    m = 0
+    for i in range(n):
+        for c in range(16):
+            ok = True
+            for d in range(4):
+                v = 2 * blocks[i, d] + ((c >> (3 - d)) & 1)
+                if v < lo[d] or v > hi[d]:
+                    ok = False
+                    break
+            if ok:
+                for d in range(4):
+                    out[m, d] = 2 * blocks[i, d] + ((c >> (3 - d)) & 1)
+                m += 1
+    return out[:m].copy()
+
+
+@_jit
+def halve_longest(lo, hi, sigmas, allowed):  # type: ignore[no-untyped-def]
+    """`pia._halve_longest`: each box split in two across its longest side (in sigmas)
+    among the ``allowed`` axes, across its longest overall where those have no extent; the
+    lower halves, then the upper ones."""
+    n = lo.shape[0]
+    out_lo = np.empty((2 * n, 4))
+    out_hi = np.empty((2 * n, 4))
+    for i in range(n):
+        k = 0
+        best = -np.inf
+        for d in range(4):  # the first largest, as np.argmax
+            w = (hi[i, d] - lo[i, d]) / sigmas[d] if allowed[i, d] else -1.0
+            if w > best:
+                best, k = w, d
+        if best <= 0:
+            best = -np.inf
+            for d in range(4):
+                w = (hi[i, d] - lo[i, d]) / sigmas[d]
+                if w > best:
+                    best, k = w, d
+        mid = 0.5 * (lo[i, k] + hi[i, k])
+        for d in range(4):
+            out_lo[i, d], out_hi[i, d] = lo[i, d], hi[i, d]
+            out_lo[n + i, d], out_hi[n + i, d] = lo[i, d], hi[i, d]
+        out_hi[i, k] = mid
+        out_lo[n + i, k] = mid
+    return out_lo, out_hi
+
+
+@_jit
 def _max_of(a, b):  # type: ignore[no-untyped-def]
     return a if a >= b else b
 
@@ -1596,6 +1653,8 @@ def warm_up() -> None:
     )  # fmt: skip
     squared_edt(np.eye(3, dtype=np.bool_))
     enclosed_any(np.eye(3, dtype=np.bool_))
+    children(np.zeros((1, 4), dtype=np.intp), 0, np.zeros(4, np.intp), np.ones(4, np.intp))
+    halve_longest(np.zeros((1, 4)), np.ones((1, 4)), np.ones(4), np.ones((1, 4), np.bool_))
     terrain_pyramid(np.zeros((2, 2)))
     terrain_pyramid(np.zeros((2, 2, 2)))
     lipschitz(np.zeros((2, 2)), 1.0)

@@ -47,7 +47,6 @@ _MAX_SUBCELL_SPLITS = 160  # 40 halvings per axis
 # Pattern-search moves: along each axis, along each diagonal of the 4-cube, and 40 fixed
 # random directions: at a kink of the min of several parts the ascent runs along a ridge
 # that no axis or diagonal may follow.
-_CHILD_OFFSETS = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
 _RANDOM = np.random.default_rng(20071).normal(size=(40, 4))
 _DIRECTIONS = np.concatenate(
     [
@@ -405,10 +404,14 @@ def pia_search(
 def _children(
     blocks: NDArray[np.intp], level: int, cell_lo: NDArray[np.intp], cell_hi: NDArray[np.intp]
 ) -> NDArray[np.intp]:
-    """The 16 sub-blocks at ``level`` of each block, those overlapping the domain."""
-    kids = (2 * blocks[:, None, :] + _CHILD_OFFSETS[None, :, :]).reshape(-1, 4)
-    ok = np.all((kids >= (cell_lo >> level)) & (kids <= (cell_hi >> level)), axis=1)
-    out: NDArray[np.intp] = kids[ok]
+    """The 16 sub-blocks at ``level`` of each block, those overlapping the domain
+    (`kernels.children`)."""
+    out: NDArray[np.intp] = kernels.children(
+        np.ascontiguousarray(blocks, dtype=np.intp),
+        int(level),
+        np.asarray(cell_lo, dtype=np.intp),
+        np.asarray(cell_hi, dtype=np.intp),
+    )
     return out
 
 
@@ -416,19 +419,14 @@ def _halve_longest(
     lo: FloatArray, hi: FloatArray, sigmas: FloatArray, allowed: NDArray[np.bool_]
 ) -> tuple[FloatArray, FloatArray]:
     """Split each box in two across its longest side (in sigmas) among the ``allowed`` axes;
-    across its longest side overall when those have no extent."""
-    width = (hi - lo) / sigmas
-    pick = np.where(allowed, width, -1.0)
-    k = np.argmax(pick, axis=1)
-    flat = pick[np.arange(len(lo)), k] <= 0
-    k[flat] = np.argmax(width[flat], axis=1)
-    rows = np.arange(len(lo))
-    mid = 0.5 * (lo[rows, k] + hi[rows, k])
-    a_hi = hi.copy()
-    a_hi[rows, k] = mid
-    b_lo = lo.copy()
-    b_lo[rows, k] = mid
-    return np.concatenate([lo, b_lo]), np.concatenate([a_hi, hi])
+    across its longest side overall when those have no extent (`kernels.halve_longest`)."""
+    a, b = kernels.halve_longest(
+        np.ascontiguousarray(lo, dtype=np.float64),
+        np.ascontiguousarray(hi, dtype=np.float64),
+        np.asarray(sigmas, dtype=np.float64),
+        np.ascontiguousarray(allowed, dtype=np.bool_),
+    )
+    return a, b
 
 
 def _polish(
