@@ -343,6 +343,8 @@ def pia_search(
         a better value to beat early lets far fewer boxes survive (the bounds stay exact)."""
         nonlocal best, best_x
         f = fa.value(points) if f is None else f
+        if not len(f) or np.max(f) <= best - (polish_window if polish else 0.0):
+            return  # nothing to polish and nothing better: the sort below would change nothing
         order = np.argsort(-f)[: max(polish, 1)]
         xs, fs = points[order], f[order]
         if polish and fs[0] > best - polish_window:
