@@ -230,3 +230,25 @@ def test_the_fine_outline_where_needed_gives_the_fine_outline_s_sets(
     monkeypatch.setattr(ts_module, "lazy_outline_clearance", coarse_only)
     rough = build_terrain_set(t, crossing, selector.axes, NOISE)
     assert not np.array_equal(rough.landing.values, full.landing.values)
+
+
+def test_sampled_touchdowns_skipped_above_a_bound_keep_the_least_with_it(
+    selector: JumpSelector,
+) -> None:
+    """`swept_by_translations` with ``at_most``: footprints whose bound keeps them at or
+    above it are not computed, and ``min(at_most, result)`` is the full computation's, to
+    the bit; some results differ (skipped), so the check can fail."""
+    t = terrain_of("rotational-jump")
+    crossing = crossing_on_edge(t, up_edge(t), (0.44, 0.0))
+    ax_df, ax_pf = selector.axes[2], selector.axes[3]
+    masks, x0, y0, res, _ = _window_masks(t, crossing, selector.axes, 0.02, 0.15)
+    sweep = ClearanceMap.from_mask(masks["sweep"], x0, y0, res)
+    full, cover = footprint_samples(0.02)
+    args = (sweep, full, cover, crossing.frame, ax_df, ax_pf, 0.15)
+    every = swept_by_translations(*args)
+    rng = np.random.default_rng(2)
+    for at_most in (np.full(every.shape, -0.6), rng.uniform(-1.0, 0.1, every.shape)):
+        skipped = swept_by_translations(*args, at_most)
+        assert np.array_equal(np.minimum(at_most, skipped), np.minimum(at_most, every))
+        assert not np.array_equal(skipped, every)
+        assert np.all(skipped <= every)  # lower bounds stand in

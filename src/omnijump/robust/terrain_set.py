@@ -712,12 +712,14 @@ def build_terrain_set(
     # Landing, from touchdown to rest: the rest footprint on the landing surface, and the
     # footprint (at psi_f) over the touchdown box clear of what stands taller.
     rest_c, rest_fine = side(ax_df.points(), ax_pf, +1.0, "landing")
+    # Skipped where it cannot fall below the rest term: the fine outline's at most (k - 1)
+    # fine covers above the coarse one.
+    rest_hi = rest_c if rest_fine is None else rest_c + (OUTLINE_SUBDIVIDE - 1) * outline[1]
     if islands["sweep"]:
-        swept_c = swept_by_translations(maps["sweep"], full, full_cover, fr, ax_df, ax_pf, travel)
+        swept_c = swept_by_translations(
+            maps["sweep"], full, full_cover, fr, ax_df, ax_pf, travel, rest_hi
+        )
     else:
-        # Skipped where it cannot fall below the rest term: the fine outline's at most
-        # (k - 1) fine covers above the coarse one.
-        rest_hi = rest_c if rest_fine is None else rest_c + (OUTLINE_SUBDIVIDE - 1) * outline[1]
         swept_c = swept_by_outline(maps["sweep"], fr, ax_df, ax_pf, margin_m, travel, rest_hi)
     landing_c = settle(rest_c, rest_fine, swept_c)
     # The sweep: the clearance at the crossing point for each yaw on a grid holding both
@@ -846,21 +848,39 @@ def swept_by_translations(
     ax_df: Axis,
     ax_pf: Axis,
     travel_m: float,
+    at_most: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """The swept region's clearance on (d_f, psi_f) as the least over footprints (``samples``
     across the whole rectangle where there are islands) at sampled touchdown CoMs: the d_f
     axis continued k steps back (negative d_f: behind the edge) times lateral offsets; for
     each d_f the least over it and the k points before it, less the radius the sampled
-    translations cover."""
+    translations cover.
+
+    With ``at_most`` (d_f, psi_f), a footprint is computed only where it may bring a result
+    below that: elsewhere a lower bound of it stands in (the map's value at its CoM less
+    the map's slope bound times the samples' reach), so ``min(at_most, result)`` is exact
+    (a result below ``at_most`` is the least of footprints computed in full; one at or
+    above it stays there) at a fraction of the work where the islands lie away from the
+    landing."""
     back, offsets, cover = _travel_steps(travel_m, ax_df)
     d_back = ax_df.lo + ax_df.step * np.arange(-back, ax_df.n, dtype=np.float64)
-    at_box = np.min(
-        [
-            pose_grid_clearance(cmap, (samples, cover_m), fr, d_back, ax_pf, 1.0, float(y))
-            for y in offsets
-        ],
-        axis=0,
-    )
+    grids = [grid_poses(fr, d_back, ax_pf, 1.0, float(y)) for y in offsets]
+    shape = grids[0][1]  # (back + n, psi_f)
+    poses = np.concatenate([g for g, _ in grids])
+    if at_most is None:
+        values = cmap.footprint_clearance(poses, samples, cover_m)
+    else:
+        reach = float(np.max(np.hypot(samples[:, 0], samples[:, 1])))
+        values = cmap(poses[:, 0], poses[:, 1]) - cmap.lipschitz_per_m * reach - 1e-9 - cover_m
+        # A footprint at d_back index j reaches the results of the d_f rows j - back .. j:
+        # it is needed where its bound lies below the largest ``at_most`` among them.
+        padded = np.full((back + ax_df.n + back, at_most.shape[1]), -np.inf)
+        padded[back : back + ax_df.n] = at_most
+        reached = np.max([padded[j : j + shape[0]] for j in range(back + 1)], axis=0)
+        need = values - cover < np.tile(reached.reshape(-1), len(offsets))
+        if need.any():
+            values[need] = cmap.footprint_clearance(poses[need], samples, cover_m)
+    at_box = np.min(values.reshape(len(offsets), *shape), axis=0)
     out: NDArray[np.float64] = (
         np.min([at_box[j : j + ax_df.n] for j in range(back + 1)], axis=0) - cover
     )
