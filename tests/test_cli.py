@@ -121,7 +121,7 @@ for name in robust_kernels._TWO_FORMS:
 assert robust_kernels.polish.signatures and robust_kernels.squared_edt.signatures
 for k in (robust_kernels.enclosed_any, robust_kernels._terrain_pyramid,
           robust_kernels._footprint_clear, robust_kernels.children, robust_kernels.halve_longest,
-          plan_kernels.walk_steps, plan_kernels.label_boxes,
+          plan_kernels.walk_steps, plan_kernels.label_boxes, plan_kernels.point_valid,
           plan_kernels.room_of_surface):
     assert k.signatures, k
 assert plan_kernels.segment_samples.signatures

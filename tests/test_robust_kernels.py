@@ -405,7 +405,8 @@ def test_a_walk_map_on_its_window_is_the_whole_maps() -> None:
 
 
 def test_the_motion_check_equals_surface_at_and_valid() -> None:
-    """`TerrainIndex.segment` (compiled) against the numpy look-ups on random segments."""
+    """`TerrainIndex.segment` and `point_valid` (compiled) against the numpy look-ups on
+    random segments."""
     from omnijump.geometry import Box, Pose2
     from omnijump.plan.coarse import TerrainIndex
     from omnijump.terrain.scene_file import Bounds, Scene
@@ -424,6 +425,12 @@ def test_the_motion_check_equals_surface_at_and_valid() -> None:
         pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
         assert np.array_equal(sid, index.surface_at(pts[:, 0], pts[:, 1]))
         assert np.array_equal(ok, index.valid(pts[:, 0], pts[:, 1], 0.135))
+        # One point at a time (the planner's state check): the same answers.
+        assert [index.point_valid(x, y, 0.135) for x, y in pts[:: max(1, n // 7)]] == list(
+            ok[:: max(1, n // 7)]
+        )
+    answers = {index.point_valid(x, y, 0.135) for x, y in rng.uniform((x0, y0), (x1, y1), (99, 2))}
+    assert answers == {True, False}
 
 
 def test_clearance_values_equal_their_scipy_form() -> None:

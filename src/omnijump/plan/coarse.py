@@ -179,7 +179,7 @@ class TerrainIndex:
         self.labels = terrain.labels
         self.heights = np.array([s.height_m for s in terrain.surfaces])
         self._maps: dict[int, SurfaceClearance] = {}
-        self._values: dict[bytes, NDArray[np.float64]] = {}
+        self._values: dict[tuple[tuple[int, ...], bytes], NDArray[np.float64]] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
         self._boxes: NDArray[np.intp] | None = None
         self._packed: tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]] | None = None
@@ -220,15 +220,19 @@ class TerrainIndex:
         alone, and a surface's window and a walk map's are often the same cells (the
         ground's: the whole map). With `cache`, looked up under ``kind`` among what
         earlier plans computed."""
-        key = digest(window, self.res)
-        found = self._values.get(key)
+        # The cells themselves as the key (bits, with the shape): cheaper than a digest.
+        here = (window.shape, np.packbits(window).tobytes())
+        found = self._values.get(here)
         if found is None:
 
             def make() -> NDArray[np.float64]:
                 return ClearanceMap.from_mask(window, 0.0, 0.0, self.res).values_m
 
-            found = make() if self.cache is None else self.cache.get_or_make(kind, key, make)
-            self._values[key] = found
+            if self.cache is None:
+                found = make()
+            else:
+                found = self.cache.get_or_make(kind, digest(window, self.res), make)
+            self._values[here] = found
         return found
 
     def prepare(self, radius_m: float, deadline_s: float) -> None:
@@ -240,11 +244,9 @@ class TerrainIndex:
             self.map(sid)
         self.room(radius_m)
 
-    def segment(
-        self, p0: FloatArray, p1: FloatArray, n: int, radius_m: float
-    ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-        """`surface_at` and `valid` at ``n`` points from p0 to p1 (``np.linspace``'s), in
-        one compiled loop (`plan.kernels.segment_samples`)."""
+    def _packed_maps(self) -> tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]]:
+        """Every surface's clearance window, flat, where each lies, and the labels, as the
+        compiled checks read them (`kernels.segment_samples`)."""
         if self._packed is None:
             metas, flats, start = [], [], 0
             for sid in range(len(self.terrain.surfaces)):
@@ -258,7 +260,14 @@ class TerrainIndex:
                 np.array(metas, dtype=np.intp).reshape(-1, 5),
                 np.ascontiguousarray(self.labels, dtype=np.intp),
             )
-        maps, meta, labels = self._packed
+        return self._packed
+
+    def segment(
+        self, p0: FloatArray, p1: FloatArray, n: int, radius_m: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        """`surface_at` and `valid` at ``n`` points from p0 to p1 (``np.linspace``'s), in
+        one compiled loop (`plan.kernels.segment_samples`)."""
+        maps, meta, labels = self._packed_maps()
         hm = self.terrain.heightmap
         ox, oy = hm.origin_m
         sid, ok = kernels.segment_samples(
@@ -267,6 +276,17 @@ class TerrainIndex:
             float(radius_m), maps, meta, ox + 0.5 * self.res, oy + 0.5 * self.res,
         )  # fmt: skip
         return sid, ok
+
+    def point_valid(self, x: float, y: float, radius_m: float) -> bool:
+        """`valid` at one point, in one compiled call (`plan.kernels.point_valid`)."""
+        maps, meta, labels = self._packed_maps()
+        ox, oy = self.terrain.heightmap.origin_m
+        ok = kernels.point_valid(
+            float(x), float(y), float(ox), float(oy), float(self.res), labels,
+            self.room(radius_m), float(radius_m), maps, meta, ox + 0.5 * self.res,
+            oy + 0.5 * self.res,
+        )  # fmt: skip
+        return bool(ok)
 
     def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
         """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
@@ -335,7 +355,7 @@ class _Checker:
                 self._edges.setdefault((e.from_surface, e.to_surface), []).append(k)
 
     def state_valid(self, x: float, y: float) -> bool:
-        return bool(self.index.valid(np.array([x]), np.array([y]), self.params.relaxed_radius_m)[0])
+        return self.index.point_valid(x, y, self.params.relaxed_radius_m)
 
     def classify(
         self, p0: FloatArray, p1: FloatArray

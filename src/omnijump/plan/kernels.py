@@ -24,6 +24,29 @@ _jit: Any = numba.njit(cache=True, nogil=True)
 
 
 @_jit
+def _sample(x, y, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c):  # type: ignore[no-untyped-def]
+    """The surface under (x, y) (-1 none, -2 obstacle, -3 off the map) and whether the disc
+    of ``radius`` about it lies on that surface (`segment_samples`' arguments)."""
+    ny, nx = labels.shape
+    j = np.floor((x - ox) / res)
+    i = np.floor((y - oy) / res)
+    if not (i >= 0 and i < ny and j >= 0 and j < nx):
+        return -3, False
+    ii, jj = int(i), int(j)
+    s = labels[ii, jj]
+    verdict = room[ii, jj]
+    if verdict == 1:
+        return s, True
+    if verdict == 2:
+        start, h, w, row0, col0 = meta[s, 0], meta[s, 1], meta[s, 2], meta[s, 3], meta[s, 4]
+        values = maps[start : start + h * w].reshape((h, w))
+        tx = (x - x0c) / res - col0
+        ty = (y - y0c) / res - row0
+        return s, bilinear_one(values, tx, ty) >= radius
+    return s, False
+
+
+@_jit
 def segment_samples(  # type: ignore[no-untyped-def]
     p0x, p0y, p1x, p1y, n, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c
 ):
@@ -35,32 +58,22 @@ def segment_samples(  # type: ignore[no-untyped-def]
     clearance window, flat, and ``meta`` (surfaces, 5) where each starts, its rows and
     columns, and its first row and column on the map; (x0c, y0c) is the centre of the
     map's cell (0, 0)."""
-    ny, nx = labels.shape
     sid = np.empty(n, dtype=np.intp)
     ok = np.zeros(n, dtype=np.bool_)
     dx, dy = p1x - p0x, p1y - p0y
     step = 1.0 / (n - 1)
     for k in range(n):
         t = 1.0 if k == n - 1 else k * step
-        x, y = p0x + t * dx, p0y + t * dy
-        j = np.floor((x - ox) / res)
-        i = np.floor((y - oy) / res)
-        if not (i >= 0 and i < ny and j >= 0 and j < nx):
-            sid[k] = -3
-            continue
-        ii, jj = int(i), int(j)
-        s = labels[ii, jj]
-        sid[k] = s
-        verdict = room[ii, jj]
-        if verdict == 1:
-            ok[k] = True
-        elif verdict == 2:
-            start, h, w, row0, col0 = meta[s, 0], meta[s, 1], meta[s, 2], meta[s, 3], meta[s, 4]
-            values = maps[start : start + h * w].reshape((h, w))
-            tx = (x - x0c) / res - col0
-            ty = (y - y0c) / res - row0
-            ok[k] = bilinear_one(values, tx, ty) >= radius
+        sid[k], ok[k] = _sample(
+            p0x + t * dx, p0y + t * dy, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c
+        )
     return sid, ok
+
+
+@_jit
+def point_valid(x, y, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c):  # type: ignore[no-untyped-def]
+    """`TerrainIndex.valid` at one point (`segment_samples`' check of one sample)."""
+    return _sample(x, y, ox, oy, res, labels, room, radius, maps, meta, x0c, y0c)[1]
 
 
 @_jit
@@ -124,6 +137,7 @@ def warm_up() -> None:
     room = np.zeros((1, 1), dtype=np.int8)
     maps = np.zeros(1)
     segment_samples(0.0, 0.0, 0.0, 0.0, 2, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
+    point_valid(0.0, 0.0, 0.0, 0.0, 1.0, one, room, 0.1, maps, meta, 0.5, 0.5)
     walk_steps(np.zeros((2, 3)), np.ones(1, dtype=np.intp), np.zeros(1))
     label_boxes(one, 1)
     room_of_surface(one, 0, 0, 0, np.zeros((1, 1)), 0.0, 0.1, room)
