@@ -120,7 +120,7 @@ for name in robust_kernels._TWO_FORMS:
             assert k.signatures, (name, form)
 assert robust_kernels.polish.signatures and robust_kernels.squared_edt.signatures
 for k in (robust_kernels.enclosed_any, robust_kernels._terrain_pyramid,
-          robust_kernels._footprint_clear, robust_kernels.children, robust_kernels.halve_longest,
+          robust_kernels._footprint_clear, robust_kernels.children, robust_kernels.prune_and_halve,
           plan_kernels.walk_steps, plan_kernels.label_boxes, plan_kernels.point_valid,
           plan_kernels.room_of_surface):
     assert k.signatures, k

@@ -551,9 +551,11 @@ def test_terrain_pyramids_are_the_numpy_pyramids_of_the_cells_maxima() -> None:
 
 
 def test_the_searchs_children_and_halves_are_their_numpy_forms() -> None:
-    """The PIA search's block children and box halving, compiled, against their numpy
-    forms on random blocks, domains and boxes (flat sides, no axis allowed, ties)."""
-    from omnijump.robust.pia import _children, _halve_longest
+    """The PIA search's block children and its pruning and halving of boxes, compiled,
+    against their numpy forms on random blocks, domains and boxes (flat sides, no axis
+    allowed, ties, none kept)."""
+    from omnijump.robust import kernels
+    from omnijump.robust.pia import _children
 
     offsets = np.array(np.meshgrid(*[[0, 1]] * 4, indexing="ij")).reshape(4, -1).T
     rng = np.random.default_rng(17)
@@ -580,6 +582,18 @@ def test_the_searchs_children_and_halves_are_their_numpy_forms() -> None:
         a_hi, b_lo = hi.copy(), lo.copy()
         a_hi[np.arange(n), k] = mid
         b_lo[np.arange(n), k] = mid
-        got_lo, got_hi = _halve_longest(lo, hi, sigmas, allowed)
+        got_lo, got_hi = kernels.halve_longest(lo, hi, sigmas, allowed)
         assert np.array_equal(got_lo, np.concatenate([lo, b_lo]))
         assert np.array_equal(got_hi, np.concatenate([a_hi, hi]))
+        # Pruned first: the kept boxes (in order) halved, the largest pruned bound.
+        bound = rng.choice([-1.0, 0.0, 0.5, 1.0], n) + rng.normal(0, 0.1, n)
+        threshold = float(rng.choice([-5.0, 0.3, 5.0]))
+        keep = bound > threshold
+        kept_lo, kept_hi, pruned = kernels.prune_and_halve(
+            lo, hi, bound, allowed, threshold, sigmas
+        )
+        want_lo, want_hi = kernels.halve_longest(
+            lo[keep].copy(), hi[keep].copy(), sigmas, allowed[keep].copy()
+        )
+        assert np.array_equal(kept_lo, want_lo) and np.array_equal(kept_hi, want_hi)
+        assert pruned == (bound[~keep].max() if (~keep).any() else -np.inf)

@@ -750,9 +750,9 @@ def children(blocks, level, cell_lo, cell_hi):  # type: ignore[no-untyped-def]
 
 @_jit
 def halve_longest(lo, hi, sigmas, allowed):  # type: ignore[no-untyped-def]
-    """`pia._halve_longest`: each box split in two across its longest side (in sigmas)
-    among the ``allowed`` axes, across its longest overall where those have no extent; the
-    lower halves, then the upper ones."""
+    """Each box split in two across its longest side (in sigmas) among the ``allowed`` axes
+    (the PIA search's axes worth splitting), across its longest overall where those have
+    no extent; the lower halves, then the upper ones."""
     n = lo.shape[0]
     out_lo = np.empty((2 * n, 4))
     out_hi = np.empty((2 * n, 4))
@@ -776,6 +776,28 @@ def halve_longest(lo, hi, sigmas, allowed):  # type: ignore[no-untyped-def]
         out_hi[i, k] = mid
         out_lo[n + i, k] = mid
     return out_lo, out_hi
+
+
+@_jit
+def prune_and_halve(lo, hi, bound, allowed, threshold, sigmas):  # type: ignore[no-untyped-def]
+    """One step of the PIA search within cells: the boxes whose bound exceeds
+    ``threshold``, in order, each halved as `halve_longest` halves it, and the largest
+    bound among the others (NaN if one is NaN, as ``np.max``; -inf if none was pruned)."""
+    n = lo.shape[0]
+    kept = 0
+    pruned = -np.inf
+    idx = np.empty(n, dtype=np.intp)
+    for i in range(n):
+        b = bound[i]
+        if b > threshold:
+            idx[kept] = i
+            kept += 1
+        elif b != b or pruned != pruned:
+            pruned = np.nan
+        elif b > pruned:
+            pruned = b
+    out_lo, out_hi = halve_longest(lo[idx[:kept]], hi[idx[:kept]], sigmas, allowed[idx[:kept]])
+    return out_lo, out_hi, pruned
 
 
 @_jit
@@ -1655,6 +1677,9 @@ def warm_up() -> None:
     enclosed_any(np.eye(3, dtype=np.bool_))
     children(np.zeros((1, 4), dtype=np.intp), 0, np.zeros(4, np.intp), np.ones(4, np.intp))
     halve_longest(np.zeros((1, 4)), np.ones((1, 4)), np.ones(4), np.ones((1, 4), np.bool_))
+    prune_and_halve(
+        np.zeros((1, 4)), np.ones((1, 4)), np.ones(1), np.ones((1, 4), np.bool_), 0.0, np.ones(4)
+    )
     terrain_pyramid(np.zeros((2, 2)))
     terrain_pyramid(np.zeros((2, 2, 2)))
     lipschitz(np.zeros((2, 2)), 1.0)

@@ -376,18 +376,22 @@ def pia_search(
     if len(blocks):
         lo, hi = fa.block_extent(0, blocks)
         lo, hi = np.maximum(lo, dlo), np.minimum(hi, dhi)
+        sigmas = np.asarray(fa.sigmas, dtype=np.float64)
         for _ in range(_MAX_SUBCELL_SPLITS):
             bound, centre, binding = fa.box_bound(lo, hi, tolerance_sigma)
-            # Inside cells, polish only a point that already beats the incumbent.
-            consider(0.5 * (lo + hi), centre, polish=1, polish_window=0.0)
+            # Inside cells, polish only a point that already beats the incumbent (where
+            # none does, `consider` would change nothing: its points are not formed).
+            if not np.max(centre) <= best:
+                consider(0.5 * (lo + hi), centre, polish=1, polish_window=0.0)
             boxes += len(lo)
-            keep = bound > threshold()
-            if (~keep).any():
-                pruned_max = max(pruned_max, float(bound[~keep].max()))
-            lo, hi, binding = lo[keep], hi[keep], binding[keep]
+            # The boxes that may beat the incumbent, each halved across its longest side (in
+            # sigmas) among the axes worth splitting, in one pass (`kernels.prune_and_halve`).
+            lo, hi, pruned = kernels.prune_and_halve(
+                lo, hi, bound, binding, float(threshold()), sigmas
+            )
+            pruned_max = max(pruned_max, float(pruned))
             if not len(lo):
                 break
-            lo, hi = _halve_longest(lo, hi, fa.sigmas, binding)
         else:  # the splits ran out (boxes far below the tolerance): what is left bounds the rest
             pruned_max = max(pruned_max, float(fa.box_bound(lo, hi, tolerance_sigma)[0].max()))
     upper = max(best, pruned_max)
@@ -415,20 +419,6 @@ def _children(
         np.asarray(cell_hi, dtype=np.intp),
     )
     return out
-
-
-def _halve_longest(
-    lo: FloatArray, hi: FloatArray, sigmas: FloatArray, allowed: NDArray[np.bool_]
-) -> tuple[FloatArray, FloatArray]:
-    """Split each box in two across its longest side (in sigmas) among the ``allowed`` axes;
-    across its longest side overall when those have no extent (`kernels.halve_longest`)."""
-    a, b = kernels.halve_longest(
-        np.ascontiguousarray(lo, dtype=np.float64),
-        np.ascontiguousarray(hi, dtype=np.float64),
-        np.asarray(sigmas, dtype=np.float64),
-        np.ascontiguousarray(allowed, dtype=np.bool_),
-    )
-    return a, b
 
 
 def _polish(
