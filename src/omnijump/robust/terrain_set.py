@@ -348,6 +348,14 @@ def bilinear(values: FloatArray, tx: FloatArray, ty: FloatArray) -> FloatArray:
     return out
 
 
+# The footprint kernels' arguments before their last: the map, the poses' positions and
+# the cos and sin of their yaws, the samples, the window's place and the slope bound.
+_FootprintArgs = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    float, float, float, float, float, float,
+]  # fmt: skip
+
+
 @dataclass(frozen=True)
 class ClearanceMap:
     """Signed distance (m) to the nearest disallowed cell, on a window of the height map."""
@@ -400,14 +408,11 @@ class ClearanceMap:
             kernels.lipschitz(np.ascontiguousarray(self.values_m, dtype=np.float64), self.res_m)
         )
 
-    def footprint_clearance(
-        self, poses: FloatArray, samples: FloatArray, cover_m: float
-    ) -> FloatArray:
-        """Clearance (m) of the footprint at each pose (n, 3): >= 0 means it fits."""
+    def _footprint_args(self, poses: FloatArray, samples: FloatArray) -> _FootprintArgs:
+        """The map, the poses (positions, cos and sin of their yaws), the samples and the
+        window's place, as the footprint kernels take them."""
         poses = np.asarray(poses, dtype=np.float64)
-        # The compiled loop (`kernels.footprint_min`) does `__call__`'s arithmetic, without
-        # the (poses x samples) temporaries, on each sample that could be a pose's least.
-        least = kernels.footprint_min(
+        return (
             np.ascontiguousarray(self.values_m, dtype=np.float64),
             np.ascontiguousarray(poses[:, 0]),
             np.ascontiguousarray(poses[:, 1]),
@@ -422,6 +427,14 @@ class ClearanceMap:
             float(self.row0),
             self.lipschitz_per_m,
         )
+
+    def footprint_clearance(
+        self, poses: FloatArray, samples: FloatArray, cover_m: float
+    ) -> FloatArray:
+        """Clearance (m) of the footprint at each pose (n, 3): >= 0 means it fits."""
+        # The compiled loop (`kernels.footprint_min`) does `__call__`'s arithmetic, without
+        # the (poses x samples) temporaries, on each sample that could be a pose's least.
+        least = kernels.footprint_min(*self._footprint_args(poses, samples))
         out: FloatArray = least - cover_m
         return out
 
@@ -429,23 +442,7 @@ class ClearanceMap:
         """Whether `footprint_clearance` is >= 0 at every pose (the same answer), without
         computing each pose's least: `kernels.footprint_clear` stops at the first sample
         below the cover and skips those its bounds keep above it."""
-        poses = np.asarray(poses, dtype=np.float64)
-        return kernels.footprint_clear(
-            np.ascontiguousarray(self.values_m, dtype=np.float64),
-            np.ascontiguousarray(poses[:, 0]),
-            np.ascontiguousarray(poses[:, 1]),
-            np.cos(poses[:, 2]),
-            np.sin(poses[:, 2]),
-            np.ascontiguousarray(samples[:, 0], dtype=np.float64),
-            np.ascontiguousarray(samples[:, 1], dtype=np.float64),
-            float(self.x0_m),
-            float(self.y0_m),
-            float(self.res_m),
-            float(self.col0),
-            float(self.row0),
-            self.lipschitz_per_m,
-            float(cover_m),
-        )
+        return kernels.footprint_clear(*self._footprint_args(poses, samples), float(cover_m))
 
     def region_clearances(
         self, poses: FloatArray, regions: list[tuple[FloatArray, float]], need: NDArray[np.bool_]
