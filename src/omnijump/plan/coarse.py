@@ -182,14 +182,17 @@ class TerrainIndex:
         self._values: dict[tuple[tuple[int, ...], bytes], NDArray[np.float64]] = {}
         self._rooms: dict[float, NDArray[np.int8]] = {}
         self._boxes: NDArray[np.intp] | None = None
-        self._packed: tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]] | None = None
+        self._packed: tuple[FloatArray, NDArray[np.intp]] | None = None
+        # The labels as the compiled loops take them (the types `kernels.warm_up` compiles
+        # for: a terrain's own labels are read-only int32, which would compile afresh).
+        self._labels_intp = np.ascontiguousarray(self.labels, dtype=np.intp)
         _warm_kernels()
 
     def boxes(self) -> NDArray[np.intp]:
         """Per surface, the bounding box of its cells (`kernels.label_boxes`: first row, row
         past the last, first column, column past the last; first row -1: no cells)."""
         if self._boxes is None:
-            self._boxes = kernels.label_boxes(self.labels, len(self.terrain.surfaces))
+            self._boxes = kernels.label_boxes(self._labels_intp, len(self.terrain.surfaces))
         return self._boxes
 
     def _window(self, sid: int) -> tuple[slice, slice]:
@@ -244,9 +247,9 @@ class TerrainIndex:
             self.map(sid)
         self.room(radius_m)
 
-    def _packed_maps(self) -> tuple[FloatArray, NDArray[np.intp], NDArray[np.intp]]:
-        """Every surface's clearance window, flat, where each lies, and the labels, as the
-        compiled checks read them (`kernels.segment_samples`)."""
+    def _packed_maps(self) -> tuple[FloatArray, NDArray[np.intp]]:
+        """Every surface's clearance window, flat, and where each lies, as the compiled
+        checks read them (`kernels.segment_samples`)."""
         if self._packed is None:
             metas, flats, start = [], [], 0
             for sid in range(len(self.terrain.surfaces)):
@@ -258,35 +261,32 @@ class TerrainIndex:
             self._packed = (
                 np.concatenate(flats) if flats else np.zeros(1),
                 np.array(metas, dtype=np.intp).reshape(-1, 5),
-                np.ascontiguousarray(self.labels, dtype=np.intp),
             )
         return self._packed
+
+    def _check_args(self, radius_m: float) -> tuple[Any, ...]:
+        """The compiled checks' arguments after the point or segment (`kernels._sample`)."""
+        maps, meta = self._packed_maps()
+        ox, oy = self.terrain.heightmap.origin_m
+        return (
+            float(ox), float(oy), float(self.res), self._labels_intp, self.room(radius_m),
+            float(radius_m), maps, meta, ox + 0.5 * self.res, oy + 0.5 * self.res,
+        )  # fmt: skip
 
     def segment(
         self, p0: FloatArray, p1: FloatArray, n: int, radius_m: float
     ) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
         """`surface_at` and `valid` at ``n`` points from p0 to p1 (``np.linspace``'s), in
         one compiled loop (`plan.kernels.segment_samples`)."""
-        maps, meta, labels = self._packed_maps()
-        hm = self.terrain.heightmap
-        ox, oy = hm.origin_m
         sid, ok = kernels.segment_samples(
             float(p0[0]), float(p0[1]), float(p1[0]), float(p1[1]), int(n),
-            float(ox), float(oy), float(self.res), labels, self.room(radius_m),
-            float(radius_m), maps, meta, ox + 0.5 * self.res, oy + 0.5 * self.res,
+            *self._check_args(radius_m),
         )  # fmt: skip
         return sid, ok
 
     def point_valid(self, x: float, y: float, radius_m: float) -> bool:
         """`valid` at one point, in one compiled call (`plan.kernels.point_valid`)."""
-        maps, meta, labels = self._packed_maps()
-        ox, oy = self.terrain.heightmap.origin_m
-        ok = kernels.point_valid(
-            float(x), float(y), float(ox), float(oy), float(self.res), labels,
-            self.room(radius_m), float(radius_m), maps, meta, ox + 0.5 * self.res,
-            oy + 0.5 * self.res,
-        )  # fmt: skip
-        return bool(ok)
+        return bool(kernels.point_valid(float(x), float(y), *self._check_args(radius_m)))
 
     def surface_at(self, x: FloatArray, y: FloatArray) -> NDArray[np.intp]:
         """Surface id under each point (-1 none, -2 obstacle, -3 off the map)."""
@@ -325,7 +325,7 @@ class TerrainIndex:
             for sid in range(len(self.terrain.surfaces)):
                 cm = self.map(sid)
                 kernels.room_of_surface(
-                    self.labels, cm.rows.start, cm.cols.start, sid,
+                    self._labels_intp, cm.rows.start, cm.cols.start, sid,
                     np.ascontiguousarray(cm.values_m), radius_m - slack, radius_m + slack, out,
                 )  # fmt: skip
             self._rooms[key] = out

@@ -900,20 +900,6 @@ def grid_poses(
     return poses, (d.shape[0], d.shape[1])
 
 
-def pose_grid_clearance(
-    cmap: ClearanceMap,
-    samples: tuple[FloatArray, float],
-    fr: JumpFrame,
-    d_points: FloatArray,
-    yaw_axis: Axis,
-    sign: float,
-    lateral_m: float = 0.0,
-) -> NDArray[np.float64]:
-    """The footprint's clearance on a (d, yaw) grid of `grid_poses`."""
-    poses, shape = grid_poses(fr, d_points, yaw_axis, sign, lateral_m)
-    return cmap.footprint_clearance(poses, *samples).reshape(shape)
-
-
 def _flight_relevant(
     takeoff_c: NDArray[np.float64], landing_c: NDArray[np.float64], sweep_c: NDArray[np.float64]
 ) -> NDArray[np.bool_]:
