@@ -116,3 +116,71 @@ def test_a_bad_scene_is_refused_before_the_folder_exists(
     assert not out.exists()
     assert_user_error(run_cli(*args, "--trials", str(MAX_TRIALS + 1)), "--trials")
     assert not out.exists()
+
+
+def test_friction_and_motor_noise_reach_each_jump_and_keep_the_displacements(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Fast mode: every jump of a trial meets the trial's one draw of friction and motors
+    (as the full mode's run does), and the take-off displacements are the ones the same seed
+    drew without them (the stream draws friction and motors after the poses)."""
+    from types import SimpleNamespace
+
+    from omnijump.sim import draw_perturbation
+
+    class Jump:  # stands for a JumpSegment: the trial only passes it on
+        gamma_sigma = 1.0
+
+    calls: list[dict[str, Any]] = []
+
+    class Executor:
+        def execute_jump(self, seg: Any, offset: Any, **kw: Any) -> Any:
+            calls.append({"offset": offset, **kw})
+            return SimpleNamespace(ok=True, failure_reason=None, to_dict=dict)
+
+    plan = SimpleNamespace(jumps=2, segments=[Jump(), Jump()])
+    monkeypatch.setattr(rb, "JumpSegment", Jump)
+    monkeypatch.setattr(rb, "plan_from_dict", lambda d: plan)
+    monkeypatch.setattr(rb, "_executor", lambda path: Executor())
+    drawn = {}
+    for friction, motor in ((0.0, 0.0), (0.1, 0.05)):
+        cfg = RobustnessConfig(("a.yaml",), trials=3, noise_friction_frac=friction,
+                               noise_motor_frac=motor)  # fmt: skip
+        calls.clear()
+        row = rb.run_trial(cfg, 0, "pia", 2, "a", {"stub": True}, "")
+        assert row["success"] and row["jumps_ok"] == 2
+        draw = draw_perturbation(cfg.perturbation(2), 2, velocity=False)
+        assert [c["friction_scale"] for c in calls] == [draw.friction_scale] * 2
+        assert all(list(c["motor_scale"]) == list(draw.motor_scale) for c in calls)
+        drawn[friction] = calls[:]
+    assert [c["offset"] for c in drawn[0.0]] == [c["offset"] for c in drawn[0.1]]
+    assert drawn[0.0][0]["friction_scale"] == 1.0 and drawn[0.1][0]["friction_scale"] != 1.0
+    assert set(drawn[0.1][0]["motor_scale"]) != {1.0}
+
+
+def test_runs_without_friction_and_motor_noise_keep_their_folders(tmp_path: Path) -> None:
+    """A folder of a run made before friction and motor noise existed (its header names
+    neither) resumes and summarises as before; a run that draws them is another run."""
+    out = tmp_path / "rb"
+    first = _run(out)
+    header = json.loads(_lines(out)[0])["config"]
+    assert "noise_friction_frac" not in header and "noise_motor_frac" not in header
+    assert "friction_frac" not in first["noise"]
+    assert rb.summarise_folder(out)["per_method"] == first["per_method"]
+    noisy = RobustnessConfig(CFG.scenes, trials=CFG.trials, methods=CFG.methods,
+                             noise_friction_frac=0.1, noise_motor_frac=0.05)  # fmt: skip
+    with pytest.raises(InvalidInputError, match="out"):
+        _run(out, noisy)
+    r = _run(tmp_path / "noisy", noisy)
+    assert r["noise"]["friction_frac"] == 0.1 and r["noise"]["motor_frac"] == 0.05
+    assert "friction 10 % / motors 5 %" in rb.format_robustness(r)
+    assert rb.summarise_folder(tmp_path / "noisy")["noise"] == r["noise"]
+
+
+def test_friction_and_motor_noise_out_of_range_name_their_flags(tmp_path: Path) -> None:
+    out = tmp_path / "rb"
+    base = ("bench", "robustness", "--trials", "1", "--workers", "1", "--out", str(out))
+    for flag in ("--noise-friction-frac", "--noise-motor-frac"):
+        for bad in ("0.5", "-0.1", "nan"):
+            assert_user_error(run_cli(*base, "--scenes", str(COURSE), flag, bad), flag)
+    assert not out.exists()

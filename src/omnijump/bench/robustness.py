@@ -34,6 +34,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from omnijump.bench.common import failure_kind, machine_info
 from omnijump.bench.margin import by_margin, format_margin, wilson_interval
 from omnijump.errors import InvalidInputError, check_count, check_seed
@@ -80,6 +82,11 @@ class RobustnessConfig:
     noise_pos_m: float = 0.03
     noise_yaw_rad: float = math.radians(5.0)
     methods: tuple[str, ...] = METHODS
+    # The whole trial's ground friction and each motor's strength, relative changes (the
+    # "typical" noise of `Perturbation.typical` is 0.10 and 0.05): what the plan cannot know,
+    # where a take-off displacement is re-optimised away at take-off.
+    noise_friction_frac: float = 0.0
+    noise_motor_frac: float = 0.0
 
     def __post_init__(self) -> None:
         check_count("trials", self.trials, 1, MAX_TRIALS)
@@ -91,14 +98,24 @@ class RobustnessConfig:
                 raise InvalidInputError("methods", m, f"one of {', '.join(METHODS)}")
         if not self.scenes:
             raise InvalidInputError("scenes", self.scenes, "at least one scene")
-        self.perturbation(seed=0)  # checks noise_pos_m and noise_yaw_rad
+        self.perturbation(seed=0)  # checks the noise's standard deviations
 
     def perturbation(self, seed: int) -> Perturbation:
-        """What a trial draws: the take-off displacement (x and y alike) and yaw."""
+        """What a trial draws: the take-off displacement (x and y alike) and yaw, the ground's
+        friction and the motors' strength."""
         return Perturbation(
             pos_x_m=self.noise_pos_m, pos_y_m=self.noise_pos_m, yaw_rad=self.noise_yaw_rad,
+            friction_frac=self.noise_friction_frac, motor_strength_frac=self.noise_motor_frac,
             seed=seed,
         )  # fmt: skip
+
+    def noise_dict(self) -> dict[str, float]:
+        """The noise as summaries report it (friction and motors only where drawn, as in the
+        summaries of runs made before they could be)."""
+        out = {"pos_m": self.noise_pos_m, "yaw_rad": round(self.noise_yaw_rad, 5)}
+        if self.noise_friction_frac or self.noise_motor_frac:
+            out |= {"friction_frac": self.noise_friction_frac, "motor_frac": self.noise_motor_frac}
+        return out
 
 
 # ---------------------------------------------------------------------- one trial (worker)
@@ -200,11 +217,15 @@ def run_trial(
         ok, reason, jumps_ok = run.success, run.failure_reason, run.jumps_ok
         details = [j.to_dict() for j in run.jumps]
     else:
-        # The same stream as the full mode's, so both modes meet the same displacements.
+        # The same stream as the full mode's, so both modes meet the same displacements,
+        # friction and motors.
         draw = draw_perturbation(perturbation, plan.jumps, velocity=False)
         ok, reason, jumps_ok, details = True, None, 0, []
         for k, seg in enumerate(s for s in plan.segments if isinstance(s, JumpSegment)):
-            report = executor.execute_jump(seg, draw.takeoff_offset(k), index=k)
+            report = executor.execute_jump(
+                seg, draw.takeoff_offset(k), friction_scale=draw.friction_scale,
+                motor_scale=np.asarray(draw.motor_scale), index=k,
+            )  # fmt: skip
             details.append(report.to_dict())
             if not report.ok:
                 ok, reason = False, report.failure_reason
@@ -276,9 +297,17 @@ def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
     return list(rows.values())
 
 
+# Settings added after runs were made: left out of a file's header while zero, so that the
+# folders of those runs (which drew none of them) still resume and summarise.
+_ZERO_UNLESS_SET = ("noise_friction_frac", "noise_motor_frac")
+
+
 def _config_dict(cfg: RobustnessConfig) -> dict[str, Any]:
     """The settings as JSON gives them back (tuples as lists), to compare with a file's."""
     out: dict[str, Any] = json.loads(json.dumps(asdict(cfg)))
+    for name in _ZERO_UNLESS_SET:
+        if out[name] == 0.0:
+            del out[name]
     return out
 
 
@@ -393,7 +422,7 @@ def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, An
         "mode": cfg.mode,
         "trials": cfg.trials,
         "seed": cfg.seed,
-        "noise": {"pos_m": cfg.noise_pos_m, "yaw_rad": round(cfg.noise_yaw_rad, 5)},
+        "noise": cfg.noise_dict(),
         "scenes": [str(s) for s in cfg.scenes],
         "per_scene": per_scene,
         "per_method": per_method,
@@ -447,10 +476,21 @@ def _stepped_back(row: dict[str, Any]) -> bool:
     )
 
 
+def noise_words(noise: dict[str, float]) -> str:
+    """A summary's noise in words: "3 cm / 5 deg", with friction and motors where drawn."""
+    words = f"{noise['pos_m'] * 100:.0f} cm / {math.degrees(noise['yaw_rad']):.0f} deg"
+    if "friction_frac" in noise:
+        words += (
+            f" / friction {noise['friction_frac'] * 100:.0f} %"
+            f" / motors {noise['motor_frac'] * 100:.0f} %"
+        )
+    return words
+
+
 def format_robustness(r: dict[str, Any]) -> str:
     lines = [
         f"robustness, {r['mode']} mode, {r['trials']} trials per scene and method, noise "
-        f"{r['noise']['pos_m'] * 100:.0f} cm / {math.degrees(r['noise']['yaw_rad']):.0f} deg:"
+        f"{noise_words(r['noise'])}:"
     ]
     for scene, methods in r["per_scene"].items():
         lines.append(f"  {scene}:")
@@ -503,8 +543,8 @@ def plot_robustness(r: dict[str, Any], out_path: Path) -> Path:
     ax.set_ylim(0, 105)
     ax.axhline(95, color="k", lw=0.6, ls="--")
     ax.set_title(
-        f"{r['trials']} trials, {r['mode']} mode, noise {r['noise']['pos_m'] * 100:.0f} cm / "
-        f"{math.degrees(r['noise']['yaw_rad']):.0f} deg (95 % Wilson intervals)",
+        f"{r['trials']} trials, {r['mode']} mode, noise {noise_words(r['noise'])} "
+        "(95 % Wilson intervals)",
         fontsize=9,
     )
     ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, -0.1))

@@ -78,6 +78,8 @@ COMMAND_FIELD_FLAGS: dict[str, dict[str, str]] = {
         "max_iter": "--max-iter",
         "config.n_takeoff/n_flight": "--n-takeoff/--n-flight",
         "config.torque_limit_fraction": "--torque-fraction",
+        "perturbation.friction_frac": "--noise-friction-frac",  # bench robustness
+        "perturbation.motor_strength_frac": "--noise-motor-frac",
     },
     "execute": {
         "perturbation.friction_frac": "--noise-friction-frac",

@@ -248,6 +248,12 @@ def _add_robustness(sub: Any) -> None:
     rb.add_argument("--methods", default=None, help="comma-separated subset of the methods")
     rb.add_argument("--noise-pos-m", type=float, default=0.03, help="take-off displacement")
     rb.add_argument("--noise-yaw-rad", type=float, default=0.0873, help="take-off yaw error")
+    rb.add_argument(
+        "--noise-friction-frac", type=float, default=0.0, help="ground friction change (<= 0.3)"
+    )
+    rb.add_argument(
+        "--noise-motor-frac", type=float, default=0.0, help="motor strength change (<= 0.3)"
+    )
     rb.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     rb.add_argument(
         "--out", type=Path, default=Path("omnijump_robustness"), help="folder (resumable)"
@@ -509,5 +515,6 @@ def _robustness_run(args: argparse.Namespace) -> dict[str, Any]:
     cfg = RobustnessConfig(
         tuple(str(p) for p in scenes), args.trials, args.seed, args.mode,
         args.noise_pos_m, args.noise_yaw_rad, methods,
+        args.noise_friction_frac, args.noise_motor_frac,
     )  # fmt: skip
     return bench_robustness(cfg, args.out, workers=args.workers)
