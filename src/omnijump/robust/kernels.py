@@ -267,6 +267,16 @@ def _regions_min_parallel(values, px, py, c, s, rows, at, su, sv, starts, grid, 
     return out
 
 
+def _window_grid(
+    x0: float, y0: float, res: float, col0: float, row0: float, lip: float
+) -> FloatArray:
+    """The footprint kernels' window of a map grid as one array (origin, resolution, first
+    column and row), after checking their bound ``lip`` on the interpolant's slope."""
+    if not (lip >= 0.0 and np.isfinite(lip)):
+        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
+    return np.array([x0, y0, res, col0, row0], dtype=np.float64)
+
+
 def regions_min(
     values: FloatArray, px: FloatArray, py: FloatArray, c: FloatArray, s: FloatArray,
     rows: IntArray, at: IntArray, su: FloatArray, sv: FloatArray, starts: IntArray,
@@ -277,9 +287,7 @@ def regions_min(
     1]]`` of (px, py) with the (cos, sin) of their yaws at the same places of (c, s); the
     result holds each pose's least at its place in ``rows``. The same values as one
     `footprint_min` call per region."""
-    if not (lip >= 0.0 and np.isfinite(lip)):
-        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
-    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    grid = _window_grid(x0, y0, res, col0, row0, lip)
     args = (values, px, py, c, s, rows, at, su, sv, starts, grid, lip)
     work = int(np.max(np.diff(starts), initial=0)) * len(rows)
     if parallel(work) and len(starts) > 2:
@@ -325,9 +333,7 @@ def footprint_clear(
     """Whether `footprint_min` less ``cover`` is >= 0 at every pose (the same answer to the
     bit, the values by the same arithmetic): a sample whose bound keeps it at least
     ``cover`` is not interpolated, and the first one below stops the loop."""
-    if not (lip >= 0.0 and np.isfinite(lip)):
-        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
-    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    grid = _window_grid(x0, y0, res, col0, row0, lip)
     return bool(_footprint_clear(values, px, py, c, s, su, sv, grid, lip, float(cover)))
 
 
@@ -342,9 +348,7 @@ def footprint_min(
     and ``lip`` bounds how fast its interpolant changes per metre (`lipschitz`). Poses in
     an order where each is near the one before (a walk, a grid along its yaws) cost far less
     than scattered ones (`_footprint_run`)."""
-    if not (lip >= 0.0 and np.isfinite(lip)):
-        raise ValueError(f"lip must be a finite bound >= 0, got {lip}")
-    grid = np.array([x0, y0, res, col0, row0], dtype=np.float64)
+    grid = _window_grid(x0, y0, res, col0, row0, lip)
     # Each run of poses starts with every sample to interpolate: runs of at least
     # `FOOTPRINT_RUN_MIN` poses, or one.
     parts = min(len(px) // FOOTPRINT_RUN_MIN, 4 * threads())
