@@ -184,3 +184,16 @@ def test_friction_and_motor_noise_out_of_range_name_their_flags(tmp_path: Path) 
         for bad in ("0.5", "-0.1", "nan"):
             assert_user_error(run_cli(*base, "--scenes", str(COURSE), flag, bad), flag)
     assert not out.exists()
+
+
+def test_a_summary_of_a_run_still_going_lists_each_scene_once() -> None:
+    """Trials are run scene by scene, method by method: midway, a scene has trials of some
+    methods only, and its others are listed under the same (the scene file's) name."""
+    cfg = RobustnessConfig(("x/first-file.yaml", "x/second.yaml"), trials=2,
+                           methods=("pia", "frontal"))  # fmt: skip
+    row = {"scene": "first scene", "scene_index": 0, "method": "pia", "success": True,
+           "failure_reason": None}  # fmt: skip
+    r = rb.summarise(cfg, [row | {"trial": 0}, row | {"trial": 1}])
+    assert list(r["per_scene"]) == ["first scene", "second"]
+    assert r["per_scene"]["first scene"]["frontal"]["trials"] == 0
+    assert r["per_scene"]["first scene"]["pia"]["successes"] == 2

@@ -281,7 +281,7 @@ def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
         header = json.loads(lines[0])
     except json.JSONDecodeError:
         header = None
-    if not isinstance(header, dict) or header.get("config") != _config_dict(cfg):
+    if not isinstance(header, dict) or not _same_settings(header.get("config"), cfg):
         raise InvalidInputError(
             "out", str(out), "a new folder, or the settings of the run it holds (to resume)"
         )
@@ -309,6 +309,15 @@ def _config_dict(cfg: RobustnessConfig) -> dict[str, Any]:
         if out[name] == 0.0:
             del out[name]
     return out
+
+
+def _same_settings(header: Any, cfg: RobustnessConfig) -> bool:
+    """Whether a results file's settings are ``cfg``'s (a zero of `_ZERO_UNLESS_SET` written
+    out counts as left out)."""
+    if not isinstance(header, dict):
+        return False
+    given = {k: v for k, v in header.items() if not (k in _ZERO_UNLESS_SET and v == 0.0)}
+    return given == _config_dict(cfg)
 
 
 def bench_robustness(
@@ -396,6 +405,9 @@ def _run(
 def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, Any]:
     per_method: dict[str, dict[str, Any]] = {}
     per_scene: dict[str, dict[str, Any]] = {}
+    # A scene by the name its trials give it (a scene file's own), for every method: a
+    # method with no trial there yet (a run still going) is listed under the same name.
+    names = {r["scene_index"]: r["scene"] for r in rows}
     for m in cfg.methods:
         mine = [r for r in rows if r["method"] == m]
         k = sum(r["success"] for r in mine)
@@ -410,7 +422,7 @@ def summarise(cfg: RobustnessConfig, rows: list[dict[str, Any]]) -> dict[str, An
                 if not r["success"]:
                     key = failure_kind(r["failure_reason"] or "")
                     reasons[key] = reasons.get(key, 0) + 1
-            scene_name = here[0]["scene"] if here else Path(name).stem
+            scene_name = names.get(s, Path(name).stem)
             per_scene.setdefault(scene_name, {})[m] = {
                 "successes": ks,
                 "trials": len(here),
