@@ -302,22 +302,20 @@ def _load_done(out: Path, cfg: RobustnessConfig) -> list[dict[str, Any]]:
 _ZERO_UNLESS_SET = ("noise_friction_frac", "noise_motor_frac")
 
 
+def _without_unset(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` less the zeros of `_ZERO_UNLESS_SET`."""
+    return {k: v for k, v in settings.items() if not (k in _ZERO_UNLESS_SET and v == 0.0)}
+
+
 def _config_dict(cfg: RobustnessConfig) -> dict[str, Any]:
     """The settings as JSON gives them back (tuples as lists), to compare with a file's."""
-    out: dict[str, Any] = json.loads(json.dumps(asdict(cfg)))
-    for name in _ZERO_UNLESS_SET:
-        if out[name] == 0.0:
-            del out[name]
-    return out
+    return _without_unset(json.loads(json.dumps(asdict(cfg))))
 
 
 def _same_settings(header: Any, cfg: RobustnessConfig) -> bool:
     """Whether a results file's settings are ``cfg``'s (a zero of `_ZERO_UNLESS_SET` written
     out counts as left out)."""
-    if not isinstance(header, dict):
-        return False
-    given = {k: v for k, v in header.items() if not (k in _ZERO_UNLESS_SET and v == 0.0)}
-    return given == _config_dict(cfg)
+    return isinstance(header, dict) and _without_unset(header) == _config_dict(cfg)
 
 
 def bench_robustness(
